@@ -30,22 +30,37 @@ pub struct KickGoal {
 impl KickGoal {
     /// The thesis goal: ball (0.2, 0.08), straight ahead, 1 m/s.
     pub fn thesis() -> KickGoal {
-        KickGoal { ball: [0.2, 0.08], direction: 0.0, speed: 1.0 }
+        KickGoal {
+            ball: [0.2, 0.08],
+            direction: 0.0,
+            speed: 1.0,
+        }
     }
 
     /// Reject non-finite values and speeds outside (0, 10] m/s.
     pub fn validate(&self) -> Result<()> {
-        let vals = [("ball x", self.ball[0]), ("ball y", self.ball[1]), ("direction", self.direction), ("speed", self.speed)];
+        let vals = [
+            ("ball x", self.ball[0]),
+            ("ball y", self.ball[1]),
+            ("direction", self.direction),
+            ("speed", self.speed),
+        ];
         for (n, v) in vals {
             if !v.is_finite() {
                 return Err(Error::Goal(format!("{n} = {v} is not a finite number")));
             }
         }
         if self.speed <= 0.0 || self.speed > 10.0 {
-            return Err(Error::Goal(format!("speed = {} m/s must be in (0, 10]", self.speed)));
+            return Err(Error::Goal(format!(
+                "speed = {} m/s must be in (0, 10]",
+                self.speed
+            )));
         }
         if self.direction.abs() > std::f64::consts::PI {
-            return Err(Error::Goal(format!("direction = {} rad must be in [-pi, pi]", self.direction)));
+            return Err(Error::Goal(format!(
+                "direction = {} rad must be in [-pi, pi]",
+                self.direction
+            )));
         }
         Ok(())
     }
@@ -73,12 +88,27 @@ pub enum Phase {
 
 impl Phase {
     /// All phases, in order.
-    pub const ALL: [Phase; 7] =
-        [Phase::MoveTrunk, Phase::RaiseFoot, Phase::Windup, Phase::Kick, Phase::MoveBack, Phase::LowerFoot, Phase::MoveTrunkBack];
+    pub const ALL: [Phase; 7] = [
+        Phase::MoveTrunk,
+        Phase::RaiseFoot,
+        Phase::Windup,
+        Phase::Kick,
+        Phase::MoveBack,
+        Phase::LowerFoot,
+        Phase::MoveTrunkBack,
+    ];
 
     /// Upper-case name as in the engine.
     pub fn name(self) -> &'static str {
-        ["MOVE_TRUNK", "RAISE_FOOT", "WINDUP", "KICK", "MOVE_BACK", "LOWER_FOOT", "MOVE_TRUNK_BACK"][self as usize]
+        [
+            "MOVE_TRUNK",
+            "RAISE_FOOT",
+            "WINDUP",
+            "KICK",
+            "MOVE_BACK",
+            "LOWER_FOOT",
+            "MOVE_TRUNK_BACK",
+        ][self as usize]
     }
 }
 
@@ -176,11 +206,21 @@ fn keys(list: &[(f64, f64)]) -> Vec<Key> {
 }
 
 /// Plan a kick from the start joint state `start` (12 leg joints, canonical order).
-pub fn plan(model: &RobotModel, params: &KickParams, goal: &KickGoal, start: &[f64; N_LEG]) -> Result<KickPlan> {
-    params.validate().map_err(|message| Error::Params { path: "<in memory>".into(), message })?;
+pub fn plan(
+    model: &RobotModel,
+    params: &KickParams,
+    goal: &KickGoal,
+    start: &[f64; N_LEG],
+) -> Result<KickPlan> {
+    params.validate().map_err(|message| Error::Params {
+        path: "<in memory>".into(),
+        message,
+    })?;
     goal.validate()?;
     if start.iter().any(|v| !v.is_finite()) {
-        return Err(Error::Goal("start joint state contains non-finite values".into()));
+        return Err(Error::Goal(
+            "start joint state contains non-finite values".into(),
+        ));
     }
     let q = model.with_legs(start);
     let trunk_to_l = model.fk("l_sole", &q)?;
@@ -227,30 +267,103 @@ pub fn plan(model: &RobotModel, params: &KickParams, goal: &KickGoal, start: &[f
     let fd = s * params.foot_distance;
     let rise = params.foot_rise;
 
-    let mut fx = keys(&[(0.0, f0.x), (t1, 0.0), (t2, 0.0), (t3, windup.x), (t5, 0.0), (t6, 0.0), (t7, 0.0)]);
-    let mut fy = keys(&[(0.0, f0.y), (t1, f0.y), (t2, fd), (t3, windup.y), (t5, fd), (t6, fd), (t7, f0.y)]);
+    let mut fx = keys(&[
+        (0.0, f0.x),
+        (t1, 0.0),
+        (t2, 0.0),
+        (t3, windup.x),
+        (t5, 0.0),
+        (t6, 0.0),
+        (t7, 0.0),
+    ]);
+    let mut fy = keys(&[
+        (0.0, f0.y),
+        (t1, f0.y),
+        (t2, fd),
+        (t3, windup.y),
+        (t5, fd),
+        (t6, fd),
+        (t7, f0.y),
+    ]);
     // The kick velocity is imposed at the ball keyframe.
-    fx.push(Key { t: t4, pos: ball.x, vel: goal.speed * psi.cos(), acc: 0.0 });
-    fy.push(Key { t: t4, pos: ball.y, vel: goal.speed * psi.sin(), acc: 0.0 });
-    let fz = keys(&[(0.0, f0.z), (t1, 0.0), (t2, rise), (t3, rise), (t4, rise), (t5, rise), (t6, 0.4 * rise), (t7, 0.0)]);
+    fx.push(Key {
+        t: t4,
+        pos: ball.x,
+        vel: goal.speed * psi.cos(),
+        acc: 0.0,
+    });
+    fy.push(Key {
+        t: t4,
+        pos: ball.y,
+        vel: goal.speed * psi.sin(),
+        acc: 0.0,
+    });
+    let fz = keys(&[
+        (0.0, f0.z),
+        (t1, 0.0),
+        (t2, rise),
+        (t3, rise),
+        (t4, rise),
+        (t5, rise),
+        (t6, 0.4 * rise),
+        (t7, 0.0),
+    ]);
     // Roll and pitch are held at their start values (engine behaviour, kept: see deviations.md).
     let froll = keys(&[(0.0, fr.x), (t3, fr.x), (t7, fr.x)]);
     let fpitch = keys(&[(0.0, fr.y), (t3, fr.y), (t7, fr.y)]);
-    let fyaw = keys(&[(0.0, fr.z), (t2, fr.z), (t3, foot_yaw), (t4, foot_yaw), (t5, fr.z), (t7, fr.z)]);
+    let fyaw = keys(&[
+        (0.0, fr.z),
+        (t2, fr.z),
+        (t3, foot_yaw),
+        (t4, foot_yaw),
+        (t5, fr.z),
+        (t7, fr.z),
+    ]);
     let flying = PoseSpline::new([fx, fy, fz, froll, fpitch, fyaw]);
 
     // Trunk start/end: the measured pose (default) or the 2021 engine's assumption.
     let (tx0, ty0, tr0) = if params.quirks.thesis_trunk_start {
         (0.0, s * params.foot_distance / 2.0, fr)
     } else {
-        (trunk_start.translation.x, trunk_start.translation.y, rpy(&trunk_start.rotation))
+        (
+            trunk_start.translation.x,
+            trunk_start.translation.y,
+            rpy(&trunk_start.rotation),
+        )
     };
     let tz0 = trunk_start.translation.z;
     let (sx, sy) = (params.stabilizing_point_x, -s * params.stabilizing_point_y);
-    let tx = keys(&[(0.0, tx0), (t1, sx), (t2, sx), (t3, sx), (t4, sx), (t5, sx), (t6, sx), (t7, tx0)]);
-    let ty = keys(&[(0.0, ty0), (t1, sy), (t2, sy), (t3, sy), (t4, sy), (t5, sy), (t6, sy), (t7, ty0)]);
-    let tz = keys(&[(0.0, tz0), (t1, params.trunk_height), (t6, params.trunk_height), (t7, tz0)]);
-    let (roll, pitch, yaw) = (s * params.trunk_roll, params.trunk_pitch, s * params.trunk_yaw);
+    let tx = keys(&[
+        (0.0, tx0),
+        (t1, sx),
+        (t2, sx),
+        (t3, sx),
+        (t4, sx),
+        (t5, sx),
+        (t6, sx),
+        (t7, tx0),
+    ]);
+    let ty = keys(&[
+        (0.0, ty0),
+        (t1, sy),
+        (t2, sy),
+        (t3, sy),
+        (t4, sy),
+        (t5, sy),
+        (t6, sy),
+        (t7, ty0),
+    ]);
+    let tz = keys(&[
+        (0.0, tz0),
+        (t1, params.trunk_height),
+        (t6, params.trunk_height),
+        (t7, tz0),
+    ]);
+    let (roll, pitch, yaw) = (
+        s * params.trunk_roll,
+        params.trunk_pitch,
+        s * params.trunk_yaw,
+    );
     let troll = keys(&[(0.0, tr0.x), (t2, roll), (t6, roll), (t7, tr0.x)]);
     let tpitch = keys(&[(0.0, tr0.y), (t2, pitch), (t6, pitch), (t7, tr0.y)]);
     let tyaw = keys(&[(0.0, tr0.z), (t2, yaw), (t6, yaw), (t7, tr0.z)]);

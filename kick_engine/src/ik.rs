@@ -8,9 +8,9 @@
 //! bring the residual below 1e-10 m / 1e-10 rad for reachable poses. An unreachable goal or a
 //! solution outside the joint limits is a typed error, never a silent approximation.
 
+use crate::geometry::rotation_error;
 use crate::joints::{leg_joints, Side};
 use crate::model::LegChain;
-use crate::geometry::rotation_error;
 use nalgebra::{Isometry3, Matrix6, Point3, UnitQuaternion, Vector3, Vector6};
 
 /// Why a leg pose has no IK solution.
@@ -23,7 +23,9 @@ pub enum IkError {
         side: &'static str,
     },
     /// Newton did not converge: the pose is out of the leg's reach.
-    #[error("{side} sole pose out of reach (residual {position_error:.2e} m, {rotation_error:.2e} rad)")]
+    #[error(
+        "{side} sole pose out of reach (residual {position_error:.2e} m, {rotation_error:.2e} rad)"
+    )]
     Unreachable {
         /// Which leg.
         side: &'static str,
@@ -73,7 +75,13 @@ struct Seed {
 /// Closest point between two lines (point + direction): the midpoint of the common normal.
 fn axes_meet(p1: Point3<f64>, d1: Vector3<f64>, p2: Point3<f64>, d2: Vector3<f64>) -> Point3<f64> {
     let w = p1 - p2;
-    let (a, b, c, d, e) = (d1.dot(&d1), d1.dot(&d2), d2.dot(&d2), d1.dot(&w), d2.dot(&w));
+    let (a, b, c, d, e) = (
+        d1.dot(&d1),
+        d1.dot(&d2),
+        d2.dot(&d2),
+        d1.dot(&w),
+        d2.dot(&w),
+    );
     let den = a * c - b * b;
     debug_assert!(den.abs() > 1e-12, "axes_meet needs non-parallel axes");
     let (s, t) = ((b * e - c * d) / den, (a * e - b * d) / den);
@@ -104,7 +112,14 @@ impl Seed {
         // sagittal plane of the hip-pitch point, is the knee.
         let knee = Point3::new(pts[3].x, pitch_point.y, pts[3].z);
         let ankle_s = Point3::new(ankle.x, pitch_point.y, ankle.z);
-        let canonical = [Vector3::z(), Vector3::x(), Vector3::y(), Vector3::y(), Vector3::y(), Vector3::x()];
+        let canonical = [
+            Vector3::z(),
+            Vector3::x(),
+            Vector3::y(),
+            Vector3::y(),
+            Vector3::y(),
+            Vector3::x(),
+        ];
         let sign = std::array::from_fn(|k| axes[k].dot(&canonical[k]).signum());
         let foot_pitch = crate::geometry::rpy(&sole.rotation).y;
         Seed {
@@ -112,7 +127,11 @@ impl Seed {
             ankle_in_sole: sole.inverse() * ankle,
             thigh: (knee - pitch_point).norm(),
             shank: (ankle_s - knee).norm(),
-            theta0: [sagittal(&(knee - pitch_point)), sagittal(&(ankle_s - knee)), foot_pitch],
+            theta0: [
+                sagittal(&(knee - pitch_point)),
+                sagittal(&(ankle_s - knee)),
+                foot_pitch,
+            ],
             sign,
             pitch_offset: pitch_point - hip,
         }
@@ -130,8 +149,12 @@ impl Seed {
         let v = hip_frame.inverse() * (ankle - self.hip) - self.pitch_offset;
         let (l1, l2) = (self.thigh, self.shank);
         let len = v.norm().clamp(1e-6, l1 + l2 - 1e-9);
-        let knee_inner = ((l1 * l1 + l2 * l2 - len * len) / (2.0 * l1 * l2)).clamp(-1.0, 1.0).acos();
-        let at_hip = ((l1 * l1 + len * len - l2 * l2) / (2.0 * l1 * len)).clamp(-1.0, 1.0).acos();
+        let knee_inner = ((l1 * l1 + l2 * l2 - len * len) / (2.0 * l1 * l2))
+            .clamp(-1.0, 1.0)
+            .acos();
+        let at_hip = ((l1 * l1 + len * len - l2 * l2) / (2.0 * l1 * len))
+            .clamp(-1.0, 1.0)
+            .acos();
         let theta_thigh = sagittal(&v) - at_hip;
         let theta_shank = theta_thigh + (std::f64::consts::PI - knee_inner);
         let foot_in_hip = hip_frame.inverse() * goal.rotation;
@@ -201,15 +224,27 @@ impl LegIk {
 
     /// Solve for the sole pose `goal` (in base_link). `seed` (e.g. the previous solution along a
     /// trajectory) is tried first; the closed form is used when there is none or it fails.
-    pub fn solve(&self, goal: &Isometry3<f64>, seed: Option<&[f64; 6]>) -> Result<IkSolution, IkError> {
+    pub fn solve(
+        &self,
+        goal: &Isometry3<f64>,
+        seed: Option<&[f64; 6]>,
+    ) -> Result<IkSolution, IkError> {
         let side = self.chain.side.name();
-        let finite = goal.translation.vector.iter().chain(goal.rotation.coords.iter()).all(|v| v.is_finite());
+        let finite = goal
+            .translation
+            .vector
+            .iter()
+            .chain(goal.rotation.coords.iter())
+            .all(|v| v.is_finite());
         if !finite {
             return Err(IkError::NonFinite { side });
         }
         let mut best = None::<IkSolution>;
         let mut limit_error = None;
-        let starts = seed.copied().into_iter().chain(std::iter::once(self.seed.solve(goal)));
+        let starts = seed
+            .copied()
+            .into_iter()
+            .chain(std::iter::once(self.seed.solve(goal)));
         for start in starts {
             let sol = self.refine(goal, start);
             if sol.position_error < ACCEPT && sol.rotation_error < ACCEPT {
@@ -218,7 +253,9 @@ impl LegIk {
                     // Another start may reach the other branch; report the limit if none does.
                     Err(e) => limit_error = Some(e),
                 }
-            } else if best.is_none_or(|b| sol.position_error + sol.rotation_error < b.position_error + b.rotation_error) {
+            } else if best.is_none_or(|b| {
+                sol.position_error + sol.rotation_error < b.position_error + b.rotation_error
+            }) {
                 best = Some(sol);
             }
         }
@@ -226,7 +263,11 @@ impl LegIk {
             return Err(e);
         }
         let b = best.expect("at least one start");
-        Err(IkError::Unreachable { side, position_error: b.position_error, rotation_error: b.rotation_error })
+        Err(IkError::Unreachable {
+            side,
+            position_error: b.position_error,
+            rotation_error: b.rotation_error,
+        })
     }
 
     fn check_limits(&self, sol: IkSolution) -> Result<IkSolution, IkError> {
@@ -234,7 +275,12 @@ impl LegIk {
             let (lo, hi) = self.chain.limits[k];
             let v = sol.q[k];
             if v < lo - 1e-9 || v > hi + 1e-9 {
-                return Err(IkError::JointLimit { joint: self.names[k], value: v, lower: lo, upper: hi });
+                return Err(IkError::JointLimit {
+                    joint: self.names[k],
+                    value: v,
+                    lower: lo,
+                    upper: hi,
+                });
             }
         }
         Ok(sol)
@@ -249,7 +295,12 @@ impl LegIk {
             let er = rotation_error(&pose.rotation, &goal.rotation);
             let err = (ep.norm(), er.norm());
             if err.0 < TOLERANCE && err.1 < TOLERANCE {
-                return IkSolution { q, position_error: err.0, rotation_error: err.1, iterations: it };
+                return IkSolution {
+                    q,
+                    position_error: err.0,
+                    rotation_error: err.1,
+                    iterations: it,
+                };
             }
             let e = Vector6::new(ep.x, ep.y, ep.z, er.x, er.y, er.z);
             let dq = match jac.lu().solve(&e) {
@@ -272,7 +323,12 @@ impl LegIk {
         let pose = self.chain.fk(&q);
         let ep = (goal.translation.vector - pose.translation.vector).norm();
         let er = rotation_error(&pose.rotation, &goal.rotation).norm();
-        IkSolution { q, position_error: ep, rotation_error: er, iterations: MAX_ITERATIONS }
+        IkSolution {
+            q,
+            position_error: ep,
+            rotation_error: er,
+            iterations: MAX_ITERATIONS,
+        }
     }
 }
 
@@ -282,7 +338,12 @@ impl LegIk {
 /// The project's walkready is `stance(model, 0.05, 0.10, 0.40)`: the stance the thesis's walkready
 /// joint values were solved for, re-solved on the project's model (whose right ankle is fixed, so the
 /// thesis's joint values would leave the right sole rolled by 1.3 degrees).
-pub fn stance(model: &crate::model::RobotModel, forward: f64, half_width: f64, height: f64) -> crate::Result<[f64; crate::joints::N_LEG]> {
+pub fn stance(
+    model: &crate::model::RobotModel,
+    forward: f64,
+    half_width: f64,
+    height: f64,
+) -> crate::Result<[f64; crate::joints::N_LEG]> {
     let mut q = [0.0; crate::joints::N_LEG];
     for side in [Side::Left, Side::Right] {
         let ik = LegIk::new(model.leg_chain(side)?);

@@ -100,21 +100,35 @@ impl RobotModel {
     pub fn from_urdf_str(text: &str) -> Result<Self> {
         let robot = urdf_rs::read_from_string(text).map_err(|e| Error::Model(e.to_string()))?;
         let links: Vec<String> = robot.links.iter().map(|l| l.name.clone()).collect();
-        let link_index: HashMap<String, usize> =
-            links.iter().enumerate().map(|(i, n)| (n.clone(), i)).collect();
+        let link_index: HashMap<String, usize> = links
+            .iter()
+            .enumerate()
+            .map(|(i, n)| (n.clone(), i))
+            .collect();
         let mut joints = Vec::with_capacity(robot.joints.len());
         let mut parent_joint = vec![None; links.len()];
         for j in &robot.joints {
-            let parent = *link_index
-                .get(&j.parent.link)
-                .ok_or_else(|| Error::Model(format!("joint {}: unknown parent link {}", j.name, j.parent.link)))?;
-            let child = *link_index
-                .get(&j.child.link)
-                .ok_or_else(|| Error::Model(format!("joint {}: unknown child link {}", j.name, j.child.link)))?;
+            let parent = *link_index.get(&j.parent.link).ok_or_else(|| {
+                Error::Model(format!(
+                    "joint {}: unknown parent link {}",
+                    j.name, j.parent.link
+                ))
+            })?;
+            let child = *link_index.get(&j.child.link).ok_or_else(|| {
+                Error::Model(format!(
+                    "joint {}: unknown child link {}",
+                    j.name, j.child.link
+                ))
+            })?;
             let kind = match j.joint_type {
                 urdf_rs::JointType::Revolute => JointKind::Revolute,
                 urdf_rs::JointType::Fixed => JointKind::Fixed,
-                ref other => return Err(Error::Model(format!("joint {}: unsupported type {other:?}", j.name))),
+                ref other => {
+                    return Err(Error::Model(format!(
+                        "joint {}: unsupported type {other:?}",
+                        j.name
+                    )))
+                }
             };
             let xyz = v3(&j.origin.xyz);
             let rpy = v3(&j.origin.rpy);
@@ -130,10 +144,17 @@ impl RobotModel {
                 Vector3::z_axis()
             };
             if parent_joint[child].is_some() {
-                return Err(Error::Model(format!("link {} has two parent joints", j.child.link)));
+                return Err(Error::Model(format!(
+                    "link {} has two parent joints",
+                    j.child.link
+                )));
             }
             parent_joint[child] = Some(joints.len());
-            let (damping, friction) = j.dynamics.as_ref().map(|d| (d.damping, d.friction)).unwrap_or((0.0, 0.0));
+            let (damping, friction) = j
+                .dynamics
+                .as_ref()
+                .map(|d| (d.damping, d.friction))
+                .unwrap_or((0.0, 0.0));
             joints.push(Joint {
                 name: j.name.clone(),
                 kind,
@@ -149,8 +170,11 @@ impl RobotModel {
                 friction,
             });
         }
-        let joint_index: HashMap<String, usize> =
-            joints.iter().enumerate().map(|(i, j)| (j.name.clone(), i)).collect();
+        let joint_index: HashMap<String, usize> = joints
+            .iter()
+            .enumerate()
+            .map(|(i, j)| (j.name.clone(), i))
+            .collect();
         let mut leg_joint_index = [0; N_LEG];
         for (k, name) in LEG_JOINTS.iter().enumerate() {
             let i = *joint_index
@@ -162,7 +186,15 @@ impl RobotModel {
             leg_joint_index[k] = i;
         }
         let digest = format!("{:x}", Sha256::digest(text.as_bytes()));
-        let model = RobotModel { links, joints, parent_joint, link_index, joint_index, leg_joint_index, digest };
+        let model = RobotModel {
+            links,
+            joints,
+            parent_joint,
+            link_index,
+            joint_index,
+            leg_joint_index,
+            digest,
+        };
         for frame in ["base_link", "l_sole", "r_sole"] {
             model.link(frame)?;
         }
@@ -186,7 +218,10 @@ impl RobotModel {
 
     /// Index of a joint by name.
     pub fn joint_index(&self, name: &str) -> Result<usize> {
-        self.joint_index.get(name).copied().ok_or_else(|| Error::Model(format!("unknown joint {name}")))
+        self.joint_index
+            .get(name)
+            .copied()
+            .ok_or_else(|| Error::Model(format!("unknown joint {name}")))
     }
 
     /// A joint by name.
@@ -195,7 +230,10 @@ impl RobotModel {
     }
 
     fn link(&self, name: &str) -> Result<usize> {
-        self.link_index.get(name).copied().ok_or_else(|| Error::Model(format!("unknown frame {name}")))
+        self.link_index
+            .get(name)
+            .copied()
+            .ok_or_else(|| Error::Model(format!("unknown frame {name}")))
     }
 
     /// Joint positions with every joint at zero.
@@ -239,7 +277,9 @@ impl RobotModel {
             link = joint.parent;
         }
         if self.links[link] != "base_link" {
-            return Err(Error::Model(format!("frame {frame} is not below base_link")));
+            return Err(Error::Model(format!(
+                "frame {frame} is not below base_link"
+            )));
         }
         Ok(pose)
     }
@@ -295,7 +335,13 @@ impl RobotModel {
             let j = &self.joints[self.leg_joint_index[side.offset() + k]];
             (j.lower, j.upper)
         });
-        Ok(LegChain { side, base, joints, tip: pending, limits })
+        Ok(LegChain {
+            side,
+            base,
+            joints,
+            tip: pending,
+            limits,
+        })
     }
 }
 

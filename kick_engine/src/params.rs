@@ -35,8 +35,16 @@ impl Default for StabilizerParams {
     fn default() -> Self {
         StabilizerParams {
             use_center_of_pressure: false,
-            pid_x: PidGains { p: 0.2, i: 0.0, d: 0.0 },
-            pid_y: PidGains { p: 0.5, i: 0.0015, d: 1.5 },
+            pid_x: PidGains {
+                p: 0.2,
+                i: 0.0,
+                d: 0.0,
+            },
+            pid_y: PidGains {
+                p: 0.5,
+                i: 0.0015,
+                d: 1.5,
+            },
         }
     }
 }
@@ -117,9 +125,14 @@ impl KickParams {
 
     /// Parse and validate TOML text; `origin` names the source in errors.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<KickParams> {
-        let p: KickParams = toml::from_str(text)
-            .map_err(|e| Error::Params { path: origin.to_string(), message: e.message().to_string() + &span_hint(text, e.span()) })?;
-        p.validate().map_err(|message| Error::Params { path: origin.to_string(), message })?;
+        let p: KickParams = toml::from_str(text).map_err(|e| Error::Params {
+            path: origin.to_string(),
+            message: e.message().to_string() + &span_hint(text, e.span()),
+        })?;
+        p.validate().map_err(|message| Error::Params {
+            path: origin.to_string(),
+            message,
+        })?;
         Ok(p)
     }
 
@@ -146,7 +159,12 @@ impl KickParams {
             ("trunk_roll", self.trunk_roll, -1.0, 1.0),
             ("trunk_pitch", self.trunk_pitch, -1.0, 1.0),
             ("trunk_yaw", self.trunk_yaw, -1.0, 1.0),
-            ("choose_foot_corridor_width", self.choose_foot_corridor_width, 0.0, 3.0),
+            (
+                "choose_foot_corridor_width",
+                self.choose_foot_corridor_width,
+                0.0,
+                3.0,
+            ),
             ("stabilizing_point_x", self.stabilizing_point_x, -0.5, 0.5),
             ("stabilizing_point_y", self.stabilizing_point_y, -0.5, 0.5),
         ];
@@ -155,16 +173,31 @@ impl KickParams {
                 return Err(format!("{name} = {v} is not a finite number"));
             }
             if v < lo || v > hi {
-                return Err(format!("{name} = {v} is outside the allowed range [{lo}, {hi}]"));
+                return Err(format!(
+                    "{name} = {v} is outside the allowed range [{lo}, {hi}]"
+                ));
             }
         }
-        let names = ["move_trunk_time", "raise_foot_time", "move_to_ball_time", "kick_time", "move_back_time", "lower_foot_time", "move_trunk_back_time"];
+        let names = [
+            "move_trunk_time",
+            "raise_foot_time",
+            "move_to_ball_time",
+            "kick_time",
+            "move_back_time",
+            "lower_foot_time",
+            "move_trunk_back_time",
+        ];
         for (name, v) in names.iter().zip(self.phase_durations()) {
             if !v.is_finite() || v <= 0.0 || v > 10.0 {
-                return Err(format!("{name} = {v}: phase durations must be positive, finite and at most 10 s"));
+                return Err(format!(
+                    "{name} = {v}: phase durations must be positive, finite and at most 10 s"
+                ));
             }
         }
-        for (name, g) in [("stabilizer.pid_x", self.stabilizer.pid_x), ("stabilizer.pid_y", self.stabilizer.pid_y)] {
+        for (name, g) in [
+            ("stabilizer.pid_x", self.stabilizer.pid_x),
+            ("stabilizer.pid_y", self.stabilizer.pid_y),
+        ] {
             if ![g.p, g.i, g.d].iter().all(|v| v.is_finite()) {
                 return Err(format!("{name} gains must be finite"));
             }
@@ -176,7 +209,10 @@ impl KickParams {
 /// " (line N)" for a TOML error span, so users find the bad key quickly.
 pub(crate) fn span_hint(text: &str, span: Option<std::ops::Range<usize>>) -> String {
     match span {
-        Some(s) => format!(" (line {})", text[..s.start.min(text.len())].matches('\n').count() + 1),
+        Some(s) => format!(
+            " (line {})",
+            text[..s.start.min(text.len())].matches('\n').count() + 1
+        ),
         None => String::new(),
     }
 }

@@ -36,7 +36,10 @@ pub struct SamplingOptions {
 
 impl Default for SamplingOptions {
     fn default() -> Self {
-        SamplingOptions { rate_hz: 30.0, start: crate::joints::WALKREADY }
+        SamplingOptions {
+            rate_hz: 30.0,
+            start: crate::joints::WALKREADY,
+        }
     }
 }
 
@@ -106,11 +109,20 @@ struct Solver {
 
 impl Solver {
     fn new(model: &RobotModel) -> Result<Self> {
-        Ok(Solver { left: LegIk::new(model.leg_chain(Side::Left)?), right: LegIk::new(model.leg_chain(Side::Right)?) })
+        Ok(Solver {
+            left: LegIk::new(model.leg_chain(Side::Left)?),
+            right: LegIk::new(model.leg_chain(Side::Right)?),
+        })
     }
 
     /// Joint angles for the kick at time `t` (trunk sampled at `t_trunk`), and the residual.
-    fn solve(&self, plan: &KickPlan, t: f64, t_trunk: f64, seed: Option<&[f64; N_LEG]>) -> Result<([f64; N_LEG], [f64; 2])> {
+    fn solve(
+        &self,
+        plan: &KickPlan,
+        t: f64,
+        t_trunk: f64,
+        seed: Option<&[f64; N_LEG]>,
+    ) -> Result<([f64; N_LEG], [f64; 2])> {
         let trunk = plan.trunk(t_trunk);
         let support_goal = trunk.inverse();
         let flying_goal = trunk.inverse() * plan.flying_foot(t);
@@ -123,12 +135,14 @@ impl Solver {
         for (ik, goal) in [(&self.left, lgoal), (&self.right, rgoal)] {
             let off = ik.side().offset();
             let s: Option<[f64; 6]> = seed.map(|s| std::array::from_fn(|k| s[off + k]));
-            let sol = ik.solve(&goal, s.as_ref()).map_err(|source| Error::Unreachable {
-                time: t,
-                phase: plan.phase_at(t).name(),
-                leg: ik.side().name(),
-                source,
-            })?;
+            let sol = ik
+                .solve(&goal, s.as_ref())
+                .map_err(|source| Error::Unreachable {
+                    time: t,
+                    phase: plan.phase_at(t).name(),
+                    leg: ik.side().name(),
+                    source,
+                })?;
             q[off..off + 6].copy_from_slice(&sol.q);
             res[0] = res[0].max(sol.position_error);
             res[1] = res[1].max(sol.rotation_error);
@@ -138,16 +152,28 @@ impl Solver {
 }
 
 /// Plan the kick and sample it.
-pub fn generate(model: &RobotModel, params: &KickParams, goal: &KickGoal, opts: &SamplingOptions) -> Result<ReferenceTrajectory> {
+pub fn generate(
+    model: &RobotModel,
+    params: &KickParams,
+    goal: &KickGoal,
+    opts: &SamplingOptions,
+) -> Result<ReferenceTrajectory> {
     if !(opts.rate_hz.is_finite() && opts.rate_hz >= 1.0 && opts.rate_hz <= 10_000.0) {
-        return Err(Error::Goal(format!("sampling rate {} Hz must be in [1, 10000]", opts.rate_hz)));
+        return Err(Error::Goal(format!(
+            "sampling rate {} Hz must be in [1, 10000]",
+            opts.rate_hz
+        )));
     }
     let plan = plan(model, params, goal, &opts.start)?;
     let solver = Solver::new(model)?;
     let duration = plan.duration();
     let dt = 1.0 / opts.rate_hz;
     let n = (duration * opts.rate_hz + 1e-9).floor() as usize + 1;
-    let lag = if params.quirks.thesis_sample_lag { dt } else { 0.0 };
+    let lag = if params.quirks.thesis_sample_lag {
+        dt
+    } else {
+        0.0
+    };
     let mut traj = ReferenceTrajectory {
         meta: ReferenceMeta {
             format: FORMAT.into(),
@@ -188,7 +214,11 @@ pub fn generate(model: &RobotModel, params: &KickParams, goal: &KickGoal, opts: 
         let qd = std::array::from_fn(|j| (qb[j] - qa[j]) / (tb - ta));
         let trunk = plan.trunk((t + lag).min(duration));
         let legs = model.with_legs(&q);
-        let progress = if params.quirks.integer_progress { (t / duration * 100.0).floor() / 100.0 } else { t / duration };
+        let progress = if params.quirks.integer_progress {
+            (t / duration * 100.0).floor() / 100.0
+        } else {
+            t / duration
+        };
         traj.time.push(t);
         traj.progress.push(progress.clamp(0.0, 1.0));
         traj.phase.push(plan.phase_at(t));
@@ -211,7 +241,9 @@ fn flat<const N: usize>(rows: &[[f64; N]]) -> Vec<f64> {
 }
 
 fn positions(p: &[Isometry3<f64>]) -> Vec<f64> {
-    p.iter().flat_map(|x| x.translation.vector.iter().copied().collect::<Vec<_>>()).collect()
+    p.iter()
+        .flat_map(|x| x.translation.vector.iter().copied().collect::<Vec<_>>())
+        .collect()
 }
 
 fn quats(p: &[Isometry3<f64>]) -> Vec<f64> {
@@ -249,7 +281,11 @@ impl ReferenceTrajectory {
             ("left_sole_quat", vec![t, 4], quats(&self.left_sole)),
             ("right_sole_pos", vec![t, 3], positions(&self.right_sole)),
             ("right_sole_quat", vec![t, 4], quats(&self.right_sole)),
-            ("ball_start", vec![3], self.ball_start.coords.iter().copied().collect()),
+            (
+                "ball_start",
+                vec![3],
+                self.ball_start.coords.iter().copied().collect(),
+            ),
         ]
     }
 
@@ -268,16 +304,35 @@ impl ReferenceTrajectory {
         let arrays = self.arrays();
         let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = arrays
             .into_iter()
-            .map(|(n, s, v)| (n.to_string(), s, v.iter().flat_map(|x| x.to_le_bytes()).collect()))
+            .map(|(n, s, v)| {
+                (
+                    n.to_string(),
+                    s,
+                    v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+                )
+            })
             .collect();
-        let phase: Vec<u8> = self.phase_indices().iter().flat_map(|x| x.to_le_bytes()).collect();
+        let phase: Vec<u8> = self
+            .phase_indices()
+            .iter()
+            .flat_map(|x| x.to_le_bytes())
+            .collect();
         let mut views: Vec<(String, TensorView)> = Vec::new();
         for (n, s, b) in &bytes {
-            views.push((n.clone(), TensorView::new(Dtype::F64, s.clone(), b).expect("consistent shapes")));
+            views.push((
+                n.clone(),
+                TensorView::new(Dtype::F64, s.clone(), b).expect("consistent shapes"),
+            ));
         }
-        views.push(("phase".into(), TensorView::new(Dtype::I32, vec![self.len()], &phase).expect("consistent shapes")));
+        views.push((
+            "phase".into(),
+            TensorView::new(Dtype::I32, vec![self.len()], &phase).expect("consistent shapes"),
+        ));
         let meta = HashMap::from([("deepkick".to_string(), self.meta_json())]);
-        safetensors::serialize(views, Some(meta)).map_err(|e| Error::ReferenceFile { path: "<memory>".into(), message: e.to_string() })
+        safetensors::serialize(views, Some(meta)).map_err(|e| Error::ReferenceFile {
+            path: "<memory>".into(),
+            message: e.to_string(),
+        })
     }
 
     /// Write `reference.safetensors` atomically.
@@ -289,37 +344,65 @@ impl ReferenceTrajectory {
     pub fn read_safetensors(path: &Path) -> Result<ReferenceTrajectory> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         Self::from_safetensors(&bytes).map_err(|e| match e {
-            Error::ReferenceFile { message, .. } => Error::ReferenceFile { path: path.display().to_string(), message },
+            Error::ReferenceFile { message, .. } => Error::ReferenceFile {
+                path: path.display().to_string(),
+                message,
+            },
             other => other,
         })
     }
 
     /// Parse safetensors bytes.
     pub fn from_safetensors(bytes: &[u8]) -> Result<ReferenceTrajectory> {
-        let bad = |message: String| Error::ReferenceFile { path: "<memory>".into(), message };
-        let (_, header) = SafeTensors::read_metadata(bytes).map_err(|e| bad(format!("not a safetensors file: {e}")))?;
-        let st = SafeTensors::deserialize(bytes).map_err(|e| bad(format!("not a safetensors file: {e}")))?;
+        let bad = |message: String| Error::ReferenceFile {
+            path: "<memory>".into(),
+            message,
+        };
+        let (_, header) = SafeTensors::read_metadata(bytes)
+            .map_err(|e| bad(format!("not a safetensors file: {e}")))?;
+        let st = SafeTensors::deserialize(bytes)
+            .map_err(|e| bad(format!("not a safetensors file: {e}")))?;
         let json = header
             .metadata()
             .as_ref()
             .and_then(|m| m.get("deepkick"))
             .ok_or_else(|| bad("no `deepkick` metadata".into()))?;
-        let probe: serde_json::Value = serde_json::from_str(json).map_err(|e| bad(format!("metadata is not JSON: {e}")))?;
+        let probe: serde_json::Value =
+            serde_json::from_str(json).map_err(|e| bad(format!("metadata is not JSON: {e}")))?;
         if probe.get("format").and_then(|v| v.as_str()) != Some(FORMAT) {
-            return Err(bad(format!("format is {:?}, expected {FORMAT:?}", probe.get("format"))));
+            return Err(bad(format!(
+                "format is {:?}, expected {FORMAT:?}",
+                probe.get("format")
+            )));
         }
         let version = probe.get("version").and_then(|v| v.as_u64());
         if version != Some(VERSION as u64) {
-            return Err(bad(format!("unknown format version {version:?} (this build reads version {VERSION})")));
+            return Err(bad(format!(
+                "unknown format version {version:?} (this build reads version {VERSION})"
+            )));
         }
-        let meta: ReferenceMeta = serde_json::from_str(json).map_err(|e| bad(format!("bad metadata: {e}")))?;
-        if meta.joint_order.iter().map(String::as_str).ne(LEG_JOINTS.iter().copied()) {
-            return Err(bad(format!("joint order {:?} differs from {:?}", meta.joint_order, LEG_JOINTS)));
+        let meta: ReferenceMeta =
+            serde_json::from_str(json).map_err(|e| bad(format!("bad metadata: {e}")))?;
+        if meta
+            .joint_order
+            .iter()
+            .map(String::as_str)
+            .ne(LEG_JOINTS.iter().copied())
+        {
+            return Err(bad(format!(
+                "joint order {:?} differs from {:?}",
+                meta.joint_order, LEG_JOINTS
+            )));
         }
         let get = |name: &str, cols: usize| -> Result<Vec<f64>> {
-            let v = st.tensor(name).map_err(|_| bad(format!("missing tensor {name}")))?;
+            let v = st
+                .tensor(name)
+                .map_err(|_| bad(format!("missing tensor {name}")))?;
             if v.dtype() != Dtype::F64 {
-                return Err(bad(format!("tensor {name} is {:?}, expected F64", v.dtype())));
+                return Err(bad(format!(
+                    "tensor {name} is {:?}, expected F64",
+                    v.dtype()
+                )));
             }
             let shape = v.shape();
             let ok = match cols {
@@ -329,7 +412,11 @@ impl ReferenceTrajectory {
             if !ok {
                 return Err(bad(format!("tensor {name} has shape {shape:?}")));
             }
-            let vals: Vec<f64> = v.data().chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
+            let vals: Vec<f64> = v
+                .data()
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+                .collect();
             if vals.iter().any(|x| !x.is_finite()) {
                 return Err(bad(format!("tensor {name} contains non-finite values")));
             }
@@ -343,7 +430,10 @@ impl ReferenceTrajectory {
         let rows = |name: &str, cols: usize| -> Result<Vec<f64>> {
             let v = get(name, cols)?;
             if v.len() != t * cols.max(1) {
-                return Err(bad(format!("tensor {name} has {} rows, expected {t}", v.len() / cols.max(1))));
+                return Err(bad(format!(
+                    "tensor {name} has {} rows, expected {t}",
+                    v.len() / cols.max(1)
+                )));
             }
             Ok(v)
         };
@@ -355,7 +445,8 @@ impl ReferenceTrajectory {
             let qv = rows(q, 4)?;
             Ok((0..t)
                 .map(|i| {
-                    let quat = Quaternion::new(qv[4 * i], qv[4 * i + 1], qv[4 * i + 2], qv[4 * i + 3]);
+                    let quat =
+                        Quaternion::new(qv[4 * i], qv[4 * i + 1], qv[4 * i + 2], qv[4 * i + 3]);
                     Isometry3::from_parts(
                         Translation3::new(pv[3 * i], pv[3 * i + 1], pv[3 * i + 2]),
                         UnitQuaternion::from_quaternion(quat),
@@ -370,7 +461,9 @@ impl ReferenceTrajectory {
         if ball.len() != 3 {
             return Err(bad("ball_start must have 3 values".into()));
         }
-        let pv = st.tensor("phase").map_err(|_| bad("missing tensor phase".into()))?;
+        let pv = st
+            .tensor("phase")
+            .map_err(|_| bad("missing tensor phase".into()))?;
         if pv.dtype() != Dtype::I32 || pv.shape() != [t] {
             return Err(bad(format!("tensor phase must be I32 of shape [{t}]")));
         }
@@ -379,10 +472,17 @@ impl ReferenceTrajectory {
             .chunks_exact(4)
             .map(|c| {
                 let i = i32::from_le_bytes(c.try_into().unwrap());
-                Phase::ALL.get(i as usize).copied().ok_or_else(|| bad(format!("phase index {i} out of range")))
+                Phase::ALL
+                    .get(i as usize)
+                    .copied()
+                    .ok_or_else(|| bad(format!("phase index {i} out of range")))
             })
             .collect::<Result<Vec<_>>>()?;
-        let to_rows = |v: Vec<f64>| v.chunks_exact(N_LEG).map(|c| c.try_into().unwrap()).collect();
+        let to_rows = |v: Vec<f64>| {
+            v.chunks_exact(N_LEG)
+                .map(|c| c.try_into().unwrap())
+                .collect()
+        };
         Ok(ReferenceTrajectory {
             meta,
             time,
@@ -403,7 +503,9 @@ impl ReferenceTrajectory {
         header.extend(LEG_JOINTS.iter().map(|j| j.to_string()));
         header.extend(LEG_JOINTS.iter().map(|j| format!("{j}_vel")));
         for f in ["trunk", "l_sole", "r_sole"] {
-            for c in ["x", "y", "z", "qw", "qx", "qy", "qz", "roll", "pitch", "yaw"] {
+            for c in [
+                "x", "y", "z", "qw", "qx", "qy", "qz", "roll", "pitch", "yaw",
+            ] {
                 header.push(format!("{f}_{c}"));
             }
         }
@@ -415,7 +517,11 @@ impl ReferenceTrajectory {
             vec![v.x, v.y, v.z, q[0], q[1], q[2], q[3], r.x, r.y, r.z]
         };
         for i in 0..self.len() {
-            let mut row = vec![format!("{:.6}", self.time[i]), format!("{:.6}", self.progress[i]), self.phase[i].name().to_string()];
+            let mut row = vec![
+                format!("{:.6}", self.time[i]),
+                format!("{:.6}", self.progress[i]),
+                self.phase[i].name().to_string(),
+            ];
             row.extend(self.joint_pos[i].iter().map(|v| format!("{v:.8}")));
             row.extend(self.joint_vel[i].iter().map(|v| format!("{v:.8}")));
             for p in [&self.trunk[i], &self.left_sole[i], &self.right_sole[i]] {

@@ -23,7 +23,12 @@ pub struct Key {
 impl Key {
     /// A keyframe at rest (zero velocity and acceleration).
     pub fn rest(t: f64, pos: f64) -> Key {
-        Key { t, pos, vel: 0.0, acc: 0.0 }
+        Key {
+            t,
+            pos,
+            vel: 0.0,
+            acc: 0.0,
+        }
     }
 }
 
@@ -53,7 +58,8 @@ fn quintic(a: &Key, b: &Key) -> [f64; 6] {
         a.vel,
         a.acc / 2.0,
         (20.0 * dp - (8.0 * b.vel + 12.0 * a.vel) * t - (3.0 * a.acc - b.acc) * t2) / (2.0 * t3),
-        (-30.0 * dp + (14.0 * b.vel + 16.0 * a.vel) * t + (3.0 * a.acc - 2.0 * b.acc) * t2) / (2.0 * t4),
+        (-30.0 * dp + (14.0 * b.vel + 16.0 * a.vel) * t + (3.0 * a.acc - 2.0 * b.acc) * t2)
+            / (2.0 * t4),
         (12.0 * dp - 6.0 * (b.vel + a.vel) * t - (b.acc - a.acc) * t2) / (2.0 * t5),
     ]
 }
@@ -65,7 +71,11 @@ impl SmoothSpline {
         let segments = keys
             .windows(2)
             .filter(|w| w[1].t - w[0].t >= MIN_SEGMENT)
-            .map(|w| Segment { t0: w[0].t, t1: w[1].t, c: quintic(&w[0], &w[1]) })
+            .map(|w| Segment {
+                t0: w[0].t,
+                t1: w[1].t,
+                c: quintic(&w[0], &w[1]),
+            })
             .collect();
         SmoothSpline { keys, segments }
     }
@@ -78,7 +88,11 @@ impl SmoothSpline {
     fn eval(&self, t: f64, order: usize) -> f64 {
         let Some(first) = self.segments.first() else {
             // Zero or one keyframe (or only coincident ones): a constant.
-            return if order == 0 { self.keys.last().map_or(0.0, |k| k.pos) } else { 0.0 };
+            return if order == 0 {
+                self.keys.last().map_or(0.0, |k| k.pos)
+            } else {
+                0.0
+            };
         };
         let last = self.segments.last().unwrap();
         let (seg, tau) = if t <= first.t0 {
@@ -93,7 +107,10 @@ impl SmoothSpline {
         let c = &seg.c;
         match order {
             0 => c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5])))),
-            1 => c[1] + tau * (2.0 * c[2] + tau * (3.0 * c[3] + tau * (4.0 * c[4] + tau * 5.0 * c[5]))),
+            1 => {
+                c[1] + tau
+                    * (2.0 * c[2] + tau * (3.0 * c[3] + tau * (4.0 * c[4] + tau * 5.0 * c[5])))
+            }
             _ => 2.0 * c[2] + tau * (6.0 * c[3] + tau * (12.0 * c[4] + tau * 20.0 * c[5])),
         }
     }
@@ -124,22 +141,36 @@ pub struct PoseSpline {
 impl PoseSpline {
     /// Build from per-channel keyframes (x, y, z, roll, pitch, yaw).
     pub fn new(keys: [Vec<Key>; 6]) -> Self {
-        PoseSpline { channels: keys.map(SmoothSpline::new) }
+        PoseSpline {
+            channels: keys.map(SmoothSpline::new),
+        }
     }
 
     /// Position at `t`.
     pub fn position(&self, t: f64) -> Vector3<f64> {
-        Vector3::new(self.channels[0].pos(t), self.channels[1].pos(t), self.channels[2].pos(t))
+        Vector3::new(
+            self.channels[0].pos(t),
+            self.channels[1].pos(t),
+            self.channels[2].pos(t),
+        )
     }
 
     /// Linear velocity at `t`.
     pub fn velocity(&self, t: f64) -> Vector3<f64> {
-        Vector3::new(self.channels[0].vel(t), self.channels[1].vel(t), self.channels[2].vel(t))
+        Vector3::new(
+            self.channels[0].vel(t),
+            self.channels[1].vel(t),
+            self.channels[2].vel(t),
+        )
     }
 
     /// Roll, pitch, yaw at `t`.
     pub fn rpy(&self, t: f64) -> Vector3<f64> {
-        Vector3::new(self.channels[3].pos(t), self.channels[4].pos(t), self.channels[5].pos(t))
+        Vector3::new(
+            self.channels[3].pos(t),
+            self.channels[4].pos(t),
+            self.channels[5].pos(t),
+        )
     }
 
     /// The pose at `t`; the orientation is R = Rz(yaw) Ry(pitch) Rx(roll).
@@ -159,10 +190,30 @@ mod tests {
 
     fn keys() -> Vec<Key> {
         vec![
-            Key { t: 0.0, pos: 1.0, vel: 0.5, acc: -1.0 },
-            Key { t: 0.3, pos: -2.0, vel: 0.0, acc: 0.0 },
-            Key { t: 1.0, pos: 0.5, vel: 3.0, acc: 2.0 },
-            Key { t: 1.25, pos: 0.0, vel: 0.0, acc: 0.0 },
+            Key {
+                t: 0.0,
+                pos: 1.0,
+                vel: 0.5,
+                acc: -1.0,
+            },
+            Key {
+                t: 0.3,
+                pos: -2.0,
+                vel: 0.0,
+                acc: 0.0,
+            },
+            Key {
+                t: 1.0,
+                pos: 0.5,
+                vel: 3.0,
+                acc: 2.0,
+            },
+            Key {
+                t: 1.25,
+                pos: 0.0,
+                vel: 0.0,
+                acc: 0.0,
+            },
         ]
     }
 
@@ -197,7 +248,11 @@ mod tests {
                 continue;
             }
             let fd = (s.pos(t + h) - s.pos(t - h)) / (2.0 * h);
-            assert!((fd - s.vel(t)).abs() < 1e-5, "t = {t}: {fd} vs {}", s.vel(t));
+            assert!(
+                (fd - s.vel(t)).abs() < 1e-5,
+                "t = {t}: {fd} vs {}",
+                s.vel(t)
+            );
             let fda = (s.vel(t + h) - s.vel(t - h)) / (2.0 * h);
             assert!((fda - s.acc(t)).abs() < 1e-3, "t = {t}");
         }
@@ -212,7 +267,11 @@ mod tests {
         assert_eq!(one.pos(0.0), 4.0);
         assert_eq!(one.vel(1.0), 0.0);
         // Coincident keyframes: the short segment is skipped, the rest still interpolates.
-        let dup = SmoothSpline::new(vec![Key::rest(0.0, 0.0), Key::rest(0.0, 0.0), Key::rest(1.0, 1.0)]);
+        let dup = SmoothSpline::new(vec![
+            Key::rest(0.0, 0.0),
+            Key::rest(0.0, 0.0),
+            Key::rest(1.0, 1.0),
+        ]);
         assert!((dup.pos(0.5) - 0.5).abs() < 1e-12);
     }
 

@@ -17,7 +17,11 @@ pub struct Pid {
 impl Pid {
     /// A controller at rest.
     pub fn new(gains: PidGains) -> Pid {
-        Pid { gains, integral: 0.0, last_error: None }
+        Pid {
+            gains,
+            integral: 0.0,
+            last_error: None,
+        }
     }
 
     /// One control step of length `dt`.
@@ -43,7 +47,11 @@ pub struct Stabilizer {
 impl Stabilizer {
     /// From the parameter set.
     pub fn new(params: &StabilizerParams) -> Stabilizer {
-        Stabilizer { enabled: params.use_center_of_pressure, x: Pid::new(params.pid_x), y: Pid::new(params.pid_y) }
+        Stabilizer {
+            enabled: params.use_center_of_pressure,
+            x: Pid::new(params.pid_x),
+            y: Pid::new(params.pid_y),
+        }
     }
 
     /// The single-support window in which the engine lets the stabiliser act:
@@ -57,13 +65,24 @@ impl Stabilizer {
 
     /// Trunk x/y correction at time `t` for a measured support-foot CoP (support-sole frame).
     /// Zero when disabled, outside the window, or without a CoP reading.
-    pub fn correction(&mut self, plan: &KickPlan, t: f64, cop: Option<Vector2<f64>>, dt: f64) -> Vector2<f64> {
+    pub fn correction(
+        &mut self,
+        plan: &KickPlan,
+        t: f64,
+        cop: Option<Vector2<f64>>,
+        dt: f64,
+    ) -> Vector2<f64> {
         let (start, end) = Self::window(plan);
-        let Some(cop) = cop else { return Vector2::zeros() };
+        let Some(cop) = cop else {
+            return Vector2::zeros();
+        };
         if !self.enabled || t <= start || t >= end {
             return Vector2::zeros();
         }
         let trunk = plan.trunk(t).translation.vector;
-        Vector2::new(self.x.update(cop.x - trunk.x, dt), self.y.update(cop.y - trunk.y, dt))
+        Vector2::new(
+            self.x.update(cop.x - trunk.x, dt),
+            self.y.update(cop.y - trunk.y, dt),
+        )
     }
 }

@@ -1,1 +1,103 @@
-fn main() {}
+//! `orchestrator`: the DeepKick-RS command line. A thin layer over the crates: it parses arguments,
+//! resolves the configuration, and hands work to `kick_engine`, the Python trainer (`jax_env`,
+//! through pyo3) and `kick_policy`.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+mod config;
+mod plot;
+mod policy_cmd;
+mod python;
+mod reference_cmd;
+mod report;
+mod run_dir;
+mod train_cmd;
+
+/// The project root (where `configs/`, `assets/` and `jax_env/` live): `$DEEPKICK_ROOT`, else the
+/// source tree this binary was built from.
+pub fn project_root() -> PathBuf {
+    if let Ok(root) = std::env::var("DEEPKICK_ROOT") {
+        return PathBuf::from(root);
+    }
+    let built = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+    if built.join("jax_env").exists() {
+        return built.canonicalize().unwrap_or(built);
+    }
+    std::env::current_dir().unwrap_or(built)
+}
+
+/// DeepKick-RS: learn a humanoid kick from a demonstration (Wolfgang-OP, MJX + Brax PPO).
+#[derive(Parser, Debug)]
+#[command(name = "orchestrator", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Plan the demonstration kick and write its reference trajectory (safetensors, CSV, PNG plot).
+    Reference(reference_cmd::Args),
+    /// Train a kick policy with Brax PPO on the MJX model (sets up the Python environment on first use).
+    Train(train_cmd::Args),
+    /// Inspect a policy.safetensors or run the Rust inference on an observation.
+    #[command(subcommand)]
+    Policy(policy_cmd::Cmd),
+    /// Create (or check) the Python environment with jax_env's pinned dependencies, then exit.
+    Setup,
+}
+
+fn setup() -> anyhow::Result<()> {
+    let root = project_root();
+    let env = python::ensure_env(&root)?;
+    python::start(&env, &root)?;
+    let versions = pyo3::Python::attach(|py| -> pyo3::PyResult<String> {
+        let code = c"import jax, mujoco, brax, flax, optax; v = f'jax {jax.__version__}, mujoco {mujoco.__version__}, brax {brax.__version__}, devices {jax.devices()}'";
+        let d = pyo3::types::PyDict::new(py);
+        py.run(code, None, Some(&d))?;
+        use pyo3::prelude::*;
+        use pyo3::types::PyDictMethods;
+        match d.get_item("v")? {
+            Some(v) => v.extract::<String>(),
+            None => Ok(String::new()),
+        }
+    })
+    .map_err(|e| anyhow::anyhow!(python::format_py_err(&e)))?;
+    println!(
+        "Python environment: {}",
+        env.venv
+            .as_ref()
+            .map(|v| v.display().to_string())
+            .unwrap_or("interpreter's own sys.path".into())
+    );
+    println!("{versions}");
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("DEEPKICK_LOG")
+                .unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .without_time()
+        .with_target(false)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Reference(args) => reference_cmd::run(&args),
+        Command::Train(args) => train_cmd::run(&args),
+        Command::Policy(cmd) => policy_cmd::run(&cmd),
+        Command::Setup => setup(),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -8,8 +8,16 @@ use kick_engine::model::RobotModel;
 pub fn model_2021() -> RobotModel {
     let fixed = r#"<origin xyz="-0.0691 0 -0.026" rpy="0 1.5708 -1.5708"/>"#;
     let text = kick_engine::model::DEFAULT_URDF;
-    assert_eq!(text.matches(fixed).count(), 1, "RAnkleRoll origin not found in the URDF");
-    RobotModel::from_urdf_str(&text.replace(fixed, r#"<origin xyz="-0.0691 0 -0.026" rpy="0 1.54833 -1.5708"/>"#)).unwrap()
+    assert_eq!(
+        text.matches(fixed).count(),
+        1,
+        "RAnkleRoll origin not found in the URDF"
+    );
+    RobotModel::from_urdf_str(&text.replace(
+        fixed,
+        r#"<origin xyz="-0.0691 0 -0.026" rpy="0 1.54833 -1.5708"/>"#,
+    ))
+    .unwrap()
 }
 
 pub fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
@@ -18,5 +26,8 @@ pub fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
 
 #[track_caller]
 pub fn assert_close(what: &str, a: &[f64], b: &[f64], tol: f64) {
-    assert!(close(a, b, tol), "{what}: got {a:?}, expected {b:?} (tol {tol})");
+    assert!(
+        close(a, b, tol),
+        "{what}: got {a:?}, expected {b:?} (tol {tol})"
+    );
 }

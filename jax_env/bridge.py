@@ -1,0 +1,52 @@
+"""The one entry point the Rust orchestrator calls (through pyo3): train, then evaluate.
+
+Rust hands over the reference trajectory (numpy arrays + metadata, already validated) and the resolved
+config as a plain dict; nothing here reads TOML or re-plans the kick.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from typing import Any, Callable
+
+
+def _write_json(path: str, obj: Any) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=os.path.dirname(path))
+    with os.fdopen(fd, "w") as f:
+        json.dump(obj, f, indent=2, default=str)
+    os.replace(tmp, path)
+
+
+def evaluate_policy_file(reference, config: dict, policy_path: str, episodes: int, seed: int = 0) -> dict:
+    """Evaluate an exported policy and the demonstration replay through the same env and code."""
+    from jax_env import evaluate, export
+    from jax_env.env import KickEnv
+
+    env = KickEnv(reference, config)
+    loaded = export.load_policy(policy_path)
+    learned = evaluate.evaluate(env, loaded, episodes=episodes, seed=seed, config=config)
+    demo = evaluate.evaluate(env, None, episodes=episodes, seed=seed, demonstration=True, config=config)
+    for r in (learned, demo):
+        r.pop("per_episode", None)
+    return {"policy": learned, "demonstration": demo}
+
+
+def train_and_evaluate(reference, config: dict, run_dir: str, progress: Callable | None = None,
+                       stop: Callable | None = None, resume: bool = False, eval_episodes: int = 16) -> dict:
+    """Train (jax_env.train), then evaluate the exported policy next to the demonstration (eval.json)."""
+    from jax_env import train
+    from jax_env.compat import install
+
+    install()
+    summary = train.train(reference, config, run_dir, progress=progress, stop=stop, resume=resume)
+    if summary.get("interrupted") or not summary.get("policy"):
+        return summary
+    if progress is not None:
+        progress({"phase": "evaluate", "step": summary.get("step", 0), "total": summary.get("step", 0)})
+    results = evaluate_policy_file(reference, config, os.path.join(run_dir, "policy.safetensors"), eval_episodes,
+                                   seed=int(config["train"]["seed"]))
+    _write_json(os.path.join(run_dir, "eval.json"), results)
+    summary["eval"] = results
+    return summary

@@ -1,0 +1,566 @@
+//! Configuration: layered TOML (built-in defaults <- --config file <- --preset <- --set), every key
+//! checked against the defaults (unknown keys and wrong types are errors), then typed and
+//! range-validated before any work starts. Errors name the source, the key, the value and what is
+//! allowed.
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The built-in defaults (configs/default.toml); every valid key appears here.
+pub const DEFAULT_TOML: &str = include_str!("../../configs/default.toml");
+
+/// A configuration error, with where it came from.
+#[derive(Debug, thiserror::Error)]
+#[error("{source_name}: {message}")]
+pub struct ConfigError {
+    /// The file, preset or `--set` the bad key came from.
+    pub source_name: String,
+    /// What is wrong and what is allowed.
+    pub message: String,
+}
+
+fn err(source_name: impl Into<String>, message: impl Into<String>) -> ConfigError {
+    ConfigError {
+        source_name: source_name.into(),
+        message: message.into(),
+    }
+}
+
+/// `[kick]`: the demonstration goal.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KickSection {
+    /// Kick-engine parameter file.
+    pub params: String,
+    /// Ball (x, y) in base_footprint [m].
+    pub ball: [f64; 2],
+    /// Start pose: "stance" or "thesis".
+    pub walkready: String,
+    /// Kick direction yaw [rad].
+    pub direction: f64,
+    /// Foot speed at the ball [m/s].
+    pub speed: f64,
+}
+
+/// `[sim]`: rates and solver.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimSection {
+    /// Physics rate [Hz].
+    pub physics_hz: u32,
+    /// Policy rate [Hz].
+    pub control_hz: u32,
+    /// Episode length [s].
+    pub horizon_s: f64,
+    /// Constraint solver iterations.
+    pub solver_iterations: u32,
+    /// Line-search iterations.
+    pub ls_iterations: u32,
+}
+
+/// `[env]`: observation, action and episode options.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvSection {
+    /// Observation state name.
+    pub observation: String,
+    /// Action space.
+    pub action: String,
+    /// Reference state initialisation.
+    pub rsi: bool,
+    /// Early termination on falls.
+    pub early_termination: bool,
+    /// Thesis quirk: env clock restarts at 0 under RSI.
+    pub thesis_rsi_clock: bool,
+    /// Observation clipping after normalisation (0 = off).
+    pub obs_clip: f64,
+}
+
+/// `[reward]`: weights and factors.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct RewardSection {
+    pub imitation_weight: f64,
+    pub task_weight: f64,
+    pub root_weight: f64,
+    pub end_effector_weight: f64,
+    pub joint_pos_weight: f64,
+    pub joint_vel_weight: f64,
+    pub root_factor: f64,
+    pub end_effector_factor: f64,
+    pub joint_pos_factor: f64,
+    pub joint_vel_factor: f64,
+    pub ball_velocity_factor: f64,
+    pub ball_window_s: f64,
+}
+
+/// `[ppo]`: Brax PPO hyperparameters.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct PpoSection {
+    pub num_timesteps: u64,
+    pub num_envs: u32,
+    pub unroll_length: u32,
+    pub batch_size: u32,
+    pub num_minibatches: u32,
+    pub num_updates_per_batch: u32,
+    pub learning_rate: f64,
+    pub discounting: f64,
+    pub gae_lambda: f64,
+    pub clipping_epsilon: f64,
+    pub entropy_cost: f64,
+    pub vf_loss_coefficient: f64,
+    pub max_grad_norm: f64,
+    pub action_std: f64,
+    pub policy_hidden: Vec<u32>,
+    pub value_hidden: Vec<u32>,
+    pub activation: String,
+    pub normalize_observations: bool,
+    pub reward_scaling: f64,
+}
+
+/// `[train]`: run control.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainSection {
+    /// Random seed.
+    pub seed: u64,
+    /// Evaluation/progress points over the run.
+    pub num_evals: u32,
+    /// Parallel episodes per evaluation.
+    pub num_eval_envs: u32,
+    /// Checkpoint every N evaluations.
+    pub checkpoint_every: u32,
+}
+
+/// The whole resolved configuration.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Demonstration goal.
+    pub kick: KickSection,
+    /// Simulation.
+    pub sim: SimSection,
+    /// Environment.
+    pub env: EnvSection,
+    /// Reward.
+    pub reward: RewardSection,
+    /// PPO.
+    pub ppo: PpoSection,
+    /// Training run.
+    pub train: TrainSection,
+}
+
+/// Observation states this build implements.
+pub const OBSERVATIONS: &[&str] = &["PhaseState", "OrientationState", "GyroState"];
+/// Action spaces this build implements.
+pub const ACTIONS: &[&str] = &["joint"];
+/// Activations the network factory knows.
+pub const ACTIVATIONS: &[&str] = &["relu", "tanh", "swish", "elu"];
+/// Start poses.
+pub const WALKREADY: &[&str] = &["stance", "thesis"];
+
+/// Where each leaf key's value came from (for error messages).
+type Provenance = BTreeMap<String, String>;
+
+/// Builds a [`Config`] layer by layer.
+#[derive(Debug, Clone)]
+pub struct ConfigBuilder {
+    table: toml::Table,
+    provenance: Provenance,
+}
+
+fn type_name(v: &toml::Value) -> &'static str {
+    match v {
+        toml::Value::String(_) => "a string",
+        toml::Value::Integer(_) => "an integer",
+        toml::Value::Float(_) => "a number",
+        toml::Value::Boolean(_) => "a boolean",
+        toml::Value::Datetime(_) => "a date",
+        toml::Value::Array(_) => "an array",
+        toml::Value::Table(_) => "a table",
+    }
+}
+
+fn compatible(default: &toml::Value, new: &toml::Value) -> bool {
+    use toml::Value::*;
+    matches!(
+        (default, new),
+        (String(_), String(_))
+            | (Integer(_), Integer(_))
+            | (Float(_), Float(_))
+            | (Float(_), Integer(_))
+            | (Boolean(_), Boolean(_))
+            | (Array(_), Array(_))
+    )
+}
+
+/// Parse a `--set` value: TOML syntax (numbers, booleans, arrays, quoted strings), or a bare string.
+fn parse_value(text: &str) -> toml::Value {
+    match toml::from_str::<toml::Table>(&format!("v = {text}")) {
+        Ok(mut t) => t.remove("v").unwrap(),
+        Err(_) => toml::Value::String(text.to_string()),
+    }
+}
+
+impl ConfigBuilder {
+    /// Start from the built-in defaults.
+    pub fn new() -> Self {
+        let table: toml::Table = toml::from_str(DEFAULT_TOML).expect("built-in defaults parse");
+        let mut provenance = Provenance::new();
+        for (section, v) in &table {
+            if let toml::Value::Table(t) = v {
+                for k in t.keys() {
+                    provenance.insert(format!("{section}.{k}"), "configs/default.toml".into());
+                }
+            }
+        }
+        ConfigBuilder { table, provenance }
+    }
+
+    /// Overlay a TOML document (a --config file or a preset); `name` is used in errors.
+    pub fn layer_str(&mut self, text: &str, name: &str) -> Result<&mut Self, ConfigError> {
+        let doc: toml::Table = toml::from_str(text).map_err(|e| {
+            let line = e
+                .span()
+                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            err(
+                name,
+                format!(
+                    "{}{}",
+                    e.message(),
+                    line.map(|l| format!(" (line {l})")).unwrap_or_default()
+                ),
+            )
+        })?;
+        for (section, v) in doc {
+            let toml::Value::Table(entries) = v else {
+                return Err(err(
+                    name,
+                    format!(
+                        "`{section}` must be a [section]; sections are {}",
+                        self.sections()
+                    ),
+                ));
+            };
+            for (k, v) in entries {
+                self.set(&format!("{section}.{k}"), v, name)?;
+            }
+        }
+        Ok(self)
+    }
+
+    /// Overlay a file.
+    pub fn layer_file(&mut self, path: &Path) -> Result<&mut Self, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| err(path.display().to_string(), format!("cannot read: {e}")))?;
+        self.layer_str(&text, &path.display().to_string())
+    }
+
+    /// Apply one `--set section.key=value`.
+    pub fn set_arg(&mut self, arg: &str) -> Result<&mut Self, ConfigError> {
+        let name = format!("--set {arg}");
+        let (key, value) = arg
+            .split_once('=')
+            .ok_or_else(|| err(&name, "expected section.key=value"))?;
+        self.set(key.trim(), parse_value(value.trim()), &name)?;
+        Ok(self)
+    }
+
+    fn sections(&self) -> String {
+        self.table
+            .keys()
+            .map(|k| format!("[{k}]"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    fn set(&mut self, key: &str, value: toml::Value, source: &str) -> Result<(), ConfigError> {
+        let (section, field) = key
+            .split_once('.')
+            .ok_or_else(|| err(source, format!("key `{key}` must be section.key")))?;
+        let sections = self.sections();
+        let Some(toml::Value::Table(t)) = self.table.get_mut(section) else {
+            return Err(err(
+                source,
+                format!("unknown section `{section}`; sections are {sections}"),
+            ));
+        };
+        let Some(old) = t.get(field) else {
+            let known = t.keys().cloned().collect::<Vec<_>>().join(", ");
+            return Err(err(
+                source,
+                format!("unknown key `{key}`; keys of [{section}] are {known}"),
+            ));
+        };
+        if !compatible(old, &value) {
+            return Err(err(
+                source,
+                format!(
+                    "`{key}` = {value} is {}, expected {}",
+                    type_name(&value),
+                    type_name(old)
+                ),
+            ));
+        }
+        // Integers given for float keys become floats.
+        let value = match (old, value) {
+            (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
+            (_, v) => v,
+        };
+        t.insert(field.to_string(), value);
+        self.provenance.insert(key.to_string(), source.to_string());
+        Ok(())
+    }
+
+    /// Type and range checks; the result is ready to use.
+    pub fn build(&self) -> Result<Resolved, ConfigError> {
+        let value = toml::Value::Table(self.table.clone());
+        let config: Config = serde_path_to_error::deserialize(value).map_err(|e| {
+            let key = e.path().to_string();
+            let src = self
+                .provenance
+                .get(&key)
+                .cloned()
+                .unwrap_or_else(|| "config".into());
+            err(src, format!("`{key}`: {}", e.inner()))
+        })?;
+        if let Err((key, message)) = validate(&config) {
+            let src = self
+                .provenance
+                .get(key)
+                .cloned()
+                .unwrap_or_else(|| "config".into());
+            return Err(err(src, format!("`{key}` {message}")));
+        }
+        Ok(Resolved { config })
+    }
+}
+
+impl Default for ConfigBuilder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// A validated configuration.
+#[derive(Debug, Clone)]
+pub struct Resolved {
+    /// The values.
+    pub config: Config,
+}
+
+impl Resolved {
+    /// Canonical JSON (what Python receives and what the digest covers).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(&self.config).expect("config serialises")
+    }
+
+    /// The resolved config as commented TOML, for the run directory.
+    pub fn to_toml(&self) -> String {
+        let mut out = String::from(
+            "# Resolved configuration of this run (defaults <- --config <- --preset <- --set).\n",
+        );
+        out += &toml::to_string_pretty(&self.config).expect("config serialises");
+        out
+    }
+
+    /// sha256 of the canonical JSON.
+    pub fn digest(&self) -> String {
+        format!("{:x}", Sha256::digest(self.to_json().as_bytes()))
+    }
+}
+
+type Check = std::result::Result<(), (&'static str, String)>;
+
+fn range(key: &'static str, v: f64, lo: f64, hi: f64) -> Check {
+    if !v.is_finite() || v < lo || v > hi {
+        return Err((
+            key,
+            format!("= {v} is outside the allowed range [{lo}, {hi}]"),
+        ));
+    }
+    Ok(())
+}
+
+fn one_of(key: &'static str, v: &str, allowed: &[&str]) -> Check {
+    if !allowed.contains(&v) {
+        return Err((key, format!("= {v:?} is not one of {}", allowed.join(", "))));
+    }
+    Ok(())
+}
+
+/// Range and consistency checks of every key.
+pub fn validate(c: &Config) -> Check {
+    let k = &c.kick;
+    range("kick.ball", k.ball[0], -1.0, 1.0)?;
+    range("kick.ball", k.ball[1], -1.0, 1.0)?;
+    one_of("kick.walkready", &k.walkready, WALKREADY)?;
+    range(
+        "kick.direction",
+        k.direction,
+        -std::f64::consts::PI,
+        std::f64::consts::PI,
+    )?;
+    range("kick.speed", k.speed, 0.01, 10.0)?;
+    let s = &c.sim;
+    range("sim.physics_hz", s.physics_hz as f64, 30.0, 2000.0)?;
+    range("sim.control_hz", s.control_hz as f64, 1.0, 500.0)?;
+    if s.physics_hz % s.control_hz != 0 {
+        return Err((
+            "sim.physics_hz",
+            format!(
+                "= {} must be a multiple of sim.control_hz = {}",
+                s.physics_hz, s.control_hz
+            ),
+        ));
+    }
+    range("sim.horizon_s", s.horizon_s, 0.1, 60.0)?;
+    range(
+        "sim.solver_iterations",
+        s.solver_iterations as f64,
+        1.0,
+        100.0,
+    )?;
+    range("sim.ls_iterations", s.ls_iterations as f64, 1.0, 100.0)?;
+    let e = &c.env;
+    one_of("env.observation", &e.observation, OBSERVATIONS)?;
+    one_of("env.action", &e.action, ACTIONS)?;
+    range("env.obs_clip", e.obs_clip, 0.0, 1e6)?;
+    let r = &c.reward;
+    for (key, v) in [
+        ("reward.imitation_weight", r.imitation_weight),
+        ("reward.task_weight", r.task_weight),
+        ("reward.root_weight", r.root_weight),
+        ("reward.end_effector_weight", r.end_effector_weight),
+        ("reward.joint_pos_weight", r.joint_pos_weight),
+        ("reward.joint_vel_weight", r.joint_vel_weight),
+    ] {
+        range(key, v, 0.0, 10.0)?;
+    }
+    for (key, v) in [
+        ("reward.root_factor", r.root_factor),
+        ("reward.end_effector_factor", r.end_effector_factor),
+        ("reward.joint_pos_factor", r.joint_pos_factor),
+        ("reward.joint_vel_factor", r.joint_vel_factor),
+        ("reward.ball_velocity_factor", r.ball_velocity_factor),
+    ] {
+        range(key, v, 0.0, 1e4)?;
+    }
+    range("reward.ball_window_s", r.ball_window_s, 0.0, 10.0)?;
+    let p = &c.ppo;
+    range("ppo.num_timesteps", p.num_timesteps as f64, 1.0, 1e12)?;
+    range("ppo.num_envs", p.num_envs as f64, 1.0, 1e6)?;
+    range("ppo.unroll_length", p.unroll_length as f64, 1.0, 1e4)?;
+    range("ppo.batch_size", p.batch_size as f64, 1.0, 1e6)?;
+    range("ppo.num_minibatches", p.num_minibatches as f64, 1.0, 1e5)?;
+    range(
+        "ppo.num_updates_per_batch",
+        p.num_updates_per_batch as f64,
+        1.0,
+        1e3,
+    )?;
+    if (p.batch_size as u64 * p.num_minibatches as u64) % p.num_envs as u64 != 0 {
+        return Err((
+            "ppo.num_envs",
+            format!(
+                "= {} must divide ppo.batch_size * ppo.num_minibatches = {}",
+                p.num_envs,
+                p.batch_size * p.num_minibatches
+            ),
+        ));
+    }
+    range("ppo.learning_rate", p.learning_rate, 1e-8, 1.0)?;
+    range("ppo.discounting", p.discounting, 0.0, 1.0)?;
+    range("ppo.gae_lambda", p.gae_lambda, 0.0, 1.0)?;
+    range("ppo.clipping_epsilon", p.clipping_epsilon, 1e-4, 1.0)?;
+    range("ppo.entropy_cost", p.entropy_cost, 0.0, 1.0)?;
+    range("ppo.vf_loss_coefficient", p.vf_loss_coefficient, 0.0, 100.0)?;
+    range("ppo.max_grad_norm", p.max_grad_norm, 0.0, 1e6)?;
+    range("ppo.action_std", p.action_std, 1e-4, 10.0)?;
+    range("ppo.reward_scaling", p.reward_scaling, 1e-6, 1e6)?;
+    one_of("ppo.activation", &p.activation, ACTIVATIONS)?;
+    for (key, layers) in [
+        ("ppo.policy_hidden", &p.policy_hidden),
+        ("ppo.value_hidden", &p.value_hidden),
+    ] {
+        if layers.is_empty() || layers.len() > 8 || layers.iter().any(|&n| n == 0 || n > 8192) {
+            return Err((
+                key,
+                format!("= {layers:?} must list 1 to 8 layer sizes in [1, 8192]"),
+            ));
+        }
+    }
+    let t = &c.train;
+    range("train.num_evals", t.num_evals as f64, 1.0, 10_000.0)?;
+    range("train.num_eval_envs", t.num_eval_envs as f64, 1.0, 1e6)?;
+    range(
+        "train.checkpoint_every",
+        t.checkpoint_every as f64,
+        1.0,
+        10_000.0,
+    )?;
+    Ok(())
+}
+
+/// Resolve a project-relative path: as given if it exists, else under the project root.
+pub fn project_path(p: &str) -> PathBuf {
+    let path = PathBuf::from(p);
+    if path.is_absolute() || path.exists() {
+        return path;
+    }
+    crate::project_root().join(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        let r = ConfigBuilder::new().build().unwrap();
+        assert_eq!(r.config.sim.physics_hz, 240);
+        assert_eq!(r.config.env.observation, "PhaseState");
+    }
+
+    #[test]
+    fn set_overrides_and_checks() {
+        let mut b = ConfigBuilder::new();
+        b.set_arg("ppo.num_envs=4")
+            .unwrap()
+            .set_arg("env.observation=GyroState")
+            .unwrap();
+        b.set_arg("reward.root_factor=3").unwrap();
+        let r = b.build().unwrap();
+        assert_eq!(r.config.ppo.num_envs, 4);
+        assert_eq!(r.config.env.observation, "GyroState");
+        assert_eq!(r.config.reward.root_factor, 3.0);
+        let e = ConfigBuilder::new().set_arg("ppo.nope=1").unwrap_err();
+        assert!(e.to_string().contains("unknown key `ppo.nope`"), "{e}");
+        let e = ConfigBuilder::new()
+            .set_arg("ppo.num_envs=many")
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("is a string, expected an integer"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn range_errors_name_source_and_key() {
+        let mut b = ConfigBuilder::new();
+        b.layer_str("[ppo]\nlearning_rate = 5.0\n", "my.toml")
+            .unwrap();
+        let e = b.build().unwrap_err();
+        assert_eq!(e.source_name, "my.toml");
+        assert!(
+            e.message
+                .contains("`ppo.learning_rate` = 5 is outside the allowed range"),
+            "{e}"
+        );
+    }
+}

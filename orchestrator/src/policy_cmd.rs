@@ -1,0 +1,83 @@
+//! `orchestrator policy info|act`: inspect a policy file and run the Rust inference on it.
+
+use anyhow::{Context, Result};
+use kick_policy::{Actor, Policy};
+use std::path::PathBuf;
+
+/// Policy subcommands.
+#[derive(clap::Subcommand, Debug)]
+pub enum Cmd {
+    /// Print what a policy.safetensors holds: observation layout, network, action mapping, provenance.
+    Info {
+        /// The policy file.
+        file: PathBuf,
+    },
+    /// Run the Rust inference on one observation and print the action and the joint targets.
+    Act {
+        /// The policy file.
+        file: PathBuf,
+        /// The raw (unnormalised) observation as a JSON array, e.g. '[0.5]' for PhaseState.
+        #[arg(long)]
+        obs: String,
+    },
+}
+
+/// Run a policy subcommand.
+pub fn run(cmd: &Cmd) -> Result<()> {
+    match cmd {
+        Cmd::Info { file } => {
+            let p = Policy::load(file)?;
+            p.check_joint_order(&kick_engine::joints::LEG_JOINTS)?;
+            let m = p.metadata();
+            println!("file           {}", file.display());
+            println!(
+                "observation    {} ({} values)",
+                m.observation.name,
+                p.obs_size()
+            );
+            for c in &m.observation.components {
+                println!("  - {:<14} {}", c.name, c.size);
+            }
+            println!(
+                "network        {:?} {} (obs clip {})",
+                p.layer_sizes(),
+                format!("{:?}", p.activation()).to_lowercase(),
+                p.obs_clip()
+            );
+            println!(
+                "action         {} ({} values) -> joint targets",
+                m.action.kind,
+                p.action_size()
+            );
+            for (i, j) in m.action.joint_order.iter().enumerate() {
+                println!(
+                    "  - {:<12} [{:+.4}, {:+.4}] rad",
+                    j, m.action.low[i], m.action.high[i]
+                );
+            }
+            println!(
+                "rates          physics {} Hz, control {} Hz",
+                m.rates.physics_hz, m.rates.control_hz
+            );
+            println!("config digest  {}", m.config_digest);
+            println!("created by     {}", m.created_by);
+            Ok(())
+        }
+        Cmd::Act { file, obs } => {
+            let obs: Vec<f32> =
+                serde_json::from_str(obs).context("--obs must be a JSON array of numbers")?;
+            let p = Policy::load(file)?;
+            p.check_joint_order(&kick_engine::joints::LEG_JOINTS)?;
+            let mut actor = Actor::new(p);
+            let mut action = vec![0.0f32; actor.policy().action_size()];
+            actor.act(&obs, &mut action)?;
+            let targets = actor.joint_targets(&action)?;
+            let out = serde_json::json!({
+                "action": action,
+                "joint_targets": actor.policy().joint_order().iter().zip(targets).map(|(n, t)| (n.clone(), serde_json::json!(t))).collect::<serde_json::Map<String, serde_json::Value>>(),
+            });
+            println!("{}", serde_json::to_string_pretty(&out)?);
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,282 @@
+//! The Python side: find or create the environment with jax_env's pinned dependencies, start the
+//! embedded interpreter on it, and call into `jax_env`.
+//!
+//! Where the packages come from, in order:
+//! 1. `DEEPKICK_NO_VENV=1`: the interpreter's own `sys.path` (plus `PYTHONPATH`), e.g. on the GPU machine;
+//! 2. `$VIRTUAL_ENV`, if set;
+//! 3. `<project>/.venv`, created on first use (`python3 -m venv` + `pip install -r jax_env/requirements.txt`).
+//!
+//! A venv counts as ready only when its marker file records the digest of the requirements it was
+//! built from; a half-created venv (interrupted install) is rebuilt.
+
+use anyhow::{bail, Context, Result};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+const MARKER: &str = ".deepkick-ready";
+/// Python minor version the binary embeds.
+pub const EMBEDDED_VERSION: &str = env!("DEEPKICK_BUILD_PYTHON_VERSION");
+
+/// The environment the embedded interpreter uses.
+#[derive(Debug, Clone)]
+pub struct PythonEnv {
+    /// The venv, when one is used.
+    pub venv: Option<PathBuf>,
+    /// Its site-packages folder.
+    pub site_packages: Option<PathBuf>,
+}
+
+fn requirements(root: &Path) -> PathBuf {
+    root.join("jax_env").join("requirements.txt")
+}
+
+fn requirements_digest(root: &Path) -> Result<String> {
+    let p = requirements(root);
+    let text = std::fs::read(&p).with_context(|| format!("cannot read {}", p.display()))?;
+    Ok(format!("{:x}", Sha256::digest(&text)))
+}
+
+fn site_packages(venv: &Path) -> Result<PathBuf> {
+    let lib = venv.join("lib");
+    let want = format!("python{EMBEDDED_VERSION}");
+    let dir = lib.join(&want).join("site-packages");
+    if dir.is_dir() {
+        return Ok(dir);
+    }
+    let found: Vec<String> = std::fs::read_dir(&lib)
+        .map(|r| {
+            r.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    bail!(
+        "the Python environment {} is for {:?}, but this binary embeds Python {EMBEDDED_VERSION}; \
+         remove it (or unset VIRTUAL_ENV) and run again to recreate it",
+        venv.display(),
+        found
+    )
+}
+
+/// The interpreter used to create a venv: the one the binary was built against, else `python3`.
+fn base_python() -> Result<PathBuf> {
+    let built = env!("DEEPKICK_BUILD_PYTHON");
+    if !built.is_empty() && Path::new(built).exists() {
+        return Ok(PathBuf::from(built));
+    }
+    let ok = Command::new("python3")
+        .arg("--version")
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if !ok {
+        bail!(
+            "python3 was not found: DeepKick-RS needs CPython {EMBEDDED_VERSION} with venv and pip \
+             (Debian/Ubuntu: apt install python3 python3-venv python3-pip)"
+        );
+    }
+    Ok(PathBuf::from("python3"))
+}
+
+fn run(cmd: &mut Command, what: &str) -> Result<()> {
+    let out = cmd
+        .output()
+        .with_context(|| format!("{what}: cannot start {:?}", cmd.get_program()))?;
+    if !out.status.success() {
+        let tail: String = String::from_utf8_lossy(&out.stderr)
+            .lines()
+            .rev()
+            .take(15)
+            .collect::<Vec<_>>()
+            .into_iter()
+            .rev()
+            .collect::<Vec<_>>()
+            .join("\n");
+        bail!("{what} failed ({}):\n{tail}", out.status);
+    }
+    Ok(())
+}
+
+/// Find the Python environment, creating `<root>/.venv` if there is none.
+pub fn ensure_env(root: &Path) -> Result<PythonEnv> {
+    if std::env::var("DEEPKICK_NO_VENV").is_ok_and(|v| v == "1") {
+        return Ok(PythonEnv {
+            venv: None,
+            site_packages: None,
+        });
+    }
+    let digest = requirements_digest(root)?;
+    let (venv, user_venv) = match std::env::var_os("VIRTUAL_ENV") {
+        Some(v) if !v.is_empty() => (PathBuf::from(v), true),
+        _ => (root.join(".venv"), false),
+    };
+    let marker = venv.join(MARKER);
+    if std::fs::read_to_string(&marker).is_ok_and(|m| m.trim() == digest) {
+        let sp = site_packages(&venv)?;
+        return Ok(PythonEnv {
+            venv: Some(venv),
+            site_packages: Some(sp),
+        });
+    }
+    let py = venv.join("bin").join("python");
+    let spinner = indicatif::ProgressBar::new_spinner();
+    spinner.enable_steady_tick(std::time::Duration::from_millis(200));
+    if !py.exists() || !user_venv {
+        if venv.exists() && !user_venv {
+            // A venv without the marker was interrupted mid-install: start over.
+            spinner.set_message(format!(
+                "removing incomplete Python environment {}",
+                venv.display()
+            ));
+            std::fs::remove_dir_all(&venv)
+                .with_context(|| format!("cannot remove {}", venv.display()))?;
+        }
+        if !py.exists() {
+            spinner.set_message(format!(
+                "creating the Python environment {} (first run only)",
+                venv.display()
+            ));
+            run(
+                Command::new(base_python()?).args(["-m", "venv"]).arg(&venv),
+                "python3 -m venv",
+            )?;
+        }
+    }
+    spinner.set_message(format!(
+        "installing jax, mujoco-mjx, brax ... into {} (first run only; about 1 minute, 1 GB)",
+        venv.display()
+    ));
+    let req = requirements(root);
+    run(
+        Command::new(&py)
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "-q",
+                "--disable-pip-version-check",
+                "-r",
+            ])
+            .arg(&req),
+        "pip install -r jax_env/requirements.txt",
+    )?;
+    let sp = site_packages(&venv)?;
+    kick_engine::atomic::write_atomic(&marker, digest.as_bytes())?;
+    spinner.finish_with_message(format!("Python environment ready: {}", venv.display()));
+    Ok(PythonEnv {
+        venv: Some(venv),
+        site_packages: Some(sp),
+    })
+}
+
+static STARTED: OnceLock<std::result::Result<(), String>> = OnceLock::new();
+
+/// Set process environment for JAX before the interpreter starts (cache, log level).
+fn set_jax_env(root: &Path) {
+    let set_default = |k: &str, v: &str| {
+        if std::env::var_os(k).is_none() {
+            // SAFETY: called once, before the interpreter and any other thread start.
+            unsafe { std::env::set_var(k, v) };
+        }
+    };
+    set_default("TF_CPP_MIN_LOG_LEVEL", "3");
+    set_default(
+        "JAX_COMPILATION_CACHE_DIR",
+        &root.join(".jax_cache").to_string_lossy(),
+    );
+    set_default("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0");
+    set_default("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "-1");
+}
+
+/// Start the embedded interpreter on `env` with `root` importable. Idempotent.
+pub fn start(env: &PythonEnv, root: &Path) -> Result<()> {
+    let r = STARTED.get_or_init(|| {
+        set_jax_env(root);
+        Python::attach(|py| -> PyResult<()> {
+            let sys = py.import("sys")?;
+            let path = sys.getattr("path")?.cast_into::<PyList>()?;
+            if let Some(sp) = &env.site_packages {
+                // Only the venv's packages: the base interpreter's site-packages may hold other
+                // versions (e.g. mujoco 4), which must not shadow the pinned ones.
+                let keep: Vec<String> = path
+                    .iter()
+                    .filter_map(|p| p.extract::<String>().ok())
+                    .filter(|p| !p.ends_with("site-packages") && !p.ends_with("dist-packages"))
+                    .collect();
+                path.call_method1("clear", ())?;
+                for p in keep {
+                    path.append(p)?;
+                }
+                py.import("site")?
+                    .call_method1("addsitedir", (sp.to_string_lossy().to_string(),))?;
+            }
+            path.insert(0, root.to_string_lossy().to_string())?;
+            Ok(())
+        })
+        .map_err(|e| format_py_err(&e))
+    });
+    r.clone()
+        .map_err(|e| anyhow::anyhow!("starting the embedded Python failed: {e}"))
+}
+
+/// A Python exception as text, with the traceback.
+pub fn format_py_err(e: &PyErr) -> String {
+    Python::attach(|py| {
+        let tb = py
+            .import("traceback")
+            .and_then(|m| m.call_method1("format_exception", (e.clone_ref(py),)))
+            .and_then(|l| l.extract::<Vec<String>>());
+        match tb {
+            Ok(lines) => lines.concat().trim_end().to_string(),
+            Err(_) => e.to_string(),
+        }
+    })
+}
+
+/// Short form of a Python exception: its type and message only (for expected failures).
+pub fn short_py_err(py: Python<'_>, e: &PyErr) -> String {
+    let name = e
+        .get_type(py)
+        .name()
+        .map(|n| n.to_string())
+        .unwrap_or_else(|_| "Error".into());
+    format!("{name}: {}", e.value(py))
+}
+
+/// numpy arrays and metadata of a reference, as `jax_env.reference.reference_from_arrays` takes them.
+pub fn reference_to_py<'py>(
+    py: Python<'py>,
+    traj: &kick_engine::reference::ReferenceTrajectory,
+) -> PyResult<Bound<'py, PyAny>> {
+    use numpy::{PyArray1, PyArrayMethods};
+    let arrays = PyDict::new(py);
+    for (name, shape, values) in traj.arrays() {
+        let a = PyArray1::from_vec(py, values).reshape(shape)?;
+        arrays.set_item(name, a)?;
+    }
+    arrays.set_item("phase", PyArray1::from_vec(py, traj.phase_indices()))?;
+    let meta = py
+        .import("json")?
+        .call_method1("loads", (traj.meta_json(),))?;
+    py.import("jax_env.reference")?
+        .call_method1("reference_from_arrays", (arrays, meta))
+}
+
+/// A JSON string as a Python object.
+pub fn json_to_py<'py>(py: Python<'py>, json: &str) -> PyResult<Bound<'py, PyAny>> {
+    py.import("json")?.call_method1("loads", (json,))
+}
+
+/// A Python object as JSON text.
+pub fn py_to_json(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<String> {
+    let kw = PyDict::new(py);
+    kw.set_item("default", py.eval(c"str", None, None)?)?;
+    py.import("json")?
+        .getattr("dumps")?
+        .call((obj,), Some(&kw))?
+        .extract()
+}

@@ -1,0 +1,296 @@
+//! `orchestrator train --backend mjx`: resolve the config, build the reference, prepare the run
+//! directory, and drive `jax_env` (Brax PPO on MJX) through pyo3 with a progress bar; Ctrl-C saves a
+//! checkpoint and exits cleanly.
+
+use crate::config::{project_path, ConfigBuilder, Resolved};
+use crate::python::{self, format_py_err, json_to_py, py_to_json, reference_to_py, short_py_err};
+use crate::run_dir::{self, Mode};
+use anyhow::{bail, Context, Result};
+use kick_engine::atomic::write_atomic;
+use kick_engine::engine::KickGoal;
+use pyo3::prelude::*;
+use pyo3::types::{PyCFunction, PyDict, PyTuple};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// Arguments of `orchestrator train`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Physics backend; only MuJoCo XLA (MJX) is implemented.
+    #[arg(long, default_value = "mjx", value_parser = ["mjx"])]
+    pub backend: String,
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Run directory (default: runs/<preset>-<unix time>).
+    #[arg(long)]
+    pub run_dir: Option<PathBuf>,
+    /// Continue the run in --run-dir from its newest valid checkpoint, to the same total steps.
+    #[arg(long, requires = "run_dir")]
+    pub resume: bool,
+    /// Overwrite an existing run directory (or, with --resume, accept a changed config).
+    #[arg(long)]
+    pub force: bool,
+    /// Random seed (overrides train.seed).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Episodes of the final evaluation (policy and demonstration).
+    #[arg(long, default_value_t = 16)]
+    pub eval_episodes: u32,
+}
+
+/// Config selection shared by the commands that run the env.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ConfigArgs {
+    /// Config file (TOML) layered over the built-in defaults (configs/default.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Preset layered over the config: quick (a few CPU minutes), thesis (thesis hyperparameters),
+    /// gpu (thousands of envs for one GPU). Files in configs/presets/.
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Override one key, e.g. --set ppo.num_envs=64 --set env.observation=GyroState (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+impl ConfigArgs {
+    /// Layer defaults <- --config <- --preset <- --set and validate.
+    pub fn resolve(&self, seed: Option<u64>) -> Result<Resolved> {
+        let mut b = ConfigBuilder::new();
+        if let Some(c) = &self.config {
+            b.layer_file(c)?;
+        }
+        if let Some(p) = &self.preset {
+            let path = crate::project_root()
+                .join("configs/presets")
+                .join(format!("{p}.toml"));
+            if !path.exists() {
+                let known: Vec<String> =
+                    std::fs::read_dir(crate::project_root().join("configs/presets"))
+                        .map(|d| {
+                            d.filter_map(|e| e.ok())
+                                .filter_map(|e| {
+                                    e.path()
+                                        .file_stem()
+                                        .map(|s| s.to_string_lossy().into_owned())
+                                })
+                                .collect()
+                        })
+                        .unwrap_or_default();
+                bail!("unknown preset {p:?}; presets are {}", known.join(", "));
+            }
+            b.layer_file(&path)?;
+        }
+        for s in &self.set {
+            b.set_arg(s)?;
+        }
+        if let Some(seed) = seed {
+            b.set_arg(&format!("train.seed={seed}"))?;
+        }
+        Ok(b.build()?)
+    }
+}
+
+/// Build the reference trajectory a config asks for.
+pub fn reference_for(cfg: &Resolved) -> Result<kick_engine::reference::ReferenceTrajectory> {
+    let k = &cfg.config.kick;
+    let goal = KickGoal {
+        ball: k.ball,
+        direction: k.direction,
+        speed: k.speed,
+    };
+    let params = project_path(&k.params);
+    crate::reference_cmd::build(
+        &params.to_string_lossy(),
+        &goal,
+        cfg.config.sim.control_hz as f64,
+        &k.walkready,
+    )
+}
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+fn install_ctrlc() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = ctrlc::set_handler(|| {
+            if INTERRUPTED.swap(true, Ordering::SeqCst) {
+                eprintln!("\nsecond interrupt: exiting without a checkpoint");
+                std::process::exit(130);
+            }
+            eprintln!(
+                "\ninterrupt: saving a checkpoint at the next update (Ctrl-C again to quit now)"
+            );
+        });
+    });
+}
+
+fn progress_bar(total: u64) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30.cyan/blue} {human_pos}/{human_len} steps  {msg}  ETA {eta}",
+        )
+        .unwrap()
+        .progress_chars("=> "),
+    );
+    bar.enable_steady_tick(std::time::Duration::from_millis(250));
+    bar
+}
+
+fn get_f64(d: &Bound<'_, PyDict>, k: &str) -> Option<f64> {
+    d.get_item(k)
+        .ok()
+        .flatten()
+        .and_then(|v| v.extract::<f64>().ok())
+}
+
+/// Run the command.
+pub fn run(args: &Args) -> Result<()> {
+    let cfg = args.config.resolve(args.seed)?;
+    let traj = reference_for(&cfg)?;
+    let preset = args
+        .config
+        .preset
+        .clone()
+        .unwrap_or_else(|| "default".into());
+    let dir = args.run_dir.clone().unwrap_or_else(|| {
+        let secs = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0);
+        PathBuf::from("runs").join(format!("{preset}-{secs}"))
+    });
+    let mode = if args.resume {
+        Mode::Resume
+    } else if args.force {
+        Mode::Force
+    } else {
+        Mode::Fresh
+    };
+    // The Python environment is checked before the run directory exists.
+    let root = crate::project_root();
+    let env = python::ensure_env(&root)?;
+    python::start(&env, &root)?;
+    let resumed = run_dir::prepare(&dir, mode, &cfg.digest(), args.force)?;
+    let _lock = run_dir::lock(&dir)?;
+    let result = train_in(&dir, &cfg, &traj, resumed, args.eval_episodes);
+    if let Err(e) = &result {
+        if !resumed && !run_dir::has_checkpoint(&dir) {
+            // Nothing worth keeping: leave no half-made run behind.
+            drop(_lock);
+            let _ = std::fs::remove_dir_all(&dir);
+        } else {
+            let status = serde_json::json!({"status": "failed", "error": format!("{e:#}")});
+            let _ = write_atomic(&dir.join("status.json"), status.to_string().as_bytes());
+            eprintln!(
+                "the run directory {} keeps its last good checkpoint; continue with --resume",
+                dir.display()
+            );
+        }
+    }
+    result
+}
+
+fn train_in(
+    dir: &Path,
+    cfg: &Resolved,
+    traj: &kick_engine::reference::ReferenceTrajectory,
+    resumed: bool,
+    eval_episodes: u32,
+) -> Result<()> {
+    if !resumed {
+        write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+        write_atomic(&dir.join("config.json"), cfg.to_json().as_bytes())?;
+        write_atomic(&dir.join("config.digest"), cfg.digest().as_bytes())?;
+        crate::reference_cmd::write_all(traj, &dir.join("reference"))?;
+    }
+    install_ctrlc();
+    let total = cfg.config.ppo.num_timesteps;
+    let bar = progress_bar(total);
+    bar.set_message("starting (XLA compile can take minutes on CPU)");
+    let summary_json = Python::attach(|py| -> Result<String> {
+        let run = || -> PyResult<String> {
+            let reference = reference_to_py(py, traj)?;
+            let config = json_to_py(py, &cfg.to_json())?;
+            let b = Arc::new(bar.clone());
+            let progress = PyCFunction::new_closure(
+                py,
+                None,
+                None,
+                move |a: &Bound<'_, PyTuple>, _k| -> PyResult<()> {
+                    let d = a.get_item(0)?.cast_into::<PyDict>()?;
+                    if let Some(step) = get_f64(&d, "step") {
+                        b.set_position(step as u64);
+                    }
+                    if let Some(t) = get_f64(&d, "total") {
+                        b.set_length(t as u64);
+                    }
+                    let phase: Option<String> = d
+                        .get_item("phase")
+                        .ok()
+                        .flatten()
+                        .and_then(|v| v.extract().ok());
+                    let mut msg = String::new();
+                    if let Some(p) = phase.filter(|p| p != "train") {
+                        msg += &format!("[{p}] ");
+                    }
+                    if let Some(r) = get_f64(&d, "episode_reward") {
+                        msg += &format!("reward {r:.2}  ");
+                    }
+                    if let Some(s) = get_f64(&d, "steps_per_sec") {
+                        msg += &format!("{s:.0} steps/s");
+                    }
+                    if !msg.is_empty() {
+                        b.set_message(msg);
+                    }
+                    Ok(())
+                },
+            )?;
+            let stop = PyCFunction::new_closure(
+                py,
+                None,
+                None,
+                |_a: &Bound<'_, PyTuple>, _k| -> PyResult<bool> {
+                    Ok(INTERRUPTED.load(Ordering::SeqCst))
+                },
+            )?;
+            let bridge = py.import("jax_env.bridge")?;
+            let kw = PyDict::new(py);
+            kw.set_item("progress", progress)?;
+            kw.set_item("stop", stop)?;
+            kw.set_item("resume", resumed)?;
+            kw.set_item("eval_episodes", eval_episodes)?;
+            let out = bridge.getattr("train_and_evaluate")?.call(
+                (reference, config, dir.to_string_lossy().to_string()),
+                Some(&kw),
+            )?;
+            py_to_json(py, &out)
+        };
+        run().map_err(|e| {
+            // Expected failures (bad input, divergence) get their message; anything else the traceback.
+            let expected = e.is_instance_of::<pyo3::exceptions::PyValueError>(py)
+                || e.get_type(py)
+                    .name()
+                    .map(|n| n.to_string() == "TrainingDiverged")
+                    .unwrap_or(false);
+            if expected {
+                anyhow::anyhow!("training stopped: {}", short_py_err(py, &e))
+            } else {
+                anyhow::anyhow!("training failed in Python:\n{}", format_py_err(&e))
+            }
+        })
+    });
+    bar.finish_and_clear();
+    let summary_json = summary_json?;
+    let summary: serde_json::Value =
+        serde_json::from_str(&summary_json).context("training summary")?;
+    write_atomic(
+        &dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    crate::report::training_plots(dir)?;
+    crate::report::print_training_summary(dir, &summary);
+    Ok(())
+}
