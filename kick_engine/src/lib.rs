@@ -14,7 +14,7 @@
 //! let params = KickParams::load("configs/kick_params/thesis.toml").unwrap();
 //! let goal = KickGoal::thesis();
 //! let traj = reference::generate(&model, &params, &goal, &reference::SamplingOptions::default()).unwrap();
-//! println!("{} samples, t_k = {:.3} s", traj.len(), traj.t_kick);
+//! println!("{} samples, t_k = {:.3} s", traj.len(), traj.t_kick());
 //! ```
 
 pub mod atomic;

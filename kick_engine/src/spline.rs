@@ -60,7 +60,7 @@ fn quintic(a: &Key, b: &Key) -> [f64; 6] {
         (20.0 * dp - (8.0 * b.vel + 12.0 * a.vel) * t - (3.0 * a.acc - b.acc) * t2) / (2.0 * t3),
         (-30.0 * dp + (14.0 * b.vel + 16.0 * a.vel) * t + (3.0 * a.acc - 2.0 * b.acc) * t2)
             / (2.0 * t4),
-        (12.0 * dp - 6.0 * (b.vel + a.vel) * t - (b.acc - a.acc) * t2) / (2.0 * t5),
+        (12.0 * dp - 6.0 * (b.vel + a.vel) * t + (b.acc - a.acc) * t2) / (2.0 * t5),
     ]
 }
 
