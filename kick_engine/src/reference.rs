@@ -22,7 +22,7 @@ pub const FORMAT: &str = "deepkick.reference";
 pub const VERSION: u32 = 1;
 /// Ball radius of the project's scene [m] (0.14 m ball).
 pub const BALL_RADIUS: f64 = 0.07;
-/// Step of the central differences for joint velocities [s].
+/// Step of the central differences of the goal poses for joint velocities [s].
 const VEL_STEP: f64 = 1e-3;
 
 /// How to sample the kick.
@@ -115,28 +115,40 @@ impl Solver {
         })
     }
 
-    /// Joint angles for the kick at time `t` (trunk sampled at `t_trunk`), and the residual.
+    /// Sole goals of both legs in base_link at kick time `t` (trunk sampled at `t_trunk`).
+    fn goals(plan: &KickPlan, t: f64, t_trunk: f64) -> [Isometry3<f64>; 2] {
+        let trunk = plan.trunk(t_trunk);
+        let support_goal = trunk.inverse();
+        let flying_goal = trunk.inverse() * plan.flying_foot(t);
+        match plan.side {
+            Side::Left => [flying_goal, support_goal],
+            Side::Right => [support_goal, flying_goal],
+        }
+    }
+
+    /// Joint angles and velocities at time `t`, and the IK residual. Velocities come from the
+    /// leg Jacobian applied to the goal's twist (central differences of the splines), which is
+    /// exact up to the spline differencing and needs no extra IK solve.
     fn solve(
         &self,
         plan: &KickPlan,
         t: f64,
-        t_trunk: f64,
+        lag: f64,
         seed: Option<&[f64; N_LEG]>,
-    ) -> Result<([f64; N_LEG], [f64; 2])> {
-        let trunk = plan.trunk(t_trunk);
-        let support_goal = trunk.inverse();
-        let flying_goal = trunk.inverse() * plan.flying_foot(t);
-        let (lgoal, rgoal) = match plan.side {
-            Side::Left => (flying_goal, support_goal),
-            Side::Right => (support_goal, flying_goal),
-        };
+    ) -> Result<([f64; N_LEG], [f64; N_LEG], [f64; 2])> {
+        let d = plan.duration();
+        let goals = Self::goals(plan, t, (t + lag).min(d));
+        let (ta, tb) = ((t - VEL_STEP).max(0.0), (t + VEL_STEP).min(d));
+        let before = Self::goals(plan, ta, (ta + lag).min(d));
+        let after = Self::goals(plan, tb, (tb + lag).min(d));
         let mut q = [0.0; N_LEG];
+        let mut qd = [0.0; N_LEG];
         let mut res = [0.0f64; 2];
-        for (ik, goal) in [(&self.left, lgoal), (&self.right, rgoal)] {
+        for (leg, ik) in [&self.left, &self.right].into_iter().enumerate() {
             let off = ik.side().offset();
             let s: Option<[f64; 6]> = seed.map(|s| std::array::from_fn(|k| s[off + k]));
             let sol = ik
-                .solve(&goal, s.as_ref())
+                .solve(&goals[leg], s.as_ref())
                 .map_err(|source| Error::Unreachable {
                     time: t,
                     phase: plan.phase_at(t).name(),
@@ -146,8 +158,19 @@ impl Solver {
             q[off..off + 6].copy_from_slice(&sol.q);
             res[0] = res[0].max(sol.position_error);
             res[1] = res[1].max(sol.rotation_error);
+            let h = tb - ta;
+            let lin = (after[leg].translation.vector - before[leg].translation.vector) / h;
+            let ang =
+                crate::geometry::rotation_error(&before[leg].rotation, &after[leg].rotation) / h;
+            let twist = nalgebra::Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z);
+            let (_, jac) = ik.chain().fk_jacobian(&sol.q);
+            let v = jac
+                .lu()
+                .solve(&twist)
+                .unwrap_or_else(nalgebra::Vector6::zeros);
+            qd[off..off + 6].copy_from_slice(v.as_slice());
         }
-        Ok((q, res))
+        Ok((q, qd, res))
     }
 }
 
@@ -205,15 +228,11 @@ pub fn generate(
     let mut worst = [0.0f64; 2];
     for k in 0..n {
         let t = (k as f64 * dt).min(duration);
-        let (q, res) = solver.solve(&plan, t, (t + lag).min(duration), seed.as_ref())?;
+        let (q, qd, res) = solver.solve(&plan, t, lag, seed.as_ref())?;
         worst = [worst[0].max(res[0]), worst[1].max(res[1])];
-        // Joint velocities: central differences of the exact IK, one-sided at the ends.
-        let (ta, tb) = ((t - VEL_STEP).max(0.0), (t + VEL_STEP).min(duration));
-        let (qa, _) = solver.solve(&plan, ta, (ta + lag).min(duration), Some(&q))?;
-        let (qb, _) = solver.solve(&plan, tb, (tb + lag).min(duration), Some(&q))?;
-        let qd = std::array::from_fn(|j| (qb[j] - qa[j]) / (tb - ta));
         let trunk = plan.trunk((t + lag).min(duration));
-        let legs = model.with_legs(&q);
+        let ql: [f64; 6] = std::array::from_fn(|k| q[k]);
+        let qr: [f64; 6] = std::array::from_fn(|k| q[6 + k]);
         let progress = if params.quirks.integer_progress {
             (t / duration * 100.0).floor() / 100.0
         } else {
@@ -224,8 +243,8 @@ pub fn generate(
         traj.phase.push(plan.phase_at(t));
         traj.joint_pos.push(q);
         traj.joint_vel.push(qd);
-        traj.left_sole.push(trunk * model.fk("l_sole", &legs)?);
-        traj.right_sole.push(trunk * model.fk("r_sole", &legs)?);
+        traj.left_sole.push(trunk * solver.left.chain().fk(&ql));
+        traj.right_sole.push(trunk * solver.right.chain().fk(&qr));
         traj.trunk.push(trunk);
         seed = Some(q);
     }
