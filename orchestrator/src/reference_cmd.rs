@@ -24,10 +24,10 @@ pub struct Args {
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub direction: f64,
     /// Flying-foot speed at the ball [m/s].
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     pub speed: f64,
     /// Sampling rate [Hz] (30 = policy rate, 240 = physics rate).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_hyphen_values = true)]
     pub rate: f64,
     /// Start pose: "stance" (walkready re-solved on the project model) or "thesis" (the thesis joint values).
     #[arg(long, default_value = "stance", value_parser = ["stance", "thesis"])]
