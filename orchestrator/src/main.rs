@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+mod bench_cmd;
 mod config;
 mod plot;
 mod policy_cmd;
@@ -45,6 +46,8 @@ enum Command {
     /// Inspect a policy.safetensors or run the Rust inference on an observation.
     #[command(subcommand)]
     Policy(policy_cmd::Cmd),
+    /// Measure physics-only and env-step throughput of the training scene (MJX).
+    Bench(bench_cmd::Args),
     /// Create (or check) the Python environment with jax_env's pinned dependencies, then exit.
     Setup,
 }
@@ -91,6 +94,7 @@ fn main() -> ExitCode {
         Command::Reference(args) => reference_cmd::run(&args),
         Command::Train(args) => train_cmd::run(&args),
         Command::Policy(cmd) => policy_cmd::run(&cmd),
+        Command::Bench(args) => bench_cmd::run(&args),
         Command::Setup => setup(),
     };
     match result {

@@ -1,0 +1,66 @@
+"""Throughput of the scene, for BENCHMARKS.md: physics alone and the full env step, same envs.
+
+Physics alone = `num_envs` copies of the MJX model, each advanced by the env's substeps per policy
+step (lax.scan of mjx.step), with the controls held; env step = KickEnv.step (physics + observation +
+reward + termination) with a constant action. Both loop `steps` policy steps inside one jit, so
+Python dispatch is not measured. Compile time is reported separately.
+"""
+
+from __future__ import annotations
+
+import time
+
+import jax
+import jax.numpy as jnp
+from mujoco import mjx
+
+
+def _timed(fn, arg):
+    t0 = time.perf_counter()
+    compiled = jax.jit(fn).lower(arg).compile()
+    compile_s = time.perf_counter() - t0
+    jax.block_until_ready(compiled(arg))  # warm-up run
+    t0 = time.perf_counter()
+    jax.block_until_ready(compiled(arg))
+    return compile_s, time.perf_counter() - t0
+
+
+def throughput(reference, config: dict, num_envs: int, steps: int, seed: int = 0) -> dict:
+    from jax_env.env import KickEnv
+
+    env = KickEnv(reference, config)
+    model = env.mjx_model
+    substeps = int(config["sim"]["physics_hz"]) // int(config["sim"]["control_hz"])
+    keys = jax.random.split(jax.random.PRNGKey(seed), num_envs)
+    states = jax.jit(jax.vmap(env.eval_reset))(keys)
+
+    def policy_step(d):
+        d, _ = jax.lax.scan(lambda d, _: (mjx.step(model, d), None), d, None, length=substeps)
+        return d
+
+    def physics(d):
+        d, _ = jax.lax.scan(lambda d, _: (jax.vmap(policy_step)(d), None), d, None, length=steps)
+        return d.qpos
+
+    action = jnp.broadcast_to(jnp.asarray(env.walkready_bias(), jnp.float32), (num_envs, env.action_size))
+
+    def env_steps(s):
+        s, _ = jax.lax.scan(lambda s, _: (jax.vmap(env.step)(s, action), None), s, None, length=steps)
+        return s.reward
+
+    pc, pt = _timed(physics, states.pipeline_state)
+    ec, et = _timed(env_steps, states)
+    n = num_envs * steps
+    return {
+        "device": str(jax.devices()[0]),
+        "num_devices": jax.device_count(),
+        "num_envs": num_envs,
+        "policy_steps": steps,
+        "substeps": substeps,
+        "physics_compile_s": pc,
+        "physics_steps_per_s": n * substeps / pt,
+        "physics_policy_steps_per_s": n / pt,
+        "env_compile_s": ec,
+        "env_steps_per_s": n / et,
+        "env_over_physics": (n / et) / (n / pt),
+    }
