@@ -43,7 +43,9 @@ pub enum PolicyError {
         value: f32,
     },
     /// An action buffer (output of `act`, or input of `joint_targets`) has the wrong length.
-    #[error("action size mismatch: the policy has {expected} action values, got a buffer of {got}")]
+    #[error(
+        "action size mismatch: the policy has {expected} action values, got a buffer of {got}"
+    )]
     ActionSizeMismatch {
         /// The policy's action size.
         expected: usize,

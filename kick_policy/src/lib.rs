@@ -48,8 +48,8 @@ pub mod policy;
 pub use activation::Activation;
 pub use error::{InvalidPolicy, PolicyError};
 pub use metadata::{
-    ActionSpec, ComponentSpec, ObservationSpec, PolicyMetadata, Rates, NUM_LEG_JOINTS, POLICY_FORMAT,
-    POLICY_VERSION,
+    ActionSpec, ComponentSpec, ObservationSpec, PolicyMetadata, Rates, NUM_LEG_JOINTS,
+    POLICY_FORMAT, POLICY_VERSION,
 };
 pub use network::{Dense, Mlp, Scratch};
 pub use observation::{state_components, Component, ObservationBuilder, SensorReadings, STATES};

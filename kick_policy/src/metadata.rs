@@ -102,7 +102,9 @@ impl PolicyMetadata {
             .ok_or_else(|| bad("the `deepkick` metadata is not a JSON object"))?;
         match obj.get("format") {
             Some(serde_json::Value::String(f)) if f == POLICY_FORMAT => {}
-            Some(serde_json::Value::String(f)) => return Err(InvalidPolicy::UnknownFormat(f.clone())),
+            Some(serde_json::Value::String(f)) => {
+                return Err(InvalidPolicy::UnknownFormat(f.clone()))
+            }
             Some(other) => return Err(bad(format!("`format` must be a string, got {other}"))),
             None => return Err(bad("missing key `format`")),
         }
@@ -131,7 +133,10 @@ impl PolicyMetadata {
         let mut sum = 0usize;
         for c in &obs.components {
             if c.size == 0 {
-                return Err(bad(format!("observation component `{}` has size 0", c.name)));
+                return Err(bad(format!(
+                    "observation component `{}` has size 0",
+                    c.name
+                )));
             }
             sum = sum.saturating_add(c.size);
         }
@@ -142,7 +147,10 @@ impl PolicyMetadata {
             )));
         }
         if !self.obs_clip.is_finite() || self.obs_clip < 0.0 {
-            return Err(bad(format!("obs_clip must be finite and >= 0, got {}", self.obs_clip)));
+            return Err(bad(format!(
+                "obs_clip must be finite and >= 0, got {}",
+                self.obs_clip
+            )));
         }
         if self.layers.len() < 2 {
             return Err(bad(format!(
@@ -168,7 +176,10 @@ impl PolicyMetadata {
         }
         self.action.validate()?;
         let r = &self.rates;
-        if !(r.physics_hz.is_finite() && r.physics_hz > 0.0 && r.control_hz.is_finite() && r.control_hz > 0.0)
+        if !(r.physics_hz.is_finite()
+            && r.physics_hz > 0.0
+            && r.control_hz.is_finite()
+            && r.control_hz > 0.0)
         {
             return Err(bad(format!(
                 "rates must be finite and > 0, got physics_hz = {}, control_hz = {}",

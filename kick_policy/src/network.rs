@@ -16,9 +16,18 @@ pub struct Dense {
 impl Dense {
     /// Builds a layer; `kernel.len()` must be `n_in * n_out` and `bias.len()` `n_out`.
     pub(crate) fn new(n_in: usize, n_out: usize, kernel: Vec<f32>, bias: Vec<f32>) -> Dense {
-        assert_eq!(kernel.len(), n_in * n_out, "kernel size checked by the loader");
+        assert_eq!(
+            kernel.len(),
+            n_in * n_out,
+            "kernel size checked by the loader"
+        );
         assert_eq!(bias.len(), n_out, "bias size checked by the loader");
-        Dense { n_in, n_out, kernel, bias }
+        Dense {
+            n_in,
+            n_out,
+            kernel,
+            bias,
+        }
     }
 
     /// Input width.
@@ -62,7 +71,12 @@ impl Dense {
         let row = |i: u32| &self.kernel[i as usize * n..][..n];
         let mut groups = nonzero[..k].chunks_exact(4);
         for g in &mut groups {
-            let (x0, x1, x2, x3) = (x[g[0] as usize], x[g[1] as usize], x[g[2] as usize], x[g[3] as usize]);
+            let (x0, x1, x2, x3) = (
+                x[g[0] as usize],
+                x[g[1] as usize],
+                x[g[2] as usize],
+                x[g[3] as usize],
+            );
             let (r0, r1, r2, r3) = (row(g[0]), row(g[1]), row(g[2]), row(g[3]));
             for ((((yj, a), b), c), d) in y.iter_mut().zip(r0).zip(r1).zip(r2).zip(r3) {
                 *yj = *yj + x0 * a + x1 * b + x2 * c + x3 * d;
@@ -123,13 +137,21 @@ impl Mlp {
     }
 
     fn max_width(&self) -> usize {
-        self.layers.iter().map(|l| l.n_in.max(l.n_out)).max().unwrap_or(0)
+        self.layers
+            .iter()
+            .map(|l| l.n_in.max(l.n_out))
+            .max()
+            .unwrap_or(0)
     }
 
     /// Buffers large enough for this network.
     pub fn scratch(&self) -> Scratch {
         let w = self.max_width();
-        Scratch { h0: vec![0.0; w], h1: vec![0.0; w], nonzero: vec![0; w] }
+        Scratch {
+            h0: vec![0.0; w],
+            h1: vec![0.0; w],
+            nonzero: vec![0; w],
+        }
     }
 
     /// Grows `s` if it was made for a smaller network; a no-op (no allocation) for a scratch from

@@ -28,7 +28,12 @@ pub struct SensorReadings {
 impl Default for SensorReadings {
     /// Upright, at rest, at the kick start, with a 1 s reference.
     fn default() -> Self {
-        SensorReadings { orientation: [1.0, 0.0, 0.0, 0.0], gyro: [0.0; 3], time: 0.0, duration: 1.0 }
+        SensorReadings {
+            orientation: [1.0, 0.0, 0.0, 0.0],
+            gyro: [0.0; 3],
+            time: 0.0,
+            duration: 1.0,
+        }
     }
 }
 
@@ -46,7 +51,11 @@ pub enum Component {
 
 impl Component {
     /// Every known component, for lookup by name.
-    pub const ALL: &'static [Component] = &[Component::Phase, Component::Orientation, Component::AngularVelocity];
+    pub const ALL: &'static [Component] = &[
+        Component::Phase,
+        Component::Orientation,
+        Component::AngularVelocity,
+    ];
 
     /// The name used in the policy metadata.
     pub fn name(self) -> &'static str {
@@ -96,7 +105,9 @@ impl Component {
             }
             Component::AngularVelocity => {
                 if let Some(v) = r.gyro.iter().find(|v| !v.is_finite()) {
-                    return Err(PolicyError::InvalidReadings(format!("gyro value {v} is not finite")));
+                    return Err(PolicyError::InvalidReadings(format!(
+                        "gyro value {v} is not finite"
+                    )));
                 }
                 for (o, g) in out.iter_mut().zip(r.gyro) {
                     *o = (g / 10.0) as f32;
@@ -110,8 +121,18 @@ impl Component {
 /// The named observation states and their component lists, in network-input order.
 pub const STATES: &[(&str, &[Component])] = &[
     ("PhaseState", &[Component::Phase]),
-    ("OrientationState", &[Component::Phase, Component::Orientation]),
-    ("GyroState", &[Component::Phase, Component::Orientation, Component::AngularVelocity]),
+    (
+        "OrientationState",
+        &[Component::Phase, Component::Orientation],
+    ),
+    (
+        "GyroState",
+        &[
+            Component::Phase,
+            Component::Orientation,
+            Component::AngularVelocity,
+        ],
+    ),
 ];
 
 /// The component list of a named state, if known.
@@ -145,14 +166,17 @@ impl ObservationBuilder {
         }
         let expected = state_components(state).ok_or_else(|| {
             let known: Vec<&str> = STATES.iter().map(|(n, _)| *n).collect();
-            mismatch(format!("unknown observation state {state:?} (known: {known:?})"))
+            mismatch(format!(
+                "unknown observation state {state:?} (known: {known:?})"
+            ))
         })?;
         let components = spec
             .components
             .iter()
             .map(|c: &ComponentSpec| {
-                let comp = Component::from_name(&c.name)
-                    .ok_or_else(|| mismatch(format!("unknown observation component {:?}", c.name)))?;
+                let comp = Component::from_name(&c.name).ok_or_else(|| {
+                    mismatch(format!("unknown observation component {:?}", c.name))
+                })?;
                 if comp.size() != c.size {
                     return Err(mismatch(format!(
                         "component {:?} has size {} in the policy, but {} here",
@@ -179,7 +203,11 @@ impl ObservationBuilder {
                 spec.size
             )));
         }
-        Ok(ObservationBuilder { name: state.to_string(), components, size })
+        Ok(ObservationBuilder {
+            name: state.to_string(),
+            components,
+            size,
+        })
     }
 
     /// A builder for the state named in the policy's own metadata, checked against it.
@@ -207,7 +235,10 @@ impl ObservationBuilder {
     /// unless it fails.
     pub fn build(&self, readings: &SensorReadings, out: &mut [f32]) -> Result<(), PolicyError> {
         if out.len() != self.size {
-            return Err(PolicyError::ObservationSizeMismatch { expected: self.size, got: out.len() });
+            return Err(PolicyError::ObservationSizeMismatch {
+                expected: self.size,
+                got: out.len(),
+            });
         }
         let mut offset = 0;
         for c in &self.components {

@@ -27,8 +27,10 @@ impl Policy {
     /// Reads and validates a policy file. Errors name the file and the problem.
     pub fn load(path: impl AsRef<Path>) -> Result<Policy, PolicyError> {
         let path = path.as_ref();
-        let bytes = std::fs::read(path)
-            .map_err(|source| PolicyError::Io { path: path.to_path_buf(), source })?;
+        let bytes = std::fs::read(path).map_err(|source| PolicyError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         parse(&bytes).map_err(|problem| PolicyError::Invalid {
             origin: path.display().to_string(),
             problem,
@@ -37,8 +39,10 @@ impl Policy {
 
     /// Parses and validates a policy from the bytes of a safetensors file. Never panics on bad input.
     pub fn from_bytes(bytes: &[u8]) -> Result<Policy, PolicyError> {
-        parse(bytes)
-            .map_err(|problem| PolicyError::Invalid { origin: BYTES_ORIGIN.to_string(), problem })
+        parse(bytes).map_err(|problem| PolicyError::Invalid {
+            origin: BYTES_ORIGIN.to_string(),
+            problem,
+        })
     }
 
     /// The full metadata.
@@ -119,7 +123,12 @@ impl Policy {
     ///
     /// `obs` must have [`Policy::obs_size`] finite values and `out` [`Policy::action_size`] slots.
     /// Does not allocate when `scratch` came from [`Policy::scratch`].
-    pub fn act_with(&self, obs: &[f32], out: &mut [f32], scratch: &mut Scratch) -> Result<(), PolicyError> {
+    pub fn act_with(
+        &self,
+        obs: &[f32],
+        out: &mut [f32],
+        scratch: &mut Scratch,
+    ) -> Result<(), PolicyError> {
         self.action_mean_with(obs, out, scratch)?;
         for a in out.iter_mut() {
             *a = a.clamp(-1.0, 1.0);
@@ -137,17 +146,31 @@ impl Policy {
     ) -> Result<(), PolicyError> {
         let n = self.obs_size();
         if obs.len() != n {
-            return Err(PolicyError::ObservationSizeMismatch { expected: n, got: obs.len() });
+            return Err(PolicyError::ObservationSizeMismatch {
+                expected: n,
+                got: obs.len(),
+            });
         }
         if out.len() != self.action_size() {
-            return Err(PolicyError::ActionSizeMismatch { expected: self.action_size(), got: out.len() });
+            return Err(PolicyError::ActionSizeMismatch {
+                expected: self.action_size(),
+                got: out.len(),
+            });
         }
         if let Some(index) = obs.iter().position(|v| !v.is_finite()) {
-            return Err(PolicyError::NonFiniteObservation { index, value: obs[index] });
+            return Err(PolicyError::NonFiniteObservation {
+                index,
+                value: obs[index],
+            });
         }
         self.mlp.fit_scratch(scratch);
         let input = &mut scratch.h0[..n];
-        for (((x, &o), &m), &s) in input.iter_mut().zip(obs).zip(&self.obs_mean).zip(&self.obs_std) {
+        for (((x, &o), &m), &s) in input
+            .iter_mut()
+            .zip(obs)
+            .zip(&self.obs_mean)
+            .zip(&self.obs_std)
+        {
             *x = (o - m) / s;
         }
         if self.obs_clip > 0.0 {
@@ -167,7 +190,10 @@ impl Policy {
     /// raw mean from [`Policy::action_mean_with`].
     pub fn joint_targets(&self, action: &[f32]) -> Result<[f64; NUM_LEG_JOINTS], PolicyError> {
         if action.len() != NUM_LEG_JOINTS {
-            return Err(PolicyError::ActionSizeMismatch { expected: NUM_LEG_JOINTS, got: action.len() });
+            return Err(PolicyError::ActionSizeMismatch {
+                expected: NUM_LEG_JOINTS,
+                got: action.len(),
+            });
         }
         let spec = &self.metadata.action;
         let mut q = [0.0; NUM_LEG_JOINTS];
@@ -264,7 +290,11 @@ fn parse(bytes: &[u8]) -> Result<Policy, InvalidPolicy> {
         .into_iter()
         .chain((0..layers.len()).flat_map(|i| [kernel_name(i), bias_name(i)]))
         .collect();
-    let mut extra: Vec<&str> = st.names().into_iter().filter(|n| !expected.iter().any(|e| e == n)).collect();
+    let mut extra: Vec<&str> = st
+        .names()
+        .into_iter()
+        .filter(|n| !expected.iter().any(|e| e == n))
+        .collect();
     extra.sort_unstable();
     if let Some(name) = extra.first() {
         return Err(InvalidPolicy::UnexpectedTensor(name.to_string()));
@@ -272,14 +302,25 @@ fn parse(bytes: &[u8]) -> Result<Policy, InvalidPolicy> {
 
     let obs_clip = metadata.obs_clip as f32;
     let mlp = Mlp::new(layers, metadata.activation);
-    Ok(Policy { metadata, obs_mean, obs_std, obs_clip, mlp })
+    Ok(Policy {
+        metadata,
+        obs_mean,
+        obs_std,
+        obs_clip,
+        mlp,
+    })
 }
 
 /// Reads an F32 tensor of the given shape and checks every value is finite.
 fn read_f32(st: &SafeTensors<'_>, name: &str, shape: &[usize]) -> Result<Vec<f32>, InvalidPolicy> {
-    let view = st.tensor(name).map_err(|_| InvalidPolicy::MissingTensor(name.to_string()))?;
+    let view = st
+        .tensor(name)
+        .map_err(|_| InvalidPolicy::MissingTensor(name.to_string()))?;
     if view.dtype() != Dtype::F32 {
-        return Err(InvalidPolicy::WrongDtype { tensor: name.to_string(), got: view.dtype().to_string() });
+        return Err(InvalidPolicy::WrongDtype {
+            tensor: name.to_string(),
+            got: view.dtype().to_string(),
+        });
     }
     if view.shape() != shape {
         return Err(InvalidPolicy::WrongShape {

@@ -12,7 +12,11 @@ fn tiny(activation: &str) -> PolicyFile {
     f.set_f32("obs_mean", &[3], &[0.0, 1.0, 5.0]);
     f.set_f32("obs_std", &[3], &[1.0, 2.0, 0.5]);
     // h = [x0 + 2 x1, -x0 + 0.5 x1 + 7 x2] + [0.5, 0] = [3.5, -0.5] for x = [1, 1, 0]
-    f.set_f32("policy.layer0.kernel", &[3, 2], &[1.0, -1.0, 2.0, 0.5, 9.0, 7.0]);
+    f.set_f32(
+        "policy.layer0.kernel",
+        &[3, 2],
+        &[1.0, -1.0, 2.0, 0.5, 9.0, 7.0],
+    );
     f.set_f32("policy.layer0.bias", &[2], &[0.5, 0.0]);
     // out_j = 0.1 (j - 6) h0 + h1 + 0.05
     let mut k = vec![0.1f32 * 0.0; 24];
@@ -41,13 +45,17 @@ fn relu_by_hand() {
     let mut out = [0.0f32; 12];
     actor.act(&[1.0, 3.0, 5.0], &mut out).unwrap();
     // h = relu([3.5, -0.5]) = [3.5, 0]; mean_j = 0.35 (j - 6) + 0.05, then clipped to [-1, 1].
-    let expected = [-1.0, -1.0, -1.0, -1.0, -0.65, -0.3, 0.05, 0.4, 0.75, 1.0, 1.0, 1.0];
+    let expected = [
+        -1.0, -1.0, -1.0, -1.0, -0.65, -0.3, 0.05, 0.4, 0.75, 1.0, 1.0, 1.0,
+    ];
     for (o, e) in out.iter().zip(expected) {
         assert!((o - e).abs() < 1e-6, "{out:?}");
     }
     let mut mean = [0.0f32; 12];
     actor.action_mean(&[1.0, 3.0, 5.0], &mut mean).unwrap();
-    let unclipped = [-2.05, -1.7, -1.35, -1.0, -0.65, -0.3, 0.05, 0.4, 0.75, 1.1, 1.45, 1.8];
+    let unclipped = [
+        -2.05, -1.7, -1.35, -1.0, -0.65, -0.3, 0.05, 0.4, 0.75, 1.1, 1.45, 1.8,
+    ];
     for (o, e) in mean.iter().zip(unclipped) {
         assert!((o - e).abs() < 1e-6, "{mean:?}");
     }
@@ -92,7 +100,10 @@ fn obs_clip_applies_to_normalised_input() {
 #[test]
 fn matches_independent_reference_on_random_networks() {
     let obs_sets: [&[f32]; 3] = [&[0.3], &[0.0, -0.2, 0.4], &[1.0, 0.1, -0.1, 2.0, -3.0, 0.5]];
-    for (k, state) in ["PhaseState", "OrientationState", "GyroState"].iter().enumerate() {
+    for (k, state) in ["PhaseState", "OrientationState", "GyroState"]
+        .iter()
+        .enumerate()
+    {
         for act in ["relu", "tanh", "swish", "elu"] {
             let f = PolicyFile::random(state, &[64, 33, 17], act, 100 + k as u64);
             let p = Policy::from_bytes(&f.to_bytes()).unwrap();
@@ -102,7 +113,10 @@ fn matches_independent_reference_on_random_networks() {
             p.action_mean_with(obs_sets[k], &mut out, &mut s).unwrap();
             let reference = f.reference_mean(obs_sets[k]);
             for (o, r) in out.iter().zip(&reference) {
-                assert!((*o as f64 - r).abs() < 1e-4 * (1.0 + r.abs()), "{state} {act}: {out:?} vs {reference:?}");
+                assert!(
+                    (*o as f64 - r).abs() < 1e-4 * (1.0 + r.abs()),
+                    "{state} {act}: {out:?} vs {reference:?}"
+                );
             }
             // The deterministic action is the clipped mean.
             p.act_with(obs_sets[k], &mut out, &mut s).unwrap();
@@ -126,7 +140,10 @@ fn big_relu_network_matches_reference_and_is_repeatable() {
     assert_eq!(a, b, "scratch reuse must not leak state between calls");
     let reference = f.reference_mean(&obs);
     for (o, r) in a.iter().zip(&reference) {
-        assert!((*o as f64 - r).abs() < 1e-4 * (1.0 + r.abs()), "{a:?} vs {reference:?}");
+        assert!(
+            (*o as f64 - r).abs() < 1e-4 * (1.0 + r.abs()),
+            "{a:?} vs {reference:?}"
+        );
     }
 }
 
@@ -154,7 +171,10 @@ fn accessors_expose_what_parity_needs() {
     p.check_joint_order(&JOINTS).unwrap();
     let mut swapped = JOINTS;
     swapped.swap(0, 6);
-    assert!(matches!(p.check_joint_order(&swapped), Err(kick_policy::PolicyError::JointOrderMismatch { .. })));
+    assert!(matches!(
+        p.check_joint_order(&swapped),
+        Err(kick_policy::PolicyError::JointOrderMismatch { .. })
+    ));
 }
 
 #[test]
@@ -180,7 +200,10 @@ fn joint_targets_decode_onto_limits() {
     assert!((q[4] - high[4]).abs() < 1e-12);
     assert!(matches!(
         p.joint_targets(&[0.0; 11]),
-        Err(kick_policy::PolicyError::ActionSizeMismatch { expected: 12, got: 11 })
+        Err(kick_policy::PolicyError::ActionSizeMismatch {
+            expected: 12,
+            got: 11
+        })
     ));
 }
 
@@ -193,4 +216,50 @@ fn load_from_file_equals_from_bytes() {
     let a = Policy::load(&path).unwrap();
     let b = Policy::from_bytes(&f.to_bytes()).unwrap();
     assert_eq!(a, b);
+}
+
+/// The optimised kernel (zero skipping, four fused rows) claims the same per-element summation order
+/// as a plain f32 row loop, hence identical results; check that claim exactly.
+#[test]
+fn optimised_forward_equals_plain_f32_loop_exactly() {
+    for (state, act) in [
+        ("GyroState", "relu"),
+        ("OrientationState", "elu"),
+        ("PhaseState", "tanh"),
+    ] {
+        let f = PolicyFile::random(state, &[37, 64, 19], act, 21);
+        let p = Policy::from_bytes(&f.to_bytes()).unwrap();
+        let obs: Vec<f32> = (0..p.obs_size()).map(|i| 0.37 * i as f32 - 0.5).collect();
+        let mut x: Vec<f32> = obs
+            .iter()
+            .zip(p.obs_mean())
+            .zip(p.obs_std())
+            .map(|((o, m), s)| ((o - m) / s).clamp(-10.0, 10.0))
+            .collect();
+        let n_layers = p.layers().len();
+        for (l, layer) in p.layers().iter().enumerate() {
+            let mut y = layer.bias().to_vec();
+            for (i, xi) in x.iter().enumerate() {
+                for (j, yj) in y.iter_mut().enumerate() {
+                    *yj += xi * layer.kernel()[i * layer.n_out() + j];
+                }
+            }
+            if l + 1 < n_layers {
+                y.iter_mut().for_each(|v| *v = p.activation().apply(*v));
+            }
+            x = y;
+        }
+        let mut out = [0.0f32; 12];
+        p.action_mean_with(&obs, &mut out, &mut p.scratch())
+            .unwrap();
+        assert_eq!(out.as_slice(), x.as_slice(), "{state} {act}");
+    }
+}
+
+#[test]
+fn policy_can_be_shared_across_threads() {
+    fn assert_send_sync<T: Send + Sync>() {}
+    assert_send_sync::<Policy>();
+    assert_send_sync::<Actor>();
+    assert_send_sync::<kick_policy::PolicyError>();
 }

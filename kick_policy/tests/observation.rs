@@ -34,7 +34,10 @@ fn roll_pitch_recovers_zyx_angles_for_any_yaw() {
             for &yaw in &[-3.0, -1.0, 0.0, 0.7, 2.5] {
                 let q = quat_from_rpy(roll, pitch, yaw);
                 let (r, p) = roll_pitch(q).unwrap();
-                assert!(close(r, roll) && close(p, pitch), "rpy ({roll}, {pitch}, {yaw}) -> ({r}, {p})");
+                assert!(
+                    close(r, roll) && close(p, pitch),
+                    "rpy ({roll}, {pitch}, {yaw}) -> ({r}, {p})"
+                );
                 // -q is the same rotation; a scaled q is normalised.
                 let neg = q.map(|v| -v);
                 let scaled = q.map(|v| 3.7 * v);
@@ -63,7 +66,14 @@ fn gyro_state_values() {
     let p = policy("GyroState");
     let b = ObservationBuilder::for_policy(&p).unwrap();
     assert_eq!(b.name(), "GyroState");
-    assert_eq!(b.components(), &[Component::Phase, Component::Orientation, Component::AngularVelocity]);
+    assert_eq!(
+        b.components(),
+        &[
+            Component::Phase,
+            Component::Orientation,
+            Component::AngularVelocity
+        ]
+    );
     assert_eq!(b.size(), 6);
     let r = SensorReadings {
         orientation: quat_from_rpy(0.2, -0.1, 1.3),
@@ -86,10 +96,19 @@ fn gyro_state_values() {
 
 #[test]
 fn phase_is_clamped() {
-    let b = ObservationBuilder::new("PhaseState", &policy("PhaseState").metadata().observation).unwrap();
+    let b = ObservationBuilder::new("PhaseState", &policy("PhaseState").metadata().observation)
+        .unwrap();
     let mut obs = [0.0f32; 1];
     for (t, e) in [(-0.3, 0.0), (0.0, 0.0), (1.1, 0.5), (2.2, 1.0), (5.0, 1.0)] {
-        b.build(&SensorReadings { time: t, duration: 2.2, ..Default::default() }, &mut obs).unwrap();
+        b.build(
+            &SensorReadings {
+                time: t,
+                duration: 2.2,
+                ..Default::default()
+            },
+            &mut obs,
+        )
+        .unwrap();
         assert!((obs[0] - e).abs() < 1e-7, "t={t}: {}", obs[0]);
     }
 }
@@ -99,9 +118,27 @@ fn orientation_state_ignores_yaw() {
     let b = ObservationBuilder::for_policy(&policy("OrientationState")).unwrap();
     let mut a = [0.0f32; 3];
     let mut c = [0.0f32; 3];
-    let base = SensorReadings { time: 0.3, duration: 1.0, ..Default::default() };
-    b.build(&SensorReadings { orientation: quat_from_rpy(0.1, 0.2, 0.0), ..base }, &mut a).unwrap();
-    b.build(&SensorReadings { orientation: quat_from_rpy(0.1, 0.2, 2.0), ..base }, &mut c).unwrap();
+    let base = SensorReadings {
+        time: 0.3,
+        duration: 1.0,
+        ..Default::default()
+    };
+    b.build(
+        &SensorReadings {
+            orientation: quat_from_rpy(0.1, 0.2, 0.0),
+            ..base
+        },
+        &mut a,
+    )
+    .unwrap();
+    b.build(
+        &SensorReadings {
+            orientation: quat_from_rpy(0.1, 0.2, 2.0),
+            ..base
+        },
+        &mut c,
+    )
+    .unwrap();
     for (x, y) in a.iter().zip(&c) {
         assert!((x - y).abs() < 1e-6);
     }
@@ -114,17 +151,35 @@ fn bad_readings_are_errors() {
     let mut obs = [0.0f32; 6];
     let ok = SensorReadings::default();
     let bad = [
-        SensorReadings { orientation: [0.0; 4], ..ok },
-        SensorReadings { gyro: [0.0, f64::NAN, 0.0], ..ok },
-        SensorReadings { duration: 0.0, ..ok },
-        SensorReadings { time: f64::INFINITY, ..ok },
+        SensorReadings {
+            orientation: [0.0; 4],
+            ..ok
+        },
+        SensorReadings {
+            gyro: [0.0, f64::NAN, 0.0],
+            ..ok
+        },
+        SensorReadings {
+            duration: 0.0,
+            ..ok
+        },
+        SensorReadings {
+            time: f64::INFINITY,
+            ..ok
+        },
     ];
     for r in bad {
-        assert!(matches!(b.build(&r, &mut obs), Err(PolicyError::InvalidReadings(_))), "{r:?}");
+        assert!(
+            matches!(b.build(&r, &mut obs), Err(PolicyError::InvalidReadings(_))),
+            "{r:?}"
+        );
     }
     assert!(matches!(
         b.build(&ok, &mut [0.0; 3]),
-        Err(PolicyError::ObservationSizeMismatch { expected: 6, got: 3 })
+        Err(PolicyError::ObservationSizeMismatch {
+            expected: 6,
+            got: 3
+        })
     ));
 }
 
@@ -140,7 +195,10 @@ fn state_must_match_metadata() {
     let spec = policy("PhaseState").metadata().observation.clone();
     // Configured for another state than the policy was trained on.
     let msg = state_err("GyroState", &spec);
-    assert!(msg.contains("GyroState") && msg.contains("PhaseState"), "{msg}");
+    assert!(
+        msg.contains("GyroState") && msg.contains("PhaseState"),
+        "{msg}"
+    );
 
     // Metadata claims a state whose component list is not that state's definition.
     let mut spec = policy("GyroState").metadata().observation.clone();
@@ -150,7 +208,8 @@ fn state_must_match_metadata() {
 
     let mut spec = policy("OrientationState").metadata().observation.clone();
     spec.components[1].name = "foot_pressure".into();
-    assert!(state_err("OrientationState", &spec).contains("unknown observation component \"foot_pressure\""));
+    assert!(state_err("OrientationState", &spec)
+        .contains("unknown observation component \"foot_pressure\""));
 
     let mut spec = policy("OrientationState").metadata().observation.clone();
     spec.components[1].size = 3;

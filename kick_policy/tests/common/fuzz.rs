@@ -94,7 +94,11 @@ fn mutate_tensors(f: &mut PolicyFile, rng: &mut StdRng) {
         2 => {
             let raw = f.tensors.get_mut(&name).unwrap();
             let n = raw.bytes.len() / 4;
-            raw.shape = if rng.random_bool(0.5) { vec![n] } else { vec![1, n] };
+            raw.shape = if rng.random_bool(0.5) {
+                vec![n]
+            } else {
+                vec![1, n]
+            };
         }
         3 => {
             let raw = f.tensors.get_mut(&name).unwrap();
@@ -114,7 +118,14 @@ fn mutate_tensors(f: &mut PolicyFile, rng: &mut StdRng) {
     }
     if rng.random_bool(0.1) {
         let n = rng.random_range(0..5);
-        f.tensors.insert("extra".into(), Raw { dtype: Dtype::F32, shape: vec![n], bytes: vec![0; 4 * n] });
+        f.tensors.insert(
+            "extra".into(),
+            Raw {
+                dtype: Dtype::F32,
+                shape: vec![n],
+                bytes: vec![0; 4 * n],
+            },
+        );
     }
 }
 
@@ -166,7 +177,11 @@ fn case(rng: &mut StdRng, bases: &[PolicyFile]) -> Vec<u8> {
         4 => {
             let mut v = base.to_bytes();
             let len = header_len(&v) as i64 + rng.random_range(-20i64..20);
-            let len = if rng.random_bool(0.2) { rng.random::<u64>() } else { len.max(0) as u64 };
+            let len = if rng.random_bool(0.2) {
+                rng.random::<u64>()
+            } else {
+                len.max(0) as u64
+            };
             v[..8].copy_from_slice(&len.to_le_bytes());
             v
         }
@@ -207,7 +222,10 @@ pub fn run(n: usize, seed: u64) -> Stats {
             },
             Err(_) => {
                 let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
-                panic!("case {k}: Policy::from_bytes panicked on {} bytes: {hex}", bytes.len());
+                panic!(
+                    "case {k}: Policy::from_bytes panicked on {} bytes: {hex}",
+                    bytes.len()
+                );
             }
         }
     }

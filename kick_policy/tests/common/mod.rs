@@ -11,8 +11,18 @@ use safetensors::Dtype;
 use serde_json::{json, Value};
 
 pub const JOINTS: [&str; 12] = [
-    "LHipYaw", "LHipRoll", "LHipPitch", "LKnee", "LAnklePitch", "LAnkleRoll", "RHipYaw", "RHipRoll",
-    "RHipPitch", "RKnee", "RAnklePitch", "RAnkleRoll",
+    "LHipYaw",
+    "LHipRoll",
+    "LHipPitch",
+    "LKnee",
+    "LAnklePitch",
+    "LAnkleRoll",
+    "RHipYaw",
+    "RHipRoll",
+    "RHipPitch",
+    "RKnee",
+    "RAnklePitch",
+    "RAnkleRoll",
 ];
 
 /// A raw tensor: dtype, shape, little-endian bytes.
@@ -43,8 +53,10 @@ pub fn components_of(state: &str) -> Vec<(&'static str, usize)> {
 }
 
 pub fn metadata(state: &str, layers: &[usize], activation: &str) -> Value {
-    let comps: Vec<Value> =
-        components_of(state).iter().map(|(n, s)| json!({"name": n, "size": s})).collect();
+    let comps: Vec<Value> = components_of(state)
+        .iter()
+        .map(|(n, s)| json!({"name": n, "size": s}))
+        .collect();
     let low: Vec<f64> = (0..12).map(|i| -1.0 - 0.1 * i as f64).collect();
     let high: Vec<f64> = (0..12).map(|i| 0.5 + 0.05 * i as f64).collect();
     json!({
@@ -70,14 +82,19 @@ impl PolicyFile {
         layers.extend_from_slice(hidden);
         layers.push(12);
         let mut rng = StdRng::seed_from_u64(seed);
-        let mut f = PolicyFile { meta: metadata(state, &layers, activation), tensors: BTreeMap::new() };
+        let mut f = PolicyFile {
+            meta: metadata(state, &layers, activation),
+            tensors: BTreeMap::new(),
+        };
         let mean: Vec<f32> = (0..n_obs).map(|_| rng.random_range(-0.5..0.5)).collect();
         let std: Vec<f32> = (0..n_obs).map(|_| rng.random_range(0.1..2.0)).collect();
         f.set_f32("obs_mean", &[n_obs], &mean);
         f.set_f32("obs_std", &[n_obs], &std);
         for (i, w) in layers.windows(2).enumerate() {
             let scale = 1.0 / (w[0] as f32).sqrt();
-            let k: Vec<f32> = (0..w[0] * w[1]).map(|_| rng.random_range(-1.5..1.5) * scale).collect();
+            let k: Vec<f32> = (0..w[0] * w[1])
+                .map(|_| rng.random_range(-1.5..1.5) * scale)
+                .collect();
             let b: Vec<f32> = (0..w[1]).map(|_| rng.random_range(-0.2..0.2)).collect();
             f.set_f32(&format!("policy.layer{i}.kernel"), &[w[0], w[1]], &k);
             f.set_f32(&format!("policy.layer{i}.bias"), &[w[1]], &b);
@@ -87,17 +104,32 @@ impl PolicyFile {
 
     pub fn set_f32(&mut self, name: &str, shape: &[usize], v: &[f32]) {
         assert_eq!(shape.iter().product::<usize>(), v.len());
-        self.tensors.insert(name.into(), Raw { dtype: Dtype::F32, shape: shape.to_vec(), bytes: f32_bytes(v) });
+        self.tensors.insert(
+            name.into(),
+            Raw {
+                dtype: Dtype::F32,
+                shape: shape.to_vec(),
+                bytes: f32_bytes(v),
+            },
+        );
     }
 
     pub fn f32s(&self, name: &str) -> Vec<f32> {
         let raw = &self.tensors[name];
         assert_eq!(raw.dtype, Dtype::F32);
-        raw.bytes.chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect()
+        raw.bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+            .collect()
     }
 
     pub fn layer_sizes(&self) -> Vec<usize> {
-        self.meta["layers"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as usize).collect()
+        self.meta["layers"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap() as usize)
+            .collect()
     }
 
     /// Serialises with `meta` as the raw `deepkick` string.
@@ -105,7 +137,12 @@ impl PolicyFile {
         let views: Vec<(String, TensorView<'_>)> = self
             .tensors
             .iter()
-            .map(|(n, r)| (n.clone(), TensorView::new(r.dtype, r.shape.clone(), &r.bytes).unwrap()))
+            .map(|(n, r)| {
+                (
+                    n.clone(),
+                    TensorView::new(r.dtype, r.shape.clone(), &r.bytes).unwrap(),
+                )
+            })
             .collect();
         let info = meta.map(|m| HashMap::from([("deepkick".to_string(), m.to_string())]));
         safetensors::serialize(views, info).unwrap()
@@ -125,7 +162,11 @@ impl PolicyFile {
         let mut x: Vec<f64> = (0..obs.len())
             .map(|i| {
                 let v = (obs[i] as f64 - mean[i] as f64) / std[i] as f64;
-                if clip > 0.0 { v.clamp(-clip, clip) } else { v }
+                if clip > 0.0 {
+                    v.clamp(-clip, clip)
+                } else {
+                    v
+                }
             })
             .collect();
         let n_layers = sizes.len() - 1;
@@ -144,7 +185,13 @@ impl PolicyFile {
                         "relu" => s.max(0.0),
                         "tanh" => s.tanh(),
                         "swish" => s / (1.0 + (-s).exp()),
-                        "elu" => if s > 0.0 { s } else { s.exp_m1() },
+                        "elu" => {
+                            if s > 0.0 {
+                                s
+                            } else {
+                                s.exp_m1()
+                            }
+                        }
                         _ => unreachable!(),
                     }
                 } else {
