@@ -74,6 +74,8 @@ pub struct EnvSection {
     pub early_termination: bool,
     /// Thesis quirk: env clock restarts at 0 under RSI.
     pub thesis_rsi_clock: bool,
+    /// Ball under RSI after t_k: "replay" or "thesis".
+    pub rsi_ball: String,
     /// Observation clipping after normalisation (0 = off).
     pub obs_clip: f64,
 }
@@ -430,6 +432,7 @@ pub fn validate(c: &Config) -> Check {
     let e = &c.env;
     one_of("env.observation", &e.observation, OBSERVATIONS)?;
     one_of("env.action", &e.action, ACTIONS)?;
+    one_of("env.rsi_ball", &e.rsi_ball, &["replay", "thesis"])?;
     range("env.obs_clip", e.obs_clip, 0.0, 1e6)?;
     let r = &c.reward;
     for (key, v) in [

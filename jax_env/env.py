@@ -1,0 +1,458 @@
+"""The DeepKick kick environment over raw MJX (thesis semantics, see DESIGN.md "Environment").
+
+PUBLIC INTERFACE (binding for jax_env.train / evaluate / export; written first, implementation below)
+======================================================================================================
+
+    from jax_env.reference import load_reference, reference_from_arrays, Reference
+    from jax_env.env import KickEnv
+
+    ref = load_reference("runs/ref/reference.safetensors")     # or reference_from_arrays(arrays, metadata)
+    env = KickEnv(ref, config)      # config: the full resolved config dict (sections "sim", "env", "reward", ...)
+
+KickEnv(reference: Reference, config: dict)  -- a brax.envs.base.Env (not PipelineEnv)
+    env.reset(rng) -> brax State          RSI per config["env"]["rsi"]; pure, jit/vmap-able
+    env.eval_reset(rng) -> brax State     always starts at kick time 0, no RSI (thesis evaluation)
+    env.reset_at(rng, t) -> brax State    starts at kick time t (as RSI would at that sample); tests, evaluation
+    env.step(state, action) -> brax State action: (12,) float in [-1, 1] (clipped), canonical leg order
+    env.observation_size -> int           1 (PhaseState), 3 (OrientationState), 6 (GyroState)
+    env.action_size -> int                12
+    env.backend -> "mjx"
+    env.dt -> float                       policy step, 1 / control_hz (1/30 s)
+    env.episode_length -> int             max policy steps of an episode = round(horizon_s * control_hz) (90);
+                                          pass it to brax as episode_length (the env also ends episodes itself
+                                          when its clock reaches horizon_s; see "clock" below)
+    env.mj_model / env.mjx_model          the mujoco.MjModel and its mjx.Model
+    env.action_space_low / _high          (12,) numpy joint limits [rad] of the JointAction mapping
+    env.joint_order (= env.joint_names)   the 12 leg joint names, the reference's order (actions, metrics)
+    env.action                            the JointAction (to_targets / from_targets / spec())
+    env.walkready_bias() -> np (12,)      walkready pose in action scale: use as the policy mean output bias
+    env.demo_action(state) -> (12,)       action that commands the reference joint targets at the state's
+                                          next control instant (replays the demonstration through the env)
+    env.reference_action(t) -> (12,)      same for an explicit kick time t [s] (jnp scalar ok)
+    env.observation_spec -> dict          {"name", "components": [{"name","size"}], "size"} for the policy file
+    env.demo_replay -> dict | None        the constructor's MuJoCo C replay of the demonstration (see below)
+    env.n_substeps, env.horizon_s, env.rsi, env.early_termination, env.thesis_rsi_clock   resolved settings
+
+    replay_demonstration(mj_model, reference, n_substeps, control_hz, horizon_s=None) -> dict
+                                          MuJoCo C replay with the env's control semantics (ball_qpos/qvel and
+                                          trunk_pos at the reference samples; time, ball_xy, fallen per control
+                                          step; first_ball_contact_time)
+
+config["env"]["observation"]: PhaseState | OrientationState | GyroState, or component names joined by '+'
+(e.g. "phase+angular_velocity"; jax_env.observations.compose). config["env"]["rsi_ball"] (optional):
+"replay" (default) | "thesis", see "Ball under RSI".
+
+State (brax.envs.base.State):
+    pipeline_state : mjx.Data
+    obs            : (observation_size,) float32, NOT normalised (brax PPO normalises)
+    reward         : ()  thesis reward (0 on a terminating step)
+    done           : ()  1.0 when fallen (early termination on), NaN physics, or clock >= horizon_s
+    metrics        : per-step values (brax's EpisodeWrapper sums them per episode):
+        reward_joint_pos, reward_joint_vel, reward_end_effector, reward_root   each in [0, 1]
+        reward_imitation   r_I = sum of the weighted four above (weights from config["reward"])
+        reward_task        r_T (ball velocity reward, 0 outside [t_k, t_k + ball_window_s])
+        ball_velocity      |planar ball displacement| / dt [m/s]
+        ball_distance      planar distance of the ball from the reference's ball start [m] (with
+                           eval_reset this is the thesis's ball distance)
+        fallen             1.0 on the step the robot is judged fallen (roll/pitch > 90 deg or head below
+                           the episode's starting trunk height), whether or not early termination is on
+        nan                1.0 if the physics state became non-finite this step (the step's physics is then
+                           discarded, the previous state kept, reward 0, done=1; training should stop with a
+                           message)
+        time               env clock after the step [s] (kick time when thesis_rsi_clock is false)
+    info (dict of arrays; brax wrappers add steps/truncation/first_pipeline_state/first_obs):
+        rng                PRNG key carried for the env's own randomness
+        time               env clock [s]; with thesis_rsi_clock=false it equals the reference (kick) time
+        ref_offset         kick time minus env clock (0, or the RSI start time when thesis_rsi_clock=true)
+        start_time         kick time at which the episode started [s]
+        start_trunk_z      trunk height at reset (the fall threshold for the head) [m]
+        ball_start_xy      (2,) the reference's ball start (commanded position) [m]; ball_distance is from it
+        ball_prev_xy       (2,) ball position at the previous policy step [m]
+        fallen             1.0 once the robot has fallen in this episode (sticky)
+
+Clock: with env.thesis_rsi_clock = false (default, the fix) the env clock starts at the RSI sample's kick
+time; the reward window [t_k, t_k + ball_window_s], the phase observation and the reference lookup all use it,
+and the episode ends when it reaches horizon_s (so RSI episodes are shorter than 90 steps). With
+thesis_rsi_clock = true the env clock restarts at 0 under RSI (as the thesis code), the reference is looked up
+at clock + start_time, the reward window and the 90-step horizon use the env clock.
+
+Ball under RSI: config env.rsi_ball (optional, default "replay"): when the RSI sample lies after t_k the ball
+gets the position and velocity it had at that time when the demonstration was replayed through this very
+scene (`replay_demonstration`, MuJoCo C, run once in the constructor; `env.demo_replay` keeps the result).
+"thesis" places it at rest RSI_BALL_OFFSET = 0.25 m further in x, as the thesis code did. The replay is
+preferred because the foot reaches the ball only at about 1.17 s, after t_k = 1.09 s: the thesis rule moved
+the ball away before the kick for RSI starts in between, and the replayed ball is still rolling later.
+
+Note for training: brax's AutoResetWrapper restarts every env at the state of its *first* reset, so RSI start
+times would never be redrawn; re-randomise by resetting (e.g. a wrapper that calls env.reset with a fresh key
+on done).
+
+The MJX model (env.mjx_model) has MuJoCo's sensor stage disabled: the env reads the trunk pose from qpos and
+the gyro from the free joint's angular velocity (identical to the IMU sensors, see the tests), so
+pipeline_state.sensordata stays zero. env.mj_model keeps the sensors (rendering, MuJoCo C tools).
+
+Measured (thesis reference from `orchestrator reference`, default config, 2-core CPU unless noted)
+--------------------------------------------------------------------------------------------------
+* Demonstration replay (reference joint targets as actions, from t = 0): the flying foot first touches the
+  ball at 1.167 s; the robot stays up through the whole kick (1.64 s) and falls at about 2.67-2.7 s, after
+  the kick (MJX and MuJoCo C agree). Mean r_I 0.99 over the first 0.6 s, 0.90 over the 80 steps until the
+  fall. The ball ends 1.04-1.05 m from its start at 3 s (BALL_ROLLING_FRICTION 0.015 tuned for this;
+  it leaves at about 1.6 m/s, 22 degrees to the left of straight ahead).
+* At physics_hz 120 or 60 (4 or 2 substeps) the replay falls before the kick (1.57 s / 1.33 s): a lower
+  physics rate is not a faithful quick preset. It is not needed: 8 substeps at 240 Hz compile on CPU.
+* jax.jit(jax.vmap(env.step)), 16 envs, 8 substeps (lax.scan), CPU: compile about 51-57 s, peak RSS
+  1.33 GB for the whole process, 340-500 env-steps/s (2.7-4.0 k physics steps/s, noisy: shared machine).
+  jax.jit(jax.vmap(env.reset)): 32-53 s compile.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+from jax_env import observations, rewards, scene
+from jax_env.actions import JointAction
+from jax_env.observations import ObsInputs, roll_pitch
+from jax_env.reference import Reference
+
+METRIC_NAMES = ("reward_joint_pos", "reward_joint_vel", "reward_end_effector", "reward_root",
+                "reward_imitation", "reward_task", "ball_velocity", "ball_distance", "fallen", "nan", "time")
+
+# Thesis: with RSI after t_k the ball starts this far ahead in x ("the ball distance of the reference kick").
+RSI_BALL_OFFSET = 0.25
+
+
+class ConfigError(ValueError):
+    """The config handed to the env is missing or contradicts something."""
+
+
+def _section(config: dict, name: str) -> dict:
+    if name not in config or not isinstance(config[name], dict):
+        raise ConfigError(f"config has no [{name}] section")
+    return config[name]
+
+
+def _need(section: dict, name: str, key: str):
+    if key not in section:
+        raise ConfigError(f"config [{name}] lacks '{key}'")
+    return section[key]
+
+
+class KickEnv(Env):
+    """See the module docstring for the interface."""
+
+    def __init__(self, reference: Reference, config: dict):
+        sim = _section(config, "sim")
+        envc = _section(config, "env")
+        self._reward_cfg = rewards.check_config(_section(config, "reward"))
+        self.reference = reference
+        self.config = config
+
+        physics_hz = int(_need(sim, "sim", "physics_hz"))
+        control_hz = int(_need(sim, "sim", "control_hz"))
+        if physics_hz <= 0 or control_hz <= 0 or physics_hz % control_hz:
+            raise ConfigError(f"sim.physics_hz ({physics_hz}) must be a positive multiple of "
+                              f"sim.control_hz ({control_hz})")
+        self.n_substeps = physics_hz // control_hz
+        self._dt = 1.0 / control_hz
+        self.horizon_s = float(_need(sim, "sim", "horizon_s"))
+        self._episode_length = int(round(self.horizon_s * control_hz))
+        self.rsi = bool(_need(envc, "env", "rsi"))
+        self.early_termination = bool(_need(envc, "env", "early_termination"))
+        self.thesis_rsi_clock = bool(_need(envc, "env", "thesis_rsi_clock"))
+        if _need(envc, "env", "action") != "joint":
+            raise ConfigError(f"env.action '{envc['action']}' is not supported (only 'joint')")
+        self.observation = observations.build(_need(envc, "env", "observation"))
+
+        self.mj_model = scene.build_model(config)
+        m = self.mj_model
+        # The env reads trunk pose and gyro from qpos/qvel (identical to the IMU sensors, which sit at a
+        # frame fixed to the trunk without rotation); skipping MJX's sensor stage saves work per substep.
+        self._mjx_mj_model = _copy_model(m)
+        self._mjx_mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        self.mjx_model = mjx.put_model(self._mjx_mj_model)
+
+        names = reference.joint_order
+        leg_acts = [m.actuator(i).name for i in range(12)]
+        if sorted(names) != sorted(leg_acts):
+            raise ConfigError(f"reference joint_order {list(names)} does not name the scene's leg joints "
+                              f"{leg_acts}")
+        self.joint_names = tuple(names)
+        jids = [m.joint(n).id for n in names]
+        self._leg_qadr = jnp.asarray([m.jnt_qposadr[j] for j in jids])
+        self._leg_dadr = jnp.asarray([m.jnt_dofadr[j] for j in jids])
+        self._leg_act = jnp.asarray([m.actuator(n).id for n in names])
+        fixed = list(scene.FIXED_TARGETS)
+        self._fixed_qadr = jnp.asarray([m.jnt_qposadr[m.joint(n).id] for n in fixed])
+        self._fixed_act = jnp.asarray([m.actuator(n).id for n in fixed])
+        self._fixed_q = jnp.asarray([scene.FIXED_TARGETS[n] for n in fixed], jnp.float32)
+        ball_j = m.joint(scene.BALL_BODY)
+        self._ball_qadr = int(m.jnt_qposadr[ball_j.id])
+        self._ball_dadr = int(m.jnt_dofadr[ball_j.id])
+        self._site_l = m.site("l_sole").id
+        self._site_r = m.site("r_sole").id
+        self._site_head = m.site(scene.HEAD_SITE).id
+        self.action = JointAction.from_model(m, names)
+        self.action_space_low = self.action.low
+        self.action_space_high = self.action.high
+        # Samples RSI may start from: all but the last (thesis: U(0, duration - 0.01)).
+        self._rsi_times = jnp.asarray(np.asarray(reference.time)[:-1], jnp.float32)
+        self._ball_start = jnp.asarray(reference.ball_start, jnp.float32)
+        # Where RSI after t_k puts the ball: "replay" (default) = the ball state of the demonstration
+        # replayed through this scene (MuJoCo C, once here), "thesis" = at rest RSI_BALL_OFFSET ahead.
+        self.rsi_ball = str(envc.get("rsi_ball", "replay"))
+        if self.rsi_ball not in ("replay", "thesis"):
+            raise ConfigError(f"env.rsi_ball must be 'replay' or 'thesis', got '{self.rsi_ball}'")
+        T = reference.num_samples
+        ball_qpos = np.tile(np.r_[np.asarray(reference.ball_start), 1.0, 0, 0, 0], (T, 1))
+        ball_qvel = np.zeros((T, 6))
+        after = np.asarray(reference.time) > reference.t_kick
+        if self.rsi_ball == "replay":
+            self.demo_replay = replay_demonstration(m, reference, self.n_substeps, control_hz)
+            ball_qpos[after] = self.demo_replay["ball_qpos"][after]
+            ball_qvel[after] = self.demo_replay["ball_qvel"][after]
+        else:
+            self.demo_replay = None
+            ball_qpos[after, 0] += RSI_BALL_OFFSET
+        self._rsi_ball_qpos = jnp.asarray(ball_qpos, jnp.float32)
+        self._rsi_ball_qvel = jnp.asarray(ball_qvel, jnp.float32)
+
+    # ----- brax Env properties -----
+    @property
+    def observation_size(self) -> int:
+        return self.observation.size
+
+    @property
+    def action_size(self) -> int:
+        return self.action.size
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def dt(self) -> float:
+        return self._dt
+
+    @property
+    def episode_length(self) -> int:
+        return self._episode_length
+
+    @property
+    def joint_order(self) -> tuple[str, ...]:
+        return self.joint_names
+
+    @property
+    def observation_spec(self) -> dict:
+        return self.observation.spec()
+
+    def walkready_bias(self) -> np.ndarray:
+        return self.action.walkready_bias(self.reference.walkready)
+
+    def reference_action(self, t):
+        """Action commanding the reference joint targets at kick time t."""
+        return self.action.from_targets(self.reference.at(t)["joint_pos"])
+
+    def demo_action(self, state: State):
+        """Action replaying the demonstration from `state` (reference targets at the next control instant)."""
+        return self.reference_action(state.info["time"] + state.info["ref_offset"] + self._dt)
+
+    # ----- reset -----
+    def reset(self, rng: jax.Array) -> State:
+        rng, key = jax.random.split(rng)
+        if self.rsi:
+            idx = jax.random.randint(key, (), 0, self._rsi_times.shape[0])
+            start = self._rsi_times[idx]
+        else:
+            start = jnp.float32(0.0)
+        return self._reset_at(rng, start)
+
+    def eval_reset(self, rng: jax.Array) -> State:
+        return self._reset_at(rng, jnp.float32(0.0))
+
+    def reset_at(self, rng: jax.Array, start_time) -> State:
+        """Reset at an explicit kick time (no random draw); for tests and evaluation."""
+        return self._reset_at(rng, jnp.asarray(start_time, jnp.float32))
+
+    def _reset_at(self, rng, start):
+        ref = self.reference.at(start)
+        m = self.mj_model
+        qpos = jnp.asarray(m.qpos0, jnp.float32)
+        qpos = qpos.at[0:3].set(ref["trunk_pos"]).at[3:7].set(ref["trunk_quat"])
+        qpos = qpos.at[self._leg_qadr].set(ref["joint_pos"]).at[self._fixed_qadr].set(self._fixed_q)
+        k = jnp.clip(jnp.searchsorted(self.reference.time, start + 1e-4, side="right") - 1,
+                     0, self.reference.num_samples - 1)
+        a, v = self._ball_qadr, self._ball_dadr
+        qpos = qpos.at[a:a + 7].set(self._rsi_ball_qpos[k])
+        qvel = jnp.zeros(m.nv, jnp.float32).at[v:v + 6].set(self._rsi_ball_qvel[k])
+        ball = qpos[a:a + 3]
+        ctrl = jnp.zeros(m.nu, jnp.float32)
+        ctrl = ctrl.at[self._leg_act].set(ref["joint_pos"]).at[self._fixed_act].set(self._fixed_q)
+        data = mjx.make_data(self.mjx_model)
+        data = data.replace(qpos=qpos, qvel=qvel, ctrl=ctrl)
+        data = mjx.forward(self.mjx_model, data)
+
+        clock = jnp.where(self.thesis_rsi_clock, 0.0, start).astype(jnp.float32)
+        info = {
+            "rng": rng,
+            "time": clock,
+            "ref_offset": (start - clock).astype(jnp.float32),
+            "start_time": start,
+            "start_trunk_z": qpos[2],
+            "ball_start_xy": self._ball_start[:2],
+            "ball_prev_xy": ball[:2],
+            "fallen": jnp.float32(0.0),
+        }
+        obs = self._obs(data, ref["progress"])
+        metrics = {k: jnp.float32(0.0) for k in METRIC_NAMES}
+        metrics["time"] = clock
+        return State(pipeline_state=data, obs=obs, reward=jnp.float32(0.0), done=jnp.float32(0.0),
+                     metrics=metrics, info=info)
+
+    # ----- step -----
+    def step(self, state: State, action: jax.Array) -> State:
+        data0 = state.pipeline_state
+        targets = self.action.to_targets(action)
+        data = data0.replace(ctrl=data0.ctrl.at[self._leg_act].set(targets))
+
+        def substep(d, _):
+            return mjx.step(self.mjx_model, d), None
+
+        data, _ = jax.lax.scan(substep, data, None, length=self.n_substeps)
+        # mjx.step leaves positions-derived fields at the pre-integration state; refresh for the reward.
+        data = mjx.kinematics(self.mjx_model, data)
+
+        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
+        data = jax.tree.map(lambda new, old: jnp.where(finite, new, old), data, data0)
+
+        info = dict(state.info)
+        t = state.info["time"] + self._dt
+        ref = self.reference.at(t + state.info["ref_offset"])
+
+        q = data.qpos[self._leg_qadr]
+        qd = data.qvel[self._leg_dadr]
+        feet = jnp.stack([data.site_xpos[self._site_l], data.site_xpos[self._site_r]])
+        feet_ref = jnp.stack([ref["left_sole_pos"], ref["right_sole_pos"]])
+        terms = rewards.imitation(self._reward_cfg, q, ref["joint_pos"], qd, ref["joint_vel"],
+                                  feet, feet_ref, data.qpos[0:3], ref["trunk_pos"])
+        a = self._ball_qadr
+        ball_xy = data.qpos[a:a + 2]
+        speed = jnp.linalg.norm(ball_xy - state.info["ball_prev_xy"]) / self._dt
+        r_task = rewards.ball_velocity(self._reward_cfg, speed, t, self.reference.t_kick)
+
+        roll, pitch = roll_pitch(data.qpos[3:7])
+        tilted = (jnp.abs(roll) > 0.5 * math.pi) | (jnp.abs(pitch) > 0.5 * math.pi)
+        head_low = data.site_xpos[self._site_head, 2] < state.info["start_trunk_z"]
+        fallen = (tilted | head_low).astype(jnp.float32)
+        terminate = (fallen > 0) & self.early_termination
+        nan = (~finite).astype(jnp.float32)
+        timeout = t >= self.horizon_s - 1e-4
+        done = (terminate | (nan > 0) | timeout).astype(jnp.float32)
+        reward = jnp.where(terminate | (nan > 0), 0.0,
+                           rewards.total(self._reward_cfg, terms["reward_imitation"], r_task))
+
+        info["time"] = t
+        info["ball_prev_xy"] = ball_xy
+        info["fallen"] = jnp.maximum(state.info["fallen"], fallen)
+        metrics = dict(terms)
+        metrics.update({
+            "reward_task": r_task,
+            "ball_velocity": speed,
+            "ball_distance": jnp.linalg.norm(ball_xy - state.info["ball_start_xy"]),
+            "fallen": fallen,
+            "nan": nan,
+            "time": t,
+        })
+        metrics = {k: jnp.asarray(metrics[k], jnp.float32) for k in METRIC_NAMES}
+        obs = self._obs(data, ref["progress"])
+        return state.replace(pipeline_state=data, obs=obs, reward=reward.astype(jnp.float32), done=done,
+                             metrics=metrics, info=info)
+
+    def _obs(self, data, progress):
+        # Free-joint angular velocity is expressed in the trunk frame, as the IMU gyro reads it.
+        inp = ObsInputs(progress=progress, trunk_quat=data.qpos[3:7], gyro=data.qvel[3:6])
+        return self.observation(inp)
+
+
+def replay_demonstration(mj_model: mujoco.MjModel, reference: Reference, n_substeps: int,
+                         control_hz: float, horizon_s: float | None = None) -> dict:
+    """Replays the demonstration (reference joint targets as servo commands) from kick time 0 with MuJoCo C,
+    with the env's control semantics: the robot starts on the reference, then each control step commands
+    the reference joint targets of the next control instant for `n_substeps` physics steps.
+
+    Returns numpy arrays at the reference's sample times: ball_qpos (T, 7), ball_qvel (T, 6), trunk_pos
+    (T, 3); and over the control steps up to `horizon_s` (default: the reference's end): time, ball_xy,
+    fallen (the env's fall test); plus first_ball_contact_time (None if the robot never touches the ball)."""
+    m = mj_model
+    d = mujoco.MjData(m)
+    names = reference.joint_order
+    qa = [m.jnt_qposadr[m.joint(n).id] for n in names]
+    acts = [m.actuator(n).id for n in names]
+    fq = [m.jnt_qposadr[m.joint(n).id] for n in scene.FIXED_TARGETS]
+    fa = [m.actuator(n).id for n in scene.FIXED_TARGETS]
+    ref_q = np.asarray(reference.joint_pos, np.float64)
+    ref_t = np.asarray(reference.time, np.float64)
+
+    def q_at(t):
+        return np.array([np.interp(t, ref_t, ref_q[:, j]) for j in range(ref_q.shape[1])])
+
+    d.qpos[:] = m.qpos0
+    d.qpos[0:3] = np.asarray(reference.trunk_pos)[0]
+    d.qpos[3:7] = np.asarray(reference.trunk_quat)[0]
+    d.qpos[qa] = ref_q[0]
+    d.qpos[fq] = list(scene.FIXED_TARGETS.values())
+    bq = m.jnt_qposadr[m.joint(scene.BALL_BODY).id]
+    bd = m.jnt_dofadr[m.joint(scene.BALL_BODY).id]
+    d.qpos[bq:bq + 3] = np.asarray(reference.ball_start)
+    d.qpos[bq + 3:bq + 7] = [1.0, 0.0, 0.0, 0.0]
+    d.ctrl[fa] = list(scene.FIXED_TARGETS.values())
+    d.ctrl[acts] = ref_q[0]
+    mujoco.mj_forward(m, d)
+    start_z = d.qpos[2]
+    head = m.site(scene.HEAD_SITE).id
+    ball_geom = m.geom(scene.BALL_BODY).id
+    floor_geom = m.geom(scene.FLOOR_GEOM).id
+    horizon = float(ref_t[-1] if horizon_s is None else horizon_s)
+    n_steps = int(round(horizon * control_hz))
+    times, balls, trunks, fallen, ball_vel = [0.0], [d.qpos[bq:bq + 7].copy()], [d.qpos[0:3].copy()], [0.0], \
+        [d.qvel[bd:bd + 6].copy()]
+    first_contact = None
+    for n in range(n_steps):
+        t = (n + 1) / control_hz
+        d.ctrl[acts] = q_at(t)
+        for _ in range(n_substeps):
+            mujoco.mj_step(m, d)
+            if first_contact is None:
+                for c in d.contact[:d.ncon]:
+                    pair = {c.geom1, c.geom2}
+                    if ball_geom in pair and floor_geom not in pair:
+                        first_contact = t
+                        break
+        mujoco.mj_kinematics(m, d)
+        w, x, y, z = d.qpos[3:7]
+        roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+        pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+        fell = abs(roll) > 0.5 * math.pi or abs(pitch) > 0.5 * math.pi or d.site_xpos[head, 2] < start_z
+        times.append(t)
+        balls.append(d.qpos[bq:bq + 7].copy())
+        ball_vel.append(d.qvel[bd:bd + 6].copy())
+        trunks.append(d.qpos[0:3].copy())
+        fallen.append(float(fell))
+    times = np.asarray(times)
+    idx = np.clip(np.searchsorted(times, ref_t - 1e-6), 0, len(times) - 1)
+    balls, ball_vel, trunks = np.asarray(balls), np.asarray(ball_vel), np.asarray(trunks)
+    return {"ball_qpos": balls[idx], "ball_qvel": ball_vel[idx], "trunk_pos": trunks[idx],
+            "time": times, "ball_xy": balls[:, :2], "fallen": np.asarray(fallen),
+            "first_ball_contact_time": first_contact}
+
+
+def _copy_model(m: mujoco.MjModel) -> mujoco.MjModel:
+    import copy
+
+    return copy.deepcopy(m)

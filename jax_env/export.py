@@ -1,0 +1,248 @@
+"""Policy export to `policy.safetensors` (format `deepkick.policy` version 1, docs/contracts.md), a numpy
+reader/evaluator used by parity tests, and the JAX deterministic action it must agree with.
+
+Network input: x = (obs - obs_mean) / obs_std, clipped to [-obs_clip, obs_clip] when obs_clip > 0;
+hidden layers y = act(x @ kernel + bias); the last layer is linear and gives the action mean; the
+deterministic action is that mean clipped to [-1, 1].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import tempfile
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from safetensors import safe_open
+from safetensors.numpy import save_file
+
+from jax_env import networks
+
+FORMAT = "deepkick.policy"
+VERSION = 1
+CREATED_BY = "jax_env.export"
+
+
+def config_digest(config: Mapping[str, Any]) -> str:
+    """sha256 of the resolved config as canonical JSON (sorted keys, no whitespace)."""
+    text = json.dumps(config, sort_keys=True, separators=(",", ":"), default=_json_default)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"config value of type {type(o).__name__} is not JSON-serialisable")
+
+
+def normalizer_arrays(normalizer_params: Any, n_obs: int, normalize: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(mean, std) the network divides by; identity (0, 1) when normalisation is off."""
+    if not normalize:
+        return np.zeros(n_obs, np.float32), np.ones(n_obs, np.float32)
+    mean = np.asarray(normalizer_params.mean, np.float32).reshape(-1)
+    std = np.asarray(normalizer_params.std, np.float32).reshape(-1)
+    if mean.shape != (n_obs,) or std.shape != (n_obs,):
+        raise ValueError(f"normaliser has shapes {mean.shape}/{std.shape}, the policy input has {n_obs}")
+    return mean, std
+
+
+def _check_obs_layout(obs_layout: Mapping[str, Any], n_obs: int) -> dict:
+    for key in ("name", "components", "size"):
+        if key not in obs_layout:
+            raise ValueError(f"obs_layout lacks {key!r}")
+    comps = [{"name": str(c["name"]), "size": int(c["size"])} for c in obs_layout["components"]]
+    if sum(c["size"] for c in comps) != int(obs_layout["size"]) or int(obs_layout["size"]) != n_obs:
+        raise ValueError(
+            f"obs_layout sizes disagree: components sum to {sum(c['size'] for c in comps)}, "
+            f"size {obs_layout['size']}, policy input {n_obs}"
+        )
+    return {"name": str(obs_layout["name"]), "components": comps, "size": n_obs}
+
+
+def _check_action_meta(action_meta: Mapping[str, Any], n_act: int) -> dict:
+    for key in ("type", "size", "joint_order", "low", "high"):
+        if key not in action_meta:
+            raise ValueError(f"action_meta lacks {key!r}")
+    low = [float(v) for v in np.asarray(action_meta["low"]).reshape(-1)]
+    high = [float(v) for v in np.asarray(action_meta["high"]).reshape(-1)]
+    order = [str(j) for j in action_meta["joint_order"]]
+    if int(action_meta["size"]) != n_act or len(low) != n_act or len(high) != n_act:
+        raise ValueError(f"action_meta sizes ({action_meta['size']}, low {len(low)}, high {len(high)}) "
+                         f"disagree with the policy output {n_act}")
+    if action_meta["type"] == "joint" and len(order) != n_act:
+        raise ValueError(f"joint_order has {len(order)} names for {n_act} actions")
+    if any(not h > l for l, h in zip(low, high)):
+        raise ValueError("action_meta: every high must exceed its low")
+    return {"type": str(action_meta["type"]), "size": n_act, "joint_order": order, "low": low, "high": high}
+
+
+def export_policy(
+    params: Sequence[Any],
+    config: Mapping[str, Any],
+    obs_layout: Mapping[str, Any],
+    action_meta: Mapping[str, Any],
+    path: str | os.PathLike,
+    reference_digest: str = "",
+) -> str:
+    """Write `params` = (normalizer_params, policy_params, value_params) from brax PPO to `path`.
+
+    Written to a temporary file in the same folder and renamed, so the file is either complete or absent.
+    Returns the path.
+    """
+    normalizer_params, policy_params = params[0], params[1]
+    layers = networks.policy_layers(policy_params)
+    n_obs = layers[0][0].shape[0]
+    n_act = layers[-1][0].shape[1]
+    for i, (k, b) in enumerate(layers):
+        if k.ndim != 2 or b.shape != (k.shape[1],):
+            raise ValueError(f"policy layer {i} has kernel {k.shape} and bias {b.shape}")
+        if i > 0 and k.shape[0] != layers[i - 1][0].shape[1]:
+            raise ValueError(f"policy layer {i} input {k.shape[0]} != previous output {layers[i - 1][0].shape[1]}")
+        if not (np.all(np.isfinite(k)) and np.all(np.isfinite(b))):
+            raise ValueError(f"policy layer {i} contains non-finite values; refusing to export")
+    ppo = config["ppo"]
+    mean, std = normalizer_arrays(normalizer_params, n_obs, bool(ppo.get("normalize_observations", True)))
+    if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(std)) and np.all(std > 0)):
+        raise ValueError("observation normaliser has non-finite or non-positive std; refusing to export")
+
+    tensors = {"obs_mean": mean, "obs_std": std}
+    for i, (k, b) in enumerate(layers):
+        tensors[f"policy.layer{i}.kernel"] = np.ascontiguousarray(k, np.float32)
+        tensors[f"policy.layer{i}.bias"] = np.ascontiguousarray(b, np.float32)
+
+    activation = str(ppo["activation"])
+    networks.activation_fn(activation)  # validates the name
+    sim = config.get("sim", {})
+    meta = {
+        "format": FORMAT,
+        "version": VERSION,
+        "observation": _check_obs_layout(obs_layout, n_obs),
+        "obs_clip": float(config.get("env", {}).get("obs_clip", 0.0)),
+        "activation": activation,
+        "layers": [n_obs] + [int(k.shape[1]) for k, _ in layers],
+        "action": _check_action_meta(action_meta, n_act),
+        "rates": {"physics_hz": sim.get("physics_hz"), "control_hz": sim.get("control_hz")},
+        "config_digest": config_digest(config),
+        "reference_digest": str(reference_digest),
+        "created_by": CREATED_BY,
+    }
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".policy-", suffix=".tmp", dir=folder)
+    os.close(fd)
+    try:
+        save_file(tensors, tmp, metadata={"deepkick": json.dumps(meta)})
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+@dataclasses.dataclass
+class LoadedPolicy:
+    obs_mean: np.ndarray
+    obs_std: np.ndarray
+    layers: list  # [(kernel, bias)]
+    activation: str
+    obs_clip: float
+    metadata: dict
+
+
+def load_policy(path: str | os.PathLike) -> LoadedPolicy:
+    """Read and check a policy.safetensors file."""
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"policy file not found: {path}")
+    with safe_open(path, framework="numpy") as f:
+        raw_meta = (f.metadata() or {}).get("deepkick")
+        if raw_meta is None:
+            raise ValueError(f"{path}: no 'deepkick' metadata; not a DeepKick policy file")
+        tensors = {k: f.get_tensor(k) for k in f.keys()}
+    meta = json.loads(raw_meta)
+    if meta.get("format") != FORMAT:
+        raise ValueError(f"{path}: format {meta.get('format')!r}, expected {FORMAT!r}")
+    if meta.get("version") != VERSION:
+        raise ValueError(f"{path}: unsupported {FORMAT} version {meta.get('version')!r} (this reader knows {VERSION})")
+    sizes = meta["layers"]
+    layers = []
+    for i in range(len(sizes) - 1):
+        try:
+            k, b = tensors[f"policy.layer{i}.kernel"], tensors[f"policy.layer{i}.bias"]
+        except KeyError as e:
+            raise ValueError(f"{path}: missing tensor {e.args[0]}") from None
+        if k.shape != (sizes[i], sizes[i + 1]) or b.shape != (sizes[i + 1],):
+            raise ValueError(f"{path}: layer {i} shapes {k.shape}/{b.shape} disagree with layers {sizes}")
+        layers.append((k, b))
+    mean, std = tensors.get("obs_mean"), tensors.get("obs_std")
+    if mean is None or std is None or mean.shape != (sizes[0],) or std.shape != (sizes[0],):
+        raise ValueError(f"{path}: obs_mean/obs_std missing or not of size {sizes[0]}")
+    networks.activation_fn(meta["activation"])
+    return LoadedPolicy(mean, std, layers, meta["activation"], float(meta["obs_clip"]), meta)
+
+
+def _np_activation(name: str, x: np.ndarray) -> np.ndarray:
+    if name == "relu":
+        return np.maximum(x, 0.0)
+    if name == "tanh":
+        return np.tanh(x)
+    if name == "swish":
+        return x / (1.0 + np.exp(-x))
+    if name == "elu":
+        return np.where(x > 0, x, np.expm1(np.minimum(x, 0.0)))
+    raise ValueError(f"unknown activation {name!r}")
+
+
+def act(policy: LoadedPolicy, obs: np.ndarray, clip: bool = True) -> np.ndarray:
+    """Deterministic action for obs of shape (n_obs,) or (batch, n_obs), in float64 numpy."""
+    obs = np.asarray(obs, np.float64)
+    if obs.shape[-1] != policy.obs_mean.shape[0]:
+        raise ValueError(f"observation has {obs.shape[-1]} values, the policy expects {policy.obs_mean.shape[0]}")
+    x = (obs - policy.obs_mean.astype(np.float64)) / policy.obs_std.astype(np.float64)
+    if policy.obs_clip > 0:
+        x = np.clip(x, -policy.obs_clip, policy.obs_clip)
+    n = len(policy.layers)
+    for i, (k, b) in enumerate(policy.layers):
+        x = x @ k.astype(np.float64) + b.astype(np.float64)
+        if i < n - 1:
+            x = _np_activation(policy.activation, x)
+    return np.clip(x, -1.0, 1.0) if clip else x
+
+
+def deterministic_action_fn(params: Sequence[Any], config: Mapping[str, Any]):
+    """obs -> unclipped action mean, through brax's make_inference_fn (jit-able, traceable)."""
+    import jax
+    from brax.training import types
+    from brax.training.acme import running_statistics
+    from brax.training.agents.ppo import networks as ppo_networks
+
+    layers = networks.policy_layers(params[1])
+    n_obs, n_act = layers[0][0].shape[0], layers[-1][0].shape[1]
+    normalize = bool(config["ppo"].get("normalize_observations", True))
+    factory = networks.network_factory(config, action_bias=None)
+    ppo_net = factory(
+        n_obs,
+        n_act,
+        preprocess_observations_fn=running_statistics.normalize if normalize else types.identity_observation_preprocessor,
+    )
+    policy = ppo_networks.make_inference_fn(ppo_net)((params[0], params[1], None), deterministic=True)
+    key = jax.random.PRNGKey(0)  # unused by the deterministic policy
+    return lambda obs: policy(obs, key)[0]
+
+
+def deterministic_action(params: Sequence[Any], obs, config: Mapping[str, Any]):
+    """The JAX deterministic action (unclipped mean) for `obs`, for parity tests.
+
+    The network structure comes from config["ppo"] / config["env"]["obs_clip"] and the parameter shapes.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    return jax.jit(deterministic_action_fn(params, config))(jnp.asarray(obs, jnp.float32))

@@ -1,0 +1,346 @@
+"""Tests of the MJX kick scene and environment (run: .venv/bin/python -m pytest jax_env/tests -x -q).
+
+The env's jitted reset/step are compiled once per session (about 1-2 min on 2 CPU cores; the persistent
+compilation cache in .jax_cache makes reruns fast). The reference is the Rust kick engine's
+runs/ref/reference.safetensors when it exists, otherwise the synthetic walkready stand-in.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from pathlib import Path
+
+os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+_REPO = Path(__file__).resolve().parents[2]
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(_REPO / ".jax_cache"))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "-1")
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from jax_env import actions, observations, reference, rewards, scene  # noqa: E402
+from jax_env.env import METRIC_NAMES, KickEnv  # noqa: E402
+
+REAL_REFERENCE = _REPO / "runs" / "ref" / "reference.safetensors"
+
+
+def _config() -> dict:
+    # Tests need the resolved config; in the pipeline Rust hands it over, here the defaults are read.
+    with open(_REPO / "configs" / "default.toml", "rb") as f:
+        return tomllib.load(f)
+
+
+@pytest.fixture(scope="session")
+def config():
+    return _config()
+
+
+@pytest.fixture(scope="session")
+def model(config):
+    return scene.build_model(config)
+
+
+@pytest.fixture(scope="session")
+def ref(model):
+    if REAL_REFERENCE.is_file():
+        return reference.load_reference(REAL_REFERENCE)
+    return reference.synthetic_reference(model)
+
+
+@pytest.fixture(scope="session")
+def env(ref, config):
+    cfg = dict(config)
+    cfg["env"] = dict(config["env"], observation="GyroState")
+    return KickEnv(ref, cfg)
+
+
+@pytest.fixture(scope="session")
+def fns(env):
+    return {"reset_at": jax.jit(env.reset_at), "reset": jax.jit(env.reset), "step": jax.jit(env.step)}
+
+
+# ---------------------------------------------------------------- scene
+
+
+def test_scene_file_is_up_to_date():
+    written = scene.SCENE_PATH.read_text()
+    assert written == scene.scene_xml(), (
+        "assets/wolfgang/scene.xml is stale: run python -m jax_env.scene --write assets/wolfgang/scene.xml")
+    m = mujoco.MjModel.from_xml_path(str(scene.SCENE_PATH))
+    ref_m = scene.build_model()
+    assert (m.nq, m.nv, m.nu, m.ngeom, m.nsite, m.nsensor) == (
+        ref_m.nq, ref_m.nv, ref_m.nu, ref_m.ngeom, ref_m.nsite, ref_m.nsensor)
+
+
+def test_ball_mass_and_inertia(model):
+    b = model.body(scene.BALL_BODY)
+    assert b.mass[0] == pytest.approx(0.25)
+    shell = 2.0 / 3.0 * 0.25 * 0.07**2
+    np.testing.assert_allclose(b.inertia, [shell] * 3, rtol=1e-6)
+    np.testing.assert_allclose(b.ipos, 0.0, atol=1e-12)
+    g = model.geom(scene.BALL_BODY)
+    assert g.type[0] == mujoco.mjtGeom.mjGEOM_SPHERE and g.size[0] == pytest.approx(0.07)
+    assert g.condim[0] == 6  # rolling friction needs condim 6
+
+
+def test_scene_frames_actuators_and_timestep(model, config):
+    for name in ("l_sole", "r_sole", "imu_frame", "head") + scene.CLEAT_FRAMES:
+        assert model.site(name).id >= 0
+    assert model.opt.timestep == pytest.approx(1.0 / config["sim"]["physics_hz"])
+    assert model.opt.iterations == config["sim"]["solver_iterations"]
+    assert model.opt.ls_iterations == config["sim"]["ls_iterations"]
+    names = [model.actuator(i).name for i in range(model.nu)]
+    assert names[:12] == ["LHipYaw", "LHipRoll", "LHipPitch", "LKnee", "LAnklePitch", "LAnkleRoll",
+                          "RHipYaw", "RHipRoll", "RHipPitch", "RKnee", "RAnklePitch", "RAnkleRoll"]
+    assert model.nu == 20
+    # Position servos: force capped at the URDF effort, ctrl range = joint range.
+    knee = model.actuator("LKnee")
+    assert knee.gainprm[0] == pytest.approx(100.0) and knee.forcerange[1] == pytest.approx(12.9)
+    np.testing.assert_allclose(knee.ctrlrange, model.joint("LKnee").range)
+    # No knee ref offsets: joint zero is the URDF zero.
+    assert np.all(model.qpos_spring[7:27] == 0.0)
+
+
+def test_only_intended_geom_pairs_can_collide(model):
+    colliding = set()
+    for i in range(model.ngeom):
+        for j in range(i + 1, model.ngeom):
+            if model.geom_bodyid[i] == model.geom_bodyid[j]:
+                continue
+            if (model.geom_contype[i] & model.geom_conaffinity[j]) or (
+                    model.geom_contype[j] & model.geom_conaffinity[i]):
+                colliding.add(frozenset((model.geom(i).name, model.geom(j).name)))
+    feet = {f"{c}_cleat" for c in scene.CLEATS} | {"l_foot_plate", "r_foot_plate"}
+    expected = {frozenset(("floor", g)) for g in feet}
+    expected |= {frozenset(("ball", g)) for g in feet | {"l_shin", "r_shin"}}
+    expected.add(frozenset(("floor", "ball")))
+    assert colliding == expected
+
+
+def test_gyro_from_qvel_matches_imu_sensor(model):
+    d = mujoco.MjData(model)
+    d.qpos[3:7] = [math.cos(0.2), math.sin(0.2), 0.0, 0.0]
+    d.qvel[3:6] = [0.3, -0.5, 1.1]
+    d.qvel[10] = 0.7
+    mujoco.mj_forward(model, d)
+    np.testing.assert_allclose(d.sensor("imu_gyro").data, d.qvel[3:6], atol=1e-9)
+    np.testing.assert_allclose(d.sensor("imu_quat").data, d.qpos[3:7], atol=1e-9)
+
+
+# ---------------------------------------------------------------- reference
+
+
+def _arrays_and_meta(ref):
+    names = ("time", "progress", "phase", "joint_pos", "joint_vel", "trunk_pos", "trunk_quat",
+             "left_sole_pos", "right_sole_pos", "left_sole_quat", "right_sole_quat", "ball_start")
+    arrays = {n: np.asarray(getattr(ref, n), np.float64) for n in names}
+    arrays["phase"] = np.asarray(ref.phase, np.int32)
+    return arrays, dict(ref.metadata)
+
+
+def test_reference_round_trip_through_safetensors(ref, tmp_path):
+    import json
+
+    from safetensors.numpy import save_file
+
+    arrays, meta = _arrays_and_meta(ref)
+    path = tmp_path / "reference.safetensors"
+    save_file(arrays, str(path), metadata={"deepkick": json.dumps(meta)})
+    back = reference.load_reference(path)
+    np.testing.assert_allclose(back.joint_pos, ref.joint_pos)
+    assert back.joint_order == ref.joint_order and back.t_kick == ref.t_kick
+
+
+def test_reference_rejects_bad_input(ref):
+    arrays, meta = _arrays_and_meta(ref)
+    bad = dict(arrays, joint_pos=arrays["joint_pos"][:, :11])
+    with pytest.raises(reference.ReferenceError, match="joint_pos"):
+        reference.reference_from_arrays(bad, meta)
+    with pytest.raises(reference.ReferenceError, match="version"):
+        reference.reference_from_arrays(arrays, dict(meta, version=99))
+    with pytest.raises(reference.ReferenceError, match="joint_order"):
+        reference.reference_from_arrays(arrays, dict(meta, joint_order=list(meta["joint_order"])[:11]))
+    with pytest.raises(reference.ReferenceError, match="non-unit"):
+        reference.reference_from_arrays(dict(arrays, trunk_quat=arrays["trunk_quat"] * 2), meta)
+    with pytest.raises(reference.ReferenceError, match="not found"):
+        reference.load_reference("/nonexistent/reference.safetensors")
+
+
+def test_reference_interpolation_hits_samples(ref):
+    k = ref.num_samples // 2
+    s = ref.at(ref.time[k])
+    np.testing.assert_allclose(s["joint_pos"], ref.joint_pos[k], atol=1e-5)
+    mid = ref.at(0.5 * (ref.time[k] + ref.time[k + 1]))
+    np.testing.assert_allclose(mid["joint_pos"], 0.5 * (ref.joint_pos[k] + ref.joint_pos[k + 1]), atol=1e-5)
+    late = ref.at(ref.duration + 1.0)
+    np.testing.assert_allclose(late["joint_pos"], ref.joint_pos[-1], atol=1e-6)
+    assert float(jnp.max(jnp.abs(late["joint_vel"]))) == 0.0
+
+
+# ---------------------------------------------------------------- actions, observations, rewards
+
+
+def test_joint_action_maps_onto_limits(env, model):
+    act = env.action
+    lo, hi = act.low, act.high
+    np.testing.assert_allclose(act.to_targets(-jnp.ones(12)), lo, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(act.to_targets(jnp.ones(12)), hi, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(act.to_targets(jnp.full(12, 5.0)), hi, rtol=1e-6, atol=1e-6)  # clipped
+    knee = list(env.joint_names).index("LKnee")
+    assert (lo[knee], hi[knee]) == tuple(model.joint("LKnee").range)
+    bias = env.walkready_bias()
+    np.testing.assert_allclose(act.to_targets(jnp.asarray(bias)), env.reference.walkready, atol=1e-5)
+    np.testing.assert_allclose(actions.walkready_bias(env.reference, model), bias)
+
+
+def test_observation_components_and_sizes():
+    assert [observations.build(n).size for n in ("PhaseState", "OrientationState", "GyroState")] == [1, 3, 6]
+    roll, pitch, yaw = 0.3, -0.2, 1.0
+    # q = Rz(yaw) Ry(pitch) Rx(roll); yaw must not show in the observation.
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    q = jnp.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                   cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+    inp = observations.ObsInputs(progress=jnp.float32(0.25), trunk_quat=q, gyro=jnp.array([1.0, -2.0, 3.0]))
+    np.testing.assert_allclose(observations.build("GyroState")(inp),
+                               [0.25, roll / math.pi, pitch / math.pi, 0.1, -0.2, 0.3], atol=1e-6)
+    np.testing.assert_allclose(observations.build("PhaseState")(inp), [0.25])
+    np.testing.assert_allclose(observations.build("phase+angular_velocity")(inp), [0.25, 0.1, -0.2, 0.3],
+                               atol=1e-6)
+    with pytest.raises(ValueError, match="unknown observation"):
+        observations.build("NoSuchState")
+
+
+def test_reward_components_hand_computed(config):
+    cfg = rewards.check_config(config["reward"])
+    q_ref = jnp.zeros(12)
+    q = q_ref.at[0].set(0.1).at[5].set(-0.2)  # sum sq 0.05
+    qd = jnp.zeros(12).at[3].set(2.0)  # sum sq 4
+    feet = jnp.array([[0.01, 0.0, 0.0], [0.0, 0.02, 0.0]])  # sum sq 5e-4
+    root = jnp.array([0.0, 0.0, 0.03])  # sq 9e-4
+    r = rewards.imitation(cfg, q, q_ref, qd, jnp.zeros(12), feet, jnp.zeros((2, 3)), root, jnp.zeros(3))
+    assert float(r["reward_joint_pos"]) == pytest.approx(math.exp(-2.0 * 0.05), rel=1e-5)
+    assert float(r["reward_joint_vel"]) == pytest.approx(math.exp(-0.1 * 4.0), rel=1e-5)
+    assert float(r["reward_end_effector"]) == pytest.approx(math.exp(-40.0 * 5e-4), rel=1e-5)
+    assert float(r["reward_root"]) == pytest.approx(math.exp(-10.0 * 9e-4), rel=1e-5)
+    expect_i = (0.1 * math.exp(-0.009) + 0.15 * math.exp(-0.02) + 0.65 * math.exp(-0.1)
+                + 0.1 * math.exp(-0.4))
+    assert float(r["reward_imitation"]) == pytest.approx(expect_i, rel=1e-5)
+    tk = 1.09
+    assert float(rewards.ball_velocity(cfg, 1.5, tk + 0.2, tk)) == pytest.approx(1 - math.exp(-3.0), rel=1e-5)
+    assert float(rewards.ball_velocity(cfg, 1.5, tk - 0.1, tk)) == 0.0
+    assert float(rewards.ball_velocity(cfg, 1.5, tk + 0.6, tk)) == 0.0
+    assert float(rewards.total(cfg, 1.0, 0.5)) == pytest.approx(0.7 + 0.15)
+
+
+# ---------------------------------------------------------------- env
+
+
+def test_rsi_puts_robot_on_reference(env, fns, ref):
+    rng = jax.random.PRNGKey(3)
+    for k in (0, ref.num_samples // 2, ref.num_samples - 2):
+        t = float(ref.time[k])
+        s = fns["reset_at"](rng, t)
+        qpos = np.asarray(s.pipeline_state.qpos)
+        np.testing.assert_allclose(qpos[np.asarray(env._leg_qadr)], ref.joint_pos[k], atol=1e-5)
+        np.testing.assert_allclose(qpos[0:3], ref.trunk_pos[k], atol=1e-5)
+        np.testing.assert_allclose(qpos[3:7], ref.trunk_quat[k], atol=1e-5)
+        qvel = np.asarray(s.pipeline_state.qvel)
+        assert np.all(qvel[:env._ball_dadr] == 0.0)  # the robot starts at rest
+        # The soles of the simulated robot are where the reference says (same URDF, same FK).
+        np.testing.assert_allclose(s.pipeline_state.site_xpos[env._site_l], ref.left_sole_pos[k], atol=2e-3)
+        np.testing.assert_allclose(s.pipeline_state.site_xpos[env._site_r], ref.right_sole_pos[k], atol=2e-3)
+        assert float(s.info["time"]) == pytest.approx(t, abs=1e-6)  # env clock = reference clock
+        ball = qpos[env._ball_qadr:env._ball_qadr + 3]
+        # After t_k the ball is where the replayed demonstration had it at that time, else at its start.
+        expect = env.demo_replay["ball_qpos"][k, :3] if t > ref.t_kick else np.asarray(ref.ball_start)
+        np.testing.assert_allclose(ball, expect, atol=1e-5)
+        expect_v = env.demo_replay["ball_qvel"][k] if t > ref.t_kick else np.zeros(6)
+        np.testing.assert_allclose(qvel[env._ball_dadr:env._ball_dadr + 6], expect_v, atol=1e-4)
+    # Random RSI draws land on reference samples.
+    for seed in range(3):
+        s = fns["reset"](jax.random.PRNGKey(seed))
+        k = int(round(float(s.info["start_time"]) * ref.rate_hz))
+        np.testing.assert_allclose(np.asarray(s.pipeline_state.qpos)[np.asarray(env._leg_qadr)],
+                                   ref.joint_pos[k], atol=1e-5)
+
+
+def test_thesis_rsi_ball_placement_and_clock(ref, config):
+    cfg = dict(config)
+    cfg["env"] = dict(config["env"], rsi_ball="thesis", thesis_rsi_clock=True)
+    e = KickEnv(ref, cfg)
+    table = np.asarray(e._rsi_ball_qpos)
+    after = np.asarray(ref.time) > ref.t_kick
+    start = np.asarray(ref.ball_start)
+    np.testing.assert_allclose(table[after, :3], np.broadcast_to(start + [0.25, 0, 0], (after.sum(), 3)),
+                               atol=1e-6)
+    np.testing.assert_allclose(table[~after, :3], np.broadcast_to(start, ((~after).sum(), 3)), atol=1e-6)
+    k = ref.num_samples // 2
+    s = jax.jit(e.reset_at)(jax.random.PRNGKey(0), float(ref.time[k]))
+    # Thesis clock: the env clock restarts at 0, the reference is looked up at clock + start time.
+    assert float(s.info["time"]) == 0.0
+    assert float(s.info["ref_offset"]) == pytest.approx(float(ref.time[k]), abs=1e-6)
+    assert float(s.obs[0]) == pytest.approx(float(ref.progress[k]), abs=1e-5)
+
+
+def test_replaying_the_demonstration_earns_imitation_reward(env, fns, ref):
+    s = fns["reset_at"](jax.random.PRNGKey(0), 0.0)
+    rows = []
+    for _ in range(env.episode_length):
+        s = fns["step"](s, env.demo_action(s))
+        rows.append({k: float(v) for k, v in s.metrics.items()} | {"done": float(s.done)})
+        if s.done:
+            break
+    t = np.array([r["time"] for r in rows])
+    first = t <= min(ref.t_kick, 0.6) + 1e-6
+    imit = np.array([r["reward_imitation"] for r in rows])
+    fallen = np.array([r["fallen"] for r in rows])
+    assert not np.any(fallen[first]), "the replayed demonstration falls in the first part of the kick"
+    assert imit[first].mean() > 0.85, f"imitation reward {imit[first].mean():.3f} while replaying"
+    assert np.all(np.array([r["nan"] for r in rows]) == 0)
+    print(f"\nreplay: {len(rows)} steps, mean r_I {imit.mean():.3f} (first part {imit[first].mean():.3f}), "
+          f"fell at {t[fallen > 0][0] if fallen.any() else None}, ball distance {rows[-1]['ball_distance']:.3f} m")
+
+
+def test_early_termination_for_a_robot_on_its_side(env, fns, ref):
+    s = fns["reset_at"](jax.random.PRNGKey(0), 0.0)
+    d = s.pipeline_state
+    side = jnp.array([math.cos(math.pi / 4 * 1.1), math.sin(math.pi / 4 * 1.1), 0.0, 0.0])  # roll 99 deg
+    qpos = d.qpos.at[3:7].set(side).at[2].set(0.12)
+    s = s.replace(pipeline_state=d.replace(qpos=qpos))
+    s2 = fns["step"](s, env.demo_action(s))
+    assert float(s2.done) == 1.0 and float(s2.metrics["fallen"]) == 1.0
+    assert float(s2.reward) == 0.0
+    # Upright, but the head below the episode's starting trunk height (here: a start height of 1 m).
+    s0 = fns["reset_at"](jax.random.PRNGKey(0), 0.0)
+    s3 = fns["step"](s0.replace(info=dict(s0.info, start_trunk_z=jnp.float32(1.0))), env.demo_action(s0))
+    assert float(s3.metrics["fallen"]) == 1.0 and float(s3.done) == 1.0
+    # And a standing robot is not.
+    s4 = fns["step"](fns["reset_at"](jax.random.PRNGKey(0), 0.0), env.demo_action(s))
+    assert float(s4.metrics["fallen"]) == 0.0 and float(s4.done) == 0.0 and float(s4.reward) > 0.5
+
+
+def test_nan_physics_is_caught(env, fns):
+    s = fns["reset_at"](jax.random.PRNGKey(0), 0.0)
+    d = s.pipeline_state
+    s = s.replace(pipeline_state=d.replace(qvel=d.qvel.at[0].set(jnp.nan)))
+    s2 = fns["step"](s, jnp.zeros(12))
+    assert float(s2.metrics["nan"]) == 1.0 and float(s2.done) == 1.0 and float(s2.reward) == 0.0
+
+
+def test_state_layout(env, fns):
+    s = fns["reset_at"](jax.random.PRNGKey(0), 0.0)
+    assert s.obs.shape == (env.observation_size,) == (6,)
+    assert env.action_size == 12 and env.episode_length == 90 and env.dt == pytest.approx(1 / 30)
+    assert set(s.metrics) == set(METRIC_NAMES)
+    assert env.observation_spec["components"][2] == {"name": "angular_velocity", "size": 3}
+    # Standing still at reset: phase 0, upright trunk (orientation from the reference pose), gyro 0.
+    assert float(s.obs[0]) == 0.0
+    np.testing.assert_allclose(s.obs[3:], 0.0, atol=1e-7)

@@ -1,0 +1,474 @@
+"""Tests of the training side: compat shim, networks, export/load parity, PPO training with stop/resume,
+divergence handling and evaluation on the real MJX KickEnv.
+
+Run: .venv/bin/python -m pytest jax_env/tests/test_train.py -x -q
+All training tests share one small fixed set of shapes (TINY below) so XLA compiles each function once
+(and the persistent cache in .jax_cache makes later runs cheap).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import os
+import tomllib
+import warnings
+
+os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+_ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(_ROOT, ".jax_cache"))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "-1")
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from brax.training.acme import running_statistics, specs  # noqa: E402
+from safetensors import safe_open  # noqa: E402
+
+from jax_env import compat, export, networks  # noqa: E402
+
+
+def _default_config() -> dict:
+    with open(os.path.join(_ROOT, "configs", "default.toml"), "rb") as f:
+        return tomllib.load(f)
+
+
+# The one small training setup every training test uses (shapes fixed => compiled once).
+TINY = {
+    "ppo": dict(num_timesteps=256, num_envs=4, unroll_length=8, batch_size=4, num_minibatches=2,
+                num_updates_per_batch=2, policy_hidden=[32, 32], value_hidden=[32, 32]),
+    "train": dict(num_evals=3, num_eval_envs=2, checkpoint_every=1, seed=0),
+}
+TINY_EPOCH = 128  # 256 steps over num_evals - 1 = 2 epochs of 2 training steps of 4*8*2 = 64 env steps
+
+
+def tiny_config() -> dict:
+    cfg = _default_config()
+    for section, values in TINY.items():
+        cfg[section].update(values)
+    return cfg
+
+
+# ------------------------------------------------------------------------------------------------ shim
+
+
+def test_shim_matches_device_put_replicated_semantics():
+    devices = jax.local_devices()
+    tree = {"a": jnp.arange(6, dtype=jnp.float32).reshape(2, 3), "b": (np.int32(7), np.ones(4, np.uint32)),
+            "c": 2.5}
+    out = compat.device_put_replicated(tree, devices)
+    n = len(devices)
+    for leaf_in, leaf_out in zip(jax.tree_util.tree_leaves(tree), jax.tree_util.tree_leaves(out)):
+        leaf_in = np.asarray(leaf_in)
+        assert leaf_out.shape == (n,) + leaf_in.shape
+        assert leaf_out.dtype == jnp.asarray(leaf_in).dtype
+        np.testing.assert_array_equal(np.asarray(leaf_out), np.stack([leaf_in] * n))
+        # slice i lives on device i
+        shard_devices = [s.device for s in sorted(leaf_out.addressable_shards, key=lambda s: s.index[0].start or 0)]
+        assert shard_devices == devices
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        native = getattr(jax, "device_put_replicated", None)
+    if native is not None and native is not compat.device_put_replicated:
+        ref = native(tree, devices)
+        for a, b in zip(jax.tree_util.tree_leaves(ref), jax.tree_util.tree_leaves(out)):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+            assert a.shape == b.shape and a.dtype == b.dtype
+    with pytest.raises(ValueError, match="non-empty"):
+        compat.device_put_replicated(tree, [])
+
+
+def test_shim_install_is_idempotent_and_only_fills_a_gap(monkeypatch):
+    had = "device_put_replicated" in jax.__dict__
+    before = jax.__dict__.get("device_put_replicated")
+    try:
+        if compat._has_native():
+            assert compat.install() is False  # jax < 0.10: untouched
+            assert jax.__dict__.get("device_put_replicated") is before
+        # Pretend this jax removed it (as 0.10 did).
+        monkeypatch.setattr(compat, "_has_native", lambda: False)
+        assert compat.install() is True
+        assert jax.device_put_replicated is compat.device_put_replicated
+        assert compat.install() is True
+        assert jax.device_put_replicated is compat.device_put_replicated
+        y = jax.device_put_replicated(jnp.ones(3), jax.local_devices())
+        assert y.shape == (len(jax.local_devices()), 3)
+    finally:
+        if had:
+            jax.__dict__["device_put_replicated"] = before
+        else:
+            jax.__dict__.pop("device_put_replicated", None)
+
+
+# -------------------------------------------------------------------------------------------- networks
+
+
+def _small_net_config(activation="relu", obs_clip=5.0):
+    return {"ppo": {"action_std": 0.1, "policy_hidden": [16, 16], "value_hidden": [8], "activation": activation,
+                    "normalize_observations": True},
+            "env": {"obs_clip": obs_clip}, "sim": {"physics_hz": 240, "control_hz": 30}}
+
+
+BIAS = np.linspace(-0.6, 0.6, 12).astype(np.float32)
+
+
+def _make_net(cfg, n_obs=3, bias=BIAS):
+    return networks.network_factory(cfg, bias)(n_obs, 12, preprocess_observations_fn=running_statistics.normalize)
+
+
+def _normalizer(n_obs=3, seed=2):
+    ns = running_statistics.init_state(specs.Array((n_obs,), jnp.dtype("float32")))
+    data = jax.random.normal(jax.random.PRNGKey(seed), (500, n_obs)) * jnp.array([3.0, 0.2, 1.0][:n_obs]) + 1.0
+    return running_statistics.update(ns, data)
+
+
+def test_network_shapes_fixed_std_and_output_bias():
+    net = _make_net(_small_net_config())
+    pp = net.policy_network.init(jax.random.PRNGKey(0))
+    vp = net.value_network.init(jax.random.PRNGKey(1))
+    shapes = jax.tree_util.tree_map(lambda a: a.shape, pp)["params"]
+    assert shapes == {"hidden_0": {"kernel": (3, 16), "bias": (16,)}, "hidden_1": {"kernel": (16, 16), "bias": (16,)},
+                      "hidden_2": {"kernel": (16, 12), "bias": (12,)}}
+    vshapes = jax.tree_util.tree_map(lambda a: a.shape, vp)["params"]
+    assert vshapes == {"hidden_0": {"kernel": (3, 8), "bias": (8,)}, "hidden_1": {"kernel": (8, 1), "bias": (1,)}}
+    # Output bias is exactly the given action bias; hidden biases start at zero.
+    np.testing.assert_array_equal(np.asarray(pp["params"]["hidden_2"]["bias"]), BIAS)
+    assert not np.any(np.asarray(pp["params"]["hidden_0"]["bias"]))
+    ns = _normalizer()
+    obs = jax.random.normal(jax.random.PRNGKey(3), (64, 3)) * 3
+    mean = net.policy_network.apply(ns, pp, obs)
+    assert mean.shape == (64, 12)
+    # Small head gain (0.01): at init the mean is the bias (walkready) up to a few hundredths.
+    assert float(jnp.max(jnp.abs(mean - BIAS))) < 0.1
+    assert net.value_network.apply(ns, vp, obs).shape == (64,)
+
+    # Fixed std: the network outputs only the mean (param_size = action size), the std is the config value.
+    dist = net.parametric_action_distribution
+    assert dist.param_size == 12
+    d = dist.create_dist(mean)
+    np.testing.assert_allclose(np.asarray(d.scale), 0.1)
+    samples = dist.sample(jnp.broadcast_to(mean[0], (20000, 12)), jax.random.PRNGKey(4))
+    np.testing.assert_allclose(np.std(np.asarray(samples), axis=0), 0.1, rtol=0.05)
+    np.testing.assert_allclose(np.mean(np.asarray(samples), axis=0), np.asarray(mean[0]), atol=0.005)
+    # Deterministic action = mean, no squashing (identity postprocessing).
+    np.testing.assert_array_equal(np.asarray(dist.mode(mean)), np.asarray(mean))
+    # log_prob of a diagonal Gaussian with sigma 0.1, summed over the 12 dims.
+    x = mean + 0.05
+    expected = 12 * (-0.5 * 0.5 ** 2 - np.log(0.1) - 0.5 * np.log(2 * np.pi)) * np.ones(64)
+    np.testing.assert_allclose(np.asarray(dist.log_prob(mean, x)), expected, rtol=1e-5)
+    ent = np.asarray(dist.entropy(mean, jax.random.PRNGKey(0)))
+    np.testing.assert_allclose(ent, 12 * (0.5 + 0.5 * np.log(2 * np.pi) + np.log(0.1)), rtol=1e-5)
+    # The std is not a parameter anywhere: no leaf of size 12 other than the output bias.
+    sizes = [a.size for a in jax.tree_util.tree_leaves(pp)]
+    assert sizes.count(12) == 1
+
+
+@pytest.mark.parametrize("activation", ["relu", "tanh", "swish", "elu"])
+def test_activations_build(activation):
+    net = _make_net(_small_net_config(activation))
+    pp = net.policy_network.init(jax.random.PRNGKey(0))
+    assert net.policy_network.apply(_normalizer(), pp, jnp.ones((2, 3))).shape == (2, 12)
+
+
+def test_network_factory_rejects_bad_settings():
+    with pytest.raises(ValueError, match="activation"):
+        _make_net(_small_net_config("sigmoid"))
+    with pytest.raises(ValueError, match="action_bias"):
+        _make_net(_small_net_config(), bias=np.zeros(5))
+    cfg = _small_net_config()
+    cfg["ppo"]["action_std"] = 0.0
+    with pytest.raises(ValueError, match="action_std"):
+        _make_net(cfg)
+    cfg = _small_net_config()
+    cfg["ppo"]["policy_hidden"] = []
+    with pytest.raises(ValueError, match="policy_hidden"):
+        _make_net(cfg)
+
+
+# ---------------------------------------------------------------------------------------------- export
+
+LAYOUT = {"name": "OrientationState", "components": [{"name": "phase", "size": 1}, {"name": "orientation", "size": 2}],
+          "size": 3}
+ACTION = {"type": "joint", "size": 12, "joint_order": [f"J{i}" for i in range(12)],
+          "low": [-1.5 - 0.1 * i for i in range(12)], "high": [1.0 + 0.1 * i for i in range(12)]}
+
+
+def _random_params(cfg, seed=0):
+    """Network params with non-trivial weights everywhere (the init head gain is tiny)."""
+    net = _make_net(cfg)
+    pp = net.policy_network.init(jax.random.PRNGKey(seed))
+    vp = net.value_network.init(jax.random.PRNGKey(seed + 1))
+    leaves, tdef = jax.tree_util.tree_flatten(pp)
+    keys = jax.random.split(jax.random.PRNGKey(seed + 2), len(leaves))
+    leaves = [jax.random.normal(k, l.shape) * 0.5 for k, l in zip(keys, leaves)]
+    return (_normalizer(), jax.tree_util.tree_unflatten(tdef, leaves), vp)
+
+
+@pytest.mark.parametrize("activation", ["relu", "tanh", "swish", "elu"])
+def test_export_round_trip_and_numpy_parity(tmp_path, activation):
+    cfg = _small_net_config(activation, obs_clip=2.0)
+    params = _random_params(cfg)
+    path = export.export_policy(params, cfg, LAYOUT, ACTION, tmp_path / "policy.safetensors", reference_digest="abc")
+    assert sorted(os.listdir(tmp_path)) == ["policy.safetensors"]  # no temp file left behind
+    with safe_open(path, framework="numpy") as f:
+        names = sorted(f.keys())
+        meta = json.loads(f.metadata()["deepkick"])
+        assert all(f.get_tensor(k).dtype == np.float32 for k in names)
+    assert names == sorted(["obs_mean", "obs_std"] + [f"policy.layer{i}.{w}" for i in range(3) for w in ("kernel", "bias")])
+    assert meta["format"] == "deepkick.policy" and meta["version"] == 1
+    assert meta["layers"] == [3, 16, 16, 12] and meta["activation"] == activation and meta["obs_clip"] == 2.0
+    assert meta["observation"] == LAYOUT and meta["action"]["low"] == ACTION["low"]
+    assert meta["rates"] == {"physics_hz": 240, "control_hz": 30} and meta["reference_digest"] == "abc"
+    assert meta["config_digest"] == export.config_digest(cfg) and len(meta["config_digest"]) == 64
+
+    pol = export.load_policy(path)
+    np.testing.assert_array_equal(pol.obs_mean, np.asarray(params[0].mean, np.float32))
+    np.testing.assert_array_equal(pol.obs_std, np.asarray(params[0].std, np.float32))
+    rng = np.random.default_rng(1)
+    obs = rng.normal(size=(1000, 3)) * np.array([4.0, 0.5, 2.0]) + 1.0  # some inputs exceed the clip
+    jax_mean = np.asarray(export.deterministic_action(params, obs, cfg))
+    np_mean = export.act(pol, obs, clip=False)
+    assert np.max(np.abs(np_mean)) > 1.0  # the weights are large enough that clipping matters
+    np.testing.assert_allclose(np_mean, jax_mean, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(export.act(pol, obs), np.clip(jax_mean, -1, 1), atol=1e-5, rtol=0)
+    # Without the clip the answer differs: the clip is really applied on both sides.
+    cfg_noclip = _small_net_config(activation, obs_clip=0.0)
+    assert np.max(np.abs(np.asarray(export.deterministic_action(params, obs, cfg_noclip)) - jax_mean)) > 1e-3
+
+
+def test_export_rejects_bad_input_and_leaves_no_file(tmp_path):
+    cfg = _small_net_config()
+    params = _random_params(cfg)
+    target = tmp_path / "policy.safetensors"
+    with pytest.raises(ValueError, match="obs_layout"):
+        export.export_policy(params, cfg, {**LAYOUT, "size": 4}, ACTION, target)
+    with pytest.raises(ValueError, match="action_meta"):
+        export.export_policy(params, cfg, LAYOUT, {**ACTION, "low": ACTION["low"][:5]}, target)
+    bad = (params[0], jax.tree_util.tree_map(lambda a: a.at[0].set(jnp.nan) if a.ndim == 1 else a, params[1]), params[2])
+    with pytest.raises(ValueError, match="non-finite"):
+        export.export_policy(bad, cfg, LAYOUT, ACTION, target)
+    assert os.listdir(tmp_path) == []
+    # A wrong version is refused by the reader.
+    export.export_policy(params, cfg, LAYOUT, ACTION, target)
+    with safe_open(target, framework="numpy") as f:
+        tensors = {k: f.get_tensor(k) for k in f.keys()}
+        meta = json.loads(f.metadata()["deepkick"])
+    from safetensors.numpy import save_file
+
+    save_file(tensors, tmp_path / "v2.safetensors", metadata={"deepkick": json.dumps({**meta, "version": 2})})
+    with pytest.raises(ValueError, match="version"):
+        export.load_policy(tmp_path / "v2.safetensors")
+    with pytest.raises(FileNotFoundError):
+        export.load_policy(tmp_path / "missing.safetensors")
+
+
+# ------------------------------------------------------------------------------------------- training
+
+
+def test_plan_and_settings_follow_brax_batch_semantics():
+    from jax_env import train as T
+
+    cfg = tiny_config()
+    assert T.steps_per_training_step(cfg) == 4 * 8 * 2
+    assert T.plan(cfg) == {"epochs": 2, "epoch_steps": TINY_EPOCH, "total": 256, "per_training_step": 64}
+    cfg["ppo"]["num_timesteps"] = 300  # rounded up to whole training steps per epoch, as brax does
+    assert T.plan(cfg)["total"] == 2 * 192
+    bad = tiny_config()
+    bad["ppo"]["num_minibatches"] = 1
+    bad["ppo"]["batch_size"] = 2
+    with pytest.raises(ValueError, match="multiple of ppo.num_envs"):
+        T.ppo_settings(bad)
+    bad = tiny_config()
+    del bad["ppo"]["learning_rate"]
+    with pytest.raises(ValueError, match="ppo.learning_rate"):
+        T.ppo_settings(bad)
+    assert T.ppo_settings(tiny_config())["max_grad_norm"] == 0.5
+
+
+def test_divergence_detection_helpers():
+    from jax_env import train as T
+
+    assert T._bad_metrics({"eval/episode_reward": 3.0, "eval/episode_nan": 0.0}) == []
+    assert T._bad_metrics({"eval/episode_reward": float("nan")}) == ["eval/episode_reward"]
+    assert T._bad_metrics({"episode/nan": 1.0}) == ["episode/nan"]
+    assert T._params_finite(({"a": np.ones(3)}, np.zeros(2)))
+    assert not T._params_finite(({"a": np.array([1.0, np.inf])},))
+
+
+@pytest.fixture(scope="module")
+def kick():
+    """The real KickEnv on the synthetic (stand still) reference, with the tiny config."""
+    from jax_env import scene
+    from jax_env.env import KickEnv
+    from jax_env.reference import synthetic_reference
+
+    cfg = tiny_config()
+    ref = synthetic_reference(scene.build_model(cfg))
+    return ref, cfg, KickEnv(ref, cfg)
+
+
+@pytest.fixture(scope="module")
+def stopped_then_resumed(kick, tmp_path_factory):
+    """Run 1 stops after the first epoch (stop() turns True); run 2 resumes it to the end."""
+    from jax_env import train as T
+
+    ref, cfg, _ = kick
+    run_dir = str(tmp_path_factory.mktemp("run"))
+    events1, flag = [], {"stop": False}
+
+    def progress1(info):
+        events1.append(info)
+        if info["phase"] == "train" and info["step"] >= TINY_EPOCH and "eval" in info:
+            flag["stop"] = True  # as if the user pressed Ctrl-C after the first epoch's evaluation
+
+    s1 = T.train(ref, cfg, run_dir, progress=progress1, stop=lambda: flag["stop"])
+    ckpt_files_after_stop = {
+        n: open(os.path.join(run_dir, "checkpoints", str(TINY_EPOCH), n), "rb").read()
+        for n in ("params.safetensors",)
+    }
+    events2 = []
+    s2 = T.train(ref, cfg, run_dir, progress=events2.append, stop=lambda: False, resume=True)
+    return dict(run_dir=run_dir, s1=s1, s2=s2, events1=events1, events2=events2, ckpt_after_stop=ckpt_files_after_stop)
+
+
+def test_stop_saves_checkpoint_and_returns_cleanly(stopped_then_resumed):
+    r = stopped_then_resumed
+    s1 = r["s1"]
+    assert s1["interrupted"] is True
+    assert s1["step"] == TINY_EPOCH and s1["policy"] is None
+    assert s1["checkpoint"].endswith(os.path.join("checkpoints", str(TINY_EPOCH)))
+    phases = [e["phase"] for e in r["events1"]]
+    assert phases[0] == "setup" and "compile" in phases and phases[-1] == "interrupted"
+    # It stopped after the first epoch: no progress beyond it.
+    assert max(e["step"] for e in r["events1"]) == TINY_EPOCH
+    evals = [e for e in r["events1"] if "eval" in e]
+    assert [e["step"] for e in evals] == [0, TINY_EPOCH]
+    for e in evals:
+        assert np.isfinite(e["episode_reward"]) and e["total"] == 256
+        assert set(e["reward_components"]) >= {"reward_joint_pos", "reward_joint_vel", "reward_end_effector",
+                                               "reward_root", "reward_imitation", "reward_task"}
+        assert e["elapsed"] >= 0
+
+
+def test_resume_continues_from_checkpoint_to_the_same_total(stopped_then_resumed, kick):
+    from jax_env import train as T
+
+    r = stopped_then_resumed
+    s2, run_dir = r["s2"], r["run_dir"]
+    assert s2["interrupted"] is False and s2["step"] == 256 and s2["total_steps"] == 256
+    assert s2["resumed_from"].endswith(os.path.join("checkpoints", str(TINY_EPOCH)))
+    assert s2["resumed_optimizer_state"] is False
+    # The resumed run starts reporting at the checkpoint's step, not at 0.
+    steps2 = [e["step"] for e in r["events2"] if e["phase"] not in ("setup",)]
+    assert min(steps2) == TINY_EPOCH and max(steps2) == 256
+    assert T.list_checkpoints(os.path.join(run_dir, "checkpoints")) == [TINY_EPOCH, 256]
+    # The checkpoint it resumed from is untouched.
+    with open(os.path.join(run_dir, "checkpoints", str(TINY_EPOCH), "params.safetensors"), "rb") as f:
+        assert f.read() == r["ckpt_after_stop"]["params.safetensors"]
+    # metrics.csv: evaluation rows at 0, 128, 256 in order (the resumed run does not repeat 128).
+    with open(os.path.join(run_dir, "metrics.csv"), newline="") as f:
+        rows = list(csv.DictReader(f))
+    eval_steps = [int(row["step"]) for row in rows if row["kind"] == "eval"]
+    assert eval_steps == [0, TINY_EPOCH, 256]
+    assert all(np.isfinite(float(row["eval/episode_reward"])) for row in rows if row["kind"] == "eval")
+    assert all(float(row["training/sps"]) > 0 for row in rows if row["kind"] == "eval" and int(row["step"]) > 0)
+    assert any(n.startswith("events.out.tfevents") for n in os.listdir(os.path.join(run_dir, "tb")))
+    assert not [n for n in os.listdir(os.path.join(run_dir, "checkpoints")) if n.startswith(".")]
+    assert s2["wall_time_s"] > 0 and s2["final_reward"] is not None
+
+
+def test_trained_policy_file_matches_jax(stopped_then_resumed, kick):
+    from jax_env import train as T
+
+    ref, cfg, env = kick
+    run_dir = stopped_then_resumed["run_dir"]
+    template = T._template(env.observation_size, env.action_size, cfg, env.walkready_bias())
+    params, state = T.load_checkpoint(os.path.join(run_dir, "checkpoints", "256"), template)
+    assert state["step"] == 256 and state["total"] == 256
+    pol = export.load_policy(os.path.join(run_dir, "policy.safetensors"))
+    assert pol.metadata["observation"] == env.observation_spec
+    assert pol.metadata["action"]["joint_order"] == list(ref.joint_order)
+    assert pol.metadata["layers"] == [env.observation_size, 32, 32, 12]
+    # The exported file is the final checkpoint's policy.
+    np.testing.assert_array_equal(pol.layers[0][0], np.asarray(params[1]["params"]["hidden_0"]["kernel"]))
+    # Training changed the policy (output bias no longer exactly the walkready bias).
+    assert np.max(np.abs(pol.layers[-1][1] - env.walkready_bias())) > 0
+    obs = np.random.default_rng(0).uniform(-1.5, 1.5, size=(1000, env.observation_size))
+    np.testing.assert_allclose(export.act(pol, obs, clip=False),
+                               np.asarray(export.deterministic_action(params, obs, cfg)), atol=1e-5, rtol=0)
+
+
+def test_divergence_stops_naming_the_step_and_keeps_last_good_checkpoint(stopped_then_resumed, kick, tmp_path,
+                                                                        monkeypatch):
+    import shutil
+
+    from jax_env import train as T
+
+    ref, cfg, _ = kick
+    # Start from a copy of the stopped run's checkpoint (one cheap epoch) and make the next epoch diverge.
+    src = os.path.join(stopped_then_resumed["run_dir"], "checkpoints", str(TINY_EPOCH))
+    shutil.copytree(src, tmp_path / "checkpoints" / str(TINY_EPOCH))
+    calls = {"n": 0}
+    real = T._params_finite
+
+    def fail_on_second_call(params):
+        calls["n"] += 1  # call 1: the restored params at step 128, call 2: after the epoch, step 256
+        return real(params) and calls["n"] < 2
+
+    monkeypatch.setattr(T, "_params_finite", fail_on_second_call)
+    with pytest.raises(T.TrainingDiverged, match="step 256") as e:
+        T.train(ref, cfg, str(tmp_path), stop=lambda: False, resume=True)
+    assert e.value.step == 256
+    assert e.value.checkpoint.endswith(os.path.join("checkpoints", str(TINY_EPOCH)))
+    assert str(TINY_EPOCH) in str(e.value)
+    assert T.list_checkpoints(str(tmp_path / "checkpoints")) == [TINY_EPOCH]
+    assert not (tmp_path / "policy.safetensors").exists()
+
+
+def test_resume_refuses_checkpoints_that_do_not_fit(stopped_then_resumed, kick, tmp_path):
+    import shutil
+
+    from jax_env import train as T
+
+    ref, cfg, env = kick
+    shutil.copytree(os.path.join(stopped_then_resumed["run_dir"], "checkpoints", str(TINY_EPOCH)),
+                    tmp_path / "checkpoints" / str(TINY_EPOCH))
+    other = copy.deepcopy(cfg)
+    other["ppo"]["policy_hidden"] = [16, 16]
+    template = T._template(env.observation_size, env.action_size, other, env.walkready_bias())
+    with pytest.raises(ValueError, match="no checkpoint fits"):
+        T.newest_valid_checkpoint(str(tmp_path / "checkpoints"), template)
+    # A newer but broken checkpoint is skipped in favour of the older valid one.
+    (tmp_path / "checkpoints" / "999").mkdir()
+    (tmp_path / "checkpoints" / "999" / "state.json").write_text("{}")
+    template = T._template(env.observation_size, env.action_size, cfg, env.walkready_bias())
+    path, params, state = T.newest_valid_checkpoint(str(tmp_path / "checkpoints"), template)
+    assert path.endswith(str(TINY_EPOCH)) and state["step"] == TINY_EPOCH
+
+
+def test_evaluate_policy_and_demonstration(stopped_then_resumed, kick):
+    from jax_env.evaluate import evaluate
+
+    ref, cfg, env = kick
+    path = os.path.join(stopped_then_resumed["run_dir"], "policy.safetensors")
+    res = evaluate(env, path, episodes=2, seed=0)
+    demo = evaluate(env, None, episodes=2, seed=0, demonstration=True)
+    for r in (res, demo):
+        assert r["episodes"] == 2 and len(r["per_episode"]["ball_distance"]) == 2
+        assert 0.0 <= r["fall_rate"] <= 1.0
+        bd = r["ball_distance"]
+        assert 0.0 <= bd["min"] <= bd["mean"] <= bd["max"]
+        assert 1 <= r["episode_length"]["max"] <= env.episode_length
+        assert np.isfinite(r["episode_reward"]["mean"]) and r["nan_episodes"] == 0
+    # The synthetic reference stands still: replaying it neither falls nor moves the ball, and it earns
+    # close to the full imitation reward (0.7 per step) over the whole horizon.
+    assert demo["fall_rate"] == 0.0 and demo["ball_distance"]["max"] < 0.01
+    assert demo["episode_length"]["min"] == env.episode_length
+    assert demo["episode_reward"]["mean"] > 0.5 * 0.7 * env.episode_length
+    # Deterministic: no RSI, deterministic policy, so both episodes are identical.
+    assert res["per_episode"]["episode_reward"][0] == pytest.approx(res["per_episode"]["episode_reward"][1], rel=1e-5)
+    with pytest.raises(ValueError, match="episodes"):
+        evaluate(env, path, episodes=0)

@@ -1,0 +1,730 @@
+"""Brax PPO training of the kick policy on the MJX KickEnv, with progress, metrics, checkpoints, stop/resume.
+
+    summary = train(reference, config, run_dir, progress=None, stop=None, resume=False)
+
+Config mapping (config["ppo"], config["train"] -> brax.training.agents.ppo.train.train)
+-------------------------------------------------------------------------------------
+ppo.num_timesteps -> num_timesteps (total env/policy steps over the whole run, resumes included)
+ppo.num_envs, unroll_length, batch_size, num_minibatches, num_updates_per_batch -> same names
+ppo.learning_rate, discounting, gae_lambda, clipping_epsilon, entropy_cost, vf_loss_coefficient,
+    reward_scaling, normalize_observations -> same names
+ppo.max_grad_norm -> max_grad_norm (<= 0 means no clipping)
+ppo.action_std, policy_hidden, value_hidden, activation, env.obs_clip -> network_factory (networks.py)
+train.seed -> seed; train.num_evals -> num_evals; train.num_eval_envs -> num_eval_envs
+train.checkpoint_every -> one checkpoint every that many evaluations (the last one is always kept)
+episode_length = env.episode_length (horizon_s * control_hz = 90); action_repeat = 1 (the env substeps).
+Evaluation is deterministic (the action mean) and starts every episode at kick time 0 (env.eval_reset, no
+RSI), as the thesis evaluated; its reward is the `episode_reward` reported.
+
+Brax batch semantics: one training step collects batch_size * num_minibatches segments of unroll_length
+consecutive steps (so batch_size * unroll_length * num_minibatches env steps; each of the num_envs envs
+runs batch_size * num_minibatches / num_envs segments in a row), then makes num_updates_per_batch passes
+over it, each split into num_minibatches minibatches of batch_size whole segments. GAE is computed inside
+each segment, bootstrapped with the value at its end.
+The thesis (SB3) collected 8 envs x 256 steps = 2048 samples, then 5 epochs of minibatches of 32 samples
+(64 gradient steps per epoch, GAE over the whole 256 steps). Brax minibatches are whole segments, so it
+cannot have both the 256-step GAE horizon and 32-sample minibatches. configs/presets/thesis.toml keeps the
+sample count, minibatch size and number of gradient steps: num_envs 8, unroll_length 32, batch_size 1,
+num_minibatches 64, num_updates_per_batch 5 (2048 samples per training step, 64 minibatches of 32 samples,
+5 passes). The shorter GAE horizon is immaterial at gamma*lambda = 0.784 (0.784^32 = 4e-4). Remaining
+differences: a minibatch is 32 consecutive steps of one env instead of 32 shuffled samples; rewards are
+scaled by a constant (reward_scaling) instead of SB3's running return normalisation; Adam eps is optax's
+1e-8 instead of SB3's 1e-5.
+
+Auto-reset: brax's default AutoResetWrapper restarts a finished env from the state of its first reset,
+which would freeze each env's RSI start time; training here uses `FreshResetWrapper`, which calls
+env.reset with a new key whenever an env is done, so RSI start times are redrawn for every episode.
+
+Run directory
+-------------
+run_dir/metrics.csv             one row per evaluation ("eval") and per training-log point ("train")
+run_dir/tb/                     TensorBoard events (tensorboardX) with the same scalars
+run_dir/checkpoints/<step>/     params.safetensors (normaliser + policy + value trees) and state.json;
+                                written to a temporary folder and renamed; the newest 3 are kept
+run_dir/policy.safetensors      the exported policy (docs/contracts.md), at the end of a complete run
+
+Stop and resume
+---------------
+`stop()` is polled after every epoch (and after its evaluation); brax can only be left between epochs, so
+after a stop request the current epoch finishes, a checkpoint of its parameters is written and train
+returns {"interrupted": True, ...}. The reaction time is one epoch (num_timesteps / (num_evals - 1) steps):
+raise train.num_evals for a quicker stop. With log_training_metrics=True it is also polled at training-log
+points inside an epoch, so the epoch's evaluation is skipped. A KeyboardInterrupt is handled the same way.
+Resume (resume=True) restarts from the newest valid checkpoint under run_dir/checkpoints: normaliser,
+policy and value parameters through brax's `restore_params`, continuing to the same total number of steps
+with the same epoch size. brax 0.14.2 offers no way to restore the optimiser state (its checkpoints and
+restore paths hold only those three trees), so Adam's moments restart from zero on resume, and the rollout
+envs are freshly reset; a resumed run therefore is not bit-identical to an uninterrupted one.
+
+Divergence: non-finite parameters or metrics, or the env's `nan` metric (physics blew up), raise
+TrainingDiverged naming the step; the checkpoints written before it are kept (none is written for the
+step that diverged).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import shutil
+import tempfile
+import time
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from jax_env import compat
+
+compat.install()
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+from brax.envs.base import Env, State, Wrapper  # noqa: E402
+from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper  # noqa: E402
+from brax.training.acme import running_statistics, specs  # noqa: E402
+from brax.training.agents.ppo import train as ppo_train  # noqa: E402
+from safetensors.numpy import load_file, save_file  # noqa: E402
+
+from jax_env import export, networks  # noqa: E402
+
+CHECKPOINT_FORMAT = "deepkick.checkpoint"
+CHECKPOINT_VERSION = 1
+KEEP_CHECKPOINTS = 3
+
+# Info keys owned by EpisodeWrapper / FreshResetWrapper: they must survive an auto-reset so that brax
+# sees the finished episode's metrics on the step it ends.
+_WRAPPER_INFO_KEYS = ("steps", "truncation", "episode_done", "episode_metrics", "reset_rng")
+
+
+class TrainingDiverged(RuntimeError):
+    """Training produced non-finite values. `step` is where it was seen, `checkpoint` the last good one."""
+
+    def __init__(self, message: str, step: int, checkpoint: str | None):
+        super().__init__(message)
+        self.step = step
+        self.checkpoint = checkpoint
+
+
+class _StopRequested(Exception):
+    """Raised from a brax callback to leave ppo.train after a stop request (checkpoint already written)."""
+
+
+# --------------------------------------------------------------------------------------------- wrappers
+
+
+class EvalStartWrapper(Wrapper):
+    """Makes `reset` start at kick time 0 (env.eval_reset): the thesis evaluation, no RSI."""
+
+    def reset(self, rng: jax.Array) -> State:
+        return self.env.eval_reset(rng)
+
+
+class FreshResetWrapper(Wrapper):
+    """Auto-reset that draws a new initial state (new RSI time) with a fresh key for every finished env.
+
+    Expects a batched env (VmapWrapper inside EpisodeWrapper). Only the env's own parts of the state
+    (pipeline_state, obs, the env's info keys) are replaced; reward, done, metrics and the episode
+    bookkeeping of the finished episode stay, as brax reads them from the step that ends the episode.
+    """
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        state.info["reset_rng"] = jax.vmap(lambda k: jax.random.split(k)[1])(rng)
+        return state
+
+    def step(self, state: State, action: jax.Array) -> State:
+        steps = jnp.where(state.done > 0, jnp.zeros_like(state.info["steps"]), state.info["steps"])
+        state.info.update(steps=steps)
+        state = state.replace(done=jnp.zeros_like(state.done))
+        state = self.env.step(state, action)
+        keys = jax.vmap(jax.random.split)(state.info["reset_rng"])
+        reset_keys, carry_keys = keys[:, 0], keys[:, 1]
+        done = state.done > 0
+
+        def with_resets(s: State) -> State:
+            fresh = self.env.reset(reset_keys)
+
+            def pick(new, old):
+                d = jnp.reshape(done, done.shape + (1,) * (old.ndim - done.ndim))
+                return jnp.where(d, new, old)
+
+            info = dict(s.info)
+            for k, v in fresh.info.items():
+                if k not in _WRAPPER_INFO_KEYS and k in info:
+                    info[k] = jax.tree_util.tree_map(pick, v, info[k])
+            return s.replace(
+                pipeline_state=jax.tree_util.tree_map(pick, fresh.pipeline_state, s.pipeline_state),
+                obs=jax.tree_util.tree_map(pick, fresh.obs, s.obs),
+                info=info,
+            )
+
+        # Skip the (vmapped) reset entirely on steps where no env finished.
+        state = jax.lax.cond(jnp.any(done), with_resets, lambda s: s, state)
+        state.info["reset_rng"] = carry_keys
+        return state
+
+
+class KeepMetricKeysWrapper(Wrapper):
+    """Carries metric keys that outer wrappers add (brax's EvalWrapper adds 'reward') through env.step,
+    which builds a fresh metrics dict; the scan in EpisodeWrapper needs the same keys in and out."""
+
+    def step(self, state: State, action: jax.Array) -> State:
+        out = self.env.step(state, action)
+        if set(out.metrics) == set(state.metrics):
+            return out
+        return out.replace(metrics={**state.metrics, **out.metrics})
+
+
+def wrap_for_training(env: Env, episode_length: int = 90, action_repeat: int = 1, randomization_fn=None) -> Wrapper:
+    """brax `wrap_env_fn`: vmap, episode bookkeeping, fresh-key auto-reset."""
+    if randomization_fn is not None:
+        raise ValueError("domain randomisation through brax's randomization_fn is not supported here")
+    return FreshResetWrapper(EpisodeWrapper(VmapWrapper(KeepMetricKeysWrapper(env)), episode_length, action_repeat))
+
+
+# ----------------------------------------------------------------------------------------- config map
+
+
+def _get(config: Mapping[str, Any], section: str, key: str):
+    try:
+        return config[section][key]
+    except (KeyError, TypeError):
+        raise ValueError(f"config lacks {section}.{key}") from None
+
+
+def ppo_settings(config: Mapping[str, Any]) -> dict:
+    """The brax ppo.train keyword arguments that come straight from the config (see module docstring)."""
+    g = lambda k: _get(config, "ppo", k)  # noqa: E731
+    max_grad_norm = float(g("max_grad_norm"))
+    s = dict(
+        num_envs=int(g("num_envs")),
+        unroll_length=int(g("unroll_length")),
+        batch_size=int(g("batch_size")),
+        num_minibatches=int(g("num_minibatches")),
+        num_updates_per_batch=int(g("num_updates_per_batch")),
+        learning_rate=float(g("learning_rate")),
+        discounting=float(g("discounting")),
+        gae_lambda=float(g("gae_lambda")),
+        clipping_epsilon=float(g("clipping_epsilon")),
+        entropy_cost=float(g("entropy_cost")),
+        vf_loss_coefficient=float(g("vf_loss_coefficient")),
+        max_grad_norm=max_grad_norm if max_grad_norm > 0 else None,
+        normalize_observations=bool(g("normalize_observations")),
+        reward_scaling=float(g("reward_scaling")),
+        num_eval_envs=int(_get(config, "train", "num_eval_envs")),
+    )
+    for k in ("num_envs", "unroll_length", "batch_size", "num_minibatches", "num_updates_per_batch", "num_eval_envs"):
+        if s[k] <= 0:
+            raise ValueError(f"ppo/train setting {k} must be positive, got {s[k]}")
+    if (s["batch_size"] * s["num_minibatches"]) % s["num_envs"] != 0:
+        raise ValueError(
+            f"ppo.batch_size * ppo.num_minibatches ({s['batch_size']} * {s['num_minibatches']}) must be a "
+            f"multiple of ppo.num_envs ({s['num_envs']}): brax fills each minibatch with whole env segments"
+        )
+    ndev = jax.local_device_count()
+    if s["num_envs"] % ndev != 0:
+        raise ValueError(f"ppo.num_envs ({s['num_envs']}) must be a multiple of the device count ({ndev})")
+    return s
+
+
+def steps_per_training_step(config: Mapping[str, Any]) -> int:
+    s = ppo_settings(config)
+    return s["batch_size"] * s["unroll_length"] * s["num_minibatches"]
+
+
+def plan(config: Mapping[str, Any]) -> dict:
+    """Epoch layout brax will use: epochs, env steps per epoch and the total it actually trains (>= asked)."""
+    total = int(_get(config, "ppo", "num_timesteps"))
+    num_evals = int(_get(config, "train", "num_evals"))
+    if total <= 0:
+        raise ValueError(f"ppo.num_timesteps must be positive, got {total}")
+    if num_evals < 1:
+        raise ValueError(f"train.num_evals must be >= 1, got {num_evals}")
+    per_step = steps_per_training_step(config)
+    epochs = max(num_evals - 1, 1)
+    epoch_steps = math.ceil(total / (epochs * per_step)) * per_step
+    return {"epochs": epochs, "epoch_steps": epoch_steps, "total": epochs * epoch_steps, "per_training_step": per_step}
+
+
+# ---------------------------------------------------------------------------------------- checkpoints
+
+
+def _flatten(tree) -> dict[str, np.ndarray]:
+    leaves, _ = jax.tree_util.tree_flatten_with_path(tree)
+    return {jax.tree_util.keystr(p): np.asarray(v) for p, v in leaves}
+
+
+def _template(env_obs_size: int, action_size: int, config, action_bias) -> tuple:
+    """A params tuple of the right structure, shapes and dtypes, to restore checkpoints into."""
+    factory = networks.network_factory(config, action_bias)
+    net = factory(env_obs_size, action_size, preprocess_observations_fn=running_statistics.normalize)
+    key = jax.random.PRNGKey(0)
+    norm = running_statistics.init_state(specs.Array((env_obs_size,), jnp.dtype("float32")), std_eps=np.float32(0.0))
+    return (norm, net.policy_network.init(key), net.value_network.init(key))
+
+
+def save_checkpoint(ckpt_root: str, step: int, params, meta: dict) -> str:
+    """Write checkpoints/<step>/ atomically (temp folder + rename) and keep the newest KEEP_CHECKPOINTS."""
+    os.makedirs(ckpt_root, exist_ok=True)
+    final = os.path.join(ckpt_root, str(int(step)))
+    tmp = tempfile.mkdtemp(prefix=f".tmp-{step}-", dir=ckpt_root)
+    try:
+        save_file({k: np.ascontiguousarray(v) for k, v in _flatten(params).items()}, os.path.join(tmp, "params.safetensors"))
+        state = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "step": int(step), **meta}
+        with open(os.path.join(tmp, "state.json"), "w") as f:
+            json.dump(state, f, indent=1, default=export._json_default)
+        if os.path.exists(final):
+            # Same step written twice (stop right after a periodic checkpoint): replace it whole.
+            old = tempfile.mkdtemp(prefix=f".old-{step}-", dir=ckpt_root)
+            os.rename(final, os.path.join(old, "c"))
+            os.rename(tmp, final)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    for s in list_checkpoints(ckpt_root)[:-KEEP_CHECKPOINTS]:
+        shutil.rmtree(os.path.join(ckpt_root, str(s)), ignore_errors=True)
+    return final
+
+
+def list_checkpoints(ckpt_root: str) -> list[int]:
+    """Steps of the complete checkpoint folders, ascending."""
+    if not os.path.isdir(ckpt_root):
+        return []
+    steps = []
+    for name in os.listdir(ckpt_root):
+        if name.isdigit() and os.path.isfile(os.path.join(ckpt_root, name, "state.json")):
+            steps.append(int(name))
+    return sorted(steps)
+
+
+def load_checkpoint(path: str, template) -> tuple[tuple, dict]:
+    """Load checkpoints/<step>/ into the structure of `template`; raises ValueError if it does not fit."""
+    with open(os.path.join(path, "state.json")) as f:
+        state = json.load(f)
+    if state.get("format") != CHECKPOINT_FORMAT or state.get("version") != CHECKPOINT_VERSION:
+        raise ValueError(f"{path}: not a {CHECKPOINT_FORMAT} v{CHECKPOINT_VERSION} checkpoint")
+    arrays = load_file(os.path.join(path, "params.safetensors"))
+    leaves, treedef = jax.tree_util.tree_flatten_with_path(template)
+    out = []
+    for p, t in leaves:
+        k = jax.tree_util.keystr(p)
+        if k not in arrays:
+            raise ValueError(f"{path}: missing parameter {k}")
+        a = arrays[k]
+        t_np = np.asarray(t)
+        # brax keeps the normaliser count as (1,) after its first update but () at init: accept either.
+        if a.shape != t_np.shape and not (a.size == t_np.size == 1):
+            raise ValueError(f"{path}: parameter {k} has shape {a.shape}, the network needs {t_np.shape}")
+        if np.issubdtype(a.dtype, np.floating) and not np.all(np.isfinite(a)):
+            raise ValueError(f"{path}: parameter {k} is not finite")
+        out.append(type(t)(a.item()) if isinstance(t, (float, int)) else a.astype(t_np.dtype))
+        if a.shape != t_np.shape and not any(k.endswith(s) for s in (".count.hi", ".count.lo")):
+            out[-1] = out[-1].reshape(t_np.shape)
+    return jax.tree_util.tree_unflatten(treedef, out), state
+
+
+def newest_valid_checkpoint(ckpt_root: str, template) -> tuple[str, tuple, dict] | None:
+    """(path, params, state) of the newest checkpoint that loads; None when there is none at all.
+
+    Raises ValueError when checkpoints exist but none of them loads (rather than silently starting over).
+    """
+    errors = []
+    for step in reversed(list_checkpoints(ckpt_root)):
+        path = os.path.join(ckpt_root, str(step))
+        try:
+            params, state = load_checkpoint(path, template)
+        except (ValueError, OSError, json.JSONDecodeError) as e:
+            errors.append(f"{path}: {e}")
+            continue
+        return path, params, state
+    if errors:
+        raise ValueError("cannot resume: no checkpoint fits this configuration:\n  " + "\n  ".join(errors))
+    return None
+
+
+# -------------------------------------------------------------------------------------------- logging
+
+
+class _MetricsLog:
+    """metrics.csv (rewritten whole, atomically, as columns appear) and TensorBoard scalars."""
+
+    def __init__(self, run_dir: str, keep_until_step: int | None):
+        self.path = os.path.join(run_dir, "metrics.csv")
+        self.rows: list[dict] = []
+        if keep_until_step is not None and os.path.isfile(self.path):
+            with open(self.path, newline="") as f:
+                self.rows = [r for r in csv.DictReader(f) if _num(r.get("step")) <= keep_until_step]
+        self.tb_dir = os.path.join(run_dir, "tb")
+        self.tb = None
+        try:
+            from tensorboardX import SummaryWriter
+        except ImportError:
+            try:
+                from torch.utils.tensorboard import SummaryWriter  # type: ignore
+            except ImportError:
+                SummaryWriter = None
+        if SummaryWriter is not None:
+            self.tb = SummaryWriter(logdir=self.tb_dir) if "tensorboardX" in SummaryWriter.__module__ else SummaryWriter(self.tb_dir)
+        else:
+            self.tb_dir = None
+
+    def add(self, row: dict):
+        self.rows.append(row)
+        cols: list[str] = []
+        for r in self.rows:
+            for k in r:
+                if k not in cols:
+                    cols.append(k)
+        fd, tmp = tempfile.mkstemp(prefix=".metrics-", suffix=".tmp", dir=os.path.dirname(self.path))
+        try:
+            with os.fdopen(fd, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=cols, restval="")
+                w.writeheader()
+                w.writerows(self.rows)
+            os.replace(tmp, self.path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        if self.tb is not None:
+            step = int(row["step"])
+            for k, v in row.items():
+                if k not in ("step", "kind") and isinstance(v, float) and math.isfinite(v):
+                    self.tb.add_scalar(k, v, step)
+            self.tb.flush()
+
+    def close(self):
+        if self.tb is not None:
+            self.tb.close()
+
+
+def _num(v) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def _scalars(metrics: Mapping[str, Any]) -> dict[str, float]:
+    out = {}
+    for k, v in metrics.items():
+        try:
+            a = np.asarray(v)
+        except Exception:
+            continue
+        if a.shape == () and np.issubdtype(a.dtype, np.number):
+            out[k] = float(a)
+    return out
+
+
+def _params_finite(params) -> bool:
+    return all(
+        bool(np.all(np.isfinite(np.asarray(x))))
+        for x in jax.tree_util.tree_leaves(params)
+        if np.issubdtype(np.asarray(x).dtype, np.floating)
+    )
+
+
+def _bad_metrics(m: Mapping[str, float]) -> list[str]:
+    bad = [k for k, v in m.items() if not math.isfinite(v)]
+    bad += [k for k, v in m.items() if k.split("/")[-1] in ("episode_nan", "nan") and v > 0]
+    return bad
+
+
+# --------------------------------------------------------------------------------------------- helpers
+
+
+def _action_meta(env, reference, config) -> dict:
+    order = getattr(env, "joint_order", None) or getattr(reference, "joint_order", None)
+    if order is None:
+        meta = getattr(reference, "metadata", None) or getattr(reference, "meta", None) or {}
+        order = meta.get("joint_order")
+    if order is None:
+        raise ValueError("cannot find the joint order (env.joint_order or reference metadata 'joint_order')")
+    low = np.asarray(env.action_space_low, np.float64)
+    high = np.asarray(env.action_space_high, np.float64)
+    return {"type": str(config["env"].get("action", "joint")), "size": int(env.action_size),
+            "joint_order": list(order), "low": low.tolist(), "high": high.tolist()}
+
+
+def _reference_digest(reference) -> str:
+    """sha256 over the reference's arrays (name, dtype, shape, bytes) and its metadata JSON."""
+    import dataclasses
+    import hashlib
+
+    h = hashlib.sha256()
+    if dataclasses.is_dataclass(reference):
+        for f in dataclasses.fields(reference):
+            v = getattr(reference, f.name)
+            if hasattr(v, "shape"):
+                a = np.ascontiguousarray(np.asarray(v))
+                h.update(f"{f.name}:{a.dtype}:{a.shape}".encode())
+                h.update(a.tobytes())
+    meta = getattr(reference, "metadata", None)
+    if isinstance(meta, Mapping):
+        h.update(json.dumps(meta, sort_keys=True, default=export._json_default).encode())
+    return h.hexdigest()
+
+
+def ensure_compilation_cache() -> str | None:
+    """Turn on JAX's persistent compilation cache if nobody configured one.
+
+    Besides saving compile time across runs, this matters inside one run: brax's pmapped training epoch
+    is compiled again on its second call (different input placement), and only the persistent cache turns
+    that second compile into a load. Location: $JAX_COMPILATION_CACHE_DIR, else ~/.cache/deepkick/jax.
+    """
+    if jax.config.jax_compilation_cache_dir:
+        return jax.config.jax_compilation_cache_dir
+    path = os.path.join(os.path.expanduser("~"), ".cache", "deepkick", "jax")
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError:
+        return None
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+    return path
+
+
+def _call_progress(progress, info: dict):
+    if progress is not None:
+        progress(info)
+
+
+# ----------------------------------------------------------------------------------------------- train
+
+
+def train(
+    reference,
+    config: dict,
+    run_dir: str,
+    progress: Callable[[dict], Any] | None = None,
+    stop: Callable[[], bool] | None = None,
+    resume: bool = False,
+    log_training_metrics: bool = False,
+) -> dict:
+    """Train a kick policy with Brax PPO; see the module docstring for the mapping and the run folder.
+
+    log_training_metrics=True adds training-episode progress points inside each epoch (and polls stop()
+    there) through a host callback; jax then refuses to store the training epoch in the persistent
+    compilation cache, so every run pays its full compile. Off by default.
+    """
+    from jax_env.env import KickEnv
+
+    t0 = time.time()
+    ensure_compilation_cache()
+    settings = ppo_settings(config)
+    layout = plan(config)
+    seed = int(_get(config, "train", "seed"))
+    checkpoint_every = int(_get(config, "train", "checkpoint_every"))
+    if checkpoint_every < 1:
+        raise ValueError(f"train.checkpoint_every must be >= 1, got {checkpoint_every}")
+    os.makedirs(run_dir, exist_ok=True)
+    ckpt_root = os.path.join(run_dir, "checkpoints")
+    stop = stop or (lambda: False)
+
+    _call_progress(progress, {"phase": "setup", "step": 0, "total": layout["total"], "elapsed": 0.0})
+    env = KickEnv(reference, config)
+    action_bias = np.asarray(env.walkready_bias(), np.float32)
+    factory = networks.network_factory(config, action_bias)
+    template = _template(int(env.observation_size), int(env.action_size), config, action_bias)
+    action_meta = _action_meta(env, reference, config)
+    obs_layout = dict(env.observation_spec)
+    ref_digest = _reference_digest(reference)
+    cfg_digest = export.config_digest(config)
+
+    start_step, restore, resumed_from = 0, None, None
+    if resume:
+        found = newest_valid_checkpoint(ckpt_root, template)
+        if found is not None:
+            resumed_from, restore, cstate = found
+            start_step = int(cstate["step"])
+    remaining = layout["total"] - start_step
+    log = _MetricsLog(run_dir, keep_until_step=start_step if resume else None)
+
+    run = {
+        "stash": None, "stash_step": None, "last_ckpt": resumed_from, "epoch_index": 0, "stop": False,
+        "diverged": None, "last_eval": {}, "first_epoch_at": None, "epoch_sps": [], "eval_times": [],
+    }
+    if resumed_from is not None:
+        run["stash"], run["stash_step"] = restore, start_step
+
+    def ckpt_meta():
+        return {"total": layout["total"], "epoch_steps": layout["epoch_steps"], "config_digest": cfg_digest,
+                "reference_digest": ref_digest, "seed": seed, "wall_time": time.time() - t0}
+
+    def write_ckpt(step):
+        path = save_checkpoint(ckpt_root, step, run["stash"], ckpt_meta())
+        run["last_ckpt"] = path
+        return path
+
+    def diverged(step, what):
+        msg = (f"training diverged at step {step}: {what}; "
+               f"last good checkpoint: {run['last_ckpt'] or 'none'}")
+        run["diverged"] = TrainingDiverged(msg, step, run["last_ckpt"])
+        return run["diverged"]
+
+    def policy_params_fn(step, make_policy, params):
+        del make_policy
+        abs_step = start_step + int(step)
+        if run["diverged"] is not None:
+            raise run["diverged"]
+        if not _params_finite(params):
+            raise diverged(abs_step, "non-finite network or normaliser parameters")
+        params = jax.tree_util.tree_map(np.asarray, params)  # host copy: brax donates its buffers
+        run["stash"], run["stash_step"] = params, abs_step
+        if step > 0:
+            run["epoch_index"] += 1
+            if run["first_epoch_at"] is None:
+                run["first_epoch_at"] = time.time()
+        if step > 0 and (run["stop"] or stop()):
+            run["stop"] = True
+            write_ckpt(abs_step)
+            raise _StopRequested()
+
+    def progress_fn(step, metrics):
+        abs_step = start_step + int(step)
+        m = _scalars(metrics)
+        elapsed = time.time() - t0
+        if any(k.startswith("episode/") for k in m):
+            # Training-log point, called from inside the jitted epoch (jax.debug.callback): never raise here.
+            try:
+                bad = _bad_metrics(m)
+                if bad and run["diverged"] is None:
+                    diverged(abs_step, "non-finite or NaN-physics training metrics " + ", ".join(bad))
+                row = {"step": abs_step, "kind": "train", "elapsed_s": elapsed, **m}
+                log.add(row)
+                _call_progress(progress, {
+                    "phase": "train", "step": abs_step, "total": layout["total"],
+                    "steps_per_sec": m.get("episode/sps"), "episode_reward": run["last_eval"].get("eval/episode_reward"),
+                    "train_episode_reward": m.get("episode/sum_reward"), "elapsed": elapsed,
+                    "metrics": {k[len("episode/"):]: v for k, v in m.items()},
+                })
+                if not run["stop"] and stop():
+                    run["stop"] = True
+            except Exception as e:  # noqa: BLE001  (surface it between epochs instead)
+                if run["diverged"] is None:
+                    run["diverged"] = TrainingDiverged(f"progress callback failed at step {abs_step}: {e!r}",
+                                                       abs_step, run["last_ckpt"])
+            return
+        if resumed_from is not None and step == 0:
+            return  # the initial evaluation of a resumed run repeats the checkpoint's last one
+        bad = _bad_metrics(m)
+        if bad:
+            raise diverged(abs_step, "non-finite or NaN-physics metrics " + ", ".join(bad))
+        run["last_eval"] = m
+        if "training/sps" in m:
+            run["epoch_sps"].append(m["training/sps"])
+        if "eval/epoch_eval_time" in m:
+            run["eval_times"].append(m["eval/epoch_eval_time"])
+        row = {"step": abs_step, "kind": "eval", "elapsed_s": elapsed, **m}
+        log.add(row)
+        if step > 0 and run["stash_step"] == abs_step and (
+            run["epoch_index"] % checkpoint_every == 0 or abs_step >= layout["total"]
+        ):
+            write_ckpt(abs_step)
+        rewards = {k[len("eval/episode_"):]: v for k, v in m.items()
+                   if k.startswith("eval/episode_reward_") and not k.endswith("_std")}
+        _call_progress(progress, {
+            "phase": "eval" if step == 0 else "train", "step": abs_step, "total": layout["total"],
+            "steps_per_sec": m.get("training/sps"), "episode_reward": m.get("eval/episode_reward"),
+            "eval": {k[len("eval/"):]: v for k, v in m.items() if k.startswith("eval/")},
+            "reward_components": rewards, "elapsed": elapsed,
+            "checkpoint": run["last_ckpt"],
+        })
+        if step > 0 and (run["stop"] or stop()):
+            run["stop"] = True
+            if run["last_ckpt"] is None or not run["last_ckpt"].endswith(os.sep + str(abs_step)):
+                write_ckpt(abs_step)
+            raise _StopRequested()
+
+    kwargs = dict(settings)
+    num_eval_envs = kwargs.pop("num_eval_envs")
+    epochs_left = math.ceil(remaining / layout["epoch_steps"]) if remaining > 0 else 0
+    interrupted = False
+    result = None
+    final_params = run["stash"]
+    if epochs_left > 0:
+        _call_progress(progress, {"phase": "compile", "step": start_step, "total": layout["total"],
+                                  "elapsed": time.time() - t0})
+        try:
+            result = ppo_train.train(
+                environment=env,
+                num_timesteps=remaining,
+                episode_length=int(env.episode_length),
+                action_repeat=1,
+                wrap_env_fn=wrap_for_training,
+                eval_env=EvalStartWrapper(env),
+                num_evals=epochs_left + 1,
+                num_eval_envs=num_eval_envs,
+                deterministic_eval=True,
+                network_factory=factory,
+                seed=(seed + start_step) % (2**31 - 1),
+                log_training_metrics=bool(log_training_metrics),
+                # A strong-typed 0 (instead of brax's Python float): otherwise the first evaluation sees a
+                # weak-typed leaf, later ones a strong one, and the evaluator is compiled twice.
+                normalize_observations_std_eps=np.float32(0.0),
+                training_metrics_steps=max(layout["per_training_step"], layout["total"] // 200),
+                progress_fn=progress_fn,
+                policy_params_fn=policy_params_fn,
+                restore_params=restore,
+                **kwargs,
+            )
+        except _StopRequested:
+            interrupted = True
+        except KeyboardInterrupt:
+            interrupted = True
+            if run["stash"] is not None and run["stash_step"] and run["diverged"] is None:
+                write_ckpt(run["stash_step"])
+        except TrainingDiverged:
+            log.close()
+            raise
+        if run["diverged"] is not None:
+            log.close()
+            raise run["diverged"]
+        final_params = run["stash"] if interrupted else jax.tree_util.tree_map(np.asarray, result[1])
+
+    wall = time.time() - t0
+    steady = float(np.median(run["epoch_sps"][1:])) if len(run["epoch_sps"]) > 1 else None
+    compile_s = None
+    if run["first_epoch_at"] is not None:
+        first = run["first_epoch_at"] - t0
+        compile_s = first - (layout["epoch_steps"] / steady if steady else 0.0) - (
+            float(np.median(run["eval_times"][1:])) if len(run["eval_times"]) > 1 else 0.0)
+        compile_s = max(compile_s, 0.0)
+    summary = {
+        "interrupted": interrupted,
+        "step": int(run["stash_step"] or 0) if interrupted else layout["total"],
+        "total_steps": layout["total"],
+        "requested_steps": int(config["ppo"]["num_timesteps"]),
+        "final_reward": run["last_eval"].get("eval/episode_reward"),
+        "wall_time_s": wall,
+        "compile_s": compile_s,
+        "steady_steps_per_sec": steady,
+        "resumed_from": resumed_from,
+        "resumed_optimizer_state": False if resumed_from else None,
+        "checkpoint": run["last_ckpt"],
+        "metrics_csv": log.path,
+        "tensorboard_dir": log.tb_dir,
+        "policy": None,
+        "run_dir": run_dir,
+    }
+    if not interrupted:
+        if final_params is None:
+            log.close()
+            raise RuntimeError("training finished without parameters to export")
+        if run["last_ckpt"] is None or not run["last_ckpt"].endswith(os.sep + str(layout["total"])):
+            run["stash"], run["stash_step"] = final_params, layout["total"]
+            summary["checkpoint"] = write_ckpt(layout["total"])
+        summary["policy"] = export.export_policy(
+            final_params, config, obs_layout, action_meta, os.path.join(run_dir, "policy.safetensors"),
+            reference_digest=ref_digest,
+        )
+    log.close()
+    _call_progress(progress, {"phase": "interrupted" if interrupted else "done", "step": summary["step"],
+                              "total": layout["total"], "elapsed": wall, "episode_reward": summary["final_reward"]})
+    return summary
