@@ -2,7 +2,7 @@
 
 The env's jitted reset/step are compiled once per session (about 1-2 min on 2 CPU cores; the persistent
 compilation cache in .jax_cache makes reruns fast). The reference is the Rust kick engine's
-runs/ref/reference.safetensors when it exists, otherwise the synthetic walkready stand-in.
+runs/ref/reference.safetensors (written by `orchestrator reference --out runs/ref`, which scripts/test runs).
 """
 
 from __future__ import annotations
@@ -48,9 +48,10 @@ def model(config):
 
 @pytest.fixture(scope="session")
 def ref(model):
-    if REAL_REFERENCE.is_file():
-        return reference.load_reference(REAL_REFERENCE)
-    return reference.synthetic_reference(model)
+    # The real demonstration from the Rust kick engine (scripts/test writes it first).
+    if not REAL_REFERENCE.is_file():
+        pytest.fail(f"{REAL_REFERENCE} is missing: run `cargo run -p orchestrator -- reference --out runs/ref`")
+    return reference.load_reference(REAL_REFERENCE)
 
 
 @pytest.fixture(scope="session")

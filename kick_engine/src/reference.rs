@@ -191,7 +191,10 @@ pub fn generate(
     let solver = Solver::new(model)?;
     let duration = plan.duration();
     let dt = 1.0 / opts.rate_hz;
-    let n = (duration * opts.rate_hz + 1e-9).floor() as usize + 1;
+    // Uniform samples k * dt before the end, then one at exactly the end, so that the last sample
+    // is the final pose (progress 1).
+    let uniform = ((duration - 1e-9) * opts.rate_hz).floor() as usize + 1;
+    let n = uniform + 1;
     let lag = if params.quirks.thesis_sample_lag {
         dt
     } else {
@@ -227,7 +230,7 @@ pub fn generate(
     let mut seed: Option<[f64; N_LEG]> = None;
     let mut worst = [0.0f64; 2];
     for k in 0..n {
-        let t = (k as f64 * dt).min(duration);
+        let t = if k < uniform { k as f64 * dt } else { duration };
         let (q, qd, res) = solver.solve(&plan, t, lag, seed.as_ref())?;
         worst = [worst[0].max(res[0]), worst[1].max(res[1])];
         let trunk = plan.trunk((t + lag).min(duration));

@@ -24,14 +24,16 @@ fn traj(rate: f64) -> ReferenceTrajectory {
 #[test]
 fn sampling_covers_the_kick_at_the_requested_rate() {
     let t = traj(30.0);
-    assert_eq!(t.len(), 50, "0 .. 1.64 s at 30 Hz");
+    assert_eq!(t.len(), 51, "0 .. 49/30 s at 30 Hz, then 1.64 s");
+    assert_eq!(*t.time.last().unwrap(), 1.64_f64.min(t.meta.duration));
+    assert_eq!(*t.progress.last().unwrap(), 1.0);
     assert!((t.time[1] - 1.0 / 30.0).abs() < 1e-12);
     assert!((t.meta.t_kick - 1.09).abs() < 1e-12);
     assert_eq!(t.phase[0], Phase::MoveTrunk);
     assert_eq!(t.phase[33], Phase::Kick); // 1.1 s
     assert!(t.progress.windows(2).all(|w| w[1] > w[0]));
     let fast = traj(240.0);
-    assert_eq!(fast.len(), 394);
+    assert_eq!(fast.len(), 395);
     // Same motion at both rates.
     for (i, k) in [(3usize, 24usize), (33, 264)] {
         assert!((t.time[i] - fast.time[k]).abs() < 1e-12);

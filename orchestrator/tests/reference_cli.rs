@@ -29,12 +29,12 @@ fn writes_all_three_files_and_a_summary() {
     let o = orchestrator().args(["reference", "--out", out.to_str().unwrap(), "--rate", "60"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
-    for s in ["duration        1.640 s (99 samples at 60 Hz)", "kicking foot    left", "kick time t_k   1.090 s", "windup point", "worst IK error"] {
+    for s in ["duration        1.640 s (100 samples at 60 Hz)", "kicking foot    left", "kick time t_k   1.090 s", "windup point", "worst IK error"] {
         assert!(stdout.contains(s), "summary lacks {s:?}:\n{stdout}");
     }
     assert_eq!(files(&out), ["reference.csv", "reference.png", "reference.safetensors"]);
     let t = kick_engine::reference::ReferenceTrajectory::read_safetensors(&out.join("reference.safetensors")).unwrap();
-    assert_eq!(t.len(), 99);
+    assert_eq!(t.len(), 100);
     assert_eq!(t.meta.rate_hz, 60.0);
     let png = std::fs::read(out.join("reference.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
