@@ -30,20 +30,41 @@ pub fn run(args: &Args) -> Result<()> {
     let env = python::ensure_env(&root)?;
     python::start(&env, &root)?;
     let envs = args.envs.unwrap_or(cfg.config.ppo.num_envs);
-    eprintln!("measuring {envs} envs x {} policy steps (compiling first) ...", args.steps);
+    eprintln!(
+        "measuring {envs} envs x {} policy steps (compiling first) ...",
+        args.steps
+    );
     let json = Python::attach(|py| -> PyResult<String> {
         let reference = reference_to_py(py, &traj)?;
         let config = json_to_py(py, &cfg.to_json())?;
-        let out = py.import("jax_env.bench")?.getattr("throughput")?.call1((reference, config, envs, args.steps))?;
+        let out = py
+            .import("jax_env.bench")?
+            .getattr("throughput")?
+            .call1((reference, config, envs, args.steps))?;
         py_to_json(py, &out)
     })
     .map_err(|e| anyhow::anyhow!("bench failed in Python:\n{}", format_py_err(&e)))?;
     let v: serde_json::Value = serde_json::from_str(&json)?;
-    println!("device                 {}", v["device"].as_str().unwrap_or("?"));
+    println!(
+        "device                 {}",
+        v["device"].as_str().unwrap_or("?")
+    );
     println!("envs                   {envs}");
-    println!("physics steps/s        {:.0} ({:.0} policy steps/s; compile {:.1} s)", v["physics_steps_per_s"].as_f64().unwrap_or(0.0), v["physics_policy_steps_per_s"].as_f64().unwrap_or(0.0), v["physics_compile_s"].as_f64().unwrap_or(0.0));
-    println!("env steps/s            {:.0} (compile {:.1} s)", v["env_steps_per_s"].as_f64().unwrap_or(0.0), v["env_compile_s"].as_f64().unwrap_or(0.0));
-    println!("env / physics          {:.2}", v["env_over_physics"].as_f64().unwrap_or(0.0));
+    println!(
+        "physics steps/s        {:.0} ({:.0} policy steps/s; compile {:.1} s)",
+        v["physics_steps_per_s"].as_f64().unwrap_or(0.0),
+        v["physics_policy_steps_per_s"].as_f64().unwrap_or(0.0),
+        v["physics_compile_s"].as_f64().unwrap_or(0.0)
+    );
+    println!(
+        "env steps/s            {:.0} (compile {:.1} s)",
+        v["env_steps_per_s"].as_f64().unwrap_or(0.0),
+        v["env_compile_s"].as_f64().unwrap_or(0.0)
+    );
+    println!(
+        "env / physics          {:.2}",
+        v["env_over_physics"].as_f64().unwrap_or(0.0)
+    );
     if let Some(p) = &args.json {
         kick_engine::atomic::write_atomic(p, serde_json::to_string_pretty(&v)?.as_bytes())?;
     }

@@ -62,8 +62,16 @@ fn site_packages(venv: &Path) -> Result<PathBuf> {
     )
 }
 
-/// The interpreter used to create a venv: the one the binary was built against, else `python3`.
+/// The interpreter used to create a venv: `$DEEPKICK_PYTHON`, else the one the binary was built
+/// against, else `python3` from PATH.
 fn base_python() -> Result<PathBuf> {
+    if let Some(p) = std::env::var_os("DEEPKICK_PYTHON") {
+        let p = PathBuf::from(p);
+        if !p.exists() {
+            bail!("DEEPKICK_PYTHON={} was not found: point it at a CPython {EMBEDDED_VERSION} interpreter", p.display());
+        }
+        return Ok(p);
+    }
     let built = env!("DEEPKICK_BUILD_PYTHON");
     if !built.is_empty() && Path::new(built).exists() {
         return Ok(PathBuf::from(built));

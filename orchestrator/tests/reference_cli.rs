@@ -8,7 +8,11 @@ fn orchestrator() -> Command {
 
 fn files(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
-        .map(|d| d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect())
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
         .unwrap_or_default();
     v.sort();
     v
@@ -18,7 +22,10 @@ fn fails(args: &[&str], needle: &str) -> String {
     let out = orchestrator().args(args).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr).to_string();
     assert!(!out.status.success(), "{args:?} should fail");
-    assert!(err.contains(needle), "{args:?}: stderr {err:?} lacks {needle:?}");
+    assert!(
+        err.contains(needle),
+        "{args:?}: stderr {err:?} lacks {needle:?}"
+    );
     err
 }
 
@@ -26,21 +33,45 @@ fn fails(args: &[&str], needle: &str) -> String {
 fn writes_all_three_files_and_a_summary() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("ref");
-    let o = orchestrator().args(["reference", "--out", out.to_str().unwrap(), "--rate", "60"]).output().unwrap();
+    let o = orchestrator()
+        .args(["reference", "--out", out.to_str().unwrap(), "--rate", "60"])
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
-    for s in ["duration        1.640 s (100 samples at 60 Hz)", "kicking foot    left", "kick time t_k   1.090 s", "windup point", "worst IK error"] {
+    for s in [
+        "duration        1.640 s (100 samples at 60 Hz)",
+        "kicking foot    left",
+        "kick time t_k   1.090 s",
+        "windup point",
+        "worst IK error",
+    ] {
         assert!(stdout.contains(s), "summary lacks {s:?}:\n{stdout}");
     }
-    assert_eq!(files(&out), ["reference.csv", "reference.png", "reference.safetensors"]);
-    let t = kick_engine::reference::ReferenceTrajectory::read_safetensors(&out.join("reference.safetensors")).unwrap();
+    assert_eq!(
+        files(&out),
+        ["reference.csv", "reference.png", "reference.safetensors"]
+    );
+    let t = kick_engine::reference::ReferenceTrajectory::read_safetensors(
+        &out.join("reference.safetensors"),
+    )
+    .unwrap();
     assert_eq!(t.len(), 100);
     assert_eq!(t.meta.rate_hz, 60.0);
     let png = std::fs::read(out.join("reference.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
     assert!(png.len() > 20_000, "the plot has content");
     // A right kick when the ball is on the right.
-    let o = orchestrator().args(["reference", "--out", out.to_str().unwrap(), "--ball", "0.2,-0.08"]).output().unwrap();
+    let o = orchestrator()
+        .args([
+            "reference",
+            "--out",
+            out.to_str().unwrap(),
+            "--ball",
+            "0.2,-0.08",
+        ])
+        .output()
+        .unwrap();
     assert!(String::from_utf8_lossy(&o.stdout).contains("kicking foot    right"));
 }
 
@@ -49,24 +80,81 @@ fn bad_input_fails_cleanly_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("ref");
     let o = out.to_str().unwrap();
-    fails(&["reference", "--out", o, "--ball", "0.6,0.08"], "ball (0.6, 0.08) with direction 0 rad cannot be kicked");
-    fails(&["reference", "--out", o, "--ball", "nan,0.08"], "ball x = NaN is not a finite number");
+    fails(
+        &["reference", "--out", o, "--ball", "0.6,0.08"],
+        "ball (0.6, 0.08) with direction 0 rad cannot be kicked",
+    );
+    fails(
+        &["reference", "--out", o, "--ball", "nan,0.08"],
+        "ball x = NaN is not a finite number",
+    );
     fails(&["reference", "--out", o, "--ball", "0.2"], "expected X,Y");
     fails(&["reference", "--out", o, "--speed", "-1"], "speed");
     fails(&["reference", "--out", o, "--rate", "0"], "sampling rate");
     let params = dir.path().join("p.toml");
     let thesis = kick_engine::params::THESIS_TOML;
-    std::fs::write(&params, thesis.replace("raise_foot_time = 0.24", "raise_foot_time = 0")).unwrap();
-    fails(&["reference", "--out", o, "--kick-params", params.to_str().unwrap()], "raise_foot_time = 0: phase durations must be positive");
-    std::fs::write(&params, thesis.replace("foot_rise = 0.08", "foot_rize = 0.08")).unwrap();
-    fails(&["reference", "--out", o, "--kick-params", params.to_str().unwrap()], "unknown field `foot_rize`");
-    std::fs::write(&params, thesis.replace("kick_time = 0.16", "kick_time = \"fast\"")).unwrap();
-    fails(&["reference", "--out", o, "--kick-params", params.to_str().unwrap()], "invalid type: string \"fast\"");
-    fails(&["reference", "--out", o, "--kick-params", "/nonexistent/k.toml"], "/nonexistent/k.toml");
+    std::fs::write(
+        &params,
+        thesis.replace("raise_foot_time = 0.24", "raise_foot_time = 0"),
+    )
+    .unwrap();
+    fails(
+        &[
+            "reference",
+            "--out",
+            o,
+            "--kick-params",
+            params.to_str().unwrap(),
+        ],
+        "raise_foot_time = 0: phase durations must be positive",
+    );
+    std::fs::write(
+        &params,
+        thesis.replace("foot_rise = 0.08", "foot_rize = 0.08"),
+    )
+    .unwrap();
+    fails(
+        &[
+            "reference",
+            "--out",
+            o,
+            "--kick-params",
+            params.to_str().unwrap(),
+        ],
+        "unknown field `foot_rize`",
+    );
+    std::fs::write(
+        &params,
+        thesis.replace("kick_time = 0.16", "kick_time = \"fast\""),
+    )
+    .unwrap();
+    fails(
+        &[
+            "reference",
+            "--out",
+            o,
+            "--kick-params",
+            params.to_str().unwrap(),
+        ],
+        "invalid type: string \"fast\"",
+    );
+    fails(
+        &[
+            "reference",
+            "--out",
+            o,
+            "--kick-params",
+            "/nonexistent/k.toml",
+        ],
+        "/nonexistent/k.toml",
+    );
     assert!(!out.exists(), "no output folder after failures");
     // Unwritable output: a path below a regular file.
     let blocker = dir.path().join("file");
     std::fs::write(&blocker, "x").unwrap();
-    fails(&["reference", "--out", blocker.join("sub").to_str().unwrap()], "cannot create output folder");
+    fails(
+        &["reference", "--out", blocker.join("sub").to_str().unwrap()],
+        "cannot create output folder",
+    );
     assert_eq!(files(dir.path()), ["file", "p.toml"]);
 }

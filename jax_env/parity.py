@@ -1,0 +1,66 @@
+"""Cases for the Rust/JAX parity tests of a finished run, written to one safetensors file.
+
+* `obs` / `action`: random observations (around the normaliser's mean, +-3 std) and JAX's deterministic
+  action for them, computed through brax's inference function from the run's newest checkpoint, clipped
+  to [-1, 1] as the policy contract says. The Rust policy must reproduce `action` from policy.safetensors.
+* `state_*`: raw sensor readings of simulated states (trunk quaternion, gyro in the trunk frame, kick
+  time) with the observation the env built from the same state. The Rust observation builder must
+  reproduce `state_obs` from the readings.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from safetensors.numpy import save_file
+
+
+def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16, n_steps: int = 6, seed: int = 0) -> dict:
+    from jax_env import export, train
+    from jax_env.env import KickEnv
+    from jax_env.reference import load_reference
+
+    with open(os.path.join(run_dir, "config.json")) as f:
+        config = json.load(f)
+    ref = load_reference(os.path.join(run_dir, "reference", "reference.safetensors"))
+    env = KickEnv(ref, config)
+    template = train._template(int(env.observation_size), int(env.action_size), config,
+                               np.asarray(env.walkready_bias(), np.float32))
+    found = train.newest_valid_checkpoint(os.path.join(run_dir, "checkpoints"), template)
+    if found is None:
+        raise ValueError(f"{run_dir} has no checkpoint")
+    _, params, _ = found
+    policy = export.load_policy(os.path.join(run_dir, "policy.safetensors"))
+    rng = np.random.default_rng(seed)
+    obs = (policy.obs_mean + 3.0 * policy.obs_std * rng.uniform(-1, 1, (n_obs, policy.obs_mean.shape[0]))).astype(np.float32)
+    action = np.clip(np.asarray(export.deterministic_action(params, obs, config)), -1.0, 1.0).astype(np.float32)
+
+    # Simulated states: RSI resets, then a few steps with random actions.
+    keys = jax.random.split(jax.random.PRNGKey(seed), n_envs)
+    state = jax.jit(jax.vmap(env.reset))(keys)
+    step = jax.jit(jax.vmap(env.step))
+    quats, gyros, times, obs_env = [], [], [], []
+    for k in range(n_steps):
+        d = state.pipeline_state
+        quats.append(np.asarray(d.qpos[:, 3:7]))
+        gyros.append(np.asarray(d.qvel[:, 3:6]))
+        # Kick time = env clock + offset (the offset is 0 unless the thesis RSI clock is on).
+        times.append(np.asarray(state.info["time"] + state.info["ref_offset"]))
+        obs_env.append(np.asarray(state.obs))
+        a = jax.random.uniform(jax.random.PRNGKey(100 + k), (n_envs, env.action_size), minval=-0.3, maxval=0.3)
+        state = step(state, jnp.asarray(env.walkready_bias())[None, :] + a)
+    cases = {
+        "obs": obs,
+        "action": action,
+        "state_quat": np.concatenate(quats).astype(np.float64),
+        "state_gyro": np.concatenate(gyros).astype(np.float64),
+        "state_time": np.concatenate(times).astype(np.float64),
+        "state_obs": np.concatenate(obs_env).astype(np.float32),
+    }
+    meta = {"duration": str(float(ref.duration)), "observation": str(config["env"]["observation"])}
+    save_file(cases, out_path, metadata=meta)
+    return {k: list(v.shape) for k, v in cases.items()}

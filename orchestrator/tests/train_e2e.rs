@@ -1,0 +1,326 @@
+//! End to end on CPU: `orchestrator train --preset quick` (real MJX physics, real Brax PPO, through the
+//! pyo3 bridge), interrupted by SIGINT after its first checkpoint and resumed to the full step count;
+//! then the exported policy runs in Rust (kick_policy) and matches JAX, and the Rust observation builder
+//! matches the env. Slow (XLA compile): minutes.
+use kick_policy::{Actor, ObservationBuilder, Policy, SensorReadings};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn train(dir: &Path, extra: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_orchestrator"));
+    c.current_dir(root())
+        .args([
+            "train",
+            "--backend",
+            "mjx",
+            "--preset",
+            "quick",
+            "--set",
+            "env.observation=GyroState",
+            "--run-dir",
+        ])
+        .arg(dir)
+        .args(extra);
+    c
+}
+
+fn checkpoints(dir: &Path) -> Vec<u64> {
+    let mut v: Vec<u64> = std::fs::read_dir(dir.join("checkpoints"))
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .filter_map(|e| e.file_name().to_string_lossy().parse().ok())
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn quick_training_end_to_end() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+
+    // 1. Train; interrupt once the first checkpoint is on disk.
+    let mut child = train(&dir, &[])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while checkpoints(&dir).is_empty() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "training exited before its first checkpoint"
+        );
+        assert!(
+            t0.elapsed() < Duration::from_secs(1800),
+            "no checkpoint after 30 min"
+        );
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    let pid = child.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "interrupted run must exit cleanly:\n{stdout}"
+    );
+    assert!(stdout.contains("interrupted; checkpoint saved"), "{stdout}");
+    let s = summary(&dir);
+    assert_eq!(s["interrupted"], true);
+    let stopped_at = s["step"].as_u64().unwrap();
+    let total = 49_152;
+    assert!(stopped_at < total, "interrupted at {stopped_at}");
+    assert!(
+        checkpoints(&dir).contains(&stopped_at),
+        "checkpoint at the interruption step"
+    );
+    assert!(
+        !dir.join("policy.safetensors").exists(),
+        "no policy from an unfinished run"
+    );
+
+    // 2. The run directory is protected: a fresh run or a changed config is refused.
+    let o = train(&dir, &[]).output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already exists; pass --resume"));
+    let o = train(&dir, &["--resume", "--set", "ppo.learning_rate=0.001"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("configuration differs"));
+
+    // 3. Resume to the full step count.
+    let o = train(&dir, &["--resume"]).output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "resume failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        stdout.contains(&format!("training done after {total} steps")),
+        "{stdout}"
+    );
+    assert_eq!(summary(&dir)["step"].as_u64().unwrap(), total);
+
+    // 4. Everything a user expects is there.
+    for f in [
+        "config.toml",
+        "config.json",
+        "metrics.csv",
+        "eval.json",
+        "reward.png",
+        "policy.safetensors",
+        "reference/reference.safetensors",
+        "reference/reference.png",
+    ] {
+        assert!(dir.join(f).is_file(), "missing {f}");
+    }
+    let events = std::fs::read_dir(dir.join("tb"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .any(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with("events.out.tfevents")
+        });
+    assert!(events, "TensorBoard events");
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let steps: Vec<u64> = metrics
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').next()?.parse().ok())
+        .collect();
+    assert!(
+        steps.len() >= 3
+            && steps.windows(2).all(|w| w[0] <= w[1])
+            && *steps.last().unwrap() == total,
+        "{steps:?}"
+    );
+    let eval: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("eval.json")).unwrap()).unwrap();
+    for who in ["policy", "demonstration"] {
+        assert!(eval[who]["ball_distance"]["mean"]
+            .as_f64()
+            .unwrap()
+            .is_finite());
+        assert!(eval[who]["episode_reward"]["mean"].as_f64().unwrap() > 0.0);
+    }
+    // The demonstration replay moves the ball (the thesis kick: about 1 m on this scene).
+    assert!(
+        eval["demonstration"]["ball_distance"]["mean"]
+            .as_f64()
+            .unwrap()
+            > 0.3,
+        "{}",
+        eval["demonstration"]
+    );
+
+    // 5. Rust inference equals JAX, and Rust observations equal the env's.
+    let policy = Policy::load(dir.join("policy.safetensors")).unwrap();
+    policy
+        .check_joint_order(&kick_engine::joints::LEG_JOINTS)
+        .unwrap();
+    assert_eq!(policy.metadata().observation.name, "GyroState");
+    assert_eq!(policy.obs_size(), 6);
+    let cases = dir.join("parity.safetensors");
+    let venv = std::env::var("VIRTUAL_ENV")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| root().join(".venv"));
+    let code = format!(
+        "from jax_env.parity import write_cases; print(write_cases({:?}, {:?}))",
+        dir.to_string_lossy(),
+        cases.to_string_lossy()
+    );
+    let o = Command::new(venv.join("bin/python"))
+        .current_dir(root())
+        .env("TF_CPP_MIN_LOG_LEVEL", "3")
+        .args(["-c", &code])
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "parity cases: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let bytes = std::fs::read(&cases).unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    let f32s = |n: &str| -> Vec<f32> {
+        st.tensor(n)
+            .unwrap()
+            .data()
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+            .collect()
+    };
+    let f64s = |n: &str| -> Vec<f64> {
+        st.tensor(n)
+            .unwrap()
+            .data()
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+            .collect()
+    };
+    let (obs, want) = (f32s("obs"), f32s("action"));
+    assert_eq!(obs.len(), 1000 * 6);
+    let mut actor = Actor::new(policy);
+    let mut got = [0f32; 12];
+    let mut worst = 0f32;
+    for (o, w) in obs.chunks_exact(6).zip(want.chunks_exact(12)) {
+        actor.act(o, &mut got).unwrap();
+        for k in 0..12 {
+            worst = worst.max((got[k] - w[k]).abs());
+        }
+    }
+    assert!(worst < 1e-5, "Rust vs JAX action: max difference {worst}");
+    let (q, g, t, env_obs) = (
+        f64s("state_quat"),
+        f64s("state_gyro"),
+        f64s("state_time"),
+        f32s("state_obs"),
+    );
+    let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
+    let duration: f64 = header.metadata().as_ref().unwrap()["duration"]
+        .parse()
+        .unwrap();
+    let builder = ObservationBuilder::for_policy(actor.policy()).unwrap();
+    let mut built = [0f32; 6];
+    let mut worst_obs = 0f32;
+    for i in 0..t.len() {
+        let readings = SensorReadings {
+            orientation: q[4 * i..4 * i + 4].try_into().unwrap(),
+            gyro: g[3 * i..3 * i + 3].try_into().unwrap(),
+            time: t[i],
+            duration,
+        };
+        builder.build(&readings, &mut built).unwrap();
+        for k in 0..6 {
+            worst_obs = worst_obs.max((built[k] - env_obs[6 * i + k]).abs());
+        }
+    }
+    assert!(
+        t.len() >= 64 && worst_obs < 1e-5,
+        "Rust vs env observation: max difference {worst_obs} over {} states",
+        t.len()
+    );
+
+    // 6. The policy commands on the real file, and on broken copies of it.
+    let bin = env!("CARGO_BIN_EXE_orchestrator");
+    let file = dir.join("policy.safetensors");
+    let o = Command::new(bin)
+        .args(["policy", "info"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    let info = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && info.contains("GyroState (6 values)") && info.contains("LKnee"),
+        "{info}"
+    );
+    let o = Command::new(bin)
+        .args(["policy", "act"])
+        .arg(&file)
+        .args(["--obs", "[0.5, 0, 0, 0, 0, 0]"])
+        .output()
+        .unwrap();
+    let act: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(act["action"].as_array().unwrap().len(), 12);
+    let knee = act["joint_targets"]["LKnee"].as_f64().unwrap();
+    assert!(
+        (-0.2..=2.8).contains(&knee),
+        "LKnee target {knee} inside its limits"
+    );
+    let o = Command::new(bin)
+        .args(["policy", "act"])
+        .arg(&file)
+        .args(["--obs", "[0.5]"])
+        .output()
+        .unwrap();
+    assert!(
+        !o.status.success() && String::from_utf8_lossy(&o.stderr).contains("expected 6"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let bytes = std::fs::read(&file).unwrap();
+    let broken = tmp.path().join("broken.safetensors");
+    for (what, data) in [
+        ("truncated", bytes[..bytes.len() / 2].to_vec()),
+        ("garbage", b"not a policy".to_vec()),
+    ] {
+        std::fs::write(&broken, data).unwrap();
+        let o = Command::new(bin)
+            .args(["policy", "info"])
+            .arg(&broken)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && err.contains("broken.safetensors"),
+            "{what}: {err}"
+        );
+    }
+    let o = Command::new(bin)
+        .args(["policy", "info", "/nonexistent/policy.safetensors"])
+        .output()
+        .unwrap();
+    assert!(
+        !o.status.success()
+            && String::from_utf8_lossy(&o.stderr).contains("/nonexistent/policy.safetensors")
+    );
+}
