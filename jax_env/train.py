@@ -470,6 +470,21 @@ def _reference_digest(reference) -> str:
     return h.hexdigest()
 
 
+def as_reference(reference):
+    """Accept a Reference, a path to reference.safetensors, or (arrays, metadata) as Rust hands them over."""
+    from jax_env import reference as ref_mod
+
+    if isinstance(reference, ref_mod.Reference):
+        return reference
+    if isinstance(reference, (str, os.PathLike)):
+        return ref_mod.load_reference(reference)
+    if isinstance(reference, (tuple, list)) and len(reference) == 2:
+        return ref_mod.reference_from_arrays(reference[0], reference[1])
+    if isinstance(reference, Mapping) and "arrays" in reference and "metadata" in reference:
+        return ref_mod.reference_from_arrays(reference["arrays"], reference["metadata"])
+    raise TypeError(f"reference must be a Reference, a path or (arrays, metadata), not {type(reference).__name__}")
+
+
 def ensure_compilation_cache() -> str | None:
     """Turn on JAX's persistent compilation cache if nobody configured one.
 
@@ -528,6 +543,7 @@ def train(
     stop = stop or (lambda: False)
 
     _call_progress(progress, {"phase": "setup", "step": 0, "total": layout["total"], "elapsed": 0.0})
+    reference = as_reference(reference)
     env = KickEnv(reference, config)
     action_bias = np.asarray(env.walkready_bias(), np.float32)
     factory = networks.network_factory(config, action_bias)

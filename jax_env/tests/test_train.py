@@ -411,11 +411,13 @@ def test_divergence_stops_naming_the_step_and_keeps_last_good_checkpoint(stopped
     # Start from a copy of the stopped run's checkpoint (one cheap epoch) and make the next epoch diverge.
     src = os.path.join(stopped_then_resumed["run_dir"], "checkpoints", str(TINY_EPOCH))
     shutil.copytree(src, tmp_path / "checkpoints" / str(TINY_EPOCH))
-    calls = {"n": 0}
+    calls = {"n": 0, "params": None}
     real = T._params_finite
 
     def fail_on_second_call(params):
         calls["n"] += 1  # call 1: the restored params at step 128, call 2: after the epoch, step 256
+        if calls["n"] == 2:
+            calls["params"] = jax.tree_util.tree_map(np.asarray, params)
         return real(params) and calls["n"] < 2
 
     monkeypatch.setattr(T, "_params_finite", fail_on_second_call)
@@ -426,6 +428,13 @@ def test_divergence_stops_naming_the_step_and_keeps_last_good_checkpoint(stopped
     assert str(TINY_EPOCH) in str(e.value)
     assert T.list_checkpoints(str(tmp_path / "checkpoints")) == [TINY_EPOCH]
     assert not (tmp_path / "policy.safetensors").exists()
+    # Determinism: this epoch started from the same checkpoint with the same seed as the fixture's resumed
+    # run, so it produced exactly that run's step-256 parameters.
+    _, _, env = kick
+    template = T._template(env.observation_size, env.action_size, cfg, env.walkready_bias())
+    ref256, _ = T.load_checkpoint(os.path.join(stopped_then_resumed["run_dir"], "checkpoints", "256"), template)
+    for a, b in zip(jax.tree_util.tree_leaves(ref256[1]), jax.tree_util.tree_leaves(calls["params"][1])):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
 def test_resume_refuses_checkpoints_that_do_not_fit(stopped_then_resumed, kick, tmp_path):

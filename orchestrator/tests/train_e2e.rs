@@ -293,7 +293,8 @@ fn quick_training_end_to_end() {
         .output()
         .unwrap();
     assert!(
-        !o.status.success() && String::from_utf8_lossy(&o.stderr).contains("expected 6"),
+        !o.status.success()
+            && String::from_utf8_lossy(&o.stderr).contains("the policy expects 6 values, got 1"),
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
