@@ -86,3 +86,69 @@ impl Stabilizer {
         )
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::{plan, KickGoal};
+    use crate::model::RobotModel;
+    use crate::params::KickParams;
+
+    fn kick() -> (KickParams, KickPlan) {
+        let m = RobotModel::load_default().unwrap();
+        let p = KickParams::thesis();
+        let plan = plan(&m, &p, &KickGoal::thesis(), &crate::joints::WALKREADY).unwrap();
+        (p, plan)
+    }
+
+    #[test]
+    fn window_is_the_single_support_part() {
+        let (_, plan) = kick();
+        let (a, b) = Stabilizer::window(&plan);
+        assert!(
+            (a - 0.76).abs() < 1e-12 && (b - 1.42).abs() < 1e-12,
+            "{a} {b}"
+        );
+    }
+
+    #[test]
+    fn off_by_default_and_outside_the_window() {
+        let (p, plan) = kick();
+        let cop = Some(Vector2::new(0.05, 0.02));
+        let mut off = Stabilizer::new(&p.stabilizer);
+        assert_eq!(off.correction(&plan, 1.0, cop, 0.002), Vector2::zeros());
+        let mut on_params = p.stabilizer;
+        on_params.use_center_of_pressure = true;
+        let mut on = Stabilizer::new(&on_params);
+        assert_eq!(on.correction(&plan, 0.5, cop, 0.002), Vector2::zeros());
+        assert_eq!(on.correction(&plan, 1.0, None, 0.002), Vector2::zeros());
+    }
+
+    #[test]
+    fn pid_acts_on_the_cop_error_inside_the_window() {
+        let (p, plan) = kick();
+        let mut params = p.stabilizer;
+        params.use_center_of_pressure = true;
+        params.pid_y = PidGains {
+            p: 0.5,
+            i: 0.0,
+            d: 0.0,
+        };
+        let mut s = Stabilizer::new(&params);
+        let trunk = plan.trunk(1.0).translation.vector;
+        let cop = Vector2::new(trunk.x + 0.01, trunk.y - 0.02);
+        let c = s.correction(&plan, 1.0, Some(cop), 0.002);
+        assert!(
+            (c.x - 0.2 * 0.01).abs() < 1e-12 && (c.y - 0.5 * -0.02).abs() < 1e-12,
+            "{c:?}"
+        );
+        // Integral and derivative terms.
+        let mut pid = Pid::new(PidGains {
+            p: 0.0,
+            i: 2.0,
+            d: 1.0,
+        });
+        assert_eq!(pid.update(1.0, 0.5), 2.0 * 0.5);
+        assert!((pid.update(2.0, 0.5) - (2.0 * 1.5 + (2.0 - 1.0) / 0.5)).abs() < 1e-12);
+    }
+}
