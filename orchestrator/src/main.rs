@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 mod bench_cmd;
 mod config;
+mod doctor_cmd;
 mod plot;
 mod policy_cmd;
 mod python;
@@ -48,6 +49,8 @@ enum Command {
     Policy(policy_cmd::Cmd),
     /// Measure physics-only and env-step throughput of the training scene (MJX).
     Bench(bench_cmd::Args),
+    /// Check the Python environment, package versions, JAX devices and the compile cache; say how to fix.
+    Doctor,
     /// Create (or check) the Python environment with jax_env's pinned dependencies, then exit.
     Setup,
 }
@@ -95,6 +98,7 @@ fn main() -> ExitCode {
         Command::Train(args) => train_cmd::run(&args),
         Command::Policy(cmd) => policy_cmd::run(&cmd),
         Command::Bench(args) => bench_cmd::run(&args),
+        Command::Doctor => doctor_cmd::run(),
         Command::Setup => setup(),
     };
     match result {

@@ -109,6 +109,39 @@ fn run(cmd: &mut Command, what: &str) -> Result<()> {
     Ok(())
 }
 
+/// Where the environment would come from and whether it is ready, without creating anything.
+pub fn locate(root: &Path) -> Result<(PythonEnv, &'static str)> {
+    if std::env::var("DEEPKICK_NO_VENV").is_ok_and(|v| v == "1") {
+        return Ok((
+            PythonEnv {
+                venv: None,
+                site_packages: None,
+            },
+            "interpreter sys.path (DEEPKICK_NO_VENV=1)",
+        ));
+    }
+    let digest = requirements_digest(root)?;
+    let venv = match std::env::var_os("VIRTUAL_ENV") {
+        Some(v) if !v.is_empty() => PathBuf::from(v),
+        _ => root.join(".venv"),
+    };
+    let state = if !venv.join("bin").join("python").exists() {
+        "missing"
+    } else if std::fs::read_to_string(venv.join(MARKER)).is_ok_and(|m| m.trim() == digest) {
+        "ready"
+    } else {
+        "incomplete or built from other requirements"
+    };
+    let site_packages = site_packages(&venv).ok();
+    Ok((
+        PythonEnv {
+            venv: Some(venv),
+            site_packages,
+        },
+        state,
+    ))
+}
+
 /// Find the Python environment, creating `<root>/.venv` if there is none.
 pub fn ensure_env(root: &Path) -> Result<PythonEnv> {
     if std::env::var("DEEPKICK_NO_VENV").is_ok_and(|v| v == "1") {

@@ -187,3 +187,42 @@ fn invalid_config_fails_before_any_work() {
         assert!(!run.exists());
     }
 }
+
+#[test]
+fn doctor_reports_versions_and_fixes() {
+    let bin = env!("CARGO_BIN_EXE_orchestrator");
+    let o = Command::new(bin)
+        .current_dir(root())
+        .arg("doctor")
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{out}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for s in [
+        "(ready)",
+        "mujoco-mjx    3.17.0     ok",
+        "brax          0.14.2     ok",
+        "JAX devices",
+        "everything needed is in place",
+    ] {
+        assert!(out.contains(s), "doctor output lacks {s:?}:\n{out}");
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let o = Command::new(bin)
+        .current_dir(root())
+        .env("VIRTUAL_ENV", tmp.path().join("none"))
+        .arg("doctor")
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(!o.status.success());
+    assert!(
+        out.contains("(missing)")
+            && out.contains("FIX: the Python environment is not ready: run `orchestrator setup`"),
+        "{out}"
+    );
+}

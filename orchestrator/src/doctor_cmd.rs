@@ -1,0 +1,143 @@
+//! `orchestrator doctor`: what the Python side looks like, and for anything missing, the fix.
+
+use crate::python;
+use anyhow::Result;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+const PROBE: &std::ffi::CStr = c"
+import importlib.metadata as md, json, os, sys
+pkgs = {}
+for name in names:
+    try:
+        pkgs[name] = md.version(name)
+    except md.PackageNotFoundError:
+        pkgs[name] = None
+devices = None
+try:
+    import jax
+    devices = [str(d) for d in jax.devices()]
+except Exception as e:
+    devices = ['error: ' + str(e)]
+result = json.dumps({'python': sys.version.split()[0], 'packages': pkgs, 'devices': devices})
+";
+
+fn pins(root: &std::path::Path) -> Vec<(String, String)> {
+    std::fs::read_to_string(root.join("jax_env/requirements.txt"))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| l.split('#').next()?.trim().split_once("=="))
+        .map(|(n, v)| (n.trim().to_string(), v.trim().to_string()))
+        .collect()
+}
+
+fn dir_size(p: &std::path::Path) -> (u64, u64) {
+    let mut out = (0, 0);
+    if let Ok(d) = std::fs::read_dir(p) {
+        for e in d.flatten() {
+            match e.metadata() {
+                Ok(m) if m.is_dir() => {
+                    let (n, b) = dir_size(&e.path());
+                    out = (out.0 + n, out.1 + b);
+                }
+                Ok(m) => out = (out.0 + 1, out.1 + m.len()),
+                Err(_) => {}
+            }
+        }
+    }
+    out
+}
+
+/// Run the diagnosis; fails when something needs fixing.
+pub fn run() -> Result<()> {
+    let root = crate::project_root();
+    let mut problems = Vec::new();
+    println!("project root      {}", root.display());
+    println!("embedded Python   {}", python::EMBEDDED_VERSION);
+    let (env, state) = python::locate(&root)?;
+    match &env.venv {
+        Some(v) => println!("environment       {} ({state})", v.display()),
+        None => println!("environment       {state}"),
+    }
+    if env.venv.is_some() && state != "ready" {
+        problems.push(
+            "the Python environment is not ready: run `orchestrator setup` (or any train command)"
+                .to_string(),
+        );
+    }
+    let cache = std::env::var("JAX_COMPILATION_CACHE_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|_| root.join(".jax_cache"));
+    let (n, bytes) = dir_size(&cache);
+    println!(
+        "compile cache     {} ({n} files, {:.1} MB)",
+        cache.display(),
+        bytes as f64 / 1e6
+    );
+    if state == "ready" || env.venv.is_none() {
+        python::start(&env, &root)?;
+        let probe = Python::attach(|py| -> PyResult<String> {
+            let d = PyDict::new(py);
+            d.set_item(
+                "names",
+                pins(&root).into_iter().map(|(n, _)| n).collect::<Vec<_>>(),
+            )?;
+            py.run(PROBE, None, Some(&d))?;
+            d.get_item("result")?
+                .map(|v| v.extract::<String>())
+                .transpose()
+                .map(|v| v.unwrap_or_default())
+        })
+        .map_err(|e| anyhow::anyhow!(python::format_py_err(&e)))?;
+        let v: serde_json::Value = serde_json::from_str(&probe)?;
+        println!(
+            "interpreter       Python {}",
+            v["python"].as_str().unwrap_or("?")
+        );
+        for (name, want) in pins(&root) {
+            let have = v["packages"][&name].as_str();
+            let mark = match have {
+                Some(h) if h == want => "ok".to_string(),
+                Some(h) => {
+                    let ok_newer = name == "jax" || name == "jaxlib" || name == "flax";
+                    if !ok_newer {
+                        problems.push(format!("{name} {h} is installed, jax_env pins {want}: run `orchestrator setup`"));
+                    }
+                    format!(
+                        "differs from the pin {want}{}",
+                        if ok_newer {
+                            " (supported through jax_env/compat.py)"
+                        } else {
+                            ""
+                        }
+                    )
+                }
+                None => {
+                    problems.push(format!("{name} is missing: run `orchestrator setup`"));
+                    "MISSING".into()
+                }
+            };
+            println!("  {name:<13} {:<10} {mark}", have.unwrap_or("-"));
+        }
+        println!(
+            "JAX devices       {}",
+            v["devices"]
+                .as_array()
+                .map(|a| a
+                    .iter()
+                    .filter_map(|d| d.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "))
+                .unwrap_or_default()
+        );
+    }
+    if problems.is_empty() {
+        println!("everything needed is in place");
+        Ok(())
+    } else {
+        for p in &problems {
+            println!("FIX: {p}");
+        }
+        anyhow::bail!("{} problem(s) found", problems.len())
+    }
+}
