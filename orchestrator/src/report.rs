@@ -82,8 +82,8 @@ pub fn print_training_summary(dir: &Path, s: &serde_json::Value) {
             "training done"
         },
         s["step"].as_u64().unwrap_or(0),
-        s["wall_time"].as_f64().unwrap_or(f64::NAN),
-        s["compile_time"].as_f64().unwrap_or(f64::NAN),
+        s["wall_time_s"].as_f64().unwrap_or(f64::NAN),
+        s["compile_s"].as_f64().unwrap_or(f64::NAN),
         s["steady_steps_per_sec"].as_f64().unwrap_or(f64::NAN),
     );
     if let Some(e) = s.get("eval").filter(|e| e.is_object()) {
