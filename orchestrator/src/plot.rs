@@ -48,6 +48,7 @@ fn palette(i: usize) -> RGBColor {
 fn chart(
     area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
     title: &str,
+    x_label: &str,
     y_label: &str,
     series: &[(String, Vec<(f64, f64)>, bool)],
     markers: &[(f64, &str)],
@@ -77,7 +78,7 @@ fn chart(
     let mut c = builder.build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))?;
     let mut mesh = c.configure_mesh();
     if labels {
-        mesh.x_desc("time [s]").y_desc(y_label);
+        mesh.x_desc(x_label).y_desc(y_label);
     } else {
         mesh.disable_x_axis().disable_y_axis();
     }
@@ -225,7 +226,7 @@ pub fn reference_png(t: &ReferenceTrajectory) -> Result<Vec<u8>> {
                 false,
             ),
         ];
-        chart(&areas[3], "heights", "z [m]", &z, &markers)?;
+        chart(&areas[3], "heights", "time [s]", "z [m]", &z, &markers)?;
         root.present().context("drawing the plot")?;
     }
     encode_png(&buf, w, h)
@@ -247,7 +248,7 @@ pub fn curves_png(
             .iter()
             .map(|(n, p)| (n.clone(), p.clone(), false))
             .collect();
-        chart(&root, title, y_label, &s, &[])?;
+        chart(&root, title, "environment steps", y_label, &s, &[])?;
         root.present()?;
     }
     kick_engine::atomic::write_atomic(path, &encode_png(&buf, w, h)?)?;
