@@ -178,6 +178,7 @@ pub fn reference_png(t: &ReferenceTrajectory) -> Result<Vec<u8>> {
             chart(
                 area,
                 &format!("{leg} leg joints ({}..)", LEG_JOINTS[a]),
+                "time [s]",
                 "angle [rad]",
                 &series,
                 &markers,
@@ -205,6 +206,7 @@ pub fn reference_png(t: &ReferenceTrajectory) -> Result<Vec<u8>> {
         chart(
             &areas[2],
             "horizontal positions (support-sole frame)",
+            "time [s]",
             "position [m]",
             &pos,
             &markers,
