@@ -166,11 +166,6 @@ impl KickPlan {
     pub fn trunk(&self, t: f64) -> Isometry3<f64> {
         self.trunk.pose(t)
     }
-
-    /// The trunk spline (e.g. for the stabiliser).
-    pub fn trunk_spline(&self) -> &PoseSpline {
-        &self.trunk
-    }
 }
 
 /// The engine's foot choice: outside the corridor by the ball's side, inside by the angle rule.

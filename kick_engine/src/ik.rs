@@ -217,11 +217,6 @@ impl LegIk {
         &self.chain
     }
 
-    /// The closed-form seed for a sole goal in base_link (approximate; millimetres off).
-    pub fn closed_form(&self, goal: &Isometry3<f64>) -> [f64; 6] {
-        self.seed.solve(goal)
-    }
-
     /// Solve for the sole pose `goal` (in base_link). `seed` (e.g. the previous solution along a
     /// trajectory) is tried first; the closed form is used when there is none or it fails.
     pub fn solve(

@@ -260,13 +260,6 @@ impl RobotModel {
         std::array::from_fn(|k| q.0[self.leg_joint_index[k]])
     }
 
-    /// Lower and upper limits of the leg joints, canonical order.
-    pub fn leg_limits(&self) -> ([f64; N_LEG], [f64; N_LEG]) {
-        let lo = std::array::from_fn(|k| self.joints[self.leg_joint_index[k]].lower);
-        let hi = std::array::from_fn(|k| self.joints[self.leg_joint_index[k]].upper);
-        (lo, hi)
-    }
-
     /// Pose of `frame` in base_link.
     pub fn fk(&self, frame: &str, q: &JointPositions) -> Result<Isometry3<f64>> {
         let mut link = self.link(frame)?;

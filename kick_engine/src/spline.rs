@@ -4,7 +4,7 @@
 //! Each segment between consecutive keyframes is the unique quintic matching position, velocity and
 //! acceleration at both ends. Evaluation clamps time to the keyframe range.
 
-use crate::geometry::{from_rpy, rpy};
+use crate::geometry::from_rpy;
 use nalgebra::{Isometry3, Translation3, Vector3};
 
 /// A keyframe of one channel.
@@ -179,14 +179,10 @@ impl PoseSpline {
     }
 }
 
-/// Roll, pitch, yaw of a pose (the inverse of [`PoseSpline::pose`]'s orientation rule).
-pub fn pose_rpy(p: &Isometry3<f64>) -> Vector3<f64> {
-    rpy(&p.rotation)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::rpy;
 
     fn keys() -> Vec<Key> {
         vec![
@@ -287,7 +283,7 @@ mod tests {
     fn pose_spline_round_trips_rpy() {
         let k = |v: f64| vec![Key::rest(0.0, v), Key::rest(1.0, v)];
         let ps = PoseSpline::new([k(0.1), k(0.2), k(0.3), k(-0.2), k(0.3), k(0.1)]);
-        let r = pose_rpy(&ps.pose(0.5));
+        let r = rpy(&ps.pose(0.5).rotation);
         assert!((r - Vector3::new(-0.2, 0.3, 0.1)).norm() < 1e-12);
     }
 }

@@ -2,7 +2,7 @@
 //! directory, and drive `jax_env` (Brax PPO on MJX) through pyo3 with a progress bar; Ctrl-C saves a
 //! checkpoint and exits cleanly.
 
-use crate::config::{project_path, ConfigBuilder, Resolved};
+use crate::config::{ConfigBuilder, Resolved};
 use crate::python::{self, format_py_err, json_to_py, py_to_json, reference_to_py, short_py_err};
 use crate::run_dir::{self, Mode};
 use anyhow::{bail, Context, Result};
@@ -100,9 +100,9 @@ pub fn reference_for(cfg: &Resolved) -> Result<kick_engine::reference::Reference
         direction: k.direction,
         speed: k.speed,
     };
-    let params = project_path(&k.params);
+    // `build` resolves the project-relative parameter path itself.
     crate::reference_cmd::build(
-        &params.to_string_lossy(),
+        &k.params,
         &goal,
         cfg.config.sim.control_hz as f64,
         &k.walkready,

@@ -10,20 +10,8 @@ use safetensors::tensor::TensorView;
 use safetensors::Dtype;
 use serde_json::{json, Value};
 
-pub const JOINTS: [&str; 12] = [
-    "LHipYaw",
-    "LHipRoll",
-    "LHipPitch",
-    "LKnee",
-    "LAnklePitch",
-    "LAnkleRoll",
-    "RHipYaw",
-    "RHipRoll",
-    "RHipPitch",
-    "RKnee",
-    "RAnklePitch",
-    "RAnkleRoll",
-];
+/// The canonical joint order, from its single definition in kick_engine.
+pub const JOINTS: [&str; 12] = kick_engine::joints::LEG_JOINTS;
 
 /// A raw tensor: dtype, shape, little-endian bytes.
 #[derive(Clone, Debug)]
