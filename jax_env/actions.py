@@ -1,12 +1,29 @@
-"""Action spaces. JointAction: 12 values in [-1, 1] mapped linearly onto the URDF joint limits.
+"""Action spaces: policy outputs a in [-1, 1]^12 -> 12 leg-joint position targets (docs/contracts.md).
 
-target = low + (a + 1) / 2 * (high - low), with a clipped to [-1, 1] (docs/contracts.md, policy file).
+JointAction: a mapped linearly onto the URDF joint limits, target = low + (a + 1) / 2 * (high - low), a clipped
+to [-1, 1].
+
+CartesianAction (the thesis's default action): a = [left xyz, left rpy, right xyz, right rpy] is each sole's
+pose in the trunk (base_link) frame. Coordinate i = centre_i + half_range_i * clip(a_i, -1, 1): a box around
+each foot ([cartesian] centre / half_extent per foot; z is inverted as in the thesis code, a_z = +1 is the
+lowest sole) and roll/pitch/yaw in +-angle_range, R = Rz(yaw) Ry(pitch) Rx(roll) (static xyz, transforms3d
+euler2quat as the thesis). The leg IK (jax_env.ik, the twin of kick_engine::ik) turns the poses into joint
+targets; when either leg's IK fails (out of reach, joint limit) both legs keep their previous targets, as the
+thesis applied BioIK's result only when both legs succeeded.
+
+Both have the same interface: size, low / high (joint target range), to_targets(action, previous),
+from_targets(targets), walkready_bias(walkready), spec() (the policy file's "action" entry).
 """
 
 from __future__ import annotations
 
+import hashlib
+import math
+
 import jax.numpy as jnp
 import numpy as np
+
+from jax_env import ik as ik_mod
 
 
 class JointAction:
@@ -39,8 +56,8 @@ class JointAction:
     def size(self) -> int:
         return len(self.joint_names)
 
-    def to_targets(self, action):
-        """Joint targets [rad] for actions (..., 12); traceable."""
+    def to_targets(self, action, previous=None):
+        """Joint targets [rad] for actions (..., 12); traceable. `previous` is unused (stateless mapping)."""
         a = jnp.clip(action, -1.0, 1.0)
         low = jnp.asarray(self.low, jnp.float32)
         high = jnp.asarray(self.high, jnp.float32)
@@ -61,6 +78,154 @@ class JointAction:
         """The `action` entry of the policy file's metadata."""
         return {"type": self.name, "size": self.size, "joint_order": list(self.joint_names),
                 "low": self.low.tolist(), "high": self.high.tolist()}
+
+
+# Pose coordinates of a Cartesian action, in action order.
+POSE_COORDINATES = tuple(f"{side}_{c}" for side in ("left", "right")
+                         for c in ("x", "y", "z", "roll", "pitch", "yaw"))
+# Keys of the config's [cartesian] section.
+CARTESIAN_KEYS = ("left_centre", "left_half_extent", "right_centre", "right_half_extent", "angle_range_deg")
+# The thesis code's box (deepkick.md sec. 3): x +-0.2 m, y_left [0, 0.2], y_right [-0.2, 0], z [-0.40, -0.24],
+# angles +-30 deg (the thesis text says +-60). configs/presets/thesis_cartesian.toml selects it.
+THESIS_BOX = {
+    "left_centre": (0.0, 0.1, -0.32), "left_half_extent": (0.2, 0.1, 0.08),
+    "right_centre": (0.0, -0.1, -0.32), "right_half_extent": (0.2, 0.1, 0.08),
+    "angle_range_deg": 30.0,
+}
+# The policy file names the Euler convention this way (transforms3d's axes code: static x, y, z).
+EULER = "sxyz"
+ON_IK_FAILURE = "keep_previous"
+
+
+def _urdf_digest(path) -> str:
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
+
+
+class CartesianAction:
+    """Sole poses in the trunk frame -> joint targets through the leg IK (module docstring for the mapping).
+
+    joint_names: the order of the targets (the reference's joint order; any permutation of the 12 leg
+    joints). box: the [cartesian] config section (CARTESIAN_KEYS)."""
+
+    name = "cartesian"
+
+    def __init__(self, joint_names, box: dict, robot_ik: ik_mod.RobotIK | None = None):
+        self.ik = robot_ik if robot_ik is not None else ik_mod.RobotIK()
+        self.joint_names = tuple(joint_names)
+        canon = list(self.ik.joint_names)
+        if sorted(self.joint_names) != sorted(canon):
+            raise ValueError(f"CartesianAction: joint names {list(self.joint_names)} are not the leg joints {canon}")
+        # targets[i] = q_canonical[perm[i]]
+        self._perm = np.asarray([canon.index(n) for n in self.joint_names])
+        self._inv = np.argsort(self._perm)
+        missing = [k for k in CARTESIAN_KEYS if k not in box]
+        if missing:
+            raise ValueError(f"CartesianAction: the [cartesian] config lacks {missing}")
+        vec = {k: np.asarray(box[k], np.float64) for k in CARTESIAN_KEYS[:4]}
+        for k, v in vec.items():
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise ValueError(f"CartesianAction: cartesian.{k} must be 3 finite numbers, got {box[k]!r}")
+        for k in ("left_half_extent", "right_half_extent"):
+            if np.any(vec[k] <= 0):
+                raise ValueError(f"CartesianAction: cartesian.{k} must be > 0, got {box[k]!r}")
+        angle = math.radians(float(box["angle_range_deg"]))
+        if not 0.0 < angle < 0.5 * math.pi:
+            # Beyond 90 deg the pitch of R = Rz Ry Rx is not unique and a pose has no single action.
+            raise ValueError(f"CartesianAction: cartesian.angle_range_deg must be in (0, 90), "
+                             f"got {box['angle_range_deg']!r}")
+        self.box = {k: (tuple(float(x) for x in vec[k]) if k in vec else float(box[k])) for k in CARTESIAN_KEYS}
+        self.angle_range = angle
+        # z inverted as in the thesis code (z = -0.08 (a + 4): a = +1 is the lowest sole).
+        flip = np.array([1.0, 1.0, -1.0])
+        rot_c, rot_h = np.zeros(3), np.full(3, angle)
+        self.centre = np.concatenate([vec["left_centre"], rot_c, vec["right_centre"], rot_c])
+        self.half_range = np.concatenate([vec["left_half_extent"] * flip, rot_h,
+                                          vec["right_half_extent"] * flip, rot_h])
+        # Joint target range: the IK's joint limits (URDF), in target order.
+        self.low = self.ik.lower[self._perm]
+        self.high = self.ik.upper[self._perm]
+
+    @classmethod
+    def from_config(cls, joint_names, config: dict, robot_ik=None) -> "CartesianAction":
+        if "cartesian" not in config or not isinstance(config["cartesian"], dict):
+            raise ValueError("env.action = 'cartesian' needs the config's [cartesian] section")
+        return cls(joint_names, config["cartesian"], robot_ik)
+
+    @property
+    def size(self) -> int:
+        return 12
+
+    # ----- action <-> poses
+    def poses(self, action):
+        """Sole poses commanded by actions (..., 12): positions (..., 2, 3), rotations (..., 2, 3, 3), left
+        first, in base_link; traceable (dtype of the action, float32 by default)."""
+        a = jnp.asarray(action)
+        a = jnp.clip(jnp.asarray(a, jnp.result_type(a, jnp.float32)), -1.0, 1.0)
+        c = jnp.asarray(self.centre, a.dtype) + jnp.asarray(self.half_range, a.dtype) * a
+        c = c.reshape(c.shape[:-1] + (2, 6))
+        R = ik_mod.rpy_matrix(c[..., 3], c[..., 4], c[..., 5])
+        return c[..., :3], R
+
+    def from_poses(self, p, R):
+        """The action commanding sole poses p (..., 2, 3), R (..., 2, 3, 3) (clipped to [-1, 1]); traceable."""
+        p = jnp.asarray(p)
+        roll, pitch, yaw = ik_mod.matrix_rpy(jnp.asarray(R, p.dtype))
+        c = jnp.concatenate([p, jnp.stack([roll, pitch, yaw], axis=-1)], axis=-1)
+        c = c.reshape(c.shape[:-2] + (12,))
+        return jnp.clip((c - jnp.asarray(self.centre, p.dtype)) / jnp.asarray(self.half_range, p.dtype), -1.0, 1.0)
+
+    # ----- action <-> joint targets
+    def solve(self, action):
+        """(targets (..., 12) in joint_names order, ok (...,): both legs' IK succeeded); traceable."""
+        p, R = self.poses(action)
+        q, ok, _, _ = self.ik.solve(p, R)
+        return q[..., self._perm], ok[..., 0] & ok[..., 1]
+
+    def to_targets(self, action, previous=None):
+        """Joint targets for actions (..., 12). `previous` (the targets currently commanded, same order) is
+        kept, for both legs, when either leg's IK fails; it is required (the thesis's rule needs it)."""
+        if previous is None:
+            raise TypeError("CartesianAction.to_targets needs the previous targets (kept when the IK fails)")
+        q, ok = self.solve(action)
+        previous = jnp.asarray(previous, q.dtype)
+        return jnp.where(ok[..., None], q, previous)
+
+    def from_targets(self, targets):
+        """The action whose poses are the FK of joint `targets` (..., 12) (joint_names order); traceable."""
+        t = jnp.asarray(targets)
+        t = jnp.asarray(t, jnp.result_type(t, jnp.float32))
+        p, R = self.ik.fk(t[..., self._inv])
+        return self.from_poses(p, R)
+
+    def walkready_bias(self, walkready) -> np.ndarray:
+        """The walkready sole poses in action scale (float64 numpy), for the policy's output bias. (The
+        thesis used zeros, the box centre; the walkready pose makes the untrained policy stand, as for
+        JointAction.)"""
+        q = np.asarray(walkready, np.float64)[self._inv]
+        p, R = self.ik.fk_np(q)
+        rpy = np.stack(ik_mod.matrix_rpy(R, xp=np), axis=-1)
+        c = np.concatenate([p, rpy], axis=-1).reshape(12)
+        return np.clip((c - self.centre) / self.half_range, -1.0, 1.0)
+
+    def spec(self) -> dict:
+        """The `action` entry of the policy file's metadata (docs/contracts.md)."""
+        return {
+            "type": self.name, "size": self.size, "joint_order": list(self.joint_names),
+            # The joint targets the IK can produce: the URDF limits it enforces.
+            "low": self.low.tolist(), "high": self.high.tolist(),
+            "cartesian": {
+                "frame": "base_link",
+                "sole_frames": [ik_mod.SOLE_FRAMES[s] for s in ik_mod.SIDES],
+                "coordinates": list(POSE_COORDINATES),
+                "centre": self.centre.tolist(),
+                "half_range": self.half_range.tolist(),
+                "euler": EULER,
+                "on_ik_failure": ON_IK_FAILURE,
+                "ik_accept": ik_mod.ACCEPT_F32,
+                "urdf_digest": _urdf_digest(self.ik.urdf_path),
+            },
+        }
 
 
 def walkready_bias(reference, mj_model=None) -> np.ndarray:

@@ -2,7 +2,9 @@
 
 Physics alone = `num_envs` copies of the MJX model, each advanced by the env's substeps per policy
 step (lax.scan of mjx.step), with the controls held; env step = KickEnv.step (physics + observation +
-reward + termination) with a constant action. Both loop `steps` policy steps inside one jit, so
+reward + termination) with a constant action; training env step = the same inside the wrappers the trainer
+uses (jax_env.train.wrap_for_training: episode bookkeeping and a fresh RSI reset of every finished env),
+i.e. what a PPO rollout costs without the policy network. All loop `steps` policy steps inside one jit, so
 Python dispatch is not measured. Compile time is reported separately.
 """
 
@@ -48,8 +50,18 @@ def throughput(reference, config: dict, num_envs: int, steps: int, seed: int = 0
         s, _ = jax.lax.scan(lambda s, _: (jax.vmap(env.step)(s, action), None), s, None, length=steps)
         return s.reward
 
+    from jax_env.train import wrap_for_training
+
+    wrapped = wrap_for_training(env, episode_length=int(env.episode_length))
+    wstates = jax.jit(wrapped.reset)(keys)
+
+    def train_env_steps(s):
+        s, _ = jax.lax.scan(lambda s, _: (wrapped.step(s, action), None), s, None, length=steps)
+        return s.reward
+
     pc, pt = _timed(physics, states.pipeline_state)
     ec, et = _timed(env_steps, states)
+    tc, tt = _timed(train_env_steps, wstates)
     n = num_envs * steps
     return {
         "device": str(jax.devices()[0]),
@@ -63,4 +75,7 @@ def throughput(reference, config: dict, num_envs: int, steps: int, seed: int = 0
         "env_compile_s": ec,
         "env_steps_per_s": n / et,
         "env_over_physics": (n / et) / (n / pt),
+        "train_env_compile_s": tc,
+        "train_env_steps_per_s": n / tt,
+        "train_env_over_physics": (n / tt) / (n / pt),
     }

@@ -34,13 +34,15 @@ def evaluate_policy_file(reference, config: dict, policy_path: str, episodes: in
 
 
 def train_and_evaluate(reference, config: dict, run_dir: str, progress: Callable | None = None,
-                       stop: Callable | None = None, resume: bool = False, eval_episodes: int = 16) -> dict:
+                       stop: Callable | None = None, resume: bool = False, eval_episodes: int = 16,
+                       devices: int | None = None) -> dict:
     """Train (jax_env.train), then evaluate the exported policy next to the demonstration (eval.json)."""
     from jax_env import train
     from jax_env.compat import install
 
     install()
-    summary = train.train(reference, config, run_dir, progress=progress, stop=stop, resume=resume)
+    summary = train.train(reference, config, run_dir, progress=progress, stop=stop, resume=resume,
+                          devices=devices)
     if summary.get("interrupted") or not summary.get("policy"):
         return summary
     if progress is not None:

@@ -13,8 +13,13 @@ KickEnv(reference: Reference, config: dict)  -- a brax.envs.base.Env (not Pipeli
     env.reset(rng) -> brax State          RSI per config["env"]["rsi"]; pure, jit/vmap-able
     env.eval_reset(rng) -> brax State     always starts at kick time 0, no RSI (thesis evaluation)
     env.reset_at(rng, t) -> brax State    starts at kick time t (as RSI would at that sample); tests, evaluation
-    env.step(state, action) -> brax State action: (12,) float in [-1, 1] (clipped), canonical leg order
-    env.observation_size -> int           1 (PhaseState), 3 (OrientationState), 6 (GyroState)
+    env.step(state, action) -> brax State action: (12,) float in [-1, 1] (clipped); config env.action = "joint"
+                                          (joint targets, reference joint order) or "cartesian" (sole poses
+                                          [left xyz rpy, right xyz rpy] in the trunk frame, leg IK; when either
+                                          leg's IK fails both legs keep the previous targets = the current ctrl)
+    env.observation_size -> int           the state's size: PhaseState 1, OrientationState 3, GyroState 6,
+                                          FootState 13, FootVelocityState 25, OrientationFootState 15,
+                                          PressureState 9, PressureFootState 21, ComprehensiveState 38
     env.action_size -> int                12
     env.backend -> "mjx"
     env.dt -> float                       policy step, 1 / control_hz (1/30 s)
@@ -22,9 +27,10 @@ KickEnv(reference: Reference, config: dict)  -- a brax.envs.base.Env (not Pipeli
                                           pass it to brax as episode_length (the env also ends episodes itself
                                           when its clock reaches horizon_s; see "clock" below)
     env.mj_model / env.mjx_model          the mujoco.MjModel and its mjx.Model
-    env.action_space_low / _high          (12,) numpy joint limits [rad] of the JointAction mapping
+    env.action_space_low / _high          (12,) numpy joint target range [rad] (the joint limits)
     env.joint_order (= env.joint_names)   the 12 leg joint names, the reference's order (actions, metrics)
-    env.action                            the JointAction (to_targets / from_targets / spec())
+    env.action                            the JointAction or CartesianAction (jax_env.actions: to_targets /
+                                          from_targets / walkready_bias / spec())
     env.walkready_bias() -> np (12,)      walkready pose in action scale: use as the policy mean output bias
     env.demo_action(state) -> (12,)       action that commands the reference joint targets at the state's
                                           next control instant (replays the demonstration through the env)
@@ -38,8 +44,10 @@ KickEnv(reference: Reference, config: dict)  -- a brax.envs.base.Env (not Pipeli
                                           trunk_pos at the reference samples; time, ball_xy, fallen per control
                                           step; first_ball_contact_time)
 
-config["env"]["observation"]: PhaseState | OrientationState | GyroState, or component names joined by '+'
-(e.g. "phase+angular_velocity"; jax_env.observations.compose). config["env"]["rsi_ball"] (optional):
+config["env"]["observation"]: one of the nine thesis states (observations.STATES), or component names
+joined by '+' (e.g. "phase+angular_velocity"; jax_env.observations.compose). config["env"]["thesis_foot_frame"]
+(optional, default false): foot_pose reports the ankle (foot link origin) position instead of the sole, the
+thesis quirk (the component is then named foot_pose_ankle). config["env"]["rsi_ball"] (optional):
 "replay" (default) | "thesis", see "Ball under RSI".
 
 State (brax.envs.base.State):
@@ -69,6 +77,15 @@ State (brax.envs.base.State):
         ball_start_xy      (2,) the reference's ball start (commanded position) [m]; ball_distance is from it
         ball_prev_xy       (2,) ball position at the previous policy step [m]
         fallen             1.0 once the robot has fallen in this episode (sticky)
+      only when the observation has foot_velocity:
+        foot_pos_prev      (2, 3) left, right sole positions in the trunk frame at the previous policy step [m]
+        foot_rot_prev      (2, 3, 3) their orientations (the foot velocities are finite differences of these)
+      only when the observation has pressure:
+        pressure_state     (8,) state of the cleat-force low-pass (first-order Butterworth, 1 Hz, run every
+                           physics substep; set at reset to rest on the reset's raw sample)
+        pressure           (8,) its output, the filtered cleat normal forces [N], thesis order (scene.CLEATS)
+        cleat_forces       (n_substeps, 8) the raw cleat normal forces (clipped >= 0) of each substep of the
+                           last step, in the order filtered [N]; at reset every row is the reset's sample
 
 Clock: with env.thesis_rsi_clock = false (default, the fix) the env clock starts at the RSI sample's kick
 time; the reward window [t_k, t_k + ball_window_s], the phase observation and the reference lookup all use it,
@@ -87,9 +104,12 @@ Note for training: brax's AutoResetWrapper restarts every env at the state of it
 times would never be redrawn; re-randomise by resetting (e.g. a wrapper that calls env.reset with a fresh key
 on done).
 
-The MJX model (env.mjx_model) has MuJoCo's sensor stage disabled: the env reads the trunk pose from qpos and
-the gyro from the free joint's angular velocity (identical to the IMU sensors, see the tests), so
-pipeline_state.sensordata stays zero. env.mj_model keeps the sensors (rendering, MuJoCo C tools).
+The MJX model (env.mjx_model) has MuJoCo's sensor stage disabled: the
+env reads the trunk pose from qpos and the gyro from the free joint's angular velocity (identical to the IMU
+sensors, see the tests), and the foot poses from the sole sites, so pipeline_state.sensordata stays zero.
+The pressure component reads the normal forces of the cleat-floor contacts from the constraint solve after
+every substep (equal to MuJoCo C's `<cleat>_force` sensors, see jax_env/tests/test_observations.py); only
+observations with pressure pay for it. env.mj_model keeps the sensors (rendering, MuJoCo C tools).
 
 Measured (thesis reference from `orchestrator reference`, default config, 2-core CPU unless noted)
 --------------------------------------------------------------------------------------------------
@@ -103,6 +123,9 @@ Measured (thesis reference from `orchestrator reference`, default config, 2-core
 * jax.jit(jax.vmap(env.step)), 16 envs, 8 substeps (lax.scan), CPU: compile about 51-57 s, peak RSS
   1.33 GB for the whole process, 340-500 env-steps/s (2.7-4.0 k physics steps/s, noisy: shared machine).
   jax.jit(jax.vmap(env.reset)): 32-53 s compile.
+* env.action = "cartesian": the demonstration replayed through the Cartesian action (reference sole poses in
+  the trunk frame -> action -> float32 leg IK) commands the reference joints within 1e-6 rad; the ball ends
+  1.044 m away and the robot falls at 2.67 s, as with the joint action (jax_env/tests/test_actions.py).
 """
 
 from __future__ import annotations
@@ -115,9 +138,10 @@ import mujoco
 import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
+from mujoco.mjx._src import support as mjx_support  # contact forces (MJX 3.17 has no public API for them)
 
 from jax_env import observations, rewards, scene
-from jax_env.actions import JointAction
+from jax_env.actions import CartesianAction, JointAction
 from jax_env.observations import ObsInputs, roll_pitch
 from jax_env.reference import Reference
 
@@ -166,17 +190,22 @@ class KickEnv(Env):
         self.rsi = bool(_need(envc, "env", "rsi"))
         self.early_termination = bool(_need(envc, "env", "early_termination"))
         self.thesis_rsi_clock = bool(_need(envc, "env", "thesis_rsi_clock"))
-        if _need(envc, "env", "action") != "joint":
-            raise ConfigError(f"env.action '{envc['action']}' is not supported (only 'joint')")
-        self.observation = observations.build(_need(envc, "env", "observation"))
+        self.action_type = str(_need(envc, "env", "action"))
+        if self.action_type not in ("joint", "cartesian"):
+            raise ConfigError(f"env.action '{self.action_type}' is not supported (joint | cartesian)")
+        self.thesis_foot_frame = bool(envc.get("thesis_foot_frame", False))
+        self.observation = observations.build(_need(envc, "env", "observation"),
+                                              thesis_foot_frame=self.thesis_foot_frame)
 
         self.mj_model = scene.build_model(config)
         m = self.mj_model
         # The env reads trunk pose and gyro from qpos/qvel (identical to the IMU sensors, which sit at a
         # frame fixed to the trunk without rotation); skipping MJX's sensor stage saves work per substep.
+        # The pressure component computes the cleat forces from the contacts itself (see _raw_pressure).
         self._mjx_mj_model = _copy_model(m)
         self._mjx_mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.mjx_model = mjx.put_model(self._mjx_mj_model)
+        self._init_observation_inputs(m, physics_hz)
 
         names = reference.joint_order
         leg_acts = [m.actuator(i).name for i in range(12)]
@@ -198,7 +227,13 @@ class KickEnv(Env):
         self._site_l = m.site("l_sole").id
         self._site_r = m.site("r_sole").id
         self._site_head = m.site(scene.HEAD_SITE).id
-        self.action = JointAction.from_model(m, names)
+        if self.action_type == "cartesian":
+            try:
+                self.action = CartesianAction.from_config(names, config)
+            except ValueError as e:
+                raise ConfigError(str(e)) from None
+        else:
+            self.action = JointAction.from_model(m, names)
         self.action_space_low = self.action.low
         self.action_space_high = self.action.high
         # Samples RSI may start from: all but the last (thesis: U(0, duration - 0.01)).
@@ -309,7 +344,7 @@ class KickEnv(Env):
             "ball_prev_xy": ball[:2],
             "fallen": jnp.float32(0.0),
         }
-        obs = self._obs(data, ref["progress"])
+        obs, info = self._observe(data, ref["progress"], info, prev=None)
         metrics = {k: jnp.float32(0.0) for k in METRIC_NAMES}
         metrics["time"] = clock
         return State(pipeline_state=data, obs=obs, reward=jnp.float32(0.0), done=jnp.float32(0.0),
@@ -318,20 +353,20 @@ class KickEnv(Env):
     # ----- step -----
     def step(self, state: State, action: jax.Array) -> State:
         data0 = state.pipeline_state
-        targets = self.action.to_targets(action)
+        # The previous targets (kept by the Cartesian action when its IK fails) are the current ctrl.
+        targets = self.action.to_targets(action, data0.ctrl[self._leg_act])
         data = data0.replace(ctrl=data0.ctrl.at[self._leg_act].set(targets))
 
-        def substep(d, _):
-            return mjx.step(self.mjx_model, d), None
-
-        data, _ = jax.lax.scan(substep, data, None, length=self.n_substeps)
+        data, obs_state = self._substeps(data, state.info)
         # mjx.step leaves positions-derived fields at the pre-integration state; refresh for the reward.
         data = mjx.kinematics(self.mjx_model, data)
 
         finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
         data = jax.tree.map(lambda new, old: jnp.where(finite, new, old), data, data0)
+        obs_state = {k: jnp.where(finite, v, state.info[k]) for k, v in obs_state.items()}
 
         info = dict(state.info)
+        info.update(obs_state)
         t = state.info["time"] + self._dt
         ref = self.reference.at(t + state.info["ref_offset"])
 
@@ -370,14 +405,98 @@ class KickEnv(Env):
             "time": t,
         })
         metrics = {k: jnp.asarray(metrics[k], jnp.float32) for k in METRIC_NAMES}
-        obs = self._obs(data, ref["progress"])
+        obs, info = self._observe(data, ref["progress"], info, prev=state.info)
         return state.replace(pipeline_state=data, obs=obs, reward=reward.astype(jnp.float32), done=done,
                              metrics=metrics, info=info)
 
-    def _obs(self, data, progress):
+    # ----- observation -----
+    def _init_observation_inputs(self, m: mujoco.MjModel, physics_hz: int):
+        """Static indices and constants the observation components read (foot frames, cleat contacts)."""
+        self._sole_sites = np.asarray([m.site(n).id for n in scene.SOLE_SITES])
+        # The soles are fused into the foot links: the site's body frame is the ankle-roll link (l_foot,
+        # r_foot) origin, the frame the thesis read by mistake (env.thesis_foot_frame).
+        self._foot_bodies = np.asarray([m.site_bodyid[i] for i in self._sole_sites])
+        # The pressure readings are the normal forces of the cleat-sphere / floor contacts: what the scene's
+        # `<cleat>_force` contact sensors read in MuJoCo C (checked in the tests). MJX 3.17's contact sensor
+        # is not used: with reduce = none it reports contact 0 instead of the matched contact (all zeros here).
+        self._cleat_geoms = np.asarray([m.geom(f"{c}_cleat").id for c in scene.CLEATS])
+        self._floor_geom = m.geom(scene.FLOOR_GEOM).id
+        dims = {max(int(m.geom_condim[g]), int(m.geom_condim[self._floor_geom])) for g in self._cleat_geoms}
+        if len(dims) != 1 or m.geom_priority[self._cleat_geoms].any() or m.geom_priority[self._floor_geom]:
+            raise ConfigError("the cleat-floor contacts must share one condim and have no priority")
+        self._cleat_condim = dims.pop()
+        self._pressure_coeffs = observations.butterworth_lowpass_1(observations.PRESSURE_CUTOFF_HZ,
+                                                                   float(physics_hz))
+
+    def _feet(self, data):
+        """Sole positions (2, 3) and orientations (2, 3, 3) in the trunk frame (left, right), and the
+        positions foot_pose reports (the soles, or the ankles with env.thesis_foot_frame)."""
+        p0, q0 = data.qpos[0:3], data.qpos[3:7]
+        pos, rot = observations.relative_pose(p0, q0, data.site_xpos[self._sole_sites],
+                                              data.site_xmat[self._sole_sites])
+        shown = pos
+        if self.observation.ankle_frame:
+            shown = (data.xpos[self._foot_bodies] - p0) @ observations.quat_to_mat(q0)
+        return pos, rot, shown
+
+    def _raw_pressure(self, data):
+        """The 8 cleat normal forces [N] of the last constraint solve (clipped >= 0), thesis order."""
+        force, ids = mjx_support.contact_force_dim(self.mjx_model, data, self._cleat_condim)
+        c = data._impl.contact
+        g0, g1 = c.geom[ids, 0], c.geom[ids, 1]
+        cleat = self._cleat_geoms[:, None]
+        match = ((g0 == cleat) & (g1 == self._floor_geom)) | ((g1 == cleat) & (g0 == self._floor_geom))
+        active = (c.dist[ids] - c.includemargin[ids]) < 0  # as MuJoCo C lists contacts
+        return jnp.maximum((match & active).astype(force.dtype) @ force[:, 0], 0.0)
+
+    def _observe(self, data, progress, info: dict, prev: dict | None):
+        """(observation, info with the observation's state updated). `prev` is the info of the previous
+        policy step, None at reset (foot velocities 0). The pressure state is updated by step's substeps."""
+        obs = self.observation
+        info = dict(info)
+        extra = {}
+        if obs.uses_feet:
+            pos, rot, shown = self._feet(data)
+            extra.update(foot_pos=shown, foot_rot=rot)
+            if obs.uses_foot_velocity:
+                if prev is None:
+                    lin = ang = jnp.zeros((2, 3), jnp.float32)
+                else:
+                    lin, ang = observations.foot_velocities(prev["foot_pos_prev"], prev["foot_rot_prev"],
+                                                            pos, rot, self._dt)
+                extra.update(foot_lin_vel=lin, foot_ang_vel=ang)
+                info["foot_pos_prev"], info["foot_rot_prev"] = pos, rot
+        if obs.uses_pressure:
+            if prev is None:  # reset: the filter rests on the first raw sample (scipy's lfilter_zi * x0)
+                x = self._raw_pressure(data)
+                info["pressure_state"], info["pressure"] = observations.filter_init(self._pressure_coeffs, x)
+                info["cleat_forces"] = jnp.tile(x, (self.n_substeps, 1))
+            extra["pressure"] = info["pressure"]
         # Free-joint angular velocity is expressed in the trunk frame, as the IMU gyro reads it.
-        inp = ObsInputs(progress=progress, trunk_quat=data.qpos[3:7], gyro=data.qvel[3:6])
-        return self.observation(inp)
+        inp = ObsInputs(progress=progress, trunk_quat=data.qpos[3:7], gyro=data.qvel[3:6], **extra)
+        return obs(inp), info
+
+    def _substeps(self, data, info: dict):
+        """The physics substeps of one policy step; with pressure the filter runs after every substep."""
+        if not self.observation.uses_pressure:
+            def substep(d, _):
+                return mjx.step(self.mjx_model, d), None
+
+            data, _ = jax.lax.scan(substep, data, None, length=self.n_substeps)
+            return data, {}
+
+        coeffs = self._pressure_coeffs
+
+        def substep_filtered(carry, _):
+            d, z, _y = carry
+            d = mjx.step(self.mjx_model, d)  # its contact forces: this substep's solve (pre-integration state)
+            x = self._raw_pressure(d)
+            z, y = observations.filter_step(coeffs, z, x)
+            return (d, z, y), x
+
+        (data, z, y), raw = jax.lax.scan(substep_filtered, (data, info["pressure_state"], info["pressure"]),
+                                         None, length=self.n_substeps)
+        return data, {"pressure_state": z, "pressure": y, "cleat_forces": raw}
 
 
 def replay_demonstration(mj_model: mujoco.MjModel, reference: Reference, n_substeps: int,

@@ -1,21 +1,45 @@
 """Batched deterministic evaluation of a kick policy (or of the demonstration) the way the thesis measured it.
 
-    result = evaluate(env, policy, episodes=100, seed=0, demonstration=False)
+    result = evaluate(env, policy, episodes=100, seed=0, demonstration=False,
+                      push=None, push_mode="window", stable_rule="abs")
 
 Every episode starts at kick time 0 (env.eval_reset, no RSI) and runs until the env ends it (fall with early
 termination, or the 3 s horizon), at most env.episode_length policy steps, all episodes in parallel
-(vmap) inside one jitted scan. Per episode, measured on its last step as the thesis did:
-ball_distance (planar distance of the ball from its start), fallen (the robot fell during the episode),
-episode reward (sum of step rewards) and length. demonstration=True replays the reference joint targets
-(env.demo_action) through the same env instead of a policy: the baseline the policy is compared with.
+(vmap) inside one jitted scan. Per episode, measured as the thesis did (docs/deviations.md lists the
+differences):
+  ball_distance      planar distance of the ball from its start, on the episode's last step
+  fallen             the robot fell during the episode (sticky fall flag of the env); fall_time: when
+  time_to_stability  the env time at the end of the last policy step on which a component of the trunk
+                     angular velocity (trunk frame, what the IMU gyro reads) exceeded 0.1 rad/s; 0 if never.
+                     stable_rule="abs" (default) compares |w_i| > 0.1; "thesis" reproduces the thesis code:
+                     signed w_i > 0.1 (only positive components count) and the time plus one more 1/30 s
+  episode reward (sum of step rewards) and length.
+demonstration=True replays the reference joint targets (env.demo_action) through the same env instead of a
+policy: the baseline the policy is compared with.
+
+Push test (thesis sec. 5.2): push=F [N] draws per episode a push time in [0, kick duration] and a
+horizontal direction; during the PUSH_WINDOW_S (1/3 s, 10 policy steps) starting at that time a horizontal
+force of F newtons acts on the trunk's centre of mass (data.xfrc_applied, world frame).
+push_mode="window" applies it on every physics substep of the window (impulse F / 3 N s), as the thesis
+describes the test; "thesis" applies it on the first substep of each policy step only (impulse F / 24 N s
+at 240 Hz / 8 substeps), which is what the thesis code did because PyBullet clears external forces after
+each stepSimulation (reference/deepkick.md sec. 7). Without a push all episodes of a batch are the same.
 
 `policy` may be: a callable mapping a batch of observations (B, n_obs) to actions (B, n_act); brax PPO
 params (normalizer, policy, value) (then `config` or env.config gives the network structure); a
-LoadedPolicy from export.load_policy; or a path to a policy.safetensors file.
+LoadedPolicy from export.load_policy; or a path to a policy.safetensors file. Exported policies are passed
+to the compiled rollout as arguments, so every policy of the same shapes reuses one compilation.
+
+The rollout also returns the qpos of every episode after every policy step (`rollout`), which
+jax_env.render films. `evaluate_for_cli` is what `orchestrator eval` calls; `first_step_reaching` reads the
+thesis's "timesteps until the episode reward reached 35" from a run's metrics.csv.
 """
 
 from __future__ import annotations
 
+import copy
+import csv
+import math
 import os
 from typing import Any, Callable, Mapping
 
@@ -25,26 +49,40 @@ import numpy as np
 
 from jax_env import export
 
+# Thesis: "a force is exerted to the robot from a random direction for a third of a second".
+PUSH_WINDOW_S = 1.0 / 3.0
+PUSH_MODES = ("window", "thesis")
+STABLE_RULES = ("abs", "thesis")
+# Thesis: the robot is stable once no trunk angular velocity component exceeds this [rad/s].
+STABLE_THRESHOLD = 0.1
+# Thesis: the first training step at which the episode reward reached this "corresponds to a solid kick".
+REWARD_THRESHOLD = 35.0
+
 
 def policy_from_params(params, config: Mapping[str, Any]) -> Callable[[jax.Array], jax.Array]:
     """obs batch -> deterministic action (the mean, as brax's make_inference_fn computes it)."""
     return lambda obs: export.deterministic_action_fn(params, config)(obs)
 
 
-def policy_from_loaded(policy: export.LoadedPolicy) -> Callable[[jax.Array], jax.Array]:
-    """The exported file's computation (docs/contracts.md) in jnp, so it runs inside the jitted rollout."""
-    mean = jnp.asarray(policy.obs_mean, jnp.float32)
-    std = jnp.asarray(policy.obs_std, jnp.float32)
-    layers = [(jnp.asarray(k, jnp.float32), jnp.asarray(b, jnp.float32)) for k, b in policy.layers]
+def _loaded_arrays(policy: export.LoadedPolicy) -> dict:
+    return {
+        "mean": jnp.asarray(policy.obs_mean, jnp.float32),
+        "std": jnp.asarray(policy.obs_std, jnp.float32),
+        "layers": [(jnp.asarray(k, jnp.float32), jnp.asarray(b, jnp.float32)) for k, b in policy.layers],
+    }
+
+
+def _loaded_apply(activation: str, clip: float) -> Callable[[dict, jax.Array], jax.Array]:
+    """The exported file's computation (docs/contracts.md) in jnp, weights as an argument."""
     from jax_env.networks import activation_fn
 
-    act = activation_fn(policy.activation)
-    clip = policy.obs_clip
+    act = activation_fn(activation)
 
-    def fn(obs):
-        x = (obs - mean) / std
+    def fn(arrays, obs):
+        x = (obs - arrays["mean"]) / arrays["std"]
         if clip > 0:
             x = jnp.clip(x, -clip, clip)
+        layers = arrays["layers"]
         for i, (k, b) in enumerate(layers):
             x = x @ k + b
             if i < len(layers) - 1:
@@ -54,13 +92,37 @@ def policy_from_loaded(policy: export.LoadedPolicy) -> Callable[[jax.Array], jax
     return fn
 
 
+def policy_from_loaded(policy: export.LoadedPolicy) -> Callable[[jax.Array], jax.Array]:
+    """The exported file's computation (docs/contracts.md) in jnp, so it runs inside the jitted rollout."""
+    arrays = _loaded_arrays(policy)
+    apply = _loaded_apply(policy.activation, policy.obs_clip)
+    return lambda obs: apply(arrays, obs)
+
+
+def _check_loaded(env, policy: export.LoadedPolicy) -> None:
+    n_obs = policy.obs_mean.shape[0]
+    if n_obs != env.observation_size:
+        raise ValueError(f"policy expects {n_obs} observations, the env gives {env.observation_size}")
+    n_act = policy.layers[-1][0].shape[1]
+    if n_act != env.action_size:
+        raise ValueError(f"policy gives {n_act} actions, the env takes {env.action_size}")
+
+
+def load_policy(path: str | os.PathLike) -> export.LoadedPolicy:
+    """export.load_policy, with any failure to read the file reported as a ValueError naming it."""
+    try:
+        return export.load_policy(path)
+    except (FileNotFoundError, ValueError):
+        raise
+    except Exception as e:  # safetensors' own error types for a truncated or foreign file
+        raise ValueError(f"{os.fspath(path)}: not a readable policy file ({type(e).__name__}: {e})") from None
+
+
 def _resolve_policy(env, policy, config) -> Callable[[jax.Array], jax.Array]:
     if isinstance(policy, (str, os.PathLike)):
-        policy = export.load_policy(policy)
+        policy = load_policy(policy)
     if isinstance(policy, export.LoadedPolicy):
-        n_obs = policy.obs_mean.shape[0]
-        if n_obs != env.observation_size:
-            raise ValueError(f"policy expects {n_obs} observations, the env gives {env.observation_size}")
+        _check_loaded(env, policy)
         return policy_from_loaded(policy)
     if isinstance(policy, (tuple, list)):
         cfg = config if config is not None else getattr(env, "config", None)
@@ -70,6 +132,175 @@ def _resolve_policy(env, policy, config) -> Callable[[jax.Array], jax.Array]:
     if callable(policy):
         return policy
     raise TypeError(f"cannot evaluate a policy of type {type(policy).__name__}")
+
+
+def _actor(env, policy, demonstration, config):
+    """(cache key or None, act(params, states) -> actions, params) for the rollout."""
+    if demonstration:
+        return ("demo",), (lambda _p, s: jax.vmap(env.demo_action)(s)), ()
+    if policy is None:
+        raise ValueError("evaluate needs a policy unless demonstration=True")
+    if isinstance(policy, (str, os.PathLike)):
+        policy = load_policy(policy)
+    if isinstance(policy, export.LoadedPolicy):
+        _check_loaded(env, policy)
+        apply = _loaded_apply(policy.activation, policy.obs_clip)
+        # The weights are an argument: one compilation per (activation, clip), whatever the values.
+        return ("loaded", policy.activation, float(policy.obs_clip)), (lambda p, s: apply(p, s.obs)), \
+            _loaded_arrays(policy)
+    fn = _resolve_policy(env, policy, config)
+    return None, (lambda _p, s: fn(s.obs)), ()
+
+
+def _compiled_cache(env) -> dict:
+    """The env's jitted rollouts by variant. Kept on the env (the functions close over it), so they go
+    when the env goes; an env that takes no attributes just gets no cache."""
+    cache = getattr(env, "_evaluate_rollouts", None)
+    if cache is None:
+        cache = {}
+        try:
+            env._evaluate_rollouts = cache
+        except AttributeError:
+            pass
+    return cache
+
+
+def unstable(w, rule: str = "abs"):
+    """Whether trunk angular velocities w (..., 3) [rad/s] count as "not stable" on a step: some component
+    above STABLE_THRESHOLD in magnitude ("abs"), or, as the thesis code compared, above it signed ("thesis":
+    a fast negative rotation does not count)."""
+    if rule == "abs":
+        return jnp.any(jnp.abs(w) > STABLE_THRESHOLD, axis=-1)
+    if rule == "thesis":
+        return jnp.any(w > STABLE_THRESHOLD, axis=-1)
+    raise ValueError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {rule!r}")
+
+
+def _pushed_step_fn(env):
+    """env.step with a force on the trunk: `f_first` on the first physics substep, `f_rest` on the others.
+
+    The env itself has no hook for forces; the first substep is taken here (the env's action mapping
+    and MJX step), the remaining n_substeps - 1 by a shallow copy of the env (same model, same reward and
+    termination code). With both forces zero this equals env.step (a test checks it)."""
+    from mujoco import mjx
+
+    from jax_env import scene
+
+    m = env.mj_model
+    trunk = m.body(scene.ROOT_BODY).id
+    leg_act = jnp.asarray([m.actuator(n).id for n in env.joint_order])
+    rest = copy.copy(env)
+    rest.n_substeps = env.n_substeps - 1
+
+    def step(state, action, f_first, f_rest):
+        d = state.pipeline_state
+        zero = jnp.zeros_like(d.xfrc_applied)
+        d = d.replace(ctrl=d.ctrl.at[leg_act].set(env.action.to_targets(action, d.ctrl[leg_act])),
+                      xfrc_applied=zero.at[trunk, :3].set(f_first))
+        d = mjx.step(env.mjx_model, d)
+        d = d.replace(xfrc_applied=zero.at[trunk, :3].set(f_rest))
+        ns = rest.step(state.replace(pipeline_state=d), action)
+        return ns.replace(pipeline_state=ns.pipeline_state.replace(xfrc_applied=zero))
+
+    return step
+
+
+def _make_rollout(env, act, episodes: int, pushed: bool):
+    steps = int(env.episode_length)
+    dt = float(env.dt)
+    duration = float(env.reference.duration)
+    pushed_step = _pushed_step_fn(env) if pushed else None
+
+    def run(params, key, force, full):
+        reset_keys = jax.random.split(key, episodes)
+        k_time, k_dir = jax.random.split(jax.random.fold_in(key, 1))
+        push_time = jax.random.uniform(k_time, (episodes,), minval=0.0, maxval=duration)
+        theta = jax.random.uniform(k_dir, (episodes,), minval=-math.pi, maxval=math.pi)
+        direction = jnp.stack([jnp.cos(theta), jnp.sin(theta), jnp.zeros_like(theta)], axis=-1)
+        state = jax.vmap(env.eval_reset)(reset_keys)
+        zeros = jnp.zeros((episodes,), jnp.float32)
+        carry = dict(state=state, active=jnp.ones((episodes,), jnp.float32), ret=zeros, length=zeros,
+                     dist=zeros, fallen=zeros, nan=zeros, fall_time=zeros - 1.0, stable_abs=zeros,
+                     stable_thesis=zeros, push_steps=zeros)
+
+        def body(c, _):
+            s = c["state"]
+            a = act(params, s)
+            on = c["active"] > 0
+            if pushed:
+                t0 = s.info["time"] + s.info["ref_offset"]  # kick time at the start of this step
+                hit = (t0 >= push_time - 1e-5) & (t0 < push_time + PUSH_WINDOW_S - 1e-5)
+                f = force * hit[:, None].astype(jnp.float32) * direction
+                ns = jax.vmap(pushed_step)(s, a, f, f * full)
+                push_steps = c["push_steps"] + (hit & on).astype(jnp.float32)
+            else:
+                ns = jax.vmap(env.step)(s, a)
+                push_steps = c["push_steps"]
+            fell = ns.info["fallen"] if "fallen" in ns.info else jnp.maximum(c["fallen"], ns.metrics["fallen"])
+            t = ns.info["time"]
+            w = ns.pipeline_state.qvel[:, 3:6]  # free-joint angular velocity, trunk frame (= the gyro)
+            over_abs, over_signed = unstable(w, "abs"), unstable(w, "thesis")
+            first_fall = on & (fell > 0) & (c["fall_time"] < 0)
+            out = dict(
+                state=ns,
+                ret=c["ret"] + jnp.where(on, ns.reward, 0.0),
+                length=c["length"] + on.astype(jnp.float32),
+                dist=jnp.where(on, ns.metrics["ball_distance"], c["dist"]),
+                fallen=jnp.where(on, fell.astype(jnp.float32), c["fallen"]),
+                nan=jnp.maximum(c["nan"], jnp.where(on, ns.metrics.get("nan", zeros), 0.0)),
+                active=c["active"] * (1.0 - (ns.done > 0).astype(jnp.float32)),
+                fall_time=jnp.where(first_fall, t, c["fall_time"]),
+                stable_abs=jnp.where(on & over_abs, t, c["stable_abs"]),
+                # The thesis code stored demonstration_time + 1/30 after its clock had already advanced.
+                stable_thesis=jnp.where(on & over_signed, t + dt, c["stable_thesis"]),
+                push_steps=push_steps,
+            )
+            return out, {"qpos": ns.pipeline_state.qpos, "time": t + ns.info["ref_offset"], "active": on}
+
+        c, traj = jax.lax.scan(body, carry, None, length=steps)
+        c.pop("state")
+        c["push_time"], c["push_direction"] = push_time, theta
+        first = {"qpos": state.pipeline_state.qpos, "time": state.info["time"] + state.info["ref_offset"]}
+        return c, traj, first
+
+    return jax.jit(run)
+
+
+def _check_push(push, push_mode):
+    if push_mode not in PUSH_MODES:
+        raise ValueError(f"push_mode must be one of {', '.join(PUSH_MODES)}, got {push_mode!r}")
+    if push is not None and (not math.isfinite(float(push)) or float(push) < 0):
+        raise ValueError(f"push must be a force >= 0 [N], got {push}")
+
+
+def rollout(env, policy=None, episodes: int = 1, seed: int = 0, demonstration: bool = False,
+            config: Mapping[str, Any] | None = None, push: float | None = None,
+            push_mode: str = "window") -> dict:
+    """Run the episodes; numpy arrays: per-episode values (`episode`), qpos per step (`qpos`, shape
+    (steps + 1, episodes, nq), the reset state first), kick time per step (`time`, (steps + 1, episodes))
+    and whether the episode was still running on that step (`active`)."""
+    episodes = int(episodes)
+    if episodes <= 0:
+        raise ValueError(f"episodes must be positive, got {episodes}")
+    _check_push(push, push_mode)
+    key, act, params = _actor(env, policy, demonstration, config)
+    pushed = push is not None
+    cache = _compiled_cache(env)
+    full_key = None if key is None else key + (episodes, pushed)
+    fn = cache.get(full_key) if full_key is not None else None
+    if fn is None:
+        fn = _make_rollout(env, act, episodes, pushed)
+        if full_key is not None:
+            cache[full_key] = fn
+    force = jnp.float32(0.0 if push is None else push)
+    full = jnp.float32(1.0 if push_mode == "window" else 0.0)
+    c, traj, first = jax.tree_util.tree_map(np.asarray, fn(params, jax.random.PRNGKey(int(seed)), force, full))
+    return {
+        "episode": c,
+        "qpos": np.concatenate([first["qpos"][None], traj["qpos"]], axis=0),
+        "time": np.concatenate([first["time"][None], traj["time"]], axis=0),
+        "active": np.concatenate([np.ones((1, episodes), bool), traj["active"]], axis=0),
+    }
 
 
 def _stats(x: np.ndarray) -> dict:
@@ -83,62 +314,129 @@ def evaluate(
     seed: int = 0,
     demonstration: bool = False,
     config: Mapping[str, Any] | None = None,
+    push: float | None = None,
+    push_mode: str = "window",
+    stable_rule: str = "abs",
 ) -> dict:
     """Run `episodes` deterministic episodes in parallel; returns summary statistics and per-episode values."""
+    if stable_rule not in STABLE_RULES:
+        raise ValueError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {stable_rule!r}")
+    out = rollout(env, policy, episodes=episodes, seed=seed, demonstration=demonstration, config=config,
+                  push=push, push_mode=push_mode)["episode"]
     episodes = int(episodes)
-    if episodes <= 0:
-        raise ValueError(f"episodes must be positive, got {episodes}")
-    if demonstration:
-        act_fn = None
-    else:
-        if policy is None:
-            raise ValueError("evaluate needs a policy unless demonstration=True")
-        act_fn = _resolve_policy(env, policy, config)
-    steps = int(env.episode_length)
-
-    def rollout(key):
-        keys = jax.random.split(key, episodes)
-        state = jax.vmap(env.eval_reset)(keys)
-        zeros = jnp.zeros((episodes,), jnp.float32)
-        carry = dict(state=state, active=jnp.ones((episodes,), jnp.float32), ret=zeros, length=zeros,
-                     dist=zeros, fallen=zeros, nan=zeros)
-
-        def body(c, _):
-            s = c["state"]
-            a = jax.vmap(env.demo_action)(s) if act_fn is None else act_fn(s.obs)
-            ns = jax.vmap(env.step)(s, a)
-            on = c["active"] > 0
-            fell = ns.info["fallen"] if "fallen" in ns.info else jnp.maximum(c["fallen"], ns.metrics["fallen"])
-            out = dict(
-                state=ns,
-                ret=c["ret"] + jnp.where(on, ns.reward, 0.0),
-                length=c["length"] + on.astype(jnp.float32),
-                dist=jnp.where(on, ns.metrics["ball_distance"], c["dist"]),
-                fallen=jnp.where(on, fell.astype(jnp.float32), c["fallen"]),
-                nan=jnp.maximum(c["nan"], jnp.where(on, ns.metrics.get("nan", zeros), 0.0)),
-                active=c["active"] * (1.0 - (ns.done > 0).astype(jnp.float32)),
-            )
-            return out, None
-
-        c, _ = jax.lax.scan(body, carry, None, length=steps)
-        c.pop("state")
-        return c
-
-    out = jax.tree_util.tree_map(np.asarray, jax.jit(rollout)(jax.random.PRNGKey(int(seed))))
-    dist, fallen, ret, length = out["dist"], out["fallen"], out["ret"], out["length"]
-    return {
+    dist, fallen, ret, length = out["dist"], out["fallen"] > 0, out["ret"], out["length"]
+    stable = out["stable_abs"] if stable_rule == "abs" else out["stable_thesis"]
+    fall_time = out["fall_time"]
+    upright = ~fallen
+    n_sub = int(env.n_substeps)
+    per_step_s = env.dt if push_mode == "window" else env.dt / n_sub
+    res = {
         "episodes": episodes,
         "seed": int(seed),
         "demonstration": bool(demonstration),
         "ball_distance": _stats(dist),
-        "fall_rate": float(np.mean(fallen > 0)),
+        "fall_rate": float(np.mean(fallen)),
         "episode_reward": _stats(ret),
         "episode_length": _stats(length),
         "nan_episodes": int(np.sum(out["nan"] > 0)),
+        # Over the episodes that did not fall (the thesis printed "-" where every kick fell).
+        "time_to_stability": dict(_stats(stable[upright]) if upright.any() else
+                                  {"mean": None, "std": None, "min": None, "max": None},
+                                  rule=stable_rule, threshold=STABLE_THRESHOLD, episodes=int(upright.sum())),
+        "fall_time": _stats(fall_time[fallen]) if fallen.any() else None,
+        "kick_duration": float(env.reference.duration),
+        "push": None if push is None else {
+            "force": float(push),
+            "mode": push_mode,
+            "window_s": PUSH_WINDOW_S,
+            "impulse": _stats(float(push) * out["push_steps"] * per_step_s),
+        },
         "per_episode": {
             "ball_distance": dist.tolist(),
-            "fallen": (fallen > 0).astype(int).tolist(),
+            "fallen": fallen.astype(int).tolist(),
             "episode_reward": ret.tolist(),
             "episode_length": length.astype(int).tolist(),
+            "time_to_stability": stable.tolist(),
+            "fall_time": [float(t) if f else None for t, f in zip(fall_time, fallen)],
         },
     }
+    if push is not None:
+        # Kick time at which the push starts and its direction (world yaw, rad): to replay one episode.
+        res["per_episode"]["push_time"] = out["push_time"].tolist()
+        res["per_episode"]["push_direction"] = out["push_direction"].tolist()
+    return res
+
+
+def first_step_reaching(metrics_csv: str | os.PathLike, threshold: float = REWARD_THRESHOLD,
+                        column: str = "eval/episode_reward") -> dict:
+    """The first training step whose evaluation reward reached `threshold`, from a run's metrics.csv
+    (rows of kind "eval"). {"threshold", "step" (None if never), "source", "note"}."""
+    path = os.fspath(metrics_csv)
+    res = {"threshold": float(threshold), "step": None, "source": path, "note": None}
+    if not os.path.isfile(path):
+        res["note"] = f"no {os.path.basename(path)}"
+        return res
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if rows and column not in rows[0]:
+        raise ValueError(f"{path}: no column {column!r}")
+    found = []
+    for r in rows:
+        if r.get("kind", "eval") != "eval":
+            continue
+        try:
+            step, value = int(float(r["step"])), float(r[column])
+        except (TypeError, ValueError):
+            continue  # an eval row without a reward (empty cell)
+        if math.isfinite(value) and value >= threshold:
+            found.append(step)
+    if found:
+        res["step"] = min(found)
+    else:
+        res["note"] = "not reached"
+    return res
+
+
+def write_constant_policy(env, config: Mapping[str, Any], path: str | os.PathLike, action=None,
+                          hidden: int = 8) -> str:
+    """A policy.safetensors whose action is constant (zero weights, the output bias = `action`, by default
+    the walkready pose in action scale): the do-nothing baseline that only holds its stance."""
+    from types import SimpleNamespace
+
+    n_obs, n_act = int(env.observation_size), int(env.action_size)
+    bias = np.asarray(env.walkready_bias() if action is None else action, np.float32).reshape(n_act)
+    params = {"params": {
+        "hidden_0": {"kernel": np.zeros((n_obs, hidden), np.float32), "bias": np.zeros(hidden, np.float32)},
+        "hidden_1": {"kernel": np.zeros((hidden, n_act), np.float32), "bias": bias},
+    }}
+    norm = SimpleNamespace(mean=np.zeros(n_obs, np.float32), std=np.ones(n_obs, np.float32))
+    return export.export_policy((norm, params, None), config, env.observation_spec, env.action.spec(), path)
+
+
+def evaluate_for_cli(reference, config: dict, policy_path: str | None, episodes: int, seed: int = 0,
+                     push: float | None = None, push_mode: str = "window", stable_rule: str = "abs",
+                     metrics_csv: str | None = None, reward_threshold: float = REWARD_THRESHOLD) -> dict:
+    """What `orchestrator eval` runs: the policy file (or, with policy_path None, the demonstration replay)
+    through evaluate(), plus the row of the thesis Table 5.1 (state, action, timesteps to the reward)."""
+    from jax_env.env import KickEnv
+    from jax_env.reference import Reference, load_reference
+
+    demonstration = policy_path is None
+    loaded = None if demonstration else load_policy(policy_path)  # a broken file fails before the env is built
+    if not isinstance(reference, Reference):
+        reference = load_reference(reference)
+    env = KickEnv(reference, config)
+    res = evaluate(env, loaded, episodes=episodes, seed=seed, demonstration=demonstration, config=config,
+                   push=push, push_mode=push_mode, stable_rule=stable_rule)
+    if demonstration:
+        res["state"], res["action"] = "Demonstration", ""
+        res["timesteps_to_reward"] = None
+    else:
+        meta = loaded.metadata
+        res["state"] = meta.get("observation", {}).get("name", "?")
+        res["action"] = str(meta.get("action", {}).get("type", "?")).capitalize()
+        res["policy"] = os.fspath(policy_path)
+        res["timesteps_to_reward"] = first_step_reaching(
+            metrics_csv or os.path.join(os.path.dirname(os.path.abspath(policy_path)), "metrics.csv"),
+            reward_threshold)
+    return res

@@ -78,7 +78,31 @@ def _check_action_meta(action_meta: Mapping[str, Any], n_act: int) -> dict:
         raise ValueError(f"joint_order has {len(order)} names for {n_act} actions")
     if any(not h > l for l, h in zip(low, high)):
         raise ValueError("action_meta: every high must exceed its low")
-    return {"type": str(action_meta["type"]), "size": n_act, "joint_order": order, "low": low, "high": high}
+    out = {"type": str(action_meta["type"]), "size": n_act, "joint_order": order, "low": low, "high": high}
+    if out["type"] == "cartesian":
+        out["cartesian"] = _check_cartesian_meta(action_meta.get("cartesian"), n_act, len(order))
+    elif out["type"] != "joint":
+        raise ValueError(f"action_meta type {out['type']!r} is not 'joint' or 'cartesian'")
+    return out
+
+
+def _check_cartesian_meta(cart: Any, n_act: int, n_joints: int) -> dict:
+    """The `cartesian` entry of a Cartesian action (written by jax_env.actions.CartesianAction.spec())."""
+    keys = ("frame", "sole_frames", "coordinates", "centre", "half_range", "euler", "on_ik_failure",
+            "ik_accept", "urdf_digest")
+    if not isinstance(cart, Mapping) or any(k not in cart for k in keys):
+        raise ValueError(f"a cartesian action_meta needs a 'cartesian' entry with {list(keys)}")
+    centre = [float(v) for v in np.asarray(cart["centre"]).reshape(-1)]
+    half = [float(v) for v in np.asarray(cart["half_range"]).reshape(-1)]
+    coords = [str(c) for c in cart["coordinates"]]
+    if n_act != 12 or n_joints != 12 or len(centre) != 12 or len(half) != 12 or len(coords) != 12:
+        raise ValueError("a cartesian action has 12 values, 12 joints, 12 centre/half_range/coordinates")
+    if not all(np.isfinite(centre)) or not all(np.isfinite(half)) or any(h == 0 for h in half):
+        raise ValueError("cartesian centre/half_range must be finite, half_range non-zero")
+    return {"frame": str(cart["frame"]), "sole_frames": [str(f) for f in cart["sole_frames"]],
+            "coordinates": coords, "centre": centre, "half_range": half, "euler": str(cart["euler"]),
+            "on_ik_failure": str(cart["on_ik_failure"]), "ik_accept": float(cart["ik_accept"]),
+            "urdf_digest": str(cart["urdf_digest"])}
 
 
 def export_policy(

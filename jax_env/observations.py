@@ -1,6 +1,13 @@
-"""Observation components and the named states built from them (docs/contracts.md).
+"""Observation components and the named states built from them (docs/contracts.md, "Observation components").
 
-Each component maps an `ObsInputs` to a fixed-size vector; a state is an ordered tuple of component names.
+Each component maps an `ObsInputs` to a fixed-size vector; a state is an ordered tuple of component names
+(the thesis's key order). The env (jax_env/env.py) fills `ObsInputs` from the simulation; the helpers below
+(foot poses, finite-difference foot velocities, the pressure filter) are pure jnp functions so that the env
+can carry their state in `State.info`, and so that the Rust builder (kick_policy/src/observation.rs) can be
+checked against them number for number.
+
+Components (sizes): phase 1, orientation 2, angular_velocity 3, foot_pose 12, foot_pose_ankle 12 (the thesis
+quirk, env.thesis_foot_frame), foot_velocity 12, pressure 8.
 """
 
 from __future__ import annotations
@@ -11,14 +18,33 @@ from typing import Any, Callable
 
 import jax.numpy as jnp
 
+# Scaling of the thesis (deepkick.md sec. 4).
+ANGULAR_VELOCITY_SCALE = 10.0  # gyro [rad/s] / 10
+FOOT_LINEAR_VELOCITY_SCALE = 5.0  # [m/s] / 5
+FOOT_ANGULAR_VELOCITY_SCALE = 8.0 * math.pi  # [rad/s] / (4 tau)
+PRESSURE_SCALE = 100.0  # [N] / 100
+PRESSURE_CUTOFF_HZ = 1.0  # first-order Butterworth low-pass, run at the physics rate
+
 
 @dataclasses.dataclass(frozen=True)
 class ObsInputs:
-    """What the components read. trunk_quat (w, x, y, z) in the world; gyro in the trunk (IMU) frame."""
+    """What the components read; fields a state does not use may be None.
+
+    trunk_quat (w, x, y, z) in the world; gyro in the trunk (IMU) frame [rad/s].
+    foot_pos (2, 3) [m] and foot_rot (2, 3, 3) left, right: the foot frames in the trunk (base_link) frame
+    (the soles; for foot_pose_ankle the ankle positions with the sole orientations).
+    foot_lin_vel, foot_ang_vel (2, 3): finite-difference sole velocities in the trunk frame [m/s], [rad/s].
+    pressure (8,): filtered cleat normal forces [N], thesis order (scene.CLEATS).
+    """
 
     progress: Any
     trunk_quat: Any
     gyro: Any
+    foot_pos: Any = None
+    foot_rot: Any = None
+    foot_lin_vel: Any = None
+    foot_ang_vel: Any = None
+    pressure: Any = None
 
 
 def roll_pitch(quat):
@@ -27,6 +53,92 @@ def roll_pitch(quat):
     roll = jnp.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     pitch = jnp.arcsin(jnp.clip(2.0 * (w * y - z * x), -1.0, 1.0))
     return roll, pitch
+
+
+def quat_to_mat(quat):
+    """Rotation matrix of a (w, x, y, z) quaternion (normalised here)."""
+    q = quat / jnp.linalg.norm(quat)
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return jnp.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def rpy_from_matrix(rot):
+    """Static-xyz Euler angles (roll, pitch, yaw) with R = Rz(yaw) Ry(pitch) Rx(roll), as transforms3d's
+    mat2euler(R, 'sxyz') that the thesis used (away from pitch = +-pi/2, which feet do not reach)."""
+    roll = jnp.arctan2(rot[..., 2, 1], rot[..., 2, 2])
+    pitch = jnp.arctan2(-rot[..., 2, 0], jnp.sqrt(rot[..., 0, 0] ** 2 + rot[..., 1, 0] ** 2))
+    yaw = jnp.arctan2(rot[..., 1, 0], rot[..., 0, 0])
+    return jnp.stack([roll, pitch, yaw], axis=-1)
+
+
+def rotation_vector(rot):
+    """Axis * angle of a rotation matrix (..., 3, 3). Uses the skew part, so it stays accurate in float32
+    for the small rotations of one policy step (angles below pi)."""
+    w = 0.5 * jnp.stack([rot[..., 2, 1] - rot[..., 1, 2], rot[..., 0, 2] - rot[..., 2, 0],
+                         rot[..., 1, 0] - rot[..., 0, 1]], axis=-1)
+    s = jnp.linalg.norm(w, axis=-1, keepdims=True)  # sin(angle)
+    c = 0.5 * (jnp.trace(rot, axis1=-2, axis2=-1)[..., None] - 1.0)  # cos(angle)
+    small = s < 1e-7
+    factor = jnp.where(small, 1.0, jnp.arctan2(s, c) / jnp.where(small, 1.0, s))
+    return w * factor
+
+
+def relative_pose(trunk_pos, trunk_quat, pos, rot):
+    """World poses pos (..., 3), rot (..., 3, 3) expressed in the trunk frame."""
+    r0 = quat_to_mat(trunk_quat)
+    return (pos - trunk_pos) @ r0, jnp.einsum("ji,...jk->...ik", r0, rot)
+
+
+def foot_velocities(prev_pos, prev_rot, pos, rot, dt):
+    """Finite differences over one policy step of trunk-relative foot poses (2, 3) / (2, 3, 3).
+
+    linear = (pos - prev_pos) / dt; angular = rotation vector of rot @ prev_rot^T / dt, i.e. the rotation
+    that takes the previous orientation to the current one, expressed in the trunk frame."""
+    lin = (pos - prev_pos) / dt
+    ang = rotation_vector(jnp.einsum("...ij,...kj->...ik", rot, prev_rot)) / dt
+    return lin, ang
+
+
+# ------------------------------------------------------------------------------------ pressure filter
+
+
+def butterworth_lowpass_1(cutoff_hz: float, sample_hz: float) -> tuple[float, float, float]:
+    """(b0, b1, a1) of the first-order Butterworth low-pass y_k = b0 x_k + b1 x_{k-1} - a1 y_{k-1}.
+
+    Bilinear transform of H(s) = wc / (s + wc) with the cutoff pre-warped, wc = 2 fs tan(pi fc / fs):
+    with K = tan(pi fc / fs), b0 = b1 = K / (1 + K), a1 = (K - 1) / (K + 1). This is what
+    scipy.signal.butter(1, fc / (fs / 2)) returns (checked in the tests); unit gain at DC."""
+    if not 0.0 < cutoff_hz < 0.5 * sample_hz:
+        raise ValueError(f"cutoff {cutoff_hz} Hz must lie in (0, {0.5 * sample_hz}) for {sample_hz} Hz")
+    k = math.tan(math.pi * cutoff_hz / sample_hz)
+    b0 = k / (1.0 + k)
+    return b0, b0, (k - 1.0) / (k + 1.0)
+
+
+def filter_init(coeffs, x):
+    """(state, output) of the filter at rest on input x (scipy's lfilter_zi(b, a) * x): output x."""
+    b0, _, _ = coeffs
+    return (1.0 - b0) * x, x
+
+
+def filter_step(coeffs, state, x):
+    """One sample through the filter (transposed direct form II); returns (state, output)."""
+    b0, b1, a1 = coeffs
+    y = b0 * x + state
+    return b1 * x - a1 * y, y
+
+
+# ------------------------------------------------------------------------------------ components
+
+
+def _need(value, what: str, component: str):
+    if value is None:
+        raise ValueError(f"observation component '{component}' needs ObsInputs.{what}")
+    return value
 
 
 def _phase(inp: ObsInputs):
@@ -39,19 +151,62 @@ def _orientation(inp: ObsInputs):
 
 
 def _angular_velocity(inp: ObsInputs):
-    return jnp.asarray(inp.gyro) / 10.0
+    return jnp.asarray(inp.gyro) / ANGULAR_VELOCITY_SCALE
+
+
+def _foot_pose_of(inp: ObsInputs, name: str):
+    pos = _need(inp.foot_pos, "foot_pos", name)
+    rpy = rpy_from_matrix(_need(inp.foot_rot, "foot_rot", name)) / math.pi
+    # left pos, left rpy, right pos, right rpy
+    return jnp.concatenate([pos, rpy], axis=-1).reshape(12)
+
+
+def _foot_pose(inp: ObsInputs):
+    return _foot_pose_of(inp, "foot_pose")
+
+
+def _foot_pose_ankle(inp: ObsInputs):
+    return _foot_pose_of(inp, "foot_pose_ankle")
+
+
+def _foot_velocity(inp: ObsInputs):
+    lin = _need(inp.foot_lin_vel, "foot_lin_vel", "foot_velocity") / FOOT_LINEAR_VELOCITY_SCALE
+    ang = _need(inp.foot_ang_vel, "foot_ang_vel", "foot_velocity") / FOOT_ANGULAR_VELOCITY_SCALE
+    return jnp.concatenate([lin, ang], axis=-1).reshape(12)
+
+
+def _pressure(inp: ObsInputs):
+    return jnp.maximum(_need(inp.pressure, "pressure", "pressure"), 0.0) / PRESSURE_SCALE
 
 
 COMPONENTS: dict[str, tuple[int, Callable[[ObsInputs], Any]]] = {
     "phase": (1, _phase),
     "orientation": (2, _orientation),
     "angular_velocity": (3, _angular_velocity),
+    "foot_pose": (12, _foot_pose),
+    "foot_pose_ankle": (12, _foot_pose_ankle),
+    "foot_velocity": (12, _foot_velocity),
+    "pressure": (8, _pressure),
 }
 
+# Components that need the trunk-relative foot poses, their finite difference, the cleat forces.
+FOOT_COMPONENTS = frozenset({"foot_pose", "foot_pose_ankle", "foot_velocity"})
+VELOCITY_COMPONENTS = frozenset({"foot_velocity"})
+PRESSURE_COMPONENTS = frozenset({"pressure"})
+
+# The nine thesis states, components in the thesis's key order (deepkick.md sec. 4). FootVelocityState is
+# the 25-value state the thesis defined but never selected (its env mapped "foot_velocity" to FootState).
 STATES: dict[str, tuple[str, ...]] = {
     "PhaseState": ("phase",),
     "OrientationState": ("phase", "orientation"),
     "GyroState": ("phase", "orientation", "angular_velocity"),
+    "FootState": ("phase", "foot_pose"),
+    "FootVelocityState": ("phase", "foot_pose", "foot_velocity"),
+    "OrientationFootState": ("phase", "foot_pose", "orientation"),
+    "PressureState": ("phase", "pressure"),
+    "PressureFootState": ("phase", "foot_pose", "pressure"),
+    "ComprehensiveState": ("phase", "foot_pose", "pressure", "foot_velocity", "orientation",
+                           "angular_velocity"),
 }
 
 
@@ -64,6 +219,27 @@ class Observation:
     def size(self) -> int:
         return sum(COMPONENTS[c][0] for c in self.components)
 
+    def uses(self, names) -> bool:
+        """Whether any of the component names `names` is part of this observation."""
+        return any(c in names for c in self.components)
+
+    @property
+    def uses_feet(self) -> bool:
+        return self.uses(FOOT_COMPONENTS)
+
+    @property
+    def uses_foot_velocity(self) -> bool:
+        return self.uses(VELOCITY_COMPONENTS)
+
+    @property
+    def uses_pressure(self) -> bool:
+        return self.uses(PRESSURE_COMPONENTS)
+
+    @property
+    def ankle_frame(self) -> bool:
+        """The thesis foot-frame quirk: foot positions of the ankle (foot link origin), not the sole."""
+        return "foot_pose_ankle" in self.components
+
     def __call__(self, inp: ObsInputs):
         return jnp.concatenate([COMPONENTS[c][1](inp) for c in self.components]).astype(jnp.float32)
 
@@ -73,6 +249,14 @@ class Observation:
                 "components": [{"name": c, "size": COMPONENTS[c][0]} for c in self.components],
                 "size": self.size}
 
+    def layout(self) -> dict[str, slice]:
+        """Where each component sits in the vector."""
+        out, k = {}, 0
+        for c in self.components:
+            out[c] = slice(k, k + COMPONENTS[c][0])
+            k += COMPONENTS[c][0]
+        return out
+
 
 def compose(components, name: str | None = None) -> Observation:
     """An observation from component names, in the given order (e.g. ("phase", "angular_velocity"))."""
@@ -80,14 +264,23 @@ def compose(components, name: str | None = None) -> Observation:
     unknown = [c for c in components if c not in COMPONENTS]
     if unknown or not components:
         raise ValueError(f"unknown observation components {unknown}; known: {sorted(COMPONENTS)}")
+    if "foot_pose" in components and "foot_pose_ankle" in components:
+        raise ValueError("an observation holds foot_pose or foot_pose_ankle, not both")
     return Observation(name or "+".join(components), components)
 
 
-def build(name: str) -> Observation:
-    """The named state (PhaseState, OrientationState, GyroState), or components joined by '+'."""
+def build(name: str, thesis_foot_frame: bool = False) -> Observation:
+    """The named state (STATES), or components joined by '+'.
+
+    thesis_foot_frame (config env.thesis_foot_frame) reproduces the thesis quirk: foot_pose is replaced by
+    foot_pose_ankle (ankle position, sole orientation); the state keeps its name."""
     if name in STATES:
-        return Observation(name, STATES[name])
-    if "+" in name or name in COMPONENTS:
-        return compose(name.split("+"))
-    raise ValueError(f"unknown observation state '{name}'; known: {sorted(STATES)} or components "
-                     f"{sorted(COMPONENTS)} joined by '+'")
+        comps = STATES[name]
+    elif "+" in name or name in COMPONENTS:
+        comps = tuple(name.split("+"))
+    else:
+        raise ValueError(f"unknown observation state '{name}'; known: {sorted(STATES)} or components "
+                         f"{sorted(COMPONENTS)} joined by '+'")
+    if thesis_foot_frame:
+        comps = tuple("foot_pose_ankle" if c == "foot_pose" else c for c in comps)
+    return compose(comps, name if name in STATES else None)

@@ -6,6 +6,11 @@
 * `state_*`: raw sensor readings of simulated states (trunk quaternion, gyro in the trunk frame, kick
   time) with the observation the env built from the same state. The Rust observation builder must
   reproduce `state_obs` from the readings.
+
+`write_observation_cases` needs no run: it simulates any observation state (RSI resets, then random
+actions) and writes, per step and env, the raw readings a robot would have (IMU, kick time, the 12 leg joint
+positions, the raw cleat forces of every physics substep, in the order the env filtered them) with the
+env's observation; orchestrator/tests/obs_parity.rs rebuilds the observations in Rust.
 """
 
 from __future__ import annotations
@@ -62,5 +67,59 @@ def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16
         "state_obs": np.concatenate(obs_env).astype(np.float32),
     }
     meta = {"duration": str(float(ref.duration)), "observation": str(config["env"]["observation"])}
+    save_file(cases, out_path, metadata=meta)
+    return {k: list(v.shape) for k, v in cases.items()}
+
+
+def write_observation_cases(reference_path: str, observation: str, out_path: str, n_envs: int = 6,
+                            n_steps: int = 10, seed: int = 0, config: dict | None = None,
+                            thesis_foot_frame: bool = False) -> dict:
+    """Simulated states of `observation` with their raw readings, for the Rust observation builder.
+
+    `config` is the resolved config (default: configs/default.toml, read here because this is a test
+    helper); env.observation and env.thesis_foot_frame are overridden. Tensors, first two axes (step, env),
+    step 0 = the RSI reset: `quat` (4), `gyro` (3), `time` (kick time), `joints` (12, canonical order),
+    `cleat_forces` (n_substeps, 8: the raw forces filtered during the step; at reset the reset sample
+    repeated, which leaves the filter at rest), all F64 from the env's float32; `obs` (n_obs) F32.
+    Metadata: observation spec JSON, joint order, rates, duration. Returns the tensor shapes."""
+    import tomllib
+
+    from jax_env.env import KickEnv
+    from jax_env.reference import load_reference
+
+    if config is None:
+        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        with open(os.path.join(root, "configs", "default.toml"), "rb") as f:
+            config = tomllib.load(f)
+    config = dict(config)
+    config["env"] = dict(config["env"], observation=observation, thesis_foot_frame=bool(thesis_foot_frame))
+    ref = load_reference(reference_path)
+    env = KickEnv(ref, config)
+    reset = jax.jit(jax.vmap(env.reset))
+    step = jax.jit(jax.vmap(env.step))
+    state = reset(jax.random.split(jax.random.PRNGKey(seed), n_envs))
+    bias = jnp.asarray(env.walkready_bias())[None, :]
+    rows = {k: [] for k in ("quat", "gyro", "time", "joints", "cleat_forces", "obs")}
+    zeros = np.zeros((n_envs, env.n_substeps, 8))
+    for k in range(n_steps):
+        d = state.pipeline_state
+        rows["quat"].append(np.asarray(d.qpos[:, 3:7]))
+        rows["gyro"].append(np.asarray(d.qvel[:, 3:6]))
+        rows["time"].append(np.asarray(state.info["time"] + state.info["ref_offset"]))
+        rows["joints"].append(np.asarray(d.qpos[:, env._leg_qadr]))
+        rows["cleat_forces"].append(np.asarray(state.info["cleat_forces"]) if env.observation.uses_pressure
+                                    else zeros)
+        rows["obs"].append(np.asarray(state.obs))
+        a = jax.random.uniform(jax.random.PRNGKey(1000 + k), (n_envs, env.action_size), minval=-0.3, maxval=0.3)
+        state = step(state, bias + a)
+    cases = {k: np.stack(v).astype(np.float32 if k == "obs" else np.float64) for k, v in rows.items()}
+    sim = config["sim"]
+    meta = {
+        "observation": json.dumps(env.observation_spec),
+        "joint_order": json.dumps(list(env.joint_names)),
+        "physics_hz": str(float(sim["physics_hz"])),
+        "control_hz": str(float(sim["control_hz"])),
+        "duration": str(float(ref.duration)),
+    }
     save_file(cases, out_path, metadata=meta)
     return {k: list(v.shape) for k, v in cases.items()}

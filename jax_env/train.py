@@ -68,6 +68,7 @@ import json
 import math
 import os
 import shutil
+import sys
 import tempfile
 import time
 from typing import Any, Callable, Mapping
@@ -193,8 +194,23 @@ def _get(config: Mapping[str, Any], section: str, key: str):
         raise ValueError(f"config lacks {section}.{key}") from None
 
 
-def ppo_settings(config: Mapping[str, Any]) -> dict:
-    """The brax ppo.train keyword arguments that come straight from the config (see module docstring)."""
+def resolve_devices(devices: int | None) -> int:
+    """The number of local accelerators to train on: all of them by default, else `devices` (checked)."""
+    available = jax.local_device_count()
+    if devices is None:
+        return available
+    devices = int(devices)
+    if devices < 1 or devices > available:
+        raise ValueError(f"--devices {devices}: this host has {available} local "
+                         f"{jax.default_backend().upper()} device(s) ({', '.join(str(d) for d in jax.local_devices())})")
+    return devices
+
+
+def ppo_settings(config: Mapping[str, Any], devices: int | None = None) -> dict:
+    """The brax ppo.train keyword arguments that come straight from the config (see module docstring).
+
+    `devices`: how many local devices share the envs (default all); brax's pmap gives each device
+    num_envs / devices envs and batch_size / devices segments of every minibatch."""
     g = lambda k: _get(config, "ppo", k)  # noqa: E731
     max_grad_norm = float(g("max_grad_norm"))
     s = dict(
@@ -222,15 +238,18 @@ def ppo_settings(config: Mapping[str, Any]) -> dict:
             f"ppo.batch_size * ppo.num_minibatches ({s['batch_size']} * {s['num_minibatches']}) must be a "
             f"multiple of ppo.num_envs ({s['num_envs']}): brax fills each minibatch with whole env segments"
         )
-    ndev = jax.local_device_count()
-    if s["num_envs"] % ndev != 0:
-        raise ValueError(f"ppo.num_envs ({s['num_envs']}) must be a multiple of the device count ({ndev})")
+    ndev = resolve_devices(devices)
+    for k in ("num_envs", "batch_size"):
+        if s[k] % ndev != 0:
+            raise ValueError(f"ppo.{k} ({s[k]}) must be a multiple of the number of devices ({ndev}): "
+                             f"every device takes an equal share")
     return s
 
 
 def steps_per_training_step(config: Mapping[str, Any]) -> int:
-    s = ppo_settings(config)
-    return s["batch_size"] * s["unroll_length"] * s["num_minibatches"]
+    """Env steps of one brax training step, whatever the device count (the devices split them)."""
+    return int(_get(config, "ppo", "batch_size")) * int(_get(config, "ppo", "unroll_length")) * int(
+        _get(config, "ppo", "num_minibatches"))
 
 
 def plan(config: Mapping[str, Any]) -> dict:
@@ -327,9 +346,11 @@ def load_checkpoint(path: str, template) -> tuple[tuple, dict]:
     return jax.tree_util.tree_unflatten(treedef, out), state
 
 
-def newest_valid_checkpoint(ckpt_root: str, template) -> tuple[str, tuple, dict] | None:
+def newest_valid_checkpoint(ckpt_root: str, template, skipped: list | None = None) -> tuple[str, tuple, dict] | None:
     """(path, params, state) of the newest checkpoint that loads; None when there is none at all.
 
+    Newer checkpoints that do not load (damaged, truncated, another network) are passed over; a
+    description of each is appended to `skipped` when given.
     Raises ValueError when checkpoints exist but none of them loads (rather than silently starting over).
     """
     errors = []
@@ -337,9 +358,11 @@ def newest_valid_checkpoint(ckpt_root: str, template) -> tuple[str, tuple, dict]
         path = os.path.join(ckpt_root, str(step))
         try:
             params, state = load_checkpoint(path, template)
-        except (ValueError, OSError, json.JSONDecodeError) as e:
+        except Exception as e:  # noqa: BLE001  (safetensors raises its own error types for garbage)
             errors.append(f"{path}: {e}")
             continue
+        if skipped is not None:
+            skipped.extend(errors)
         return path, params, state
     if errors:
         raise ValueError("cannot resume: no checkpoint fits this configuration:\n  " + "\n  ".join(errors))
@@ -439,6 +462,10 @@ def _bad_metrics(m: Mapping[str, float]) -> list[str]:
 
 
 def _action_meta(env, reference, config) -> dict:
+    action = getattr(env, "action", None)
+    if hasattr(action, "spec"):
+        # The env's action space describes itself (joint or cartesian, docs/contracts.md).
+        return action.spec()
     order = getattr(env, "joint_order", None) or getattr(reference, "joint_order", None)
     if order is None:
         meta = getattr(reference, "metadata", None) or getattr(reference, "meta", None) or {}
@@ -521,18 +548,22 @@ def train(
     stop: Callable[[], bool] | None = None,
     resume: bool = False,
     log_training_metrics: bool = False,
+    devices: int | None = None,
 ) -> dict:
     """Train a kick policy with Brax PPO; see the module docstring for the mapping and the run folder.
 
     log_training_metrics=True adds training-episode progress points inside each epoch (and polls stop()
     there) through a host callback; jax then refuses to store the training epoch in the persistent
     compilation cache, so every run pays its full compile. Off by default.
+    devices: local accelerators to spread the envs over (default: all; brax's pmap, one process).
+    Checkpoints hold one copy of the parameters, so a run can resume on another device count.
     """
     from jax_env.env import KickEnv
 
     t0 = time.time()
     ensure_compilation_cache()
-    settings = ppo_settings(config)
+    settings = ppo_settings(config, devices)
+    n_devices = resolve_devices(devices)
     layout = plan(config)
     seed = int(_get(config, "train", "seed"))
     checkpoint_every = int(_get(config, "train", "checkpoint_every"))
@@ -553,12 +584,17 @@ def train(
     ref_digest = _reference_digest(reference)
     cfg_digest = export.config_digest(config)
 
-    start_step, restore, resumed_from = 0, None, None
+    start_step, restore, resumed_from, skipped = 0, None, None, []
     if resume:
-        found = newest_valid_checkpoint(ckpt_root, template)
+        found = newest_valid_checkpoint(ckpt_root, template, skipped)
         if found is not None:
             resumed_from, restore, cstate = found
             start_step = int(cstate["step"])
+        for why in skipped:
+            # A damaged newest checkpoint (e.g. the disk filled up mid-write) must not end the run.
+            print(f"warning: skipping checkpoint {why}", file=sys.stderr, flush=True)
+        if skipped and resumed_from is not None:
+            print(f"warning: resuming from the older checkpoint {resumed_from}", file=sys.stderr, flush=True)
     remaining = layout["total"] - start_step
     log = _MetricsLog(run_dir, keep_until_step=start_step if resume else None)
 
@@ -571,7 +607,8 @@ def train(
 
     def ckpt_meta():
         return {"total": layout["total"], "epoch_steps": layout["epoch_steps"], "config_digest": cfg_digest,
-                "reference_digest": ref_digest, "seed": seed, "wall_time": time.time() - t0}
+                "reference_digest": ref_digest, "seed": seed, "wall_time": time.time() - t0,
+                "devices": n_devices}
 
     def write_ckpt(step):
         path = save_checkpoint(ckpt_root, step, run["stash"], ckpt_meta())
@@ -688,6 +725,7 @@ def train(
                 progress_fn=progress_fn,
                 policy_params_fn=policy_params_fn,
                 restore_params=restore,
+                max_devices_per_host=n_devices,
                 **kwargs,
             )
         except _StopRequested:
@@ -722,6 +760,9 @@ def train(
         "compile_s": compile_s,
         "steady_steps_per_sec": steady,
         "resumed_from": resumed_from,
+        "skipped_checkpoints": skipped,
+        "devices": n_devices,
+        "device_kind": jax.local_devices()[0].device_kind,
         "resumed_optimizer_state": False if resumed_from else None,
         "checkpoint": run["last_ckpt"],
         "metrics_csv": log.path,

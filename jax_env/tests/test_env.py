@@ -8,50 +8,20 @@ runs/ref/reference.safetensors (written by `orchestrator reference --out runs/re
 from __future__ import annotations
 
 import math
-import os
-import tomllib
-from pathlib import Path
 
-os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
-_REPO = Path(__file__).resolve().parents[2]
-os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(_REPO / ".jax_cache"))
-os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
-os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "-1")
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from jax_env import actions, observations, reference, rewards, scene  # noqa: E402
-from jax_env.env import METRIC_NAMES, KickEnv  # noqa: E402
-
-REAL_REFERENCE = _REPO / "runs" / "ref" / "reference.safetensors"
-
-
-def _config() -> dict:
-    # Tests need the resolved config; in the pipeline Rust hands it over, here the defaults are read.
-    with open(_REPO / "configs" / "default.toml", "rb") as f:
-        return tomllib.load(f)
-
-
-@pytest.fixture(scope="session")
-def config():
-    return _config()
+from jax_env import actions, observations, reference, rewards, scene
+from jax_env.env import METRIC_NAMES, KickEnv
 
 
 @pytest.fixture(scope="session")
 def model(config):
     return scene.build_model(config)
-
-
-@pytest.fixture(scope="session")
-def ref(model):
-    # The real demonstration from the Rust kick engine (scripts/test writes it first).
-    if not REAL_REFERENCE.is_file():
-        pytest.fail(f"{REAL_REFERENCE} is missing: run `cargo run -p orchestrator -- reference --out runs/ref`")
-    return reference.load_reference(REAL_REFERENCE)
 
 
 @pytest.fixture(scope="session")

@@ -15,11 +15,8 @@ import os
 import tomllib
 import warnings
 
-os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+# The JAX environment (log level, compile cache) is set in conftest.py, before jax is imported.
 _ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
-os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(_ROOT, ".jax_cache"))
-os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
-os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "-1")
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
@@ -286,6 +283,12 @@ def test_plan_and_settings_follow_brax_batch_semantics():
     with pytest.raises(ValueError, match="ppo.learning_rate"):
         T.ppo_settings(bad)
     assert T.ppo_settings(tiny_config())["max_grad_norm"] == 0.5
+    # Device split: more devices than the host has, or envs/segments that do not divide, are refused.
+    n = jax.local_device_count()
+    assert T.resolve_devices(None) == n and T.resolve_devices(n) == n
+    for bad_count in (0, n + 1):
+        with pytest.raises(ValueError, match="local"):
+            T.ppo_settings(tiny_config(), devices=bad_count)
 
 
 def test_divergence_detection_helpers():
@@ -481,3 +484,87 @@ def test_evaluate_policy_and_demonstration(stopped_then_resumed, kick):
     assert res["per_episode"]["episode_reward"][0] == pytest.approx(res["per_episode"]["episode_reward"][1], rel=1e-5)
     with pytest.raises(ValueError, match="episodes"):
         evaluate(env, path, episodes=0)
+
+
+_TRAIN_SCRIPT = """
+import json, sys
+from jax_env import scene, train
+from jax_env.reference import synthetic_reference
+cfg = json.loads(sys.argv[1])
+ref = synthetic_reference(scene.build_model(cfg))
+s = train.train(ref, cfg, sys.argv[2], stop=lambda: False, resume=sys.argv[3] == "1")
+print("SUMMARY " + json.dumps(s, default=str))
+"""
+
+
+def _train_in_subprocess(cfg: dict, run_dir, resume: bool = False) -> tuple[dict, str]:
+    """train() on the tiny setup in a fresh interpreter: (summary, stderr).
+
+    jaxlib 0.9.2 on CPU was seen to segfault inside its persistent-cache (de)serialisation after several
+    trainings in one process; the CLI trains once per process, and so do these tests."""
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-c", _TRAIN_SCRIPT, json.dumps(cfg), str(run_dir), "1" if resume else "0"],
+                       cwd=_ROOT, capture_output=True, text=True, timeout=1800)
+    assert p.returncode == 0, p.stderr[-4000:]
+    line = [x for x in p.stdout.splitlines() if x.startswith("SUMMARY ")][-1]
+    return json.loads(line[len("SUMMARY "):]), p.stderr
+
+
+def test_resume_skips_a_damaged_newest_checkpoint_with_a_warning(stopped_then_resumed, kick, tmp_path):
+    """The newest checkpoint is truncated (as by a full disk): resume warns, continues from the one before
+    it, and still reaches the full step count."""
+    import shutil
+
+    from jax_env import train as T
+
+    ref, cfg, env = kick
+    src = stopped_then_resumed["run_dir"]
+    run_dir = tmp_path / "run"
+    (run_dir / "checkpoints").mkdir(parents=True)
+    shutil.copy(os.path.join(src, "metrics.csv"), run_dir / "metrics.csv")
+    for step in (TINY_EPOCH, 2 * TINY_EPOCH):
+        shutil.copytree(os.path.join(src, "checkpoints", str(step)), run_dir / "checkpoints" / str(step))
+    damaged = run_dir / "checkpoints" / str(2 * TINY_EPOCH) / "params.safetensors"
+    damaged.write_bytes(damaged.read_bytes()[: damaged.stat().st_size // 2])
+
+    s, err = _train_in_subprocess(cfg, run_dir, resume=True)
+    assert s["resumed_from"].endswith(os.path.join("checkpoints", str(TINY_EPOCH)))
+    assert len(s["skipped_checkpoints"]) == 1 and str(2 * TINY_EPOCH) in s["skipped_checkpoints"][0]
+    assert "warning: skipping checkpoint" in err and "resuming from the older checkpoint" in err
+    assert s["interrupted"] is False and s["step"] == 2 * TINY_EPOCH
+    assert os.path.isfile(run_dir / "policy.safetensors")
+    # The damaged folder was replaced by a good checkpoint of the same step.
+    T.load_checkpoint(str(run_dir / "checkpoints" / str(2 * TINY_EPOCH)),
+                      T._template(env.observation_size, env.action_size, cfg, env.walkready_bias()))
+
+
+def _metric_rows(run_dir) -> list[dict]:
+    """metrics.csv without the columns that measure time (they differ between any two runs)."""
+    timing = ("elapsed_s",)
+    with open(os.path.join(run_dir, "metrics.csv"), newline="") as f:
+        rows = list(csv.DictReader(f))
+    return [{k: v for k, v in r.items()
+             if k not in timing and not k.endswith(("sps", "walltime", "eval_time"))} for r in rows]
+
+
+def test_same_seed_same_device_gives_identical_metrics(kick, tmp_path):
+    _, cfg, _ = kick
+    runs = []
+    for name in ("a", "b"):
+        _train_in_subprocess(cfg, tmp_path / name)
+        runs.append(_metric_rows(tmp_path / name))
+    a, b = runs
+    assert len(a) >= 3 and a == b
+    assert any(float(r.get("eval/episode_reward") or "nan") > 0 for r in a)
+    pa = export.load_policy(str(tmp_path / "a" / "policy.safetensors"))
+    pb = export.load_policy(str(tmp_path / "b" / "policy.safetensors"))
+    np.testing.assert_array_equal(pa.obs_mean, pb.obs_mean)
+    for la, lb in zip(pa.layers, pb.layers):
+        np.testing.assert_array_equal(la[0], lb[0])
+    # Another seed trains differently (so the equality above is not vacuous).
+    other = copy.deepcopy(cfg)
+    other["train"]["seed"] = 1
+    _train_in_subprocess(other, tmp_path / "c")
+    assert _metric_rows(tmp_path / "c") != a

@@ -37,7 +37,7 @@ fn main() {
         m.created_by, m.config_digest, m.reference_digest
     );
     match ObservationBuilder::for_policy(&policy) {
-        Ok(builder) => {
+        Ok(mut builder) => {
             // Upright and at rest at the kick start: a quick smoke test of the whole chain.
             let mut obs = vec![0.0f32; builder.size()];
             builder

@@ -67,6 +67,10 @@ pub enum PolicyError {
         /// The order the caller expected.
         expected: Vec<String>,
     },
+    /// The action cannot be decoded as asked (a Cartesian spec that does not fit, a Cartesian action
+    /// given to the stateless [`crate::Policy::joint_targets`], ...).
+    #[error("action: {0}")]
+    Action(#[from] crate::action::ActionError),
 }
 
 /// The ways a policy file can be malformed. Wrapped in [`PolicyError::Invalid`] with the file name.

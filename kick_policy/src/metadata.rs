@@ -63,17 +63,20 @@ pub struct ComponentSpec {
 /// `metadata.action`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ActionSpec {
-    /// Action type; only `"joint"` exists in version 1.
+    /// Action type: `"joint"` or `"cartesian"` (see [`crate::action`]).
     #[serde(rename = "type")]
     pub kind: String,
-    /// Number of action values (12 for `"joint"`).
+    /// Number of action values (12 for both types).
     pub size: usize,
-    /// Joint names in action order.
+    /// Joint names in target order.
     pub joint_order: Vec<String>,
-    /// Joint target for action value -1 (rad).
+    /// Joint target for action value -1 (rad); for `"cartesian"` the lower joint limits the IK keeps.
     pub low: Vec<f64>,
-    /// Joint target for action value +1 (rad).
+    /// Joint target for action value +1 (rad); for `"cartesian"` the upper joint limits.
     pub high: Vec<f64>,
+    /// The sole-pose mapping of a `"cartesian"` action (absent for `"joint"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cartesian: Option<crate::action::CartesianSpec>,
 }
 
 /// `metadata.rates`.
@@ -192,16 +195,16 @@ impl PolicyMetadata {
 
 impl ActionSpec {
     fn validate(&self) -> Result<(), InvalidPolicy> {
-        if self.kind != "joint" {
+        if self.kind != "joint" && self.kind != "cartesian" {
             return Err(bad(format!(
-                "unknown action.type {:?} (version 1 knows \"joint\")",
+                "unknown action.type {:?} (version 1 knows \"joint\" and \"cartesian\")",
                 self.kind
             )));
         }
         if self.size != NUM_LEG_JOINTS {
             return Err(bad(format!(
-                "action.size is {} but a joint action has {NUM_LEG_JOINTS} values",
-                self.size
+                "action.size is {} but a {} action has {NUM_LEG_JOINTS} values",
+                self.size, self.kind
             )));
         }
         if self.joint_order.len() != NUM_LEG_JOINTS {
@@ -236,6 +239,9 @@ impl ActionSpec {
                     i, self.joint_order[i], self.low[i], self.high[i]
                 )));
             }
+        }
+        if self.kind == "cartesian" {
+            crate::action::check_cartesian(self).map_err(|e| bad(e.to_string()))?;
         }
         Ok(())
     }

@@ -4,6 +4,7 @@ use std::path::Path;
 
 use safetensors::{Dtype, SafeTensors};
 
+use crate::action::{ActionDecoder, ActionError};
 use crate::activation::Activation;
 use crate::error::{InvalidPolicy, PolicyError};
 use crate::metadata::{PolicyMetadata, NUM_LEG_JOINTS};
@@ -183,25 +184,39 @@ impl Policy {
         Ok(())
     }
 
-    /// Decodes an action into 12 joint targets (rad) in [`Policy::joint_order`]:
+    /// Decodes a joint action into 12 joint targets (rad) in [`Policy::joint_order`]:
     /// `low + (a + 1) / 2 * (high - low)`.
     ///
     /// Values outside [-1, 1] are clamped first, so the targets never leave `[low, high]` even for a
-    /// raw mean from [`Policy::action_mean_with`].
+    /// raw mean from [`Policy::action_mean_with`]. A Cartesian policy needs the previous targets
+    /// (IK-failure rule) and is an error here ([`ActionError::NeedsDecoder`]): use
+    /// [`Policy::action_decoder`].
     pub fn joint_targets(&self, action: &[f32]) -> Result<[f64; NUM_LEG_JOINTS], PolicyError> {
-        if action.len() != NUM_LEG_JOINTS {
-            return Err(PolicyError::ActionSizeMismatch {
-                expected: NUM_LEG_JOINTS,
-                got: action.len(),
-            });
-        }
+        let action: &[f32; NUM_LEG_JOINTS] =
+            action
+                .try_into()
+                .map_err(|_| PolicyError::ActionSizeMismatch {
+                    expected: NUM_LEG_JOINTS,
+                    got: action.len(),
+                })?;
         let spec = &self.metadata.action;
-        let mut q = [0.0; NUM_LEG_JOINTS];
-        for (i, qi) in q.iter_mut().enumerate() {
-            let a = f64::from(action[i]).clamp(-1.0, 1.0);
-            *qi = spec.low[i] + (a + 1.0) / 2.0 * (spec.high[i] - spec.low[i]);
+        if spec.kind != "joint" {
+            return Err(ActionError::NeedsDecoder.into());
         }
-        Ok(q)
+        // Validated at load: 12 limits each.
+        let low: [f64; NUM_LEG_JOINTS] = spec.low.as_slice().try_into().expect("12 low limits");
+        let high: [f64; NUM_LEG_JOINTS] = spec.high.as_slice().try_into().expect("12 high limits");
+        Ok(crate::action::joint_targets(&low, &high, action))
+    }
+
+    /// An [`ActionDecoder`] for this policy's action (joint or Cartesian) on the project's robot
+    /// model; `initial` (joint order of the policy) are the targets kept if the first Cartesian
+    /// action cannot be solved, e.g. the robot's current targets.
+    pub fn action_decoder(
+        &self,
+        initial: [f64; NUM_LEG_JOINTS],
+    ) -> Result<ActionDecoder, PolicyError> {
+        Ok(ActionDecoder::new(&self.metadata.action, initial)?)
     }
 }
 

@@ -65,6 +65,15 @@ pub fn run(args: &Args) -> Result<()> {
         "env / physics          {:.2}",
         v["env_over_physics"].as_f64().unwrap_or(0.0)
     );
+    println!(
+        "training env steps/s   {:.0} (with episode bookkeeping and RSI resets; compile {:.1} s)",
+        v["train_env_steps_per_s"].as_f64().unwrap_or(0.0),
+        v["train_env_compile_s"].as_f64().unwrap_or(0.0)
+    );
+    println!(
+        "training env / physics {:.2}",
+        v["train_env_over_physics"].as_f64().unwrap_or(0.0)
+    );
     if let Some(p) = &args.json {
         kick_engine::atomic::write_atomic(p, serde_json::to_string_pretty(&v)?.as_bytes())?;
     }

@@ -74,10 +74,29 @@ pub struct EnvSection {
     pub early_termination: bool,
     /// Thesis quirk: env clock restarts at 0 under RSI.
     pub thesis_rsi_clock: bool,
+    /// Thesis quirk: foot poses report the ankle (foot link) position instead of the sole.
+    pub thesis_foot_frame: bool,
     /// Ball under RSI after t_k: "replay" or "thesis".
     pub rsi_ball: String,
     /// Observation clipping after normalisation (0 = off).
     pub obs_clip: f64,
+}
+
+/// `[cartesian]`: the Cartesian action's box around each foot and its angle range (used when
+/// `env.action = "cartesian"`; see configs/default.toml).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CartesianSection {
+    /// Centre of the left sole's position box in base_link [m].
+    pub left_centre: [f64; 3],
+    /// Half-extents of the left box [m] (z inverted: a_z = +1 is the lowest sole).
+    pub left_half_extent: [f64; 3],
+    /// Centre of the right sole's position box in base_link [m].
+    pub right_centre: [f64; 3],
+    /// Half-extents of the right box [m].
+    pub right_half_extent: [f64; 3],
+    /// Roll, pitch and yaw range +- this [deg].
+    pub angle_range_deg: f64,
 }
 
 /// `[reward]`: weights and factors.
@@ -149,6 +168,8 @@ pub struct Config {
     pub sim: SimSection,
     /// Environment.
     pub env: EnvSection,
+    /// Cartesian action box.
+    pub cartesian: CartesianSection,
     /// Reward.
     pub reward: RewardSection,
     /// PPO.
@@ -158,9 +179,19 @@ pub struct Config {
 }
 
 /// Observation states this build implements.
-pub const OBSERVATIONS: &[&str] = &["PhaseState", "OrientationState", "GyroState"];
+pub const OBSERVATIONS: &[&str] = &[
+    "PhaseState",
+    "OrientationState",
+    "GyroState",
+    "FootState",
+    "FootVelocityState",
+    "OrientationFootState",
+    "PressureState",
+    "PressureFootState",
+    "ComprehensiveState",
+];
 /// Action spaces this build implements.
-pub const ACTIONS: &[&str] = &["joint"];
+pub const ACTIONS: &[&str] = &["joint", "cartesian"];
 /// Activations the network factory knows.
 pub const ACTIVATIONS: &[&str] = &["relu", "tanh", "swish", "elu"];
 /// Start poses.
@@ -434,6 +465,31 @@ pub fn validate(c: &Config) -> Check {
     one_of("env.action", &e.action, ACTIONS)?;
     one_of("env.rsi_ball", &e.rsi_ball, &["replay", "thesis"])?;
     range("env.obs_clip", e.obs_clip, 0.0, 1e6)?;
+    let ca = &c.cartesian;
+    for (ck, centre, hk, half) in [
+        (
+            "cartesian.left_centre",
+            &ca.left_centre,
+            "cartesian.left_half_extent",
+            &ca.left_half_extent,
+        ),
+        (
+            "cartesian.right_centre",
+            &ca.right_centre,
+            "cartesian.right_half_extent",
+            &ca.right_half_extent,
+        ),
+    ] {
+        // Sole positions in base_link: the leg reaches about 0.45 m; anything past 1 m is a typo.
+        for v in centre {
+            range(ck, *v, -1.0, 1.0)?;
+        }
+        for v in half {
+            range(hk, *v, 0.001, 0.5)?;
+        }
+    }
+    // Beyond 90 deg the pitch of R = Rz Ry Rx is not unique (a pose would have two actions).
+    range("cartesian.angle_range_deg", ca.angle_range_deg, 0.1, 89.0)?;
     let r = &c.reward;
     for (key, v) in [
         ("reward.imitation_weight", r.imitation_weight),

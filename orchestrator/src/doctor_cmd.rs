@@ -31,6 +31,19 @@ fn pins(root: &std::path::Path) -> Vec<(String, String)> {
         .collect()
 }
 
+/// Packages whose exact version the physics and the trainer depend on (a mismatch is a problem).
+const EXACT: &[&str] = &["mujoco", "mujoco-mjx", "brax"];
+
+/// What an optional package is for, or None for a required one.
+fn optional_use(name: &str) -> Option<&'static str> {
+    match name {
+        "imageio" | "imageio-ffmpeg" | "pillow" => Some("for `orchestrator render`"),
+        "pytest" => Some("for the test suite"),
+        "tensorboardX" => Some("for TensorBoard events (metrics.csv is written anyway)"),
+        _ => None,
+    }
+}
+
 fn dir_size(p: &std::path::Path) -> (u64, u64) {
     let mut out = (0, 0);
     if let Ok(d) = std::fs::read_dir(p) {
@@ -96,21 +109,25 @@ pub fn run() -> Result<()> {
         );
         for (name, want) in pins(&root) {
             let have = v["packages"][&name].as_str();
+            let optional = optional_use(&name);
             let mark = match have {
                 Some(h) if h == want => "ok".to_string(),
-                Some(h) => {
-                    let ok_newer = name == "jax" || name == "jaxlib" || name == "flax";
-                    if !ok_newer {
-                        problems.push(format!("{name} {h} is installed, jax_env pins {want}: run `orchestrator setup`"));
-                    }
+                Some(h) if EXACT.contains(&name.as_str()) => {
+                    problems.push(format!(
+                        "{name} {h} is installed, jax_env pins {want}: run `orchestrator setup`"
+                    ));
+                    format!("differs from the pin {want}")
+                }
+                Some(_) if name == "jax" || name == "jaxlib" => {
                     format!(
-                        "differs from the pin {want}{}",
-                        if ok_newer {
-                            " (supported through jax_env/compat.py)"
-                        } else {
-                            ""
-                        }
+                        "differs from the pin {want} (newer jax works through jax_env/compat.py)"
                     )
+                }
+                // Other libraries with a stable API (e.g. the GPU image's own numpy, flax, optax):
+                // reported, not fatal.
+                Some(_) => format!("differs from the pin {want} (not the tested set)"),
+                None if optional.is_some() => {
+                    format!("missing (only needed {})", optional.unwrap_or_default())
                 }
                 None => {
                     problems.push(format!("{name} is missing: run `orchestrator setup`"));

@@ -9,10 +9,12 @@ use std::process::ExitCode;
 mod bench_cmd;
 mod config;
 mod doctor_cmd;
+mod eval_cmd;
 mod plot;
 mod policy_cmd;
 mod python;
 mod reference_cmd;
+mod render_cmd;
 mod report;
 mod run_dir;
 mod train_cmd;
@@ -49,6 +51,11 @@ enum Command {
     Policy(policy_cmd::Cmd),
     /// Measure physics-only and env-step throughput of the training scene (MJX).
     Bench(bench_cmd::Args),
+    /// Evaluate a policy (or the demonstration) as the thesis did: ball distance, falls, time to
+    /// stability, timesteps to reward 35 (Table 5.1); optional push test.
+    Eval(eval_cmd::Args),
+    /// Film a kick (policy or demonstration) headless to .mp4 or .gif, the reference as a ghost robot.
+    Render(render_cmd::Args),
     /// Check the Python environment, package versions, JAX devices and the compile cache; say how to fix.
     Doctor,
     /// Create (or check) the Python environment with jax_env's pinned dependencies, then exit.
@@ -98,6 +105,8 @@ fn main() -> ExitCode {
         Command::Train(args) => train_cmd::run(&args),
         Command::Policy(cmd) => policy_cmd::run(&cmd),
         Command::Bench(args) => bench_cmd::run(&args),
+        Command::Eval(args) => eval_cmd::run(&args),
+        Command::Render(args) => render_cmd::run(&args),
         Command::Doctor => doctor_cmd::run(),
         Command::Setup => setup(),
     };

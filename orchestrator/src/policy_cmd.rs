@@ -12,7 +12,9 @@ pub enum Cmd {
         /// The policy file.
         file: PathBuf,
     },
-    /// Run the Rust inference on one observation and print the action and the joint targets.
+    /// Run the Rust inference on one observation and print the action and the joint targets
+    /// (Cartesian actions through the leg IK; if it fails, the walkready targets are kept, as a
+    /// robot keeps its previous targets).
     Act {
         /// The policy file.
         file: PathBuf,
@@ -71,9 +73,14 @@ pub fn run(cmd: &Cmd) -> Result<()> {
             let mut actor = Actor::new(p);
             let mut action = vec![0.0f32; actor.policy().action_size()];
             actor.act(&obs, &mut action)?;
-            let targets = actor.joint_targets(&action)?;
+            let mut decoder = actor
+                .policy()
+                .action_decoder(kick_engine::joints::WALKREADY)?;
+            let decoded = decoder.decode(&action)?;
+            let targets = decoded.targets;
             let out = serde_json::json!({
                 "action": action,
+                "applied": decoded.applied,
                 "joint_targets": actor.policy().joint_order().iter().zip(targets).map(|(n, t)| (n.clone(), serde_json::json!(t))).collect::<serde_json::Map<String, serde_json::Value>>(),
             });
             println!("{}", serde_json::to_string_pretty(&out)?);

@@ -7,7 +7,8 @@
 //! 3. `<project>/.venv`, created on first use (`python3 -m venv` + `pip install -r jax_env/requirements.txt`).
 //!
 //! A venv counts as ready only when its marker file records the digest of the requirements it was
-//! built from; a half-created venv (interrupted install) is rebuilt.
+//! built from; a half-created venv (interrupted install, no marker) is rebuilt, and a complete one
+//! whose requirements changed since (marker with another digest) is upgraded in place by pip.
 
 use anyhow::{bail, Context, Result};
 use pyo3::prelude::*;
@@ -166,7 +167,10 @@ pub fn ensure_env(root: &Path) -> Result<PythonEnv> {
     let py = venv.join("bin").join("python");
     let spinner = indicatif::ProgressBar::new_spinner();
     spinner.enable_steady_tick(std::time::Duration::from_millis(200));
-    if !py.exists() || !user_venv {
+    // A marker from an older requirements file means a complete venv whose pins changed: pip
+    // upgrades it in place (keeps what still fits, and processes using it keep working).
+    let outdated = marker.is_file() && py.exists();
+    if !outdated && (!py.exists() || !user_venv) {
         if venv.exists() && !user_venv {
             // A venv without the marker was interrupted mid-install: start over.
             spinner.set_message(format!(

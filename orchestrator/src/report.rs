@@ -86,6 +86,15 @@ pub fn print_training_summary(dir: &Path, s: &serde_json::Value) {
         s["compile_s"].as_f64().unwrap_or(f64::NAN),
         s["steady_steps_per_sec"].as_f64().unwrap_or(f64::NAN),
     );
+    if let Some(from) = s["resumed_from"].as_str() {
+        println!("resumed from {from}");
+    }
+    for why in s["skipped_checkpoints"].as_array().into_iter().flatten() {
+        println!(
+            "  (skipped damaged checkpoint {})",
+            why.as_str().unwrap_or("?")
+        );
+    }
     if let Some(e) = s.get("eval").filter(|e| e.is_object()) {
         println!(
             "{:<15} {:>18} {:>10} {:>18}",

@@ -37,6 +37,10 @@ pub struct Args {
     /// Episodes of the final evaluation (policy and demonstration).
     #[arg(long, default_value_t = 16)]
     pub eval_episodes: u32,
+    /// Local accelerators (GPUs) to spread the parallel envs over, in this one process (default: all
+    /// that JAX sees). ppo.num_envs and ppo.batch_size must be multiples of it.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    pub devices: Option<u32>,
 }
 
 /// Config selection shared by the commands that run the env.
@@ -175,7 +179,7 @@ pub fn run(args: &Args) -> Result<()> {
     python::start(&env, &root)?;
     let resumed = run_dir::prepare(&dir, mode, &cfg.digest(), args.force)?;
     let _lock = run_dir::lock(&dir)?;
-    let result = train_in(&dir, &cfg, &traj, resumed, args.eval_episodes);
+    let result = train_in(&dir, &cfg, &traj, resumed, args);
     if let Err(e) = &result {
         if !resumed && !run_dir::has_checkpoint(&dir) {
             // Nothing worth keeping: leave no half-made run behind.
@@ -198,7 +202,7 @@ fn train_in(
     cfg: &Resolved,
     traj: &kick_engine::reference::ReferenceTrajectory,
     resumed: bool,
-    eval_episodes: u32,
+    args: &Args,
 ) -> Result<()> {
     if !resumed {
         write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
@@ -261,7 +265,8 @@ fn train_in(
             kw.set_item("progress", progress)?;
             kw.set_item("stop", stop)?;
             kw.set_item("resume", resumed)?;
-            kw.set_item("eval_episodes", eval_episodes)?;
+            kw.set_item("eval_episodes", args.eval_episodes)?;
+            kw.set_item("devices", args.devices)?;
             let out = bridge.getattr("train_and_evaluate")?.call(
                 (reference, config, dir.to_string_lossy().to_string()),
                 Some(&kw),

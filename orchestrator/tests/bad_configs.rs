@@ -1,11 +1,10 @@
 //! A table of bad configurations: each must be rejected before any work starts, with a message that
 //! names the source, the key and what is wrong. Runs the real binary (`train`), which resolves and
 //! validates the config before touching Python or the run directory.
-use std::process::Command;
+mod common;
 
-fn root() -> std::path::PathBuf {
-    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+use common::root;
+use std::process::Command;
 
 #[test]
 fn every_bad_config_is_rejected_with_a_clear_message() {
@@ -41,8 +40,14 @@ fn every_bad_config_is_rejected_with_a_clear_message() {
         ("sim.control_hz=0", "`sim.control_hz` = 0 is outside"),
         ("sim.horizon_s=0", "`sim.horizon_s` = 0 is outside"),
         ("sim.solver_iterations=0", "`sim.solver_iterations` = 0 is outside"),
-        ("env.observation=FootState", "`env.observation` = \"FootState\" is not one of PhaseState, OrientationState, GyroState"),
-        ("env.action=cartesian", "`env.action` = \"cartesian\" is not one of joint"),
+        ("env.observation=FeetState", "`env.observation` = \"FeetState\" is not one of PhaseState, OrientationState, GyroState, FootState, FootVelocityState, OrientationFootState, PressureState, PressureFootState, ComprehensiveState"),
+        ("env.thesis_foot_frame=1", "`env.thesis_foot_frame` = 1 is an integer, expected a boolean"),
+        ("env.action=polar", "`env.action` = \"polar\" is not one of joint, cartesian"),
+        ("cartesian.angle_range_deg=120", "`cartesian.angle_range_deg` = 120 is outside the allowed range [0.1, 89]"),
+        ("cartesian.left_half_extent=[0.2, 0, 0.1]", "`cartesian.left_half_extent` = 0 is outside the allowed range [0.001, 0.5]"),
+        ("cartesian.right_centre=[0.1, -3, -0.3]", "`cartesian.right_centre` = -3 is outside the allowed range [-1, 1]"),
+        ("cartesian.left_centre=[0.1, 0.1]", "`cartesian.left_centre`: invalid length 2"),
+        ("cartesian.box=1", "unknown key `cartesian.box`; keys of [cartesian] are"),
         ("env.rsi_ball=ahead", "`env.rsi_ball` = \"ahead\" is not one of replay, thesis"),
         ("env.obs_clip=-1", "`env.obs_clip` = -1 is outside"),
         ("reward.joint_pos_weight=-0.1", "`reward.joint_pos_weight` = -0.1 is outside the allowed range [0, 10]"),

@@ -1,20 +1,11 @@
 //! The Python side as the orchestrator sets it up: Rust FK equals MuJoCo's compiled scene, and a
 //! missing interpreter is a clear error that leaves nothing behind.
+mod common;
+
+use common::{python, root};
 use kick_engine::model::RobotModel;
 use rand::{Rng, SeedableRng};
-use std::path::PathBuf;
 use std::process::Command;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn python() -> PathBuf {
-    std::env::var("VIRTUAL_ENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| root().join(".venv"))
-        .join("bin/python")
-}
 
 const FRAMES: [&str; 13] = [
     "l_sole",
@@ -158,7 +149,7 @@ fn invalid_config_fails_before_any_work() {
             "`ppo.num_envs` = 7 must divide",
         ),
         (
-            &["--set", "env.observation=FootState"],
+            &["--set", "env.observation=FeetState"],
             "not one of PhaseState, OrientationState, GyroState",
         ),
         (

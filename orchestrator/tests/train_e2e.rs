@@ -1,15 +1,15 @@
 //! End to end on CPU: `orchestrator train --preset quick` (real MJX physics, real Brax PPO, through the
-//! pyo3 bridge), interrupted by SIGINT after its first checkpoint and resumed to the full step count;
+//! pyo3 bridge), interrupted by SIGINT after its first checkpoint, resumed and interrupted by SIGTERM,
+//! then resumed past a damaged newest checkpoint to the full step count;
 //! then the exported policy runs in Rust (kick_policy) and matches JAX, and the Rust observation builder
 //! matches the env. Slow (XLA compile): minutes.
+mod common;
+
+use common::root;
 use kick_policy::{Actor, ObservationBuilder, Policy, SensorReadings};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
 
 fn train(dir: &Path, extra: &[&str]) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_orchestrator"));
@@ -22,6 +22,9 @@ fn train(dir: &Path, extra: &[&str]) -> Command {
             "quick",
             "--set",
             "env.observation=GyroState",
+            // 6 epochs of 8192 steps, so that two interruptions still leave work to resume.
+            "--set",
+            "train.num_evals=7",
             "--run-dir",
         ])
         .arg(dir)
@@ -45,22 +48,19 @@ fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 
-#[test]
-fn quick_training_end_to_end() {
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().join("run");
-
-    // 1. Train; interrupt once the first checkpoint is on disk.
-    let mut child = train(&dir, &[])
+/// Spawn `cmd`, wait until a checkpoint newer than `after` is on disk, send `signal`, and return the
+/// finished run's stdout (asserting a clean exit).
+fn interrupt_after(mut cmd: Command, dir: &Path, after: u64, signal: &str) -> String {
+    let mut child = cmd
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
         .spawn()
         .unwrap();
     let t0 = Instant::now();
-    while checkpoints(&dir).is_empty() {
+    while !checkpoints(dir).iter().any(|&s| s > after) {
         assert!(
             child.try_wait().unwrap().is_none(),
-            "training exited before its first checkpoint"
+            "training exited before a checkpoint after step {after}"
         );
         assert!(
             t0.elapsed() < Duration::from_secs(1800),
@@ -70,21 +70,31 @@ fn quick_training_end_to_end() {
     }
     let pid = child.id().to_string();
     assert!(Command::new("kill")
-        .args(["-INT", &pid])
+        .args([&format!("-{signal}"), &pid])
         .status()
         .unwrap()
         .success());
     let out = child.wait_with_output().unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
     assert!(
         out.status.success(),
-        "interrupted run must exit cleanly:\n{stdout}"
+        "run interrupted by SIG{signal} must exit cleanly:\n{stdout}"
     );
     assert!(stdout.contains("interrupted; checkpoint saved"), "{stdout}");
+    stdout
+}
+
+#[test]
+fn quick_training_end_to_end() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let total = 49_152;
+
+    // 1. Train; interrupt with SIGINT (Ctrl-C) once the first checkpoint is on disk.
+    interrupt_after(train(&dir, &[]), &dir, 0, "INT");
     let s = summary(&dir);
     assert_eq!(s["interrupted"], true);
     let stopped_at = s["step"].as_u64().unwrap();
-    let total = 49_152;
     assert!(stopped_at < total, "interrupted at {stopped_at}");
     assert!(
         checkpoints(&dir).contains(&stopped_at),
@@ -105,13 +115,49 @@ fn quick_training_end_to_end() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("configuration differs"));
 
-    // 3. Resume to the full step count.
+    // 3. Resume, and stop again with SIGTERM (what a batch system sends) after a new checkpoint.
+    let stdout = interrupt_after(train(&dir, &["--resume"]), &dir, stopped_at, "TERM");
+    assert!(
+        stdout.contains(&format!(
+            "resumed from {}",
+            dir.join("checkpoints")
+                .join(stopped_at.to_string())
+                .display()
+        )),
+        "{stdout}"
+    );
+    let stopped_again = summary(&dir)["step"].as_u64().unwrap();
+    assert!(
+        stopped_at < stopped_again && stopped_again < total,
+        "second stop at {stopped_again}"
+    );
+
+    // 4. A damaged newest checkpoint (half written, as on a full disk) is skipped with a warning and
+    //    the run resumes from the one before it, to the full step count.
+    let damaged = dir
+        .join("checkpoints")
+        .join((stopped_again + 4096).to_string());
+    std::fs::create_dir(&damaged).unwrap();
+    let good = dir.join("checkpoints").join(stopped_again.to_string());
+    std::fs::copy(good.join("state.json"), damaged.join("state.json")).unwrap();
+    let params = std::fs::read(good.join("params.safetensors")).unwrap();
+    std::fs::write(
+        damaged.join("params.safetensors"),
+        &params[..params.len() / 2],
+    )
+    .unwrap();
     let o = train(&dir, &["--resume"]).output().unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "resume failed:\n{stdout}\n{stderr}");
     assert!(
-        o.status.success(),
-        "resume failed:\n{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
+        stderr.contains("warning: skipping checkpoint")
+            && stderr.contains(&damaged.display().to_string()),
+        "{stderr}"
+    );
+    assert!(
+        stdout.contains(&format!("resumed from {}", good.display())),
+        "{stdout}"
     );
     assert!(
         stdout.contains(&format!("training done after {total} steps")),
@@ -180,15 +226,12 @@ fn quick_training_end_to_end() {
     assert_eq!(policy.metadata().observation.name, "GyroState");
     assert_eq!(policy.obs_size(), 6);
     let cases = dir.join("parity.safetensors");
-    let venv = std::env::var("VIRTUAL_ENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| root().join(".venv"));
     let code = format!(
         "from jax_env.parity import write_cases; print(write_cases({:?}, {:?}))",
         dir.to_string_lossy(),
         cases.to_string_lossy()
     );
-    let o = Command::new(venv.join("bin/python"))
+    let o = Command::new(common::python())
         .current_dir(root())
         .env("TF_CPP_MIN_LOG_LEVEL", "3")
         .args(["-c", &code])
@@ -239,7 +282,7 @@ fn quick_training_end_to_end() {
     let duration: f64 = header.metadata().as_ref().unwrap()["duration"]
         .parse()
         .unwrap();
-    let builder = ObservationBuilder::for_policy(actor.policy()).unwrap();
+    let mut builder = ObservationBuilder::for_policy(actor.policy()).unwrap();
     let mut built = [0f32; 6];
     let mut worst_obs = 0f32;
     for i in 0..t.len() {
@@ -248,6 +291,7 @@ fn quick_training_end_to_end() {
             gyro: g[3 * i..3 * i + 3].try_into().unwrap(),
             time: t[i],
             duration,
+            ..Default::default()
         };
         builder.build(&readings, &mut built).unwrap();
         for k in 0..6 {

@@ -36,6 +36,19 @@ pub fn components_of(state: &str) -> Vec<(&'static str, usize)> {
         "PhaseState" => vec![("phase", 1)],
         "OrientationState" => vec![("phase", 1), ("orientation", 2)],
         "GyroState" => vec![("phase", 1), ("orientation", 2), ("angular_velocity", 3)],
+        "FootState" => vec![("phase", 1), ("foot_pose", 12)],
+        "FootVelocityState" => vec![("phase", 1), ("foot_pose", 12), ("foot_velocity", 12)],
+        "OrientationFootState" => vec![("phase", 1), ("foot_pose", 12), ("orientation", 2)],
+        "PressureState" => vec![("phase", 1), ("pressure", 8)],
+        "PressureFootState" => vec![("phase", 1), ("foot_pose", 12), ("pressure", 8)],
+        "ComprehensiveState" => vec![
+            ("phase", 1),
+            ("foot_pose", 12),
+            ("pressure", 8),
+            ("foot_velocity", 12),
+            ("orientation", 2),
+            ("angular_velocity", 3),
+        ],
         other => panic!("test helper does not know {other}"),
     }
 }
@@ -190,6 +203,23 @@ impl PolicyFile {
         }
         x
     }
+}
+
+/// The `action` entry jax_env writes for a Cartesian action with the default [cartesian] box
+/// (configs/default.toml), with the given joint limits and URDF digest.
+pub fn cartesian_action(low: &[f64], high: &[f64], urdf_digest: &str) -> Value {
+    let a = 30f64.to_radians();
+    json!({
+        "type": "cartesian", "size": 12, "joint_order": JOINTS, "low": low, "high": high,
+        "cartesian": {
+            "frame": "base_link", "sole_frames": ["l_sole", "r_sole"],
+            "coordinates": kick_policy::action::CARTESIAN_COORDINATES,
+            "centre": [0.1, 0.1, -0.3, 0.0, 0.0, 0.0, 0.1, -0.1, -0.3, 0.0, 0.0, 0.0],
+            "half_range": [0.25, 0.225, -0.14, a, a, a, 0.25, 0.225, -0.14, a, a, a],
+            "euler": "sxyz", "on_ik_failure": "keep_previous", "ik_accept": 1e-5,
+            "urdf_digest": urdf_digest,
+        }
+    })
 }
 
 /// A quaternion (w, x, y, z) for R = Rz(yaw) Ry(pitch) Rx(roll), composed by quaternion products.

@@ -1,0 +1,33 @@
+"""Shared setup of the jax_env tests. pytest imports this before the test modules, so the environment
+set here is in place before any of them imports jax: quiet TensorFlow/XLA logging and the persistent
+compilation cache in .jax_cache (every compilation is cached; scripts/test sets the same).
+
+Fixtures here are cheap and compile nothing; the compiled ones (jitted reset/step, rollouts) stay in
+their modules, module-scoped (scripts/test runs each test file in its own interpreter)."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from _common import REPO, default_config, real_reference_path
+
+os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(REPO / ".jax_cache"))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "-1")
+
+
+@pytest.fixture(scope="session")
+def config() -> dict:
+    """configs/default.toml (tests copy before changing it)."""
+    return default_config()
+
+
+@pytest.fixture(scope="session")
+def ref():
+    """The real demonstration (runs/ref/reference.safetensors; scripts/test writes it first)."""
+    from jax_env import reference
+
+    return reference.load_reference(real_reference_path())

@@ -1,0 +1,196 @@
+"""Tests of the thesis evaluation (jax_env.evaluate): scripted cases through the real MJX env on the real
+demonstration (runs/ref/reference.safetensors, written by `orchestrator reference --out runs/ref`).
+
+Each rollout variant compiles once (about 1 min on 2 CPU cores; .jax_cache makes reruns fast): the plain
+demonstration (1 episode), the pushed demonstration (4 episodes, one compilation for every force and push
+mode) and the exported policy (1 episode).
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jax_env import evaluate as E
+from jax_env.env import KickEnv
+
+PUSH_EPISODES = 4
+
+
+@pytest.fixture(scope="module")
+def env(ref, config):
+    return KickEnv(ref, config)
+
+
+@pytest.fixture(scope="module")
+def demo(env):
+    return E.evaluate(env, None, episodes=1, seed=0, demonstration=True)
+
+
+@pytest.fixture(scope="module")
+def demo_rollout(env):
+    return E.rollout(env, None, episodes=1, seed=0, demonstration=True)
+
+
+@pytest.fixture(scope="module")
+def hold_policy(env, config, tmp_path_factory):
+    return E.write_constant_policy(env, config, tmp_path_factory.mktemp("hold") / "policy.safetensors")
+
+
+def test_demonstration_kicks_the_ball_and_stays_up_through_the_kick(demo, env):
+    assert demo["demonstration"] is True and demo["episodes"] == 1 and demo["nan_episodes"] == 0
+    assert demo["ball_distance"]["mean"] > 0.5  # about 1.04 m on this scene
+    # It may fall afterwards (it does, at about 2.7 s), but not before the kick has ended.
+    ft = demo["per_episode"]["fall_time"][0]
+    assert ft is None or ft > env.reference.duration, demo["per_episode"]
+    assert demo["kick_duration"] == pytest.approx(env.reference.duration)
+    tts = demo["time_to_stability"]
+    assert tts["rule"] == "abs" and tts["threshold"] == 0.1
+    # Time to stability is averaged over the kicks that stayed up, as the thesis printed "-" for falls.
+    if demo["fall_rate"] == 1.0:
+        assert tts["mean"] is None and tts["episodes"] == 0
+    else:
+        assert 0.0 <= tts["mean"] <= env.horizon_s + env.dt
+    # Episode bookkeeping is as before (train.py / bridge.py read these).
+    for k in ("ball_distance", "fall_rate", "episode_reward", "episode_length", "per_episode"):
+        assert k in demo
+    assert 1 <= demo["episode_length"]["max"] <= env.episode_length
+
+
+def test_rollout_records_the_states_evaluate_summarises(demo_rollout, demo, env):
+    q, t, active = demo_rollout["qpos"], demo_rollout["time"], demo_rollout["active"]
+    assert q.shape[:2] == (env.episode_length + 1, 1) and q.shape[2] == env.mj_model.nq
+    assert t[0, 0] == pytest.approx(0.0) and t[1, 0] == pytest.approx(env.dt, abs=1e-6)
+    last = int(np.nonzero(active[:, 0])[0][-1])
+    assert last == demo["per_episode"]["episode_length"][0]
+    ball = env.mj_model.jnt_qposadr[env.mj_model.joint("ball").id]
+    start = np.asarray(env.reference.ball_start)[:2]
+    assert np.linalg.norm(q[last, 0, ball:ball + 2] - start) == pytest.approx(demo["ball_distance"]["mean"], abs=1e-4)
+
+
+def test_walkready_policy_barely_moves_the_ball(hold_policy, env):
+    loaded = E.load_policy(hold_policy)
+    # The file really commands walkready: its action is the walkready bias whatever the observation.
+    a = np.asarray(E.policy_from_loaded(loaded)(jnp.zeros((2, env.observation_size))))
+    np.testing.assert_allclose(a, np.tile(np.clip(env.walkready_bias(), -1, 1), (2, 1)), atol=1e-6)
+    r = E.evaluate(env, hold_policy, episodes=1, seed=0)
+    assert r["demonstration"] is False and r["nan_episodes"] == 0
+    assert r["ball_distance"]["max"] < 0.1
+
+
+def test_time_to_stability_rules():
+    w = jnp.asarray([[0.0, 0.0, 0.0], [0.05, -0.09, 0.02], [-0.5, 0.0, 0.0], [0.0, 0.2, -0.3]])
+    assert E.unstable(w, "abs").tolist() == [False, False, True, True]
+    # The thesis compared signed values: a fast negative rotation alone did not count.
+    assert E.unstable(w, "thesis").tolist() == [False, False, False, True]
+    with pytest.raises(ValueError, match="stable_rule"):
+        E.unstable(w, "max")
+
+
+def test_push_episodes_differ_and_the_thesis_push_is_weaker(env, demo_rollout):
+    force = 30.0
+    zero = E.rollout(env, None, episodes=PUSH_EPISODES, seed=3, demonstration=True, push=0.0)
+    window = E.rollout(env, None, episodes=PUSH_EPISODES, seed=3, demonstration=True, push=force, push_mode="window")
+    thesis = E.rollout(env, None, episodes=PUSH_EPISODES, seed=3, demonstration=True, push=force, push_mode="thesis")
+
+    # With no force the pushed step is the env's step: the same kick as the plain rollout.
+    k = int(round(env.reference.duration / env.dt))
+    np.testing.assert_allclose(zero["qpos"][:k, 0], demo_rollout["qpos"][:k, 0], atol=2e-3)
+    assert np.all(zero["episode"]["push_steps"] == zero["episode"]["push_steps"][0])
+
+    pt, pd = window["episode"]["push_time"], window["episode"]["push_direction"]
+    np.testing.assert_array_equal(pt, thesis["episode"]["push_time"])  # same seed, same pushes
+    assert np.all((pt >= 0) & (pt <= env.reference.duration)) and np.all(np.abs(pd) <= math.pi)
+    assert len(set(np.round(pt, 6))) == PUSH_EPISODES and len(set(np.round(pd, 6))) == PUSH_EPISODES
+
+    # Episodes now differ (without a push they are identical).
+    trunk_end = window["qpos"][-1, :, 0:2]
+    assert np.ptp(trunk_end[:, 0]) + np.ptp(trunk_end[:, 1]) > 1e-2
+
+    # How far the push moved the trunk by the end of its window, against the unpushed kick.
+    def displacement(r):
+        out = []
+        for e in range(PUSH_EPISODES):
+            times = r["time"][:, e]
+            i = int(np.searchsorted(times, pt[e] + E.PUSH_WINDOW_S - 1e-4))
+            i = min(i, int(np.nonzero(r["active"][:, e])[0][-1]))
+            out.append(np.linalg.norm(r["qpos"][i, e, 0:2] - zero["qpos"][i, e, 0:2]))
+        return np.asarray(out)
+
+    d_window, d_thesis = displacement(window), displacement(thesis)
+    assert np.all(d_window > 0.01), d_window
+    assert np.all(d_thesis < d_window), (d_thesis, d_window)
+
+
+def test_push_summary_reports_the_impulse(env):
+    force = 30.0
+    n_sub = env.n_substeps
+    for mode, per_step in (("window", env.dt), ("thesis", env.dt / n_sub)):
+        r = E.evaluate(env, None, episodes=PUSH_EPISODES, seed=3, demonstration=True, push=force, push_mode=mode)
+        assert r["push"]["force"] == force and r["push"]["mode"] == mode
+        # At most 10 policy steps (1/3 s) are pushed, fewer when the episode ends first.
+        assert r["push"]["impulse"]["max"] <= force * 10 * per_step + 1e-3
+        assert r["push"]["impulse"]["max"] >= force * per_step - 1e-3
+        assert len(r["per_episode"]["push_time"]) == PUSH_EPISODES
+
+
+def test_first_step_reaching_35_from_metrics_csv(tmp_path):
+    p = tmp_path / "metrics.csv"
+    p.write_text(
+        "step,kind,elapsed_s,eval/episode_reward,training/sps\n"
+        "0,eval,1.0,10.5,\n"
+        "1000,train,2.0,,300\n"
+        "2000,eval,3.0,34.99,\n"
+        "2500,eval,3.5,,\n"  # an eval row without the reward
+        "3000,eval,4.0,35.0,\n"
+        "4000,eval,5.0,20.0,\n"
+        "5000,eval,6.0,41.0,\n"
+    )
+    r = E.first_step_reaching(p)
+    assert r["step"] == 3000 and r["threshold"] == 35.0 and r["note"] is None
+    assert E.first_step_reaching(p, threshold=40)["step"] == 5000
+    # A train row with a high value in the column does not count: only evaluations do.
+    q = tmp_path / "train_only.csv"
+    q.write_text("step,kind,eval/episode_reward\n100,train,50\n200,eval,3\n")
+    r = E.first_step_reaching(q)
+    assert r["step"] is None and r["note"] == "not reached"
+    r = E.first_step_reaching(tmp_path / "none.csv")
+    assert r["step"] is None and "no none.csv" in r["note"]
+    bad = tmp_path / "bad.csv"
+    bad.write_text("step,kind,reward\n1,eval,40\n")
+    with pytest.raises(ValueError, match="eval/episode_reward"):
+        E.first_step_reaching(bad)
+
+
+def test_errors_are_clear(env, tmp_path, config):
+    with pytest.raises(ValueError, match="episodes must be positive"):
+        E.evaluate(env, None, episodes=0, demonstration=True)
+    with pytest.raises(ValueError, match="push must be a force"):
+        E.evaluate(env, None, episodes=1, demonstration=True, push=-5)
+    with pytest.raises(ValueError, match="push_mode"):
+        E.evaluate(env, None, episodes=1, demonstration=True, push=5, push_mode="once")
+    with pytest.raises(ValueError, match="stable_rule"):
+        E.evaluate(env, None, episodes=1, demonstration=True, stable_rule="max")
+    with pytest.raises(ValueError, match="needs a policy"):
+        E.evaluate(env, None, episodes=1)
+    with pytest.raises(FileNotFoundError, match="policy file not found"):
+        E.evaluate(env, str(tmp_path / "missing.safetensors"), episodes=1)
+    junk = tmp_path / "junk.safetensors"
+    junk.write_bytes(b"not a policy at all")
+    with pytest.raises(ValueError, match="junk.safetensors"):
+        E.evaluate(env, str(junk), episodes=1)
+
+
+def test_policy_of_another_observation_is_refused(env, config, tmp_path):
+    import copy
+
+    cfg = copy.deepcopy(config)
+    other = "GyroState" if env.observation_size != 6 else "PhaseState"
+    cfg["env"]["observation"] = other
+    other_env = KickEnv(env.reference, cfg)
+    path = E.write_constant_policy(other_env, cfg, tmp_path / "p.safetensors")
+    with pytest.raises(ValueError, match="observations"):
+        E.evaluate(env, path, episodes=1)

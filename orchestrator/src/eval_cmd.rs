@@ -1,0 +1,491 @@
+//! `orchestrator eval`: evaluate a trained policy (or the demonstration replay) the way the thesis did
+//! (Table 5.1: time to stability, ball distance, falls, timesteps until the reward reached 35), with the
+//! optional push test of its section 5.2. The episodes run in `jax_env.evaluate` (batched MJX).
+
+use crate::config::{ConfigBuilder, Resolved};
+use crate::python::{self, format_py_err, json_to_py, py_to_json, reference_to_py, short_py_err};
+use crate::train_cmd::{reference_for, ConfigArgs};
+use anyhow::{bail, Context, Result};
+use kick_engine::reference::ReferenceTrajectory;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+/// How "time to stability" decides that the robot still moves.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StableRule {
+    /// Some trunk angular velocity component exceeds 0.1 rad/s in magnitude.
+    Abs,
+    /// The thesis code: a component exceeds +0.1 rad/s (signed; negative rotations never count), and
+    /// the time is one control step later.
+    Thesis,
+}
+
+impl StableRule {
+    /// The name `jax_env.evaluate` uses.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StableRule::Abs => "abs",
+            StableRule::Thesis => "thesis",
+        }
+    }
+}
+
+/// Push-test options shared by `eval` and `render`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct PushArgs {
+    /// Push test: per episode, at a random time during the kick, push the trunk horizontally in a
+    /// random direction with this force [N] for 1/3 s (10 policy steps, every physics substep).
+    #[arg(long, value_name = "NEWTONS", value_parser = parse_force)]
+    pub push: Option<f64>,
+    /// Apply the push force on one physics substep per policy step only, as the thesis code did
+    /// (PyBullet clears external forces after each step): 1/8 of the impulse.
+    #[arg(long, requires = "push")]
+    pub thesis_push: bool,
+    /// Seed of the push times and directions.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+impl PushArgs {
+    /// The push mode name `jax_env.evaluate` uses.
+    pub fn mode(&self) -> &'static str {
+        if self.thesis_push {
+            "thesis"
+        } else {
+            "window"
+        }
+    }
+}
+
+fn parse_force(s: &str) -> std::result::Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if !v.is_finite() || v < 0.0 {
+        return Err(format!("the push force must be >= 0 newtons, got {s}"));
+    }
+    Ok(v)
+}
+
+/// What to evaluate: a policy file with its run directory, or the demonstration.
+#[derive(clap::Args, Debug, Clone)]
+pub struct SourceArgs {
+    /// Policy file (runs/X/policy.safetensors); its run directory provides config.toml (or config.json)
+    /// and reference/reference.safetensors.
+    #[arg(long, value_name = "FILE")]
+    pub policy: Option<PathBuf>,
+    /// Use the demonstration replay (the reference joint targets) instead of the policy. Without
+    /// --policy the reference is planned from --config/--preset/--set, as `train` does.
+    #[arg(long)]
+    pub demonstration: bool,
+    #[command(flatten)]
+    pub config: ConfigArgs,
+}
+
+/// Arguments of `orchestrator eval`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    pub source: SourceArgs,
+    /// Number of episodes, run in parallel. Without --push they are all identical (deterministic
+    /// policy, every episode starts at kick time 0).
+    #[arg(long, default_value_t = 100, value_name = "N",
+          value_parser = clap::value_parser!(u32).range(1..))]
+    pub episodes: u32,
+    #[command(flatten)]
+    pub push: PushArgs,
+    /// Rule for the time to stability: abs (|w_i| > 0.1 rad/s) or thesis (signed w_i > 0.1, as the
+    /// thesis code compared).
+    #[arg(long, value_enum, default_value_t = StableRule::Abs)]
+    pub stable_rule: StableRule,
+    /// Episode reward whose first training step is reported (read from the run's metrics.csv).
+    #[arg(long, default_value_t = 35.0, value_name = "REWARD")]
+    pub reward_threshold: f64,
+    /// Also write the full result (per-episode values included) as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+}
+
+/// The resolved source: config and reference, and the policy file unless the demonstration is run.
+pub struct Source {
+    /// The policy to run; None runs the demonstration replay.
+    pub policy: Option<PathBuf>,
+    /// The policy's run directory, when --policy was given.
+    pub run_dir: Option<PathBuf>,
+    /// The configuration the env is built from.
+    pub cfg: Resolved,
+    /// The demonstration (reference trajectory).
+    pub traj: ReferenceTrajectory,
+}
+
+fn layer_run_config(b: &mut ConfigBuilder, run_dir: &Path) -> Result<PathBuf> {
+    let toml_path = run_dir.join("config.toml");
+    if toml_path.is_file() {
+        b.layer_file(&toml_path)?;
+        return Ok(toml_path);
+    }
+    let json_path = run_dir.join("config.json");
+    if json_path.is_file() {
+        let text = std::fs::read_to_string(&json_path)
+            .with_context(|| format!("cannot read {}", json_path.display()))?;
+        let v: toml::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not valid JSON", json_path.display()))?;
+        let as_toml = toml::to_string(&v)
+            .with_context(|| format!("{} is not a config", json_path.display()))?;
+        b.layer_str(&as_toml, &json_path.display().to_string())?;
+        return Ok(json_path);
+    }
+    bail!(
+        "the policy's run directory {} has no config.toml or config.json (written by `orchestrator \
+         train`): evaluation needs the configuration the policy was trained with",
+        run_dir.display()
+    )
+}
+
+impl SourceArgs {
+    /// Resolve config and reference (no Python involved).
+    pub fn resolve(&self) -> Result<Source> {
+        let Some(policy) = &self.policy else {
+            if !self.demonstration {
+                bail!("nothing to run: give --policy runs/X/policy.safetensors, or --demonstration for the demonstration replay");
+            }
+            let cfg = self.config.resolve(None)?;
+            let traj = reference_for(&cfg)?;
+            return Ok(Source {
+                policy: None,
+                run_dir: None,
+                cfg,
+                traj,
+            });
+        };
+        if !policy.is_file() {
+            bail!("policy file not found: {}", policy.display());
+        }
+        if self.config.config.is_some() || self.config.preset.is_some() {
+            bail!(
+                "--config/--preset cannot be combined with --policy: the run's own config is used \
+                 (--set still applies on top of it)"
+            );
+        }
+        let run_dir = match policy.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let mut b = ConfigBuilder::new();
+        layer_run_config(&mut b, &run_dir)?;
+        for s in &self.config.set {
+            b.set_arg(s)?;
+        }
+        let cfg = b.build()?;
+        let ref_path = run_dir.join("reference").join("reference.safetensors");
+        if !ref_path.is_file() {
+            bail!(
+                "the policy's run directory {} has no reference/reference.safetensors (the demonstration \
+                 the policy was trained on, written by `orchestrator train`)",
+                run_dir.display()
+            );
+        }
+        let traj = ReferenceTrajectory::read_safetensors(&ref_path)?;
+        Ok(Source {
+            policy: (!self.demonstration).then(|| policy.clone()),
+            run_dir: Some(run_dir),
+            cfg,
+            traj,
+        })
+    }
+}
+
+/// Start Python and call `jax_env.<module>.<function>(reference, config, policy, *args, **kw)`; returns
+/// the result as JSON. Expected failures (ValueError, missing files, rendering set-up) come back as
+/// their message, anything else with the traceback.
+pub fn call_python(
+    src: &Source,
+    module: &str,
+    function: &str,
+    args: &[Value],
+    kwargs: &serde_json::Map<String, Value>,
+) -> Result<Value> {
+    let root = crate::project_root();
+    let env = python::ensure_env(&root)?;
+    python::start(&env, &root)?;
+    let json = Python::attach(|py| -> Result<String> {
+        let run = || -> PyResult<String> {
+            let reference = reference_to_py(py, &src.traj)?;
+            let config = json_to_py(py, &src.cfg.to_json())?;
+            let policy = src
+                .policy
+                .as_ref()
+                .map(|p| p.to_string_lossy().into_owned());
+            let mut call_args: Vec<Bound<'_, PyAny>> =
+                vec![reference, config, policy.into_pyobject(py)?.into_any()];
+            for a in args {
+                call_args.push(json_to_py(py, &a.to_string())?);
+            }
+            let kw = PyDict::new(py);
+            for (k, v) in kwargs {
+                kw.set_item(k, json_to_py(py, &v.to_string())?)?;
+            }
+            let tuple = pyo3::types::PyTuple::new(py, call_args)?;
+            // Libraries print notes on import (mujoco.mjx: "Failed to import warp"); the command's
+            // stdout is for its result, so Python's goes to stderr during the call.
+            let sys = py.import("sys")?;
+            let redirect = py
+                .import("contextlib")?
+                .call_method1("redirect_stdout", (sys.getattr("stderr")?,))?;
+            redirect.call_method0("__enter__")?;
+            let out = py
+                .import(format!("jax_env.{module}"))
+                .and_then(|m| m.getattr(function))
+                .and_then(|f| f.call(tuple, Some(&kw)));
+            redirect.call_method1("__exit__", (py.None(), py.None(), py.None()))?;
+            py_to_json(py, &out?)
+        };
+        run().map_err(|e| {
+            let expected = e.is_instance_of::<pyo3::exceptions::PyValueError>(py)
+                || e.is_instance_of::<pyo3::exceptions::PyFileNotFoundError>(py)
+                || e.get_type(py)
+                    .name()
+                    .map(|n| n == "RenderError")
+                    .unwrap_or(false);
+            if expected {
+                anyhow::anyhow!("{}", short_py_err(py, &e))
+            } else {
+                anyhow::anyhow!("{function} failed in Python:\n{}", format_py_err(&e))
+            }
+        })
+    })?;
+    serde_json::from_str(&json).context("result from Python")
+}
+
+fn num(v: &Value, digits: usize) -> String {
+    v.as_f64()
+        .map(|x| format!("{x:.digits$}"))
+        .unwrap_or_else(|| "-".into())
+}
+
+fn episodes(n: u64) -> &'static str {
+    if n == 1 {
+        "episode"
+    } else {
+        "episodes"
+    }
+}
+
+/// The result as a table shaped like the thesis's Table 5.1, with notes on falls, push and rules.
+pub fn format_table(r: &Value) -> String {
+    let state = r["state"].as_str().unwrap_or("?");
+    let action = r["action"].as_str().unwrap_or("");
+    let tts = num(&r["time_to_stability"]["mean"], 3);
+    let d = &r["ball_distance"];
+    let dist = format!(
+        "{} ± {} [{}, {}]",
+        num(&d["mean"], 3),
+        num(&d["std"], 3),
+        num(&d["min"], 3),
+        num(&d["max"], 3)
+    );
+    let fallen = format!(
+        "{:.0} %",
+        r["fall_rate"].as_f64().unwrap_or(f64::NAN) * 100.0
+    );
+    let steps = match &r["timesteps_to_reward"] {
+        Value::Null => String::new(),
+        t => match t["step"].as_u64() {
+            Some(s) => s.to_string(),
+            None => t["note"].as_str().unwrap_or("-").to_string(),
+        },
+    };
+    let threshold = r["timesteps_to_reward"]["threshold"]
+        .as_f64()
+        .unwrap_or(35.0);
+    let head = [
+        "State".to_string(),
+        "Action".into(),
+        "Time to stability [s]".into(),
+        "Distance [m] (mean ± std [min, max])".into(),
+        "Fallen".into(),
+        format!("Timesteps (r = {threshold})"),
+    ];
+    let row = [
+        state.to_string(),
+        action.to_string(),
+        tts,
+        dist,
+        fallen,
+        steps,
+    ];
+    let mut out = String::new();
+    for line in [&head, &row] {
+        let cells: Vec<String> = line
+            .iter()
+            .zip(&head)
+            .zip(&row)
+            .map(|((c, h), v)| {
+                let w = h.chars().count().max(v.chars().count());
+                format!("{c}{}", " ".repeat(w - c.chars().count()))
+            })
+            .collect();
+        out += cells.join("   ").trim_end();
+        out.push('\n');
+    }
+    let n = r["episodes"].as_u64().unwrap_or(0);
+    let kick = r["kick_duration"].as_f64().unwrap_or(f64::NAN);
+    if let Some(ft) = r["fall_time"].as_object() {
+        let falls = (r["fall_rate"].as_f64().unwrap_or(0.0) * n as f64).round() as u64;
+        let (lo, hi) = (num(&ft["min"], 2), num(&ft["max"], 2));
+        let when = if lo == hi {
+            format!("at {lo} s")
+        } else {
+            format!("between {lo} s and {hi} s")
+        };
+        out += &format!(
+            "falls: {falls} of {n} {}, {when} of kick time (the kick itself ends at {kick:.2} s)\n",
+            episodes(n)
+        );
+    }
+    let t = &r["time_to_stability"];
+    let rule = match t["rule"].as_str() {
+        Some("thesis") => "signed w_i > 0.1 rad/s, plus 1/30 s, as the thesis code",
+        _ => "|w_i| > 0.1 rad/s",
+    };
+    out += &format!(
+        "time to stability: last step with a trunk angular velocity {rule}; over the {} of {n} {} that did not fall\n",
+        t["episodes"].as_u64().unwrap_or(0),
+        episodes(n)
+    );
+    match r["push"].as_object() {
+        Some(p) => {
+            let how = if p["mode"].as_str() == Some("thesis") {
+                "on one physics substep per policy step (the thesis code)"
+            } else {
+                "on every physics substep"
+            };
+            out += &format!(
+                "push: {} N at a random time and direction, for {} s {how}: impulse {} N s per episode (seed {})\n",
+                num(&p["force"], 1),
+                num(&p["window_s"], 3),
+                num(&p["impulse"]["mean"], 2),
+                r["seed"]
+            );
+        }
+        None if n > 1 => {
+            out += &format!(
+                "no push: the {n} episodes are deterministic and identical (use --push F for the thesis push test)\n"
+            )
+        }
+        None => out += "no push: a deterministic episode (use --push F for the thesis push test)\n",
+    }
+    out += &format!(
+        "episode reward {} ± {}, episode length {} steps",
+        num(&r["episode_reward"]["mean"], 2),
+        num(&r["episode_reward"]["std"], 2),
+        num(&r["episode_length"]["mean"], 1)
+    );
+    out
+}
+
+/// Run the command.
+pub fn run(args: &Args) -> Result<()> {
+    let src = args.source.resolve()?;
+    let what = match &src.policy {
+        Some(p) => p.display().to_string(),
+        None => "the demonstration replay".to_string(),
+    };
+    eprintln!(
+        "evaluating {what}: {} episodes from kick time 0 (compiling first; about a minute on CPU) ...",
+        args.episodes
+    );
+    let mut kw = serde_json::Map::new();
+    kw.insert("seed".into(), args.push.seed.into());
+    kw.insert(
+        "push".into(),
+        args.push.push.map(Value::from).unwrap_or(Value::Null),
+    );
+    kw.insert("push_mode".into(), args.push.mode().into());
+    kw.insert("stable_rule".into(), args.stable_rule.as_str().into());
+    kw.insert("reward_threshold".into(), args.reward_threshold.into());
+    let mut result = call_python(
+        &src,
+        "evaluate",
+        "evaluate_for_cli",
+        &[args.episodes.into()],
+        &kw,
+    )?;
+    if let Some(obj) = result.as_object_mut() {
+        obj.insert(
+            "run_dir".into(),
+            src.run_dir
+                .as_ref()
+                .map(|d| Value::from(d.display().to_string()))
+                .unwrap_or(Value::Null),
+        );
+        obj.insert("config_digest".into(), src.cfg.digest().into());
+    }
+    println!("{}", format_table(&result));
+    if let Some(p) = &args.json {
+        kick_engine::atomic::write_atomic(p, serde_json::to_string_pretty(&result)?.as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+        println!("result: {}", p.display());
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_has_the_thesis_columns_and_notes() {
+        let r = serde_json::json!({
+            "state": "GyroState", "action": "Joint", "episodes": 4, "seed": 1,
+            "time_to_stability": {"mean": 2.5, "rule": "abs", "episodes": 3},
+            "ball_distance": {"mean": 0.3123, "std": 0.01, "min": 0.3, "max": 0.33},
+            "fall_rate": 0.25, "fall_time": {"min": 2.0, "max": 2.0}, "kick_duration": 1.64,
+            "timesteps_to_reward": {"threshold": 35.0, "step": 1050000, "note": null},
+            "push": {"force": 50.0, "mode": "thesis", "window_s": 0.3333, "impulse": {"mean": 2.08}},
+            "episode_reward": {"mean": 40.0, "std": 1.0}, "episode_length": {"mean": 80.0},
+        });
+        let t = format_table(&r);
+        let mut lines = t.lines();
+        let head = lines.next().unwrap();
+        for col in [
+            "State",
+            "Action",
+            "Time to stability",
+            "Distance",
+            "Fallen",
+            "Timesteps (r = 35)",
+        ] {
+            assert!(head.contains(col), "{head}");
+        }
+        let row = lines.next().unwrap();
+        for cell in [
+            "GyroState",
+            "Joint",
+            "2.500",
+            "0.312 ± 0.010 [0.300, 0.330]",
+            "25 %",
+            "1050000",
+        ] {
+            assert!(row.contains(cell), "{row}");
+        }
+        assert!(t.contains("falls: 1 of 4 episodes, at 2.00 s"), "{t}");
+        assert!(t.contains("over the 3 of 4 episodes"), "{t}");
+        assert!(t.contains("one physics substep per policy step"), "{t}");
+        let mut demo = r.clone();
+        demo["state"] = "Demonstration".into();
+        demo["timesteps_to_reward"] = Value::Null;
+        demo["time_to_stability"]["mean"] = Value::Null;
+        demo["push"] = Value::Null;
+        let t = format_table(&demo);
+        assert!(t.lines().nth(1).unwrap().contains(" - "), "{t}");
+        assert!(t.contains("identical"), "{t}");
+        let mut never = r.clone();
+        never["timesteps_to_reward"] =
+            serde_json::json!({"threshold": 35.0, "step": null, "note": "not reached"});
+        assert!(format_table(&never).contains("not reached"));
+    }
+}

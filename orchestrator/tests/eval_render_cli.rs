@@ -1,0 +1,286 @@
+//! `orchestrator eval` and `orchestrator render` as a user runs them: the real binary on the
+//! demonstration and on a tiny policy run directory (a policy that holds walkready, written by
+//! jax_env.evaluate.write_constant_policy, with a hand-written metrics.csv), through real MJX physics.
+//! Slow (XLA compile of the evaluation rollout: about a minute per variant on 2 cores; the persistent
+//! cache in .jax_cache is shared by the invocations), so the Python runs sit in one sequential test.
+mod common;
+
+use common::{python, root};
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn cli(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+        .current_dir(root())
+        .env("TF_CPP_MIN_LOG_LEVEL", "3")
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn text(o: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn fails_with(args: &[&str], needle: &str) {
+    let o = cli(args);
+    let (out, err) = text(&o);
+    assert!(
+        !o.status.success() && err.contains(needle),
+        "{args:?}: expected an error containing {needle:?}\nstdout: {out}\nstderr: {err}"
+    );
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A run directory as `train` leaves it, with a constant walkready policy and a hand-written metrics.csv.
+fn tiny_run(dir: &Path) {
+    let o = cli(&["reference", "--out", s(&dir.join("reference"))]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    std::fs::write(
+        dir.join("config.toml"),
+        "# the built-in defaults (a run of `train` writes its resolved config here)\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("metrics.csv"),
+        "step,kind,elapsed_s,eval/episode_reward\n0,eval,1,12.0\n1000,train,2,\n2000,eval,3,33.5\n3000,eval,4,36.25\n4000,eval,5,30.0\n",
+    )
+    .unwrap();
+    let code = format!(
+        "import tomllib\n\
+         from jax_env import evaluate, reference\n\
+         from jax_env.env import KickEnv\n\
+         cfg = tomllib.load(open('configs/default.toml', 'rb'))\n\
+         env = KickEnv(reference.load_reference({:?}), cfg)\n\
+         evaluate.write_constant_policy(env, cfg, {:?})\n",
+        s(&dir.join("reference/reference.safetensors")),
+        s(&dir.join("policy.safetensors"))
+    );
+    let o = Command::new(python())
+        .current_dir(root())
+        .env("TF_CPP_MIN_LOG_LEVEL", "3")
+        .args(["-c", &code])
+        .output()
+        .expect("the project venv (scripts/test creates it)");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn argument_and_run_directory_errors_are_clear() {
+    let tmp = tempfile::tempdir().unwrap();
+    fails_with(&["eval"], "give --policy");
+    fails_with(
+        &["eval", "--episodes", "0", "--demonstration"],
+        "--episodes",
+    );
+    fails_with(
+        &["eval", "--demonstration", "--thesis-push"],
+        "--push <NEWTONS>",
+    );
+    fails_with(
+        &["eval", "--demonstration", "--push=-3"],
+        "the push force must be >= 0",
+    );
+    fails_with(
+        &["eval", "--demonstration", "--stable-rule", "max"],
+        "possible values: abs, thesis",
+    );
+    let missing = tmp.path().join("nope/policy.safetensors");
+    fails_with(
+        &["eval", "--policy", s(&missing)],
+        &format!("policy file not found: {}", missing.display()),
+    );
+    // A policy file outside a run directory: no config next to it.
+    let lonely = tmp.path().join("policy.safetensors");
+    std::fs::write(&lonely, b"whatever").unwrap();
+    fails_with(
+        &["eval", "--policy", s(&lonely)],
+        "has no config.toml or config.json",
+    );
+    std::fs::write(tmp.path().join("config.toml"), "[sim]\nhorizon_s = 3.0\n").unwrap();
+    fails_with(
+        &["eval", "--policy", s(&lonely)],
+        "has no reference/reference.safetensors",
+    );
+    fails_with(
+        &["eval", "--policy", s(&lonely), "--preset", "quick"],
+        "cannot be combined with --policy",
+    );
+    std::fs::write(tmp.path().join("config.toml"), "[sim]\nbogus = 1\n").unwrap();
+    fails_with(&["eval", "--policy", s(&lonely)], "bogus");
+    fails_with(
+        &["render", "--demonstration", "--out", "kick.avi"],
+        ".mp4 or .gif",
+    );
+    fails_with(
+        &[
+            "render",
+            "--demonstration",
+            "--out",
+            "kick.gif",
+            "--fps",
+            "0",
+        ],
+        "--fps must be in (0, 240]",
+    );
+    fails_with(&["render", "--out", "kick.gif"], "give --policy");
+}
+
+#[test]
+fn eval_and_render_the_demonstration_and_a_tiny_policy() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    std::fs::create_dir(&run).unwrap();
+    tiny_run(&run);
+    let policy = run.join("policy.safetensors");
+
+    // 1. The demonstration replay: kicks the ball about 1 m and stays up through the kick.
+    let json = tmp.path().join("demo.json");
+    let o = cli(&[
+        "eval",
+        "--demonstration",
+        "--episodes",
+        "1",
+        "--json",
+        s(&json),
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    // The table: its header line, then the row (Python libraries may print notes before it).
+    let mut table = out.lines().skip_while(|l| !l.starts_with("State"));
+    let head = table.next().unwrap_or("");
+    for col in [
+        "State",
+        "Action",
+        "Time to stability [s]",
+        "Distance [m]",
+        "Fallen",
+        "Timesteps (r = 35)",
+    ] {
+        assert!(head.contains(col), "table header lacks {col:?}:\n{out}");
+    }
+    assert!(
+        table.next().unwrap_or("").starts_with("Demonstration"),
+        "{out}"
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(r["episodes"], 1);
+    assert!(r["ball_distance"]["mean"].as_f64().unwrap() > 0.5, "{r}");
+    let kick = r["kick_duration"].as_f64().unwrap();
+    match r["per_episode"]["fall_time"][0].as_f64() {
+        Some(t) => assert!(t > kick, "the demonstration fell during the kick, at {t} s"),
+        None => assert_eq!(r["fall_rate"], 0.0),
+    }
+    assert!(r["push"].is_null() && r["run_dir"].is_null());
+    let leftovers: Vec<_> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+
+    // 2. The walkready policy of the tiny run: the ball stays put; metrics.csv gives the first
+    //    evaluation step with reward >= 35.
+    let json = tmp.path().join("policy.json");
+    let o = cli(&[
+        "eval",
+        "--policy",
+        s(&policy),
+        "--episodes",
+        "1",
+        "--json",
+        s(&json),
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    let row = out
+        .lines()
+        .skip_while(|l| !l.starts_with("State"))
+        .nth(1)
+        .unwrap_or("");
+    assert!(
+        row.contains("Joint") && row.trim_end().ends_with("3000"),
+        "{out}"
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let dist = r["ball_distance"]["max"].as_f64().unwrap();
+    assert!(
+        dist < 0.1,
+        "a policy holding walkready moved the ball {dist} m:\n{out}"
+    );
+    assert_eq!(r["timesteps_to_reward"]["step"], 3000);
+    assert_eq!(r["run_dir"].as_str(), Some(s(&run)));
+    let o = cli(&[
+        "eval",
+        "--policy",
+        s(&policy),
+        "--episodes",
+        "1",
+        "--reward-threshold",
+        "40",
+    ]);
+    let (out, err) = text(&o);
+    assert!(
+        o.status.success() && out.contains("not reached"),
+        "{out}\n{err}"
+    );
+
+    // 3. A broken policy file in a good run directory: Python's loader names it.
+    let broken = run.join("broken.safetensors");
+    std::fs::write(&broken, b"garbage, not safetensors").unwrap();
+    let o = cli(&["eval", "--policy", s(&broken), "--episodes", "1"]);
+    let (_, err) = text(&o);
+    assert!(
+        !o.status.success() && err.contains("broken.safetensors") && !err.contains("Traceback"),
+        "{err}"
+    );
+
+    // 4. Render the demonstration (same compiled rollout as step 1) to gif and mp4.
+    for (ext, frames) in [("gif", 6), ("mp4", 6)] {
+        let video = tmp.path().join(format!("kick.{ext}"));
+        let o = cli(&[
+            "render",
+            "--demonstration",
+            "--out",
+            s(&video),
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--fps",
+            "10",
+            "--duration",
+            "0.5",
+        ]);
+        let (out, err) = text(&o);
+        assert!(o.status.success(), "{out}\n{err}");
+        assert!(
+            out.contains(&format!("({frames} frames, 64x48")) && out.contains("ghost"),
+            "{out}"
+        );
+        let code = format!(
+            "import imageio.v3 as iio; print(iio.imread({:?}, index=None).shape)",
+            s(&video)
+        );
+        let o = Command::new(python())
+            .current_dir(root())
+            .args(["-c", &code])
+            .output()
+            .unwrap();
+        let shape = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success() && shape.trim() == format!("({frames}, 48, 64, 3)"),
+            "{ext}: {shape} {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+}
