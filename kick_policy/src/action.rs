@@ -244,6 +244,16 @@ pub fn check_cartesian(spec: &ActionSpec) -> Result<&CartesianSpec, ActionError>
     Ok(c)
 }
 
+/// The 12 values of one action, or [`PolicyError::ActionSizeMismatch`].
+pub(crate) fn as_action(action: &[f32]) -> Result<&[f32; NUM_LEG_JOINTS], PolicyError> {
+    action
+        .try_into()
+        .map_err(|_| PolicyError::ActionSizeMismatch {
+            expected: NUM_LEG_JOINTS,
+            got: action.len(),
+        })
+}
+
 /// The outcome of one decoded action.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Decoded {
@@ -450,13 +460,7 @@ impl ActionDecoder {
     /// joint order. For a Cartesian action whose IK fails for either leg, the previous targets are
     /// returned with `applied = false` ([`ActionDecoder::last_ik_error`] says why).
     pub fn decode(&mut self, action: &[f32]) -> Result<Decoded, PolicyError> {
-        let action: &[f32; NUM_LEG_JOINTS] =
-            action
-                .try_into()
-                .map_err(|_| PolicyError::ActionSizeMismatch {
-                    expected: NUM_LEG_JOINTS,
-                    got: action.len(),
-                })?;
+        let action = as_action(action)?;
         let ActionDecoder {
             mode,
             previous,

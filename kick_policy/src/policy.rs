@@ -192,13 +192,7 @@ impl Policy {
     /// (IK-failure rule) and is an error here ([`ActionError::NeedsDecoder`]): use
     /// [`Policy::action_decoder`].
     pub fn joint_targets(&self, action: &[f32]) -> Result<[f64; NUM_LEG_JOINTS], PolicyError> {
-        let action: &[f32; NUM_LEG_JOINTS] =
-            action
-                .try_into()
-                .map_err(|_| PolicyError::ActionSizeMismatch {
-                    expected: NUM_LEG_JOINTS,
-                    got: action.len(),
-                })?;
+        let action = crate::action::as_action(action)?;
         let spec = &self.metadata.action;
         if spec.kind != "joint" {
             return Err(ActionError::NeedsDecoder.into());
