@@ -3,8 +3,9 @@
 Physics alone = `num_envs` copies of the MJX model, each advanced by the env's substeps per policy
 step (lax.scan of mjx.step), with the controls held; env step = KickEnv.step (physics + observation +
 reward + termination) with a constant action; training env step = the same inside the wrappers the trainer
-uses (jax_env.train.wrap_for_training: episode bookkeeping and a fresh RSI reset of every finished env),
-i.e. what a PPO rollout costs without the policy network. All loop `steps` policy steps inside one jit, so
+uses (jax_env.train.wrap_for_training: episode bookkeeping and a fresh RSI reset of every finished env,
+gathered from the env's precomputed reset states as in training), i.e. what a PPO rollout costs without
+the policy network; train_env_forward_reset_* is the same with resets computed by mjx.forward. All loop `steps` policy steps inside one jit, so
 Python dispatch is not measured. Compile time is reported separately.
 """
 
@@ -61,7 +62,17 @@ def throughput(reference, config: dict, num_envs: int, steps: int, seed: int = 0
 
     pc, pt = _timed(physics, states.pipeline_state)
     ec, et = _timed(env_steps, states)
-    tc, tt = _timed(train_env_steps, wstates)
+    fc, ft = _timed(train_env_steps, wstates)  # resets by mjx.forward (env without its reset table)
+    # What the trainer runs: the same wrappers over an env whose resets gather precomputed states.
+    env.precompute_resets()
+    tabled = wrap_for_training(env, episode_length=int(env.episode_length))
+    tstates = jax.jit(tabled.reset)(keys)
+
+    def tabled_env_steps(s):
+        s, _ = jax.lax.scan(lambda s, _: (tabled.step(s, action), None), s, None, length=steps)
+        return s.reward
+
+    tc, tt = _timed(tabled_env_steps, tstates)
     n = num_envs * steps
     return {
         "device": str(jax.devices()[0]),
@@ -75,6 +86,9 @@ def throughput(reference, config: dict, num_envs: int, steps: int, seed: int = 0
         "env_compile_s": ec,
         "env_steps_per_s": n / et,
         "env_over_physics": (n / et) / (n / pt),
+        "train_env_forward_reset_compile_s": fc,
+        "train_env_forward_reset_steps_per_s": n / ft,
+        "train_env_forward_reset_over_physics": (n / ft) / (n / pt),
         "train_env_compile_s": tc,
         "train_env_steps_per_s": n / tt,
         "train_env_over_physics": (n / tt) / (n / pt),

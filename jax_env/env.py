@@ -13,6 +13,9 @@ KickEnv(reference: Reference, config: dict)  -- a brax.envs.base.Env (not Pipeli
     env.reset(rng) -> brax State          RSI per config["env"]["rsi"]; pure, jit/vmap-able
     env.eval_reset(rng) -> brax State     always starts at kick time 0, no RSI (thesis evaluation)
     env.reset_at(rng, t) -> brax State    starts at kick time t (as RSI would at that sample); tests, evaluation
+    env.precompute_resets()               computes the reset states of kick time 0 and of every RSI sample
+                                          once; reset / eval_reset then gather from them (same states, no
+                                          mjx.forward in the training step; jax_env.train calls it)
     env.step(state, action) -> brax State action: (12,) float in [-1, 1] (clipped); config env.action = "joint"
                                           (joint targets, reference joint order) or "cartesian" (sole poses
                                           [left xyz rpy, right xyz rpy] in the trunk frame, leg IK; when either
@@ -238,6 +241,7 @@ class KickEnv(Env):
         self.action_space_high = self.action.high
         # Samples RSI may start from: all but the last (thesis: U(0, duration - 0.01)).
         self._rsi_times = jnp.asarray(np.asarray(reference.time)[:-1], jnp.float32)
+        self._reset_table = None  # see precompute_resets
         self._ball_start = jnp.asarray(reference.ball_start, jnp.float32)
         # Where RSI after t_k puts the ball: "replay" (default) = the ball state of the demonstration
         # replayed through this scene (MuJoCo C, once here), "thesis" = at rest RSI_BALL_OFFSET ahead.
@@ -303,13 +307,40 @@ class KickEnv(Env):
         rng, key = jax.random.split(rng)
         if self.rsi:
             idx = jax.random.randint(key, (), 0, self._rsi_times.shape[0])
+            if self._reset_table is not None:
+                return self._reset_from_table(idx + 1, rng)
             start = self._rsi_times[idx]
         else:
+            if self._reset_table is not None:
+                return self._reset_from_table(0, rng)
             start = jnp.float32(0.0)
         return self._reset_at(rng, start)
 
     def eval_reset(self, rng: jax.Array) -> State:
+        if self._reset_table is not None:
+            return self._reset_from_table(0, rng)
         return self._reset_at(rng, jnp.float32(0.0))
+
+    def precompute_resets(self) -> None:
+        """Compute the initial state of kick time 0 and of every RSI start sample once, so that `reset`
+        and `eval_reset` become a gather from this table instead of an `mjx.forward`.
+
+        Every reset state is a function of its start sample alone (the key only goes into info["rng"]),
+        so the table is exact. Training resets finished envs inside the jitted epoch: without the table
+        every such step runs a batched forward pass (about 13 % of the step time on an H100 at 4096 envs)
+        and the epoch's XLA program holds a second copy of the collision and constraint code. The table
+        is small (one state per reference sample) and is embedded in the compiled programs as a constant.
+        """
+        times = jnp.concatenate([jnp.zeros((1,), jnp.float32), self._rsi_times])
+        keys = jax.random.split(jax.random.PRNGKey(0), times.shape[0])
+        table = jax.jit(jax.vmap(self._reset_at))(keys, times)
+        self._reset_table = jax.tree_util.tree_map(np.asarray, table)
+
+    def _reset_from_table(self, index, rng) -> State:
+        state = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[index], self._reset_table)
+        info = dict(state.info)
+        info["rng"] = rng
+        return state.replace(info=info)
 
     def reset_at(self, rng: jax.Array, start_time) -> State:
         """Reset at an explicit kick time (no random draw); for tests and evaluation."""

@@ -323,7 +323,45 @@ def evaluate(
         raise ValueError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {stable_rule!r}")
     out = rollout(env, policy, episodes=episodes, seed=seed, demonstration=demonstration, config=config,
                   push=push, push_mode=push_mode)["episode"]
+    return _summarise(env, out, int(episodes), seed, demonstration, push, push_mode, stable_rule)
+
+
+def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
+                                config: Mapping[str, Any] | None = None, stable_rule: str = "abs") -> tuple[dict, dict]:
+    """(policy results, demonstration results) as `evaluate` gives them, from one compiled rollout.
+
+    The policy and the demonstration replay run side by side in one batch (`episodes` each); every
+    env step computes both actions and each episode takes its own. Training ends with this comparison,
+    and one program instead of two halves its compile time (a whole env step per program)."""
+    if stable_rule not in STABLE_RULES:
+        raise ValueError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {stable_rule!r}")
     episodes = int(episodes)
+    if episodes <= 0:
+        raise ValueError(f"episodes must be positive, got {episodes}")
+    key, act, params = _actor(env, policy, False, config)
+    demo = jnp.arange(2 * episodes) >= episodes
+
+    def both(p, s):
+        arrays, is_demo = p
+        return jnp.where(is_demo[:, None], jax.vmap(env.demo_action)(s), act(arrays, s))
+
+    cache = _compiled_cache(env)
+    full_key = None if key is None else ("with_demonstration",) + key + (episodes,)
+    fn = cache.get(full_key) if full_key is not None else None
+    if fn is None:
+        fn = _make_rollout(env, both, 2 * episodes, False)
+        if full_key is not None:
+            cache[full_key] = fn
+    c, _, _ = jax.tree_util.tree_map(
+        np.asarray, fn((params, demo), jax.random.PRNGKey(int(seed)), jnp.float32(0.0), jnp.float32(1.0)))
+    halves = [{k: v[:episodes] for k, v in c.items()}, {k: v[episodes:] for k, v in c.items()}]
+    return (_summarise(env, halves[0], episodes, seed, False, None, "window", stable_rule),
+            _summarise(env, halves[1], episodes, seed, True, None, "window", stable_rule))
+
+
+def _summarise(env, out: dict, episodes: int, seed: int, demonstration: bool, push, push_mode: str,
+               stable_rule: str) -> dict:
+    """evaluate's result from the rollout's per-episode values."""
     dist, fallen, ret, length = out["dist"], out["fallen"] > 0, out["ret"], out["length"]
     stable = out["stable_abs"] if stable_rule == "abs" else out["stable_thesis"]
     fall_time = out["fall_time"]

@@ -34,6 +34,8 @@ scaled by a constant (reward_scaling) instead of SB3's running return normalisat
 Auto-reset: brax's default AutoResetWrapper restarts a finished env from the state of its first reset,
 which would freeze each env's RSI start time; training here uses `FreshResetWrapper`, which calls
 env.reset with a new key whenever an env is done, so RSI start times are redrawn for every episode.
+train() first calls env.precompute_resets(), so such a reset is a gather from the precomputed states of
+the reference samples (the same states, see KickEnv.precompute_resets), not an mjx.forward per env.
 
 Run directory
 -------------
@@ -83,6 +85,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 from brax.envs.base import Env, State, Wrapper  # noqa: E402
 from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper  # noqa: E402
+from brax.training import acting  # noqa: E402
 from brax.training.acme import running_statistics, specs  # noqa: E402
 from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 from safetensors.numpy import load_file, save_file  # noqa: E402
@@ -175,6 +178,38 @@ class KeepMetricKeysWrapper(Wrapper):
         if set(out.metrics) == set(state.metrics):
             return out
         return out.replace(metrics={**state.metrics, **out.metrics})
+
+
+class CommittedEvaluator(acting.Evaluator):
+    """brax's Evaluator with its inputs placed on the first local device every time.
+
+    brax hands the first evaluation uncommitted arrays (the initial parameters, the eval state from a
+    plain jit) and later ones committed arrays (epoch outputs), and jax compiles the evaluation program
+    once for each placement: measured on CPU, a second full compile of 65 s (every evaluation runs the
+    whole env step). Committing the inputs makes every call hit the first compile.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._device = jax.local_devices()[0]
+        self._eval_state_to_donate = jax.device_put(self._eval_state_to_donate, self._device)
+
+    def run_evaluation(self, policy_params, training_metrics, aggregate_episodes: bool = True):
+        return super().run_evaluation(jax.device_put(policy_params, self._device), training_metrics,
+                                      aggregate_episodes)
+
+
+class _BraxEvaluatorSwap:
+    """While active, brax's PPO builds a CommittedEvaluator (ppo.train creates it internally)."""
+
+    def __enter__(self):
+        self._saved = ppo_train.acting.Evaluator
+        ppo_train.acting.Evaluator = CommittedEvaluator
+        return self
+
+    def __exit__(self, *exc):
+        ppo_train.acting.Evaluator = self._saved
+        return False
 
 
 def wrap_for_training(env: Env, episode_length: int = 90, action_repeat: int = 1, randomization_fn=None) -> Wrapper:
@@ -576,6 +611,8 @@ def train(
     _call_progress(progress, {"phase": "setup", "step": 0, "total": layout["total"], "elapsed": 0.0})
     reference = as_reference(reference)
     env = KickEnv(reference, config)
+    # Resets become gathers from precomputed states: no mjx.forward inside the training epoch.
+    env.precompute_resets()
     action_bias = np.asarray(env.walkready_bias(), np.float32)
     factory = networks.network_factory(config, action_bias)
     template = _template(int(env.observation_size), int(env.action_size), config, action_bias)
@@ -705,29 +742,30 @@ def train(
         _call_progress(progress, {"phase": "compile", "step": start_step, "total": layout["total"],
                                   "elapsed": time.time() - t0})
         try:
-            result = ppo_train.train(
-                environment=env,
-                num_timesteps=remaining,
-                episode_length=int(env.episode_length),
-                action_repeat=1,
-                wrap_env_fn=wrap_for_training,
-                eval_env=EvalStartWrapper(env),
-                num_evals=epochs_left + 1,
-                num_eval_envs=num_eval_envs,
-                deterministic_eval=True,
-                network_factory=factory,
-                seed=(seed + start_step) % (2**31 - 1),
-                log_training_metrics=bool(log_training_metrics),
-                # A strong-typed 0 (instead of brax's Python float): otherwise the first evaluation sees a
-                # weak-typed leaf, later ones a strong one, and the evaluator is compiled twice.
-                normalize_observations_std_eps=np.float32(0.0),
-                training_metrics_steps=max(layout["per_training_step"], layout["total"] // 200),
-                progress_fn=progress_fn,
-                policy_params_fn=policy_params_fn,
-                restore_params=restore,
-                max_devices_per_host=n_devices,
-                **kwargs,
-            )
+            with _BraxEvaluatorSwap():
+                result = ppo_train.train(
+                    environment=env,
+                    num_timesteps=remaining,
+                    episode_length=int(env.episode_length),
+                    action_repeat=1,
+                    wrap_env_fn=wrap_for_training,
+                    eval_env=EvalStartWrapper(env),
+                    num_evals=epochs_left + 1,
+                    num_eval_envs=num_eval_envs,
+                    deterministic_eval=True,
+                    network_factory=factory,
+                    seed=(seed + start_step) % (2**31 - 1),
+                    log_training_metrics=bool(log_training_metrics),
+                    # A strong-typed 0 (instead of brax's Python float): otherwise the first evaluation sees a
+                    # weak-typed leaf, later ones a strong one, and the evaluator is compiled twice.
+                    normalize_observations_std_eps=np.float32(0.0),
+                    training_metrics_steps=max(layout["per_training_step"], layout["total"] // 200),
+                    progress_fn=progress_fn,
+                    policy_params_fn=policy_params_fn,
+                    restore_params=restore,
+                    max_devices_per_host=n_devices,
+                    **kwargs,
+                )
         except _StopRequested:
             interrupted = True
         except KeyboardInterrupt:

@@ -315,3 +315,29 @@ def test_state_layout(env, fns):
     # Standing still at reset: phase 0, upright trunk (orientation from the reference pose), gyro 0.
     assert float(s.obs[0]) == 0.0
     np.testing.assert_allclose(s.obs[3:], 0.0, atol=1e-7)
+
+
+def test_reset_table_gives_the_same_states(ref, config):
+    # Training gathers resets from precomputed states (KickEnv.precompute_resets): they must be the
+    # states the env's own reset computes, for every key (RSI draw) and for the evaluation start.
+    cfg = dict(config)
+    cfg["env"] = dict(config["env"], observation="ComprehensiveState")  # every info key the env has
+    plain, tabled = KickEnv(ref, cfg), KickEnv(ref, cfg)
+    tabled.precompute_resets()
+    reset_plain, reset_tabled = jax.jit(plain.reset), jax.jit(tabled.reset)
+    starts = set()
+    for seed in range(6):
+        key = jax.random.PRNGKey(seed)
+        a, b = reset_plain(key), reset_tabled(key)
+        assert jax.tree_util.tree_structure(a) == jax.tree_util.tree_structure(b)
+        for (path, x), y in zip(jax.tree_util.tree_flatten_with_path(a)[0], jax.tree_util.tree_leaves(b)):
+            # float32 solver noise: batched and single forward passes differ by ~1e-5 relative in qacc.
+            np.testing.assert_allclose(np.asarray(y), np.asarray(x), atol=1e-4, rtol=1e-4,
+                                       err_msg=jax.tree_util.keystr(path))
+        starts.add(float(b.info["start_time"]))
+    assert len(starts) > 1  # the draws reached different table rows
+    a, b = jax.jit(plain.eval_reset)(jax.random.PRNGKey(9)), jax.jit(tabled.eval_reset)(jax.random.PRNGKey(9))
+    assert float(b.info["start_time"]) == 0.0
+    np.testing.assert_allclose(np.asarray(b.pipeline_state.qpos), np.asarray(a.pipeline_state.qpos), atol=1e-6)
+    np.testing.assert_array_equal(np.asarray(b.info["rng"]), np.asarray(a.info["rng"]))
+    np.testing.assert_allclose(np.asarray(b.obs), np.asarray(a.obs), atol=1e-6)

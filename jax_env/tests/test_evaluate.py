@@ -81,6 +81,23 @@ def test_walkready_policy_barely_moves_the_ball(hold_policy, env):
     assert r["ball_distance"]["max"] < 0.1
 
 
+def test_policy_and_demonstration_in_one_rollout_equal_separate_ones(hold_policy, demo, env):
+    # Training ends with this side-by-side evaluation; it must give what the two separate ones give.
+    learned, demonstration = E.evaluate_with_demonstration(env, hold_policy, episodes=1, seed=0)
+    alone = E.evaluate(env, hold_policy, episodes=1, seed=0)
+    for mine, ref in ((learned, alone), (demonstration, demo)):
+        assert mine["demonstration"] is ref["demonstration"]
+        for k in ("ball_distance", "episode_reward", "episode_length"):
+            for stat in ("mean", "min", "max"):
+                # Another batch size gives other float32 rounding, summed over 90 steps.
+                assert mine[k][stat] == pytest.approx(ref[k][stat], rel=1e-4, abs=1e-3), (k, stat)
+        assert mine["fall_rate"] == ref["fall_rate"]
+        for a, b in zip(mine["per_episode"]["fall_time"], ref["per_episode"]["fall_time"], strict=True):
+            assert (a is None and b is None) or a == pytest.approx(b, abs=env.dt + 1e-5)  # a fall: +-1 step
+    # The two halves really are different controllers: the demonstration kicks, walkready does not.
+    assert demonstration["ball_distance"]["mean"] > 0.5 > learned["ball_distance"]["mean"]
+
+
 def test_time_to_stability_rules():
     w = jnp.asarray([[0.0, 0.0, 0.0], [0.05, -0.09, 0.02], [-0.5, 0.0, 0.0], [0.0, 0.2, -0.3]])
     assert E.unstable(w, "abs").tolist() == [False, False, True, True]
