@@ -134,6 +134,7 @@ Measured (thesis reference from `orchestrator reference`, default config, 2-core
 from __future__ import annotations
 
 import math
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -331,10 +332,26 @@ class KickEnv(Env):
         and the epoch's XLA program holds a second copy of the collision and constraint code. The table
         is small (one state per reference sample) and is embedded in the compiled programs as a constant.
         """
-        times = jnp.concatenate([jnp.zeros((1,), jnp.float32), self._rsi_times])
-        keys = jax.random.split(jax.random.PRNGKey(0), times.shape[0])
-        table = jax.jit(jax.vmap(self._reset_at))(keys, times)
-        self._reset_table = jax.tree_util.tree_map(np.asarray, table)
+        times = np.concatenate([np.zeros((1,), np.float32), np.asarray(self._rsi_times)])
+        keys = np.asarray(jax.random.split(jax.random.PRNGKey(0), times.shape[0]))
+        fn = jax.vmap(self._reset_at)
+        table = None
+        if jax.default_backend() != "cpu":
+            # The table becomes constants of the compiled training and evaluation programs, so its bits
+            # are part of their persistent-cache keys. GPU forward passes are not bit-reproducible
+            # (scatter-add order), CPU ones are: computed on the CPU, the keys stay the same from run to
+            # run and a second run can load those programs instead of compiling them again.
+            try:
+                cpu = jax.devices("cpu")[0]
+                with jax.default_device(cpu):
+                    table = jax.jit(fn)(jax.device_put(keys, cpu), jax.device_put(times, cpu))
+                    table = jax.tree_util.tree_map(np.asarray, table)
+            except Exception as e:  # noqa: BLE001  (an accelerator-only jax build: compute it here)
+                warnings.warn(f"reset table computed on {jax.default_backend()} (no CPU backend: {e})")
+                table = None
+        if table is None:
+            table = jax.tree_util.tree_map(np.asarray, jax.jit(fn)(keys, times))
+        self._reset_table = table
 
     def _reset_from_table(self, index, rng) -> State:
         state = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[index], self._reset_table)
