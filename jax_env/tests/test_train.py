@@ -568,3 +568,34 @@ def test_same_seed_same_device_gives_identical_metrics(kick, tmp_path):
     other["train"]["seed"] = 1
     _train_in_subprocess(other, tmp_path / "c")
     assert _metric_rows(tmp_path / "c") != a
+
+
+def test_evaluator_compiles_once_whatever_the_parameter_placement(kick):
+    # brax hands its first evaluation uncommitted arrays and later ones committed arrays; plain
+    # acting.Evaluator compiles its whole rollout again for the second kind (65 s on CPU, measured).
+    from brax.training.agents.ppo import networks as ppo_networks
+
+    from jax_env import train as T
+    from jax_env.env import KickEnv
+
+    ref, cfg, _ = kick
+    env = KickEnv(ref, cfg)
+    env.precompute_resets()
+    bias = np.asarray(env.walkready_bias(), np.float32)
+    net = networks.network_factory(cfg, bias)(int(env.observation_size), int(env.action_size),
+                                               preprocess_observations_fn=running_statistics.normalize)
+    params = T._template(int(env.observation_size), int(env.action_size), cfg, bias)
+    eval_env = T.wrap_for_training(T.EvalStartWrapper(env), episode_length=int(env.episode_length))
+    make_policy = ppo_networks.make_inference_fn(net)
+    evaluator = T.CommittedEvaluator(eval_env, lambda p: make_policy(p, deterministic=True), num_eval_envs=2,
+                                     episode_length=int(env.episode_length), action_repeat=1,
+                                     key=jax.random.PRNGKey(0))
+    uncommitted = jax.tree_util.tree_map(jnp.asarray, params)
+    committed = jax.device_put(params, jax.local_devices()[0])
+    assert not jax.tree_util.tree_leaves(uncommitted)[0].committed
+    first = evaluator.run_evaluation(uncommitted, {})
+    second = evaluator.run_evaluation(committed, {})
+    assert evaluator._generate_eval_unroll._cache_size() == 1
+    # Same parameters, deterministic policy, evaluation from kick time 0: the same episodes.
+    assert first["eval/episode_reward"] == pytest.approx(second["eval/episode_reward"], rel=1e-6)
+    assert first["eval/avg_episode_length"] > 0
