@@ -67,8 +67,12 @@ pub fn run(args: &Args) -> Result<()> {
     );
     println!(
         "  resets by forward    {:.0} (the same with every reset an mjx.forward; compile {:.1} s)",
-        v["train_env_forward_reset_steps_per_s"].as_f64().unwrap_or(0.0),
-        v["train_env_forward_reset_compile_s"].as_f64().unwrap_or(0.0)
+        v["train_env_forward_reset_steps_per_s"]
+            .as_f64()
+            .unwrap_or(0.0),
+        v["train_env_forward_reset_compile_s"]
+            .as_f64()
+            .unwrap_or(0.0)
     );
     println!(
         "training env steps/s   {:.0} (episode bookkeeping, RSI resets from the reset table; compile {:.1} s)",

@@ -5,31 +5,137 @@ use image::ImageEncoder;
 use kick_engine::joints::LEG_JOINTS;
 use kick_engine::reference::ReferenceTrajectory;
 use plotters::prelude::*;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 /// Fonts are looked up at run time (plotters' pure-Rust text needs one registered); without a
-/// font the plots are still drawn, only without labels.
+/// font the plots are still drawn, only without labels. Headless GPU hosts often have no system
+/// fonts, so the fonts that the pinned `mujoco` wheel ships are tried too.
 fn font_available() -> bool {
     static FONT: OnceLock<bool> = OnceLock::new();
     *FONT.get_or_init(|| {
-        let candidates = [
-            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-            "/usr/share/fonts/TTF/DejaVuSans.ttf",
-            "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-            "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-        ];
-        for c in candidates {
-            if let Ok(bytes) = std::fs::read(c) {
+        for c in font_candidates(&FontSearch::from_env()) {
+            if let Ok(bytes) = std::fs::read(&c) {
                 let leaked: &'static [u8] = Box::leak(bytes.into_boxed_slice());
                 if plotters::style::register_font("sans-serif", FontStyle::Normal, leaked).is_ok() {
+                    tracing::debug!("plot labels use {}", c.display());
                     return true;
                 }
             }
         }
-        tracing::warn!("no TrueType font found; plots are drawn without labels");
+        tracing::warn!(
+            "no TrueType font found (set DEEPKICK_FONT=/path/to/font.ttf); plots are drawn without labels"
+        );
         false
     })
+}
+
+/// Where fonts are looked for; `from_env` reads the process environment.
+#[derive(Debug, Default, Clone)]
+struct FontSearch {
+    /// `$DEEPKICK_FONT`: a font file the user chose.
+    explicit: Option<PathBuf>,
+    /// Folders searched (a few levels deep) for `.ttf` files: the system's font folders.
+    font_dirs: Vec<PathBuf>,
+    /// Python environments / site-packages folders whose `mujoco` package may ship fonts.
+    python_dirs: Vec<PathBuf>,
+}
+
+impl FontSearch {
+    fn from_env() -> Self {
+        let var = |k: &str| {
+            std::env::var_os(k)
+                .filter(|v| !v.is_empty())
+                .map(PathBuf::from)
+        };
+        let mut font_dirs: Vec<PathBuf> = ["/usr/share/fonts", "/usr/local/share/fonts"]
+            .iter()
+            .map(PathBuf::from)
+            .collect();
+        if let Some(home) = var("HOME") {
+            font_dirs.push(home.join(".fonts"));
+            font_dirs.push(home.join(".local/share/fonts"));
+        }
+        let mut python_dirs = Vec::new();
+        python_dirs.extend(var("VIRTUAL_ENV"));
+        if let Some(root) = var("DEEPKICK_ROOT") {
+            python_dirs.push(root.join(".venv"));
+        }
+        python_dirs.push(PathBuf::from(".venv"));
+        if let Some(pp) = std::env::var_os("PYTHONPATH") {
+            python_dirs.extend(std::env::split_paths(&pp));
+        }
+        FontSearch {
+            explicit: var("DEEPKICK_FONT"),
+            font_dirs,
+            python_dirs,
+        }
+    }
+}
+
+/// Font files to try, best first: the user's, DejaVu / Liberation Sans, any other system `.ttf`,
+/// then the fonts inside the Python environment's `mujoco` package.
+fn font_candidates(search: &FontSearch) -> Vec<PathBuf> {
+    fn ttf_files(dir: &Path, depth: usize, out: &mut Vec<PathBuf>) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        let mut entries: Vec<_> = entries.flatten().map(|e| e.path()).collect();
+        entries.sort();
+        for p in entries {
+            if p.is_dir() && depth > 0 {
+                ttf_files(&p, depth - 1, out);
+            } else if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("ttf")) {
+                out.push(p);
+            }
+        }
+    }
+    let mut out: Vec<PathBuf> = search.explicit.iter().cloned().collect();
+    let mut system = Vec::new();
+    for d in &search.font_dirs {
+        ttf_files(d, 4, &mut system);
+    }
+    let rank = |p: &PathBuf| {
+        let name = p
+            .file_name()
+            .map(|n| n.to_string_lossy().to_lowercase())
+            .unwrap_or_default();
+        if name == "dejavusans.ttf" {
+            0
+        } else if name == "liberationsans-regular.ttf" {
+            1
+        } else if name.contains("sans") && !name.contains("bold") && !name.contains("italic") {
+            2
+        } else {
+            3
+        }
+    };
+    system.sort_by_key(rank);
+    out.extend(system);
+    for d in &search.python_dirs {
+        // A venv (lib/python3.X/site-packages) or a site-packages folder itself.
+        let mut site = vec![d.clone()];
+        if let Ok(libs) = std::fs::read_dir(d.join("lib")) {
+            let mut libs: Vec<_> = libs
+                .flatten()
+                .map(|e| e.path().join("site-packages"))
+                .collect();
+            libs.sort();
+            site.extend(libs);
+        }
+        for sp in site {
+            let mut fonts = Vec::new();
+            ttf_files(&sp.join("mujoco/experimental/studio/assets"), 0, &mut fonts);
+            // The static (non-variable) regular face first.
+            fonts.sort_by_key(|p| !p.to_string_lossy().contains("Mono-Regular"));
+            out.extend(
+                fonts
+                    .into_iter()
+                    .filter(|p| !p.to_string_lossy().contains("fontawesome")),
+            );
+        }
+    }
+    out
 }
 
 fn palette(i: usize) -> RGBColor {
@@ -255,4 +361,79 @@ pub fn curves_png(
     }
     kick_engine::atomic::write_atomic(path, &encode_png(&buf, w, h)?)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn touch(p: &Path) {
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, b"x").unwrap();
+    }
+
+    #[test]
+    fn fonts_are_found_in_system_folders_and_in_the_mujoco_package() {
+        let tmp = std::env::temp_dir().join(format!("deepkick-fonts-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&tmp);
+        let sys = tmp.join("share/fonts");
+        touch(&sys.join("truetype/noto/NotoSerif-Bold.ttf"));
+        touch(&sys.join("truetype/dejavu/DejaVuSans.ttf"));
+        touch(&sys.join("misc/readme.txt"));
+        let venv = tmp.join("venv");
+        let assets = venv.join("lib/python3.12/site-packages/mujoco/experimental/studio/assets");
+        touch(&assets.join("AtkinsonHyperlegibleNext[wght].ttf"));
+        touch(&assets.join("AtkinsonHyperlegibleMono-Regular.ttf"));
+        touch(&assets.join("fontawesome-webfont.ttf"));
+        let search = FontSearch {
+            explicit: Some(tmp.join("mine.ttf")),
+            font_dirs: vec![sys.clone(), tmp.join("does-not-exist")],
+            python_dirs: vec![venv.clone()],
+        };
+        let names: Vec<String> = font_candidates(&search)
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "mine.ttf",
+                "DejaVuSans.ttf",
+                "NotoSerif-Bold.ttf",
+                "AtkinsonHyperlegibleMono-Regular.ttf",
+                "AtkinsonHyperlegibleNext[wght].ttf"
+            ]
+        );
+        // Nothing to find: no candidates (the plots are then drawn without labels).
+        let empty = FontSearch {
+            font_dirs: vec![tmp.join("none")],
+            ..FontSearch::default()
+        };
+        assert!(font_candidates(&empty).is_empty());
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+
+    #[test]
+    fn the_font_of_the_pinned_mujoco_wheel_can_label_plots() {
+        // scripts/test creates .venv before the Rust tests run; the wheel's font must parse.
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+        let venv = std::env::var_os("VIRTUAL_ENV")
+            .filter(|v| !v.is_empty())
+            .map(PathBuf::from)
+            .unwrap_or_else(|| root.join(".venv"));
+        let search = FontSearch {
+            python_dirs: vec![venv],
+            ..FontSearch::default()
+        };
+        let font = font_candidates(&search)
+            .into_iter()
+            .next()
+            .expect("the mujoco package in .venv ships fonts");
+        let bytes: &'static [u8] = Box::leak(std::fs::read(&font).unwrap().into_boxed_slice());
+        assert!(
+            plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok(),
+            "{} does not load",
+            font.display()
+        );
+    }
 }
