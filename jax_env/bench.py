@@ -5,7 +5,8 @@ step (lax.scan of mjx.step), with the controls held; env step = KickEnv.step (ph
 reward + termination) with a constant action; training env step = the same inside the wrappers the trainer
 uses (jax_env.train.wrap_for_training: episode bookkeeping and a fresh RSI reset of every finished env,
 gathered from the env's precomputed reset states as in training), i.e. what a PPO rollout costs without
-the policy network; train_env_forward_reset_* is the same with resets computed by mjx.forward. All loop `steps` policy steps inside one jit, so
+the policy network; train_env_forward_reset_* is the same with resets computed by mjx.forward, and
+train_env_no_cond_* the same as train_env without the lax.cond that skips resets when no env finished. All loop `steps` policy steps inside one jit, so
 Python dispatch is not measured. Compile time is reported separately.
 """
 
@@ -73,6 +74,15 @@ def throughput(reference, config: dict, num_envs: int, steps: int, seed: int = 0
         return s.reward
 
     tc, tt = _timed(tabled_env_steps, tstates)
+    # The same without the lax.cond around the resets (a GPU waits for the host at every cond).
+    uncond = wrap_for_training(env, episode_length=int(env.episode_length), skip_when_none_done=False)
+    ustates = jax.jit(uncond.reset)(keys)
+
+    def uncond_env_steps(s):
+        s, _ = jax.lax.scan(lambda s, _: (uncond.step(s, action), None), s, None, length=steps)
+        return s.reward
+
+    uc, ut = _timed(uncond_env_steps, ustates)
     n = num_envs * steps
     return {
         "device": str(jax.devices()[0]),
@@ -89,6 +99,9 @@ def throughput(reference, config: dict, num_envs: int, steps: int, seed: int = 0
         "train_env_forward_reset_compile_s": fc,
         "train_env_forward_reset_steps_per_s": n / ft,
         "train_env_forward_reset_over_physics": (n / ft) / (n / pt),
+        "train_env_no_cond_compile_s": uc,
+        "train_env_no_cond_steps_per_s": n / ut,
+        "train_env_no_cond_over_physics": (n / ut) / (n / pt),
         "train_env_compile_s": tc,
         "train_env_steps_per_s": n / tt,
         "train_env_over_physics": (n / tt) / (n / pt),

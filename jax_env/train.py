@@ -130,7 +130,15 @@ class FreshResetWrapper(Wrapper):
     Expects a batched env (VmapWrapper inside EpisodeWrapper). Only the env's own parts of the state
     (pipeline_state, obs, the env's info keys) are replaced; reward, done, metrics and the episode
     bookkeeping of the finished episode stay, as brax reads them from the step that ends the episode.
+
+    skip_when_none_done: wrap the reset in a lax.cond on "any env done" (skips it on steps where none
+    finished). With the env's reset table the reset is only a gather, and on a GPU a cond makes the
+    device wait for the host on every step; `orchestrator bench` measures both ways.
     """
+
+    def __init__(self, env, skip_when_none_done: bool = True):
+        super().__init__(env)
+        self.skip_when_none_done = bool(skip_when_none_done)
 
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(rng)
@@ -163,8 +171,11 @@ class FreshResetWrapper(Wrapper):
                 info=info,
             )
 
-        # Skip the (vmapped) reset entirely on steps where no env finished.
-        state = jax.lax.cond(jnp.any(done), with_resets, lambda s: s, state)
+        if self.skip_when_none_done:
+            # Skip the (vmapped) reset entirely on steps where no env finished.
+            state = jax.lax.cond(jnp.any(done), with_resets, lambda s: s, state)
+        else:
+            state = with_resets(state)
         state.info["reset_rng"] = carry_keys
         return state
 
@@ -212,11 +223,13 @@ class _BraxEvaluatorSwap:
         return False
 
 
-def wrap_for_training(env: Env, episode_length: int = 90, action_repeat: int = 1, randomization_fn=None) -> Wrapper:
+def wrap_for_training(env: Env, episode_length: int = 90, action_repeat: int = 1, randomization_fn=None,
+                      skip_when_none_done: bool = True) -> Wrapper:
     """brax `wrap_env_fn`: vmap, episode bookkeeping, fresh-key auto-reset."""
     if randomization_fn is not None:
         raise ValueError("domain randomisation through brax's randomization_fn is not supported here")
-    return FreshResetWrapper(EpisodeWrapper(VmapWrapper(KeepMetricKeysWrapper(env)), episode_length, action_repeat))
+    return FreshResetWrapper(EpisodeWrapper(VmapWrapper(KeepMetricKeysWrapper(env)), episode_length, action_repeat),
+                             skip_when_none_done=skip_when_none_done)
 
 
 # ----------------------------------------------------------------------------------------- config map

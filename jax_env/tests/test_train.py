@@ -599,3 +599,40 @@ def test_evaluator_compiles_once_whatever_the_parameter_placement(kick):
     # Same parameters, deterministic policy, evaluation from kick time 0: the same episodes.
     assert first["eval/episode_reward"] == pytest.approx(second["eval/episode_reward"], rel=1e-6)
     assert first["eval/avg_episode_length"] > 0
+
+
+def test_finished_envs_restart_from_a_fresh_rsi_draw_with_or_without_the_cond(kick):
+    from jax_env import train as T
+    from jax_env.env import KickEnv
+
+    ref, cfg, _ = kick
+    env = KickEnv(ref, cfg)
+    env.precompute_resets()
+    n, a = 4, jnp.zeros((4, env.action_size))
+    runs = []
+    for skip in (True, False):
+        w = T.wrap_for_training(env, episode_length=int(env.episode_length), skip_when_none_done=skip)
+        s = jax.jit(w.reset)(jax.random.split(jax.random.PRNGKey(0), n))
+        # Env 0 is one policy step from the horizon; the others are not.
+        info = dict(s.info, time=s.info["time"].at[0].set(env.horizon_s - env.dt))
+        s = s.replace(info=info)
+        step = jax.jit(w.step)
+        s1 = step(s, a)
+        s2 = step(s1, a)
+        runs.append((s, s1, s2))
+    (s, s1, s2), (_, u1, u2) = runs
+    done = np.asarray(s1.done)
+    assert done[0] == 1.0 and not done[1:].any()
+    # brax reads the finished episode on the step that ends it: its reward and step count stay ...
+    assert float(s1.info["steps"][0]) == float(s.info["steps"][0]) + 1
+    # ... while the env itself already holds a fresh start: a reference sample, not the horizon.
+    t0 = float(s1.info["time"][0])
+    assert t0 < env.horizon_s - env.dt and np.isclose(t0 * ref.rate_hz, round(t0 * ref.rate_hz), atol=1e-3)
+    np.testing.assert_allclose(float(s1.info["start_time"][0]), t0, atol=1e-6)
+    # The next step counts the new episode from 1; the other envs simply went on.
+    assert float(s2.info["steps"][0]) == 1.0 and not np.asarray(s2.done).any()
+    np.testing.assert_allclose(np.asarray(s1.info["time"][1:]), np.asarray(s.info["time"][1:]) + env.dt, atol=1e-5)
+    # Skipping the reset with a cond or selecting on every step: the same states.
+    for x, y in ((s1, u1), (s2, u2)):
+        for (path, p), q in zip(jax.tree_util.tree_flatten_with_path(x)[0], jax.tree_util.tree_leaves(y)):
+            np.testing.assert_array_equal(np.asarray(p), np.asarray(q), err_msg=jax.tree_util.keystr(path))

@@ -83,6 +83,12 @@ pub fn run(args: &Args) -> Result<()> {
         "training env / physics {:.2}",
         v["train_env_over_physics"].as_f64().unwrap_or(0.0)
     );
+    println!(
+        "  without reset cond   {:.0} (resets applied on every step, no lax.cond; compile {:.1} s; / physics {:.2})",
+        v["train_env_no_cond_steps_per_s"].as_f64().unwrap_or(0.0),
+        v["train_env_no_cond_compile_s"].as_f64().unwrap_or(0.0),
+        v["train_env_no_cond_over_physics"].as_f64().unwrap_or(0.0)
+    );
     if let Some(p) = &args.json {
         kick_engine::atomic::write_atomic(p, serde_json::to_string_pretty(&v)?.as_bytes())?;
     }
