@@ -328,9 +328,10 @@ class KickEnv(Env):
 
         Every reset state is a function of its start sample alone (the key only goes into info["rng"]),
         so the table is exact. Training resets finished envs inside the jitted epoch: without the table
-        every such step runs a batched forward pass (about 13 % of the step time on an H100 at 4096 envs)
-        and the epoch's XLA program holds a second copy of the collision and constraint code. The table
-        is small (one state per reference sample) and is embedded in the compiled programs as a constant.
+        every such step runs a batched forward pass, and the training epoch's and the evaluation's XLA
+        programs hold a second copy of the collision and constraint code; with it their compile time
+        halves (BENCHMARKS.md). The table is small (one state per reference sample, 67 KB each) and is
+        embedded in the compiled programs as a constant.
         """
         times = np.concatenate([np.zeros((1,), np.float32), np.asarray(self._rsi_times)])
         keys = np.asarray(jax.random.split(jax.random.PRNGKey(0), times.shape[0]))

@@ -132,8 +132,8 @@ class FreshResetWrapper(Wrapper):
     bookkeeping of the finished episode stay, as brax reads them from the step that ends the episode.
 
     skip_when_none_done: wrap the reset in a lax.cond on "any env done" (skips it on steps where none
-    finished). With the env's reset table the reset is only a gather, and on a GPU a cond makes the
-    device wait for the host on every step; `orchestrator bench` measures both ways.
+    finished). With the env's reset table the reset is only a gather, while XLA on a GPU reads a cond's
+    predicate on the host (a wait on every step); `orchestrator bench` measures both ways.
     """
 
     def __init__(self, env, skip_when_none_done: bool = True):
