@@ -54,35 +54,24 @@ def throughput(reference, config: dict, num_envs: int, steps: int, seed: int = 0
 
     from jax_env.train import wrap_for_training
 
-    wrapped = wrap_for_training(env, episode_length=int(env.episode_length))
-    wstates = jax.jit(wrapped.reset)(keys)
+    def timed_wrapped(**kwargs):
+        """(compile s, run s) of `steps` steps of the env inside the trainer's wrappers."""
+        wrapped = wrap_for_training(env, episode_length=int(env.episode_length), **kwargs)
 
-    def train_env_steps(s):
-        s, _ = jax.lax.scan(lambda s, _: (wrapped.step(s, action), None), s, None, length=steps)
-        return s.reward
+        def run(s):
+            s, _ = jax.lax.scan(lambda s, _: (wrapped.step(s, action), None), s, None, length=steps)
+            return s.reward
+
+        return _timed(run, jax.jit(wrapped.reset)(keys))
 
     pc, pt = _timed(physics, states.pipeline_state)
     ec, et = _timed(env_steps, states)
-    fc, ft = _timed(train_env_steps, wstates)  # resets by mjx.forward (env without its reset table)
-    # What the trainer runs: the same wrappers over an env whose resets gather precomputed states.
+    fc, ft = timed_wrapped()  # resets by mjx.forward (the env has no reset table yet)
+    # What the trainer runs: the same wrappers over an env whose resets gather precomputed states ...
     env.precompute_resets()
-    tabled = wrap_for_training(env, episode_length=int(env.episode_length))
-    tstates = jax.jit(tabled.reset)(keys)
-
-    def tabled_env_steps(s):
-        s, _ = jax.lax.scan(lambda s, _: (tabled.step(s, action), None), s, None, length=steps)
-        return s.reward
-
-    tc, tt = _timed(tabled_env_steps, tstates)
-    # The same without the lax.cond around the resets (a GPU waits for the host at every cond).
-    uncond = wrap_for_training(env, episode_length=int(env.episode_length), skip_when_none_done=False)
-    ustates = jax.jit(uncond.reset)(keys)
-
-    def uncond_env_steps(s):
-        s, _ = jax.lax.scan(lambda s, _: (uncond.step(s, action), None), s, None, length=steps)
-        return s.reward
-
-    uc, ut = _timed(uncond_env_steps, ustates)
+    tc, tt = timed_wrapped()
+    # ... and the same without the lax.cond around the resets (XLA on a GPU reads its predicate on the host).
+    uc, ut = timed_wrapped(skip_when_none_done=False)
     n = num_envs * steps
     return {
         "device": str(jax.devices()[0]),

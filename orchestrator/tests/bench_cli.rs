@@ -1,0 +1,66 @@
+//! `orchestrator bench` as a user runs it: the real binary on the real scene (tiny sizes, CPU).
+//! It is the tool behind the GPU figures of BENCHMARKS.md, so its figures must hang together.
+//! Slow: five XLA programs (physics, env step, three variants of the wrapped training step).
+mod common;
+
+use common::root;
+use std::process::Command;
+
+#[test]
+fn bench_measures_every_variant_and_its_figures_agree() {
+    let tmp = std::env::temp_dir().join(format!("deepkick-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let json = tmp.join("bench.json");
+    let o = Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+        .current_dir(root())
+        .env("TF_CPP_MIN_LOG_LEVEL", "3")
+        .args(["bench", "--envs", "4", "--steps", "3", "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    let (out, err) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
+    assert!(
+        o.status.success(),
+        "bench failed\nstdout: {out}\nstderr: {err}"
+    );
+    for line in [
+        "physics steps/s",
+        "env / physics",
+        "resets by forward",
+        "training env / physics",
+        "without reset cond",
+    ] {
+        assert!(out.contains(line), "bench output lacks {line:?}:\n{out}");
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let f = |k: &str| {
+        v[k].as_f64()
+            .unwrap_or_else(|| panic!("bench.json lacks {k}: {v}"))
+    };
+    assert_eq!(f("num_envs"), 4.0);
+    assert_eq!(f("policy_steps"), 3.0);
+    assert_eq!(f("substeps"), 8.0); // 240 Hz physics, 30 Hz policy
+                                    // Physics steps are policy steps times substeps; every ratio is its two throughputs divided.
+    let physics = f("physics_policy_steps_per_s");
+    assert!((f("physics_steps_per_s") / physics - 8.0).abs() < 1e-9);
+    for variant in [
+        "env",
+        "train_env_forward_reset",
+        "train_env",
+        "train_env_no_cond",
+    ] {
+        let sps = f(&format!("{variant}_steps_per_s"));
+        let ratio = f(&format!("{variant}_over_physics"));
+        assert!(sps > 0.0 && sps.is_finite(), "{variant}: {sps}");
+        assert!(
+            (ratio - sps / physics).abs() < 1e-9 * ratio.max(1.0),
+            "{variant}: {ratio}"
+        );
+        assert!(f(&format!("{variant}_compile_s")) > 0.0);
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}
