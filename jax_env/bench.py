@@ -6,7 +6,8 @@ reward + termination) with a constant action; training env step = the same insid
 uses (jax_env.train.wrap_for_training: episode bookkeeping and a fresh RSI reset of every finished env,
 gathered from the env's precomputed reset states as in training), i.e. what a PPO rollout costs without
 the policy network; train_env_forward_reset_* is the same with resets computed by mjx.forward, and
-train_env_no_cond_* the same as train_env without the lax.cond that skips resets when no env finished. All loop `steps` policy steps inside one jit, so
+train_env_no_cond_* the same as train_env without the lax.cond that skips resets when no env finished.
+All loop `steps` policy steps inside one jit, so
 Python dispatch is not measured. Compile time is reported separately.
 """
 

@@ -25,7 +25,7 @@ def evaluate_policy_file(reference, config: dict, policy_path: str, episodes: in
     from jax_env.env import KickEnv
 
     env = KickEnv(reference, config)
-    env.precompute_resets()  # the same program as training's: a compile-cache hit, no forward in the rollout
+    env.precompute_resets()  # as in training: resets gather, no mjx.forward in the rollout
     loaded = export.load_policy(policy_path)
     learned, demo = evaluate.evaluate_with_demonstration(env, loaded, episodes=episodes, seed=seed, config=config)
     for r in (learned, demo):

@@ -339,9 +339,9 @@ class KickEnv(Env):
         table = None
         if jax.default_backend() != "cpu":
             # The table becomes constants of the compiled training and evaluation programs, so its bits
-            # are part of their persistent-cache keys. GPU forward passes are not bit-reproducible
-            # (scatter-add order), CPU ones are: computed on the CPU, the keys stay the same from run to
-            # run and a second run can load those programs instead of compiling them again.
+            # are part of their persistent-cache keys. GPU forward passes need not be bit-reproducible
+            # (scatter-add order), CPU ones are: computed on the CPU, the keys should stay the same from
+            # run to run, so that a second run loads those programs instead of compiling them again.
             try:
                 cpu = jax.devices("cpu")[0]
                 with jax.default_device(cpu):

@@ -266,6 +266,22 @@ def _make_rollout(env, act, episodes: int, pushed: bool):
     return jax.jit(run)
 
 
+def _cached_rollout(env, cache_key, act, episodes: int, pushed: bool):
+    """The jitted rollout of this variant, compiled once per env and cache_key (None: not cached)."""
+    cache = _compiled_cache(env)
+    fn = cache.get(cache_key) if cache_key is not None else None
+    if fn is None:
+        fn = _make_rollout(env, act, episodes, pushed)
+        if cache_key is not None:
+            cache[cache_key] = fn
+    return fn
+
+
+def _check_stable_rule(stable_rule: str) -> None:
+    if stable_rule not in STABLE_RULES:
+        raise ValueError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {stable_rule!r}")
+
+
 def _check_push(push, push_mode):
     if push_mode not in PUSH_MODES:
         raise ValueError(f"push_mode must be one of {', '.join(PUSH_MODES)}, got {push_mode!r}")
@@ -285,13 +301,7 @@ def rollout(env, policy=None, episodes: int = 1, seed: int = 0, demonstration: b
     _check_push(push, push_mode)
     key, act, params = _actor(env, policy, demonstration, config)
     pushed = push is not None
-    cache = _compiled_cache(env)
-    full_key = None if key is None else key + (episodes, pushed)
-    fn = cache.get(full_key) if full_key is not None else None
-    if fn is None:
-        fn = _make_rollout(env, act, episodes, pushed)
-        if full_key is not None:
-            cache[full_key] = fn
+    fn = _cached_rollout(env, None if key is None else key + (episodes, pushed), act, episodes, pushed)
     force = jnp.float32(0.0 if push is None else push)
     full = jnp.float32(1.0 if push_mode == "window" else 0.0)
     c, traj, first = jax.tree_util.tree_map(np.asarray, fn(params, jax.random.PRNGKey(int(seed)), force, full))
@@ -319,8 +329,7 @@ def evaluate(
     stable_rule: str = "abs",
 ) -> dict:
     """Run `episodes` deterministic episodes in parallel; returns summary statistics and per-episode values."""
-    if stable_rule not in STABLE_RULES:
-        raise ValueError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {stable_rule!r}")
+    _check_stable_rule(stable_rule)
     out = rollout(env, policy, episodes=episodes, seed=seed, demonstration=demonstration, config=config,
                   push=push, push_mode=push_mode)["episode"]
     return _summarise(env, out, int(episodes), seed, demonstration, push, push_mode, stable_rule)
@@ -333,8 +342,7 @@ def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
     The policy and the demonstration replay run side by side in one batch (`episodes` each); every
     env step computes both actions and each episode takes its own. Training ends with this comparison,
     and one program instead of two halves its compile time (a whole env step per program)."""
-    if stable_rule not in STABLE_RULES:
-        raise ValueError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {stable_rule!r}")
+    _check_stable_rule(stable_rule)
     episodes = int(episodes)
     if episodes <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
@@ -345,13 +353,8 @@ def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
         arrays, is_demo = p
         return jnp.where(is_demo[:, None], jax.vmap(env.demo_action)(s), act(arrays, s))
 
-    cache = _compiled_cache(env)
-    full_key = None if key is None else ("with_demonstration",) + key + (episodes,)
-    fn = cache.get(full_key) if full_key is not None else None
-    if fn is None:
-        fn = _make_rollout(env, both, 2 * episodes, False)
-        if full_key is not None:
-            cache[full_key] = fn
+    fn = _cached_rollout(env, None if key is None else ("with_demonstration",) + key + (episodes,), both,
+                         2 * episodes, False)
     c, _, _ = jax.tree_util.tree_map(
         np.asarray, fn((params, demo), jax.random.PRNGKey(int(seed)), jnp.float32(0.0), jnp.float32(1.0)))
     halves = [{k: v[:episodes] for k, v in c.items()}, {k: v[episodes:] for k, v in c.items()}]
