@@ -11,8 +11,15 @@ euler2quat as the thesis). The leg IK (jax_env.ik, the twin of kick_engine::ik) 
 targets; when either leg's IK fails (out of reach, joint limit) both legs keep their previous targets, as the
 thesis applied BioIK's result only when both legs succeeded.
 
-Both have the same interface: size, low / high (joint target range), to_targets(action, previous),
-from_targets(targets), walkready_bias(walkready), spec() (the policy file's "action" entry).
+ResidualAction: target = clip(q_ref(t_next) + scale * clip(a, -1, 1), low, high), q_ref(t_next) the reference's
+joint positions at the next control instant (kick time of the step's end, where the servos are meant to be);
+scale [rad] per joint (env.residual_scale). The zero action replays the demonstration, so the untrained policy
+(output bias 0) starts from it instead of discovering the whole kick. The policy file carries the reference's
+joint table and the scale, so the robot decodes it without the reference file (docs/contracts.md).
+
+All have the same interface: size, low / high (joint target range), to_targets(action, previous, reference=None)
+(`reference`: the reference joint targets of the next control instant, used by the residual action only),
+from_targets(targets, reference=None), walkready_bias(walkready), spec() (the policy file's "action" entry).
 """
 
 from __future__ import annotations
@@ -56,14 +63,14 @@ class JointAction:
     def size(self) -> int:
         return len(self.joint_names)
 
-    def to_targets(self, action, previous=None):
-        """Joint targets [rad] for actions (..., 12); traceable. `previous` is unused (stateless mapping)."""
+    def to_targets(self, action, previous=None, reference=None):
+        """Joint targets [rad] for actions (..., 12); traceable. `previous`, `reference` unused (stateless)."""
         a = jnp.clip(action, -1.0, 1.0)
         low = jnp.asarray(self.low, jnp.float32)
         high = jnp.asarray(self.high, jnp.float32)
         return jnp.clip(low + (a + 1.0) * 0.5 * (high - low), low, high)
 
-    def from_targets(self, targets):
+    def from_targets(self, targets, reference=None):
         """The action that commands `targets` (clipped to [-1, 1]); traceable."""
         low = jnp.asarray(self.low, jnp.float32)
         high = jnp.asarray(self.high, jnp.float32)
@@ -182,7 +189,7 @@ class CartesianAction:
         q, ok, _, _ = self.ik.solve(p, R)
         return q[..., self._perm], ok[..., 0] & ok[..., 1]
 
-    def to_targets(self, action, previous=None):
+    def to_targets(self, action, previous=None, reference=None):
         """Joint targets for actions (..., 12). `previous` (the targets currently commanded, same order) is
         kept, for both legs, when either leg's IK fails; it is required (the thesis's rule needs it)."""
         if previous is None:
@@ -191,7 +198,7 @@ class CartesianAction:
         previous = jnp.asarray(previous, q.dtype)
         return jnp.where(ok[..., None], q, previous)
 
-    def from_targets(self, targets):
+    def from_targets(self, targets, reference=None):
         """The action whose poses are the FK of joint `targets` (..., 12) (joint_names order); traceable."""
         t = jnp.asarray(targets)
         t = jnp.asarray(t, jnp.result_type(t, jnp.float32))
@@ -226,6 +233,74 @@ class CartesianAction:
                 "urdf_digest": _urdf_digest(self.ik.urdf_path),
             },
         }
+
+
+# The clock the residual's reference lookup uses (docs/contracts.md): the kick time at the end of the control step.
+RESIDUAL_CLOCK = "next_control_instant"
+RESIDUAL_INTERPOLATION = "linear_clamped"
+
+
+class ResidualAction:
+    """Joint targets = the reference's joint positions at the next control instant + scale * a (module
+    docstring). joint_names, low, high as JointAction; scale: one value or one per joint [rad, > 0];
+    ref_time (T,), ref_joint_pos (T, 12): the reference table (kick time [s], joint_names order) that
+    spec() ships in the policy file; the env passes the looked-up targets to to_targets itself."""
+
+    name = "residual"
+
+    def __init__(self, joint_names, low, high, scale, ref_time, ref_joint_pos):
+        self._joint = JointAction(joint_names, low, high)
+        self.joint_names, self.low, self.high = self._joint.joint_names, self._joint.low, self._joint.high
+        n = len(self.joint_names)
+        s = np.broadcast_to(np.asarray(scale, np.float64), (n,)) if np.ndim(scale) == 0 else np.asarray(scale, np.float64)
+        if s.shape != (n,) or not np.all(np.isfinite(s)) or np.any(s <= 0):
+            raise ValueError(f"ResidualAction: residual_scale must be one positive number or {n} of them, got {scale!r}")
+        self.scale = np.array(s)
+        self.ref_time = np.asarray(ref_time, np.float64)
+        self.ref_joint_pos = np.asarray(ref_joint_pos, np.float64)
+        if self.ref_joint_pos.shape != (self.ref_time.shape[0], n) or self.ref_time.shape[0] < 2:
+            raise ValueError(f"ResidualAction: reference table of shape {self.ref_joint_pos.shape} for "
+                             f"{self.ref_time.shape[0]} times and {n} joints")
+
+    @classmethod
+    def from_model(cls, mj_model, joint_names, scale, reference) -> "ResidualAction":
+        j = JointAction.from_model(mj_model, joint_names)
+        return cls(joint_names, j.low, j.high, scale, reference.numpy("time"), reference.numpy("joint_pos"))
+
+    @property
+    def size(self) -> int:
+        return len(self.joint_names)
+
+    def to_targets(self, action, previous=None, reference=None):
+        """Targets for actions (..., 12) around `reference` (the reference targets of the next control
+        instant, required); traceable."""
+        if reference is None:
+            raise TypeError("ResidualAction.to_targets needs the reference targets of the next control instant")
+        a = jnp.clip(action, -1.0, 1.0)
+        low = jnp.asarray(self.low, jnp.float32)
+        high = jnp.asarray(self.high, jnp.float32)
+        return jnp.clip(jnp.asarray(reference, jnp.float32) + jnp.asarray(self.scale, jnp.float32) * a, low, high)
+
+    def from_targets(self, targets, reference=None):
+        """The action that commands `targets` given the reference targets (clipped to [-1, 1])."""
+        if reference is None:
+            raise TypeError("ResidualAction.from_targets needs the reference targets of the next control instant")
+        d = jnp.asarray(targets, jnp.float32) - jnp.asarray(reference, jnp.float32)
+        return jnp.clip(d / jnp.asarray(self.scale, jnp.float32), -1.0, 1.0)
+
+    def walkready_bias(self, walkready) -> np.ndarray:
+        """Zero: the untrained policy replays the demonstration (which starts in the walkready pose)."""
+        return np.zeros(self.size)
+
+    def spec(self) -> dict:
+        """The `action` entry of the policy file's metadata, with the reference joint table (a few
+        hundred numbers) as the env uses it: float32 values, linear interpolation, clamped to its ends."""
+        f32 = lambda a: np.asarray(a, np.float32).astype(np.float64).tolist()  # noqa: E731
+        return {"type": self.name, "size": self.size, "joint_order": list(self.joint_names),
+                "low": self.low.tolist(), "high": self.high.tolist(),
+                "residual": {"scale": f32(self.scale), "clock": RESIDUAL_CLOCK,
+                             "interpolation": RESIDUAL_INTERPOLATION,
+                             "time": f32(self.ref_time), "joint_pos": f32(self.ref_joint_pos)}}
 
 
 def walkready_bias(reference, mj_model=None) -> np.ndarray:

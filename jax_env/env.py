@@ -65,6 +65,13 @@ State (brax.envs.base.State):
         ball_velocity      |planar ball displacement| / dt [m/s]
         ball_distance      planar distance of the ball from the reference's ball start [m] (with
                            eval_reset this is the thesis's ball distance)
+      episode outcomes, non-zero only on the step that ends the episode, so that the episode sums brax
+      reports (eval/episode_<name>, mean over the evaluation episodes) are the learning curves of the kick:
+        final_ball_distance  ball_distance at the episode's end [m]
+        fell               1.0 if the robot fell in the episode (its mean is the fall rate)
+        stable_time_standing the time to stability (last env-clock time with a trunk angular velocity
+                           component over STABLE_THRESHOLD) if the robot did not fall, else 0: divided by
+                           (1 - fall rate) it is the mean time to stability of the standing episodes
         fallen             1.0 on the step the robot is judged fallen (roll/pitch > 90 deg or head below
                            the episode's starting trunk height), whether or not early termination is on
         nan                1.0 if the physics state became non-finite this step (the step's physics is then
@@ -80,6 +87,7 @@ State (brax.envs.base.State):
         ball_start_xy      (2,) the reference's ball start (commanded position) [m]; ball_distance is from it
         ball_prev_xy       (2,) ball position at the previous policy step [m]
         fallen             1.0 once the robot has fallen in this episode (sticky)
+        unstable_time      the last env-clock time at which the trunk was not stable (STABLE_THRESHOLD)
       only when the observation has foot_velocity:
         foot_pos_prev      (2, 3) left, right sole positions in the trunk frame at the previous policy step [m]
         foot_rot_prev      (2, 3, 3) their orientations (the foot velocities are finite differences of these)
@@ -145,12 +153,15 @@ from mujoco import mjx
 from mujoco.mjx._src import support as mjx_support  # contact forces (MJX 3.17 has no public API for them)
 
 from jax_env import observations, rewards, scene
-from jax_env.actions import CartesianAction, JointAction
+from jax_env.actions import CartesianAction, JointAction, ResidualAction
 from jax_env.observations import ObsInputs, roll_pitch
 from jax_env.reference import Reference
 
 METRIC_NAMES = ("reward_joint_pos", "reward_joint_vel", "reward_end_effector", "reward_root",
-                "reward_imitation", "reward_task", "ball_velocity", "ball_distance", "fallen", "nan", "time")
+                "reward_imitation", "reward_task", "ball_velocity", "ball_distance", "fallen", "nan", "time",
+                "final_ball_distance", "fell", "stable_time_standing")
+# A trunk angular velocity component above this [rad/s] counts as "not stable" (thesis: time to stability).
+STABLE_THRESHOLD = 0.1
 
 # Thesis: with RSI after t_k the ball starts this far ahead in x ("the ball distance of the reference kick").
 RSI_BALL_OFFSET = 0.25
@@ -195,8 +206,8 @@ class KickEnv(Env):
         self.early_termination = bool(_need(envc, "env", "early_termination"))
         self.thesis_rsi_clock = bool(_need(envc, "env", "thesis_rsi_clock"))
         self.action_type = str(_need(envc, "env", "action"))
-        if self.action_type not in ("joint", "cartesian"):
-            raise ConfigError(f"env.action '{self.action_type}' is not supported (joint | cartesian)")
+        if self.action_type not in ("joint", "cartesian", "residual"):
+            raise ConfigError(f"env.action '{self.action_type}' is not supported (joint | cartesian | residual)")
         self.thesis_foot_frame = bool(envc.get("thesis_foot_frame", False))
         self.observation = observations.build(_need(envc, "env", "observation"),
                                               thesis_foot_frame=self.thesis_foot_frame)
@@ -234,6 +245,11 @@ class KickEnv(Env):
         if self.action_type == "cartesian":
             try:
                 self.action = CartesianAction.from_config(names, config)
+            except ValueError as e:
+                raise ConfigError(str(e)) from None
+        elif self.action_type == "residual":
+            try:
+                self.action = ResidualAction.from_model(m, names, _need(envc, "env", "residual_scale"), reference)
             except ValueError as e:
                 raise ConfigError(str(e)) from None
         else:
@@ -296,8 +312,19 @@ class KickEnv(Env):
         return self.action.walkready_bias(self.reference.walkready)
 
     def reference_action(self, t):
-        """Action commanding the reference joint targets at kick time t."""
-        return self.action.from_targets(self.reference.at(t)["joint_pos"])
+        """Action commanding the reference joint targets at kick time t (zero for the residual action)."""
+        q = self.reference.at(t)["joint_pos"]
+        return self.action.from_targets(q, reference=q)
+
+    def targets(self, state: State, action: jax.Array):
+        """The 12 leg-joint targets `action` commands from `state` (the env's action mapping; the previous
+        targets, kept by the Cartesian action when its IK fails, are the current ctrl; the residual action
+        adds to the reference of the next control instant, the kick time at the end of this step)."""
+        previous = state.pipeline_state.ctrl[self._leg_act]
+        ref_next = None
+        if self.action_type == "residual":
+            ref_next = self.reference.at(state.info["time"] + state.info["ref_offset"] + self._dt)["joint_pos"]
+        return self.action.to_targets(action, previous, ref_next)
 
     def demo_action(self, state: State):
         """Action replaying the demonstration from `state` (reference targets at the next control instant)."""
@@ -397,6 +424,7 @@ class KickEnv(Env):
             "ball_start_xy": self._ball_start[:2],
             "ball_prev_xy": ball[:2],
             "fallen": jnp.float32(0.0),
+            "unstable_time": clock,
         }
         obs, info = self._observe(data, ref["progress"], info, prev=None)
         metrics = {k: jnp.float32(0.0) for k in METRIC_NAMES}
@@ -407,8 +435,7 @@ class KickEnv(Env):
     # ----- step -----
     def step(self, state: State, action: jax.Array) -> State:
         data0 = state.pipeline_state
-        # The previous targets (kept by the Cartesian action when its IK fails) are the current ctrl.
-        targets = self.action.to_targets(action, data0.ctrl[self._leg_act])
+        targets = self.targets(state, action)
         data = data0.replace(ctrl=data0.ctrl.at[self._leg_act].set(targets))
 
         data, obs_state = self._substeps(data, state.info)
@@ -449,14 +476,21 @@ class KickEnv(Env):
         info["time"] = t
         info["ball_prev_xy"] = ball_xy
         info["fallen"] = jnp.maximum(state.info["fallen"], fallen)
+        shaky = jnp.any(jnp.abs(data.qvel[3:6]) > STABLE_THRESHOLD)
+        info["unstable_time"] = jnp.where(shaky, t, state.info["unstable_time"]).astype(jnp.float32)
+        distance = jnp.linalg.norm(ball_xy - state.info["ball_start_xy"])
+        ends = done > 0
         metrics = dict(terms)
         metrics.update({
             "reward_task": r_task,
             "ball_velocity": speed,
-            "ball_distance": jnp.linalg.norm(ball_xy - state.info["ball_start_xy"]),
+            "ball_distance": distance,
             "fallen": fallen,
             "nan": nan,
             "time": t,
+            "final_ball_distance": jnp.where(ends, distance, 0.0),
+            "fell": jnp.where(ends, info["fallen"], 0.0),
+            "stable_time_standing": jnp.where(ends & (info["fallen"] == 0), info["unstable_time"], 0.0),
         })
         metrics = {k: jnp.asarray(metrics[k], jnp.float32) for k in METRIC_NAMES}
         obs, info = self._observe(data, ref["progress"], info, prev=state.info)

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import json
 import math
 import os
 from typing import Any, Callable, Mapping
@@ -48,13 +49,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from jax_env import export
+# Thesis: the robot is stable once no trunk angular velocity component exceeds this [rad/s] (one threshold
+# for the training curves and the evaluation).
+from jax_env.env import STABLE_THRESHOLD
 
 # Thesis: "a force is exerted to the robot from a random direction for a third of a second".
 PUSH_WINDOW_S = 1.0 / 3.0
 PUSH_MODES = ("window", "thesis")
 STABLE_RULES = ("abs", "thesis")
-# Thesis: the robot is stable once no trunk angular velocity component exceeds this [rad/s].
-STABLE_THRESHOLD = 0.1
 # Thesis: the first training step at which the episode reward reached this "corresponds to a solid kick".
 REWARD_THRESHOLD = 35.0
 
@@ -195,7 +197,7 @@ def _pushed_step_fn(env):
     def step(state, action, f_first, f_rest):
         d = state.pipeline_state
         zero = jnp.zeros_like(d.xfrc_applied)
-        d = d.replace(ctrl=d.ctrl.at[leg_act].set(env.action.to_targets(action, d.ctrl[leg_act])),
+        d = d.replace(ctrl=d.ctrl.at[leg_act].set(env.targets(state, action)),
                       xfrc_applied=zero.at[trunk, :3].set(f_first))
         d = mjx.step(env.mjx_model, d)
         d = d.replace(xfrc_applied=zero.at[trunk, :3].set(f_rest))
@@ -454,6 +456,46 @@ def first_step_reaching(metrics_csv: str | os.PathLike, threshold: float = REWAR
     return res
 
 
+KICK_FRACTION = 0.8
+
+
+def first_kick(metrics_csv: str | os.PathLike, demo_ball: float | None, fraction: float = KICK_FRACTION) -> dict:
+    """"Steps to a kick": the first evaluation in a run's metrics.csv whose final ball distance is at
+    least `fraction` x the demonstration's (`demo_ball`) with no fall. {"fraction", "demo_ball", "step"
+    (None if never), "ball", "note"}."""
+    path = os.fspath(metrics_csv)
+    res = {"fraction": float(fraction), "demo_ball": demo_ball, "step": None, "ball": None, "note": None}
+    if demo_ball is None:
+        res["note"] = "no demonstration distance (the run's eval.json)"
+        return res
+    if not os.path.isfile(path):
+        res["note"] = f"no {os.path.basename(path)}"
+        return res
+    with open(path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("kind", "eval") == "eval"]
+    if rows and "eval/episode_final_ball_distance" not in rows[0]:
+        res["note"] = "metrics.csv has no ball distance (a run of an older version)"
+        return res
+    for r in sorted(rows, key=lambda r: float(r["step"])):
+        try:
+            ball, fell = float(r["eval/episode_final_ball_distance"]), float(r["eval/episode_fell"])
+        except (KeyError, TypeError, ValueError):
+            continue
+        if fell == 0.0 and ball >= fraction * demo_ball:
+            res["step"], res["ball"] = int(float(r["step"])), ball
+            return res
+    res["note"] = "not reached"
+    return res
+
+
+def _run_demo_ball(run_dir: str) -> float | None:
+    try:
+        with open(os.path.join(run_dir, "eval.json")) as f:
+            return float(json.load(f)["demonstration"]["ball_distance"]["mean"])
+    except (OSError, KeyError, TypeError, ValueError):
+        return None
+
+
 def write_constant_policy(env, config: Mapping[str, Any], path: str | os.PathLike, action=None,
                           hidden: int = 8) -> str:
     """A policy.safetensors whose action is constant (zero weights, the output bias = `action`, by default
@@ -493,7 +535,8 @@ def evaluate_for_cli(reference, config: dict, policy_path: str | None, episodes:
         res["state"] = meta.get("observation", {}).get("name", "?")
         res["action"] = str(meta.get("action", {}).get("type", "?")).capitalize()
         res["policy"] = os.fspath(policy_path)
-        res["timesteps_to_reward"] = first_step_reaching(
-            metrics_csv or os.path.join(os.path.dirname(os.path.abspath(policy_path)), "metrics.csv"),
-            reward_threshold)
+        run_dir = os.path.dirname(os.path.abspath(policy_path))
+        csv_path = metrics_csv or os.path.join(run_dir, "metrics.csv")
+        res["timesteps_to_reward"] = first_step_reaching(csv_path, reward_threshold)
+        res["steps_to_kick"] = first_kick(csv_path, _run_demo_ball(run_dir))
     return res

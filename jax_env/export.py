@@ -81,9 +81,29 @@ def _check_action_meta(action_meta: Mapping[str, Any], n_act: int) -> dict:
     out = {"type": str(action_meta["type"]), "size": n_act, "joint_order": order, "low": low, "high": high}
     if out["type"] == "cartesian":
         out["cartesian"] = _check_cartesian_meta(action_meta.get("cartesian"), n_act, len(order))
+    elif out["type"] == "residual":
+        out["residual"] = _check_residual_meta(action_meta.get("residual"), n_act)
     elif out["type"] != "joint":
-        raise ValueError(f"action_meta type {out['type']!r} is not 'joint' or 'cartesian'")
+        raise ValueError(f"action_meta type {out['type']!r} is not 'joint', 'cartesian' or 'residual'")
     return out
+
+
+def _check_residual_meta(res: Any, n_act: int) -> dict:
+    """The `residual` entry of a residual action (jax_env.actions.ResidualAction.spec())."""
+    keys = ("scale", "clock", "interpolation", "time", "joint_pos")
+    if not isinstance(res, Mapping) or any(k not in res for k in keys):
+        raise ValueError(f"a residual action_meta needs a 'residual' entry with {list(keys)}")
+    scale = np.asarray(res["scale"], np.float64).reshape(-1)
+    t = np.asarray(res["time"], np.float64).reshape(-1)
+    q = np.asarray(res["joint_pos"], np.float64)
+    if scale.shape != (n_act,) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
+        raise ValueError(f"residual scale must be {n_act} positive finite numbers")
+    if t.shape[0] < 2 or q.shape != (t.shape[0], n_act) or not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))):
+        raise ValueError(f"residual reference table: {t.shape[0]} times and joint_pos of shape {q.shape}")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("residual reference times must increase")
+    return {"scale": scale.tolist(), "clock": str(res["clock"]), "interpolation": str(res["interpolation"]),
+            "time": t.tolist(), "joint_pos": q.tolist()}
 
 
 def _check_cartesian_meta(cart: Any, n_act: int, n_joints: int) -> dict:

@@ -1,16 +1,20 @@
 """PPO networks for the kick policy (thesis choices), as a Brax `network_factory`.
 
 * Separate policy and value MLPs (default 512x512, ReLU).
-* Gaussian action distribution with a FIXED std (`ppo.action_std`, not a parameter), identity
-  postprocessing: the sampled action is mean + std * noise; the deterministic action is the mean, and the
-  env clips to [-1, 1]. (The thesis used SB3's FixedVarDiagGaussian the same way.)
+* Gaussian action distribution, identity postprocessing: the sampled action is mean + std * noise; the
+  deterministic action is the mean, and the env clips to [-1, 1]. `ppo.std = "fixed"`: the std is the
+  constant `ppo.action_std` (the thesis used SB3's FixedVarDiagGaussian the same way); `"learned"`: a
+  state-independent log-std per action, a policy parameter (`log_std`, started at log(action_std), the
+  std kept in [STD_MIN, STD_MAX]), trained by the PPO loss and `ppo.entropy_cost`; the exported policy
+  is the mean in both cases.
 * The policy's output-layer bias starts at a given action vector (the walkready pose in action scale), so
   the untrained policy already stands in the pose the kick starts from.
 * Network input: `clip((obs - mean) / std, -obs_clip, obs_clip)` (no clip when obs_clip <= 0), the
   layout written by export.py and recomputed by kick_policy (docs/contracts.md).
 
 Parameter tree of the policy: {'params': {'hidden_0': {'kernel', 'bias'}, ..., 'hidden_{L-1}': ...}},
-hidden_i is dense layer i (the last one linear, its output the action mean).
+hidden_i is dense layer i (the last one linear, its output the action mean); with a learned std also
+'log_std' (action_size,).
 """
 
 from __future__ import annotations
@@ -84,6 +88,46 @@ class FixedStdNormalDistribution(distribution.ParametricDistribution):
         return _FixedStdNormal(parameters, self.std)
 
 
+STD_MODES = ("fixed", "learned")
+# Bounds of a learned std (in action units): below 1e-3 the log-probabilities explode, above 1 the
+# noise covers the whole action range.
+STD_MIN, STD_MAX = 1e-3, 1.0
+
+
+class _LearnedStdNormal(_FixedStdNormal):
+    """Diagonal normal whose std comes from the parameters (traced), not a constant."""
+
+    def __init__(self, loc: jax.Array, log_std: jax.Array):
+        self.loc = loc
+        self._log_std = jnp.clip(log_std, np.log(STD_MIN), np.log(STD_MAX))
+        self.scale = jnp.exp(self._log_std)
+
+    def entropy(self):
+        return 0.5 + 0.5 * np.log(2.0 * np.pi) + self._log_std
+
+    def kl_divergence(self, other: "_LearnedStdNormal"):
+        var, var_o = jnp.square(self.scale), jnp.square(other.scale)
+        return jnp.sum(other._log_std - self._log_std + (var + jnp.square(self.loc - other.loc)) / (2.0 * var_o)
+                       - 0.5, axis=-1)
+
+
+class LearnedStdNormalDistribution(distribution.ParametricDistribution):
+    """Brax parametric distribution over [mean, log_std] (the policy network appends its log_std
+    parameter to the mean, see KickPolicy)."""
+
+    def __init__(self, event_size: int):
+        super().__init__(
+            param_size=2 * event_size,
+            postprocessor=distribution.IdentityPostprocessor(),
+            event_ndims=1,
+            reparametrizable=True,
+        )
+
+    def create_dist(self, parameters):
+        loc, log_std = jnp.split(parameters, 2, axis=-1)
+        return _LearnedStdNormal(loc, log_std)
+
+
 class KickMLP(linen.Module):
     """Dense layers named hidden_i; the last is linear, with its own kernel gain and bias initialisation.
 
@@ -99,6 +143,9 @@ class KickMLP(linen.Module):
 
     @linen.compact
     def __call__(self, x):
+        return self._layers(x)
+
+    def _layers(self, x):
         n = len(self.layer_sizes)
         for i, size in enumerate(self.layer_sizes):
             last = i == n - 1
@@ -119,6 +166,21 @@ class KickMLP(linen.Module):
         return x
 
 
+class _FlatPolicy(KickMLP):
+    """KickMLP for the mean plus a state-independent `log_std` parameter beside its layers; outputs
+    [mean, log_std]."""
+
+    action_size: int = 0
+    initial_std: float = 0.1
+
+    @linen.compact
+    def __call__(self, x):
+        mean = self._layers(x)
+        log_std = self.param("log_std", lambda _k, shape: jnp.full(shape, np.log(self.initial_std), jnp.float32),
+                             (self.action_size,))
+        return jnp.concatenate([mean, jnp.broadcast_to(log_std, mean.shape)], axis=-1)
+
+
 def _clipped(preprocess: types.PreprocessObservationFn, obs_clip: float) -> types.PreprocessObservationFn:
     if obs_clip <= 0:
         return preprocess
@@ -136,6 +198,7 @@ def make_kick_networks(
     *,
     action_bias: Sequence[float] | None = None,
     action_std: float = 0.1,
+    std: str = "fixed",
     policy_hidden: Sequence[int] = (512, 512),
     value_hidden: Sequence[int] = (512, 512),
     activation: str = "relu",
@@ -160,13 +223,24 @@ def make_kick_networks(
     act = activation_fn(activation)
     preprocess = _clipped(preprocess_observations_fn, float(obs_clip))
 
-    dist = FixedStdNormalDistribution(action_size, action_std)
     module = KickMLP(
         layer_sizes=tuple(int(s) for s in policy_hidden) + (action_size,),
         activation=act,
         output_gain=0.01,
         output_bias=tuple(float(b) for b in action_bias),
     )
+    if std == "fixed":
+        dist = FixedStdNormalDistribution(action_size, action_std)
+    elif std == "learned":
+        if not (STD_MIN <= action_std <= STD_MAX):
+            raise ValueError(f"a learned std starts at ppo.action_std, which must be in [{STD_MIN}, {STD_MAX}], "
+                             f"got {action_std!r}")
+        dist = LearnedStdNormalDistribution(action_size)
+        # Parameters: the MLP's layers under their own names (hidden_i), log_std beside them.
+        module = _FlatPolicy(layer_sizes=module.layer_sizes, activation=act, output_gain=0.01,
+                             output_bias=module.output_bias, action_size=action_size, initial_std=float(action_std))
+    else:
+        raise ValueError(f"ppo.std must be one of {', '.join(STD_MODES)}, got {std!r}")
     value_module = KickMLP(
         layer_sizes=tuple(int(s) for s in value_hidden) + (1,),
         activation=act,
@@ -201,6 +275,7 @@ def network_factory(config: dict, action_bias: Sequence[float] | None) -> Callab
         make_kick_networks,
         action_bias=None if action_bias is None else tuple(float(b) for b in action_bias),
         action_std=float(ppo["action_std"]),
+        std=str(ppo.get("std", "fixed")),
         policy_hidden=tuple(int(s) for s in ppo["policy_hidden"]),
         value_hidden=tuple(int(s) for s in ppo["value_hidden"]),
         activation=str(ppo["activation"]),
@@ -210,9 +285,17 @@ def network_factory(config: dict, action_bias: Sequence[float] | None) -> Callab
 
 def policy_layers(policy_params: Any) -> list[tuple[np.ndarray, np.ndarray]]:
     """[(kernel, bias), ...] of the policy MLP in layer order, as float32 numpy arrays."""
-    p = policy_params["params"]
+    p = {k: v for k, v in policy_params["params"].items() if k != "log_std"}
     n = len(p)
     names = [f"hidden_{i}" for i in range(n)]
     if sorted(p) != sorted(names):
         raise ValueError(f"unexpected policy parameter names {sorted(p)}")
     return [(np.asarray(p[k]["kernel"], np.float32), np.asarray(p[k]["bias"], np.float32)) for k in names]
+
+
+def learned_std(policy_params: Any) -> np.ndarray | None:
+    """The std of a learned-std policy (clipped as the distribution uses it), None for a fixed std."""
+    p = policy_params["params"]
+    if "log_std" not in p:
+        return None
+    return np.exp(np.clip(np.asarray(p["log_std"], np.float64), np.log(STD_MIN), np.log(STD_MAX)))

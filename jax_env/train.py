@@ -432,10 +432,28 @@ def params_template(env_obs_size: int, action_size: int, config, action_bias) ->
     return (norm, net.policy_network.init(key), net.value_network.init(key))
 
 
-def save_checkpoint(ckpt_root: str, step: int, params, meta: dict) -> str:
-    """Write checkpoints/<step>/ atomically (temp folder + rename) and keep the newest KEEP_CHECKPOINTS."""
+BEST_CHECKPOINT = "best"
+
+
+def kick_score(metrics: Mapping[str, float]) -> tuple | None:
+    """How good an evaluation's kick is, for keeping the best policy (train.export = "best"): fewer
+    falls first, then a farther ball, then a higher reward; None when the metrics lack the kick."""
+    try:
+        fell = float(metrics["eval/episode_fell"])
+        ball = float(metrics["eval/episode_final_ball_distance"])
+        reward = float(metrics["eval/episode_reward"])
+    except KeyError:
+        return None
+    if not all(math.isfinite(v) for v in (fell, ball, reward)):
+        return None
+    return (-round(fell, 4), round(ball, 4), reward)
+
+
+def save_checkpoint(ckpt_root: str, step: int, params, meta: dict, name: str | None = None) -> str:
+    """Write checkpoints/<step>/ (or checkpoints/<name>/) atomically (temp folder + rename) and keep the
+    newest KEEP_CHECKPOINTS numbered ones."""
     os.makedirs(ckpt_root, exist_ok=True)
-    final = os.path.join(ckpt_root, str(int(step)))
+    final = os.path.join(ckpt_root, str(int(step)) if name is None else name)
     tmp = tempfile.mkdtemp(prefix=f".tmp-{step}-", dir=ckpt_root)
     try:
         save_file({k: np.ascontiguousarray(v) for k, v in _flatten(params).items()}, os.path.join(tmp, "params.safetensors"))
@@ -757,7 +775,20 @@ def train(
     remaining = layout["total"] - start_step
     log = _MetricsLog(run_dir, keep_until_step=start_step if resume else None)
 
+    export_choice = str(config["train"].get("export", "last"))
+    if export_choice not in ("last", "best"):
+        raise ValueError(f"train.export must be 'last' or 'best', got {export_choice!r}")
+    best = None  # (score, step) of the best evaluated policy, saved in checkpoints/best
+    if resume and export_choice == "best":
+        best_dir = os.path.join(ckpt_root, BEST_CHECKPOINT)
+        if os.path.isfile(os.path.join(best_dir, "state.json")):
+            try:
+                _, bstate = load_checkpoint(best_dir, template)
+                best = (tuple(bstate["score"]), int(bstate["step"]))
+            except Exception as e:  # noqa: BLE001  (a damaged best checkpoint: start the selection over)
+                print(f"warning: ignoring {best_dir}: {e}", file=sys.stderr, flush=True)
     run = {
+        "best": best,
         "stash": None, "stash_step": None, "last_ckpt": resumed_from, "epoch_index": 0, "stop": False,
         "diverged": None, "last_eval": {}, "first_epoch_at": None, "epoch_sps": [], "eval_times": [],
         "pending_first_eval": None,
@@ -842,6 +873,13 @@ def train(
             run["eval_times"].append(m["eval/epoch_eval_time"])
         row = {"step": abs_step, "kind": "eval", "elapsed_s": elapsed, **m}
         log.add(row)
+        score = kick_score(m)
+        if export_choice == "best" and score is not None and run["stash_step"] == abs_step and (
+                run["best"] is None or score > run["best"][0]):
+            # The parameters this evaluation ran (policy_params_fn stashed them just before it).
+            save_checkpoint(ckpt_root, abs_step, run["stash"], {**ckpt_meta(), "score": list(score)},
+                            name=BEST_CHECKPOINT)
+            run["best"] = (score, abs_step)
         if step > 0 and run["stash_step"] == abs_step and (
             run["epoch_index"] % checkpoint_every == 0 or abs_step >= layout["total"]
         ):
@@ -951,6 +989,12 @@ def train(
         if run["last_ckpt"] is None or not run["last_ckpt"].endswith(os.sep + str(layout["total"])):
             run["stash"], run["stash_step"] = final_params, layout["total"]
             summary["checkpoint"] = write_ckpt(layout["total"])
+        summary["exported_step"] = layout["total"]
+        if export_choice == "best" and run["best"] is not None:
+            # The last evaluation scored the final parameters: they are in checkpoints/best if they won.
+            final_params, _ = load_checkpoint(os.path.join(ckpt_root, BEST_CHECKPOINT), template)
+            summary["exported_step"] = run["best"][1]
+            summary["exported_score"] = list(run["best"][0])
         summary["policy"] = export.export_policy(
             final_params, config, obs_layout, action_meta, os.path.join(run_dir, "policy.safetensors"),
             reference_digest=ref_digest,

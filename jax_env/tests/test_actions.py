@@ -268,3 +268,63 @@ def test_cartesian_env_replays_the_demonstration_and_kicks(cart_env, ref):
     assert ctrl_err < 2e-5  # float32 IK tolerance (measured 7e-7 rad)
     assert not np.any(fallen[during]), "the Cartesian replay falls during the kick"
     assert max(r["dist"] for r in rows) > 0.5, f"ball moved only {rows[-1]['dist']:.3f} m"
+
+
+# -------------------------------------------------------------------------------------------- residual
+
+
+@pytest.fixture(scope="module")
+def residual_env(ref, config):
+    cfg = dict(config)
+    cfg["env"] = dict(config["env"], action="residual", residual_scale=0.5)
+    return KickEnv(ref, cfg)
+
+
+def test_residual_mapping_adds_to_the_reference_and_clips(residual_env, ref):
+    act = residual_env.action
+    assert act.name == "residual" and act.size == 12
+    np.testing.assert_array_equal(residual_env.walkready_bias(), np.zeros(12))
+    q = np.asarray(ref.at(0.9)["joint_pos"])
+    np.testing.assert_allclose(act.to_targets(jnp.zeros(12), None, q), q, atol=1e-7)
+    a = np.linspace(-1.0, 1.0, 12)
+    np.testing.assert_allclose(act.to_targets(a, None, q), np.clip(q + 0.5 * a, act.low, act.high), atol=1e-6)
+    # Beyond [-1, 1] the action is clipped, and the targets never leave the joint limits.
+    big = act.to_targets(jnp.full(12, 7.0), None, q)
+    np.testing.assert_allclose(big, np.clip(q + 0.5, act.low, act.high), atol=1e-6)
+    np.testing.assert_allclose(act.from_targets(act.to_targets(0.3 * a, None, q), q), 0.3 * a, atol=1e-5)
+    with pytest.raises(TypeError, match="reference"):
+        act.to_targets(jnp.zeros(12))
+    # One scale per joint.
+    per = actions.ResidualAction(act.joint_names, act.low, act.high, np.linspace(0.1, 1.2, 12),
+                                 ref.numpy("time"), ref.numpy("joint_pos"))
+    np.testing.assert_allclose(per.to_targets(jnp.ones(12), None, q),
+                               np.clip(q + np.linspace(0.1, 1.2, 12), act.low, act.high), atol=1e-6)
+
+
+def test_residual_env_reads_the_reference_at_the_next_control_instant(residual_env, ref):
+    env = residual_env
+    for t0 in (0.0, 0.5, float(ref.time[17]), float(ref.duration) - 0.01):
+        s = env.reset_at(jax.random.PRNGKey(1), t0)
+        q_next = np.asarray(ref.at(t0 + env.dt)["joint_pos"])
+        np.testing.assert_allclose(env.targets(s, jnp.zeros(12)), q_next, atol=1e-6)
+        # demo_action is the zero residual: the same targets as the joint action's replay.
+        np.testing.assert_allclose(env.demo_action(s), np.zeros(12), atol=1e-6)
+
+
+def test_residual_spec_carries_the_reference_table(residual_env, ref):
+    spec = residual_env.action.spec()
+    assert spec["type"] == "residual" and spec["residual"]["clock"] == "next_control_instant"
+    np.testing.assert_allclose(spec["residual"]["time"], ref.numpy("time"), atol=1e-6)
+    np.testing.assert_allclose(spec["residual"]["joint_pos"], ref.numpy("joint_pos"), atol=1e-6)
+    assert export._check_action_meta(spec, 12)["residual"]["scale"] == [0.5] * 12
+    bad = dict(spec, residual=dict(spec["residual"], time=spec["residual"]["time"][::-1]))
+    with pytest.raises(ValueError, match="increase"):
+        export._check_action_meta(bad, 12)
+
+
+def test_residual_scale_is_checked(ref, config):
+    for scale in (0.0, -0.2, [0.5] * 11, float("nan")):
+        cfg = dict(config)
+        cfg["env"] = dict(config["env"], action="residual", residual_scale=scale)
+        with pytest.raises(ConfigError, match="residual_scale"):
+            KickEnv(ref, cfg)

@@ -163,6 +163,46 @@ def test_network_shapes_fixed_std_and_output_bias():
     assert sizes.count(12) == 1
 
 
+def test_learned_std_is_a_trained_parameter_and_the_export_is_the_mean(tmp_path):
+    cfg = _small_net_config()
+    cfg["ppo"] = dict(cfg["ppo"], std="learned", action_std=0.2)
+    net = _make_net(cfg)
+    pp = net.policy_network.init(jax.random.PRNGKey(0))
+    assert np.asarray(pp["params"]["log_std"]).shape == (12,)
+    np.testing.assert_allclose(networks.learned_std(pp), 0.2, rtol=1e-6)
+    ns = _normalizer()
+    obs = jax.random.normal(jax.random.PRNGKey(3), (64, 3))
+    logits = net.policy_network.apply(ns, pp, obs)
+    dist = net.parametric_action_distribution
+    assert dist.param_size == 24 and logits.shape == (64, 24)
+    mean = logits[:, :12]
+    np.testing.assert_array_equal(np.asarray(dist.mode(logits)), np.asarray(mean))
+    x = mean + 0.1
+    expected = 12 * (-0.5 * 0.5 ** 2 - np.log(0.2) - 0.5 * np.log(2 * np.pi)) * np.ones(64)
+    np.testing.assert_allclose(np.asarray(dist.log_prob(logits, x)), expected, rtol=1e-5)
+    # The PPO loss reaches the std: the gradient of the log-likelihood of wide samples widens it.
+    far = mean + 0.6
+
+    def nll(p):
+        return -jnp.mean(dist.log_prob(net.policy_network.apply(ns, p, obs), far))
+
+    g = jax.grad(nll)(pp)["params"]["log_std"]
+    assert np.all(np.asarray(g) < 0), "wide samples must push log_std up"
+    ent = np.asarray(dist.entropy(logits, jax.random.PRNGKey(0)))
+    np.testing.assert_allclose(ent, 12 * (0.5 + 0.5 * np.log(2 * np.pi) + np.log(0.2)), rtol=1e-5)
+    # Export writes the mean network only, and the numpy reader reproduces the JAX mean.
+    path = export.export_policy((ns, pp, None), cfg, {"name": "T", "components": [{"name": "x", "size": 3}],
+                                "size": 3}, {"type": "joint", "size": 12, "joint_order": [f"j{i}" for i in range(12)],
+                                             "low": [-1.0] * 12, "high": [1.0] * 12}, tmp_path / "p.safetensors")
+    loaded = export.load_policy(path)
+    assert [k.shape[1] for k, _ in loaded.layers][-1] == 12
+    np.testing.assert_allclose(export.act(loaded, np.asarray(obs), clip=False), np.asarray(mean), atol=1e-5)
+    with pytest.raises(ValueError, match="learned std"):
+        bad = _small_net_config()
+        bad["ppo"] = dict(bad["ppo"], std="learned", action_std=3.0)
+        _make_net(bad)
+
+
 @pytest.mark.parametrize("activation", ["relu", "tanh", "swish", "elu"])
 def test_activations_build(activation):
     net = _make_net(_small_net_config(activation))

@@ -9,7 +9,13 @@
 //!   on the same branch). When either leg fails (out of reach, joint limit) both legs keep their
 //!   previous targets, as in training (the thesis rule); so the decoder is stateful.
 //!
-//! [`ActionDecoder`] handles both and allocates nothing per call.
+//! * `"residual"`: target = `clamp(q_ref(t) + scale * a, low, high)`, `a` clamped to [-1, 1], where
+//!   `q_ref(t)` is the reference joint table the file carries (`action.residual.time`, `joint_pos`),
+//!   interpolated linearly and held at its ends, at the kick time `t` of the next control instant (the
+//!   end of the control step the action is for); so decoding needs the kick time
+//!   ([`ActionDecoder::decode_at`]).
+//!
+//! [`ActionDecoder`] handles all three and allocates nothing per call.
 
 use kick_engine::ik::{IkError, LegIk};
 use kick_engine::joints::{Side, LEG_JOINTS};
@@ -75,15 +81,44 @@ pub struct CartesianSpec {
     pub urdf_digest: String,
 }
 
+/// The reference-clock rule of a residual action: the table is read at the next control instant.
+pub const RESIDUAL_CLOCK: &str = "next_control_instant";
+/// The interpolation of the residual reference table: linear, clamped to the first and last sample.
+pub const RESIDUAL_INTERPOLATION: &str = "linear_clamped";
+
+/// `metadata.action.residual`: the reference the residual action adds to.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ResidualSpec {
+    /// Joint offset per unit action [rad], one per joint (joint order).
+    pub scale: Vec<f64>,
+    /// Which kick time the table is read at; always [`RESIDUAL_CLOCK`].
+    pub clock: String,
+    /// How the table is read between samples; always [`RESIDUAL_INTERPOLATION`].
+    pub interpolation: String,
+    /// Sample times of the reference [s of kick time], increasing.
+    pub time: Vec<f64>,
+    /// Reference joint positions [rad] per sample, in joint order.
+    pub joint_pos: Vec<[f64; NUM_LEG_JOINTS]>,
+}
+
 /// What is wrong with an action spec, or with using it.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ActionError {
-    /// `action.type` is neither `"joint"` nor `"cartesian"`.
-    #[error("unknown action.type {0:?} (known: \"joint\", \"cartesian\")")]
+    /// `action.type` is not `"joint"`, `"cartesian"` or `"residual"`.
+    #[error("unknown action.type {0:?} (known: \"joint\", \"cartesian\", \"residual\")")]
     UnknownType(String),
     /// A Cartesian action without its `action.cartesian` entry.
     #[error("action.type \"cartesian\" needs the `action.cartesian` entry")]
     MissingCartesian,
+    /// A residual action without its `action.residual` entry.
+    #[error("action.type \"residual\" needs the `action.residual` entry")]
+    MissingResidual,
+    /// The residual reference table or scale is not usable.
+    #[error("action.residual: {0}")]
+    BadResidual(String),
+    /// A residual action was decoded without the kick time it is for.
+    #[error("a residual action adds to the reference at the next control instant: decode it with ActionDecoder::decode_at(action, kick_time)")]
+    NeedsKickTime,
     /// A list of the wrong length.
     #[error("action.{field} has {got} values, expected {expected}")]
     WrongSize {
@@ -140,6 +175,40 @@ pub enum ActionKind {
     Joint,
     /// Sole poses solved by the leg IK.
     Cartesian,
+    /// Offsets from the reference joint positions.
+    Residual,
+}
+
+/// Checks the residual part of a spec; used when a policy file is loaded.
+pub fn check_residual(spec: &ActionSpec) -> Result<&ResidualSpec, ActionError> {
+    let r = spec.residual.as_ref().ok_or(ActionError::MissingResidual)?;
+    let bad = |m: String| ActionError::BadResidual(m);
+    if r.clock != RESIDUAL_CLOCK {
+        return Err(bad(format!("clock {:?}, this crate implements {RESIDUAL_CLOCK:?}", r.clock)));
+    }
+    if r.interpolation != RESIDUAL_INTERPOLATION {
+        return Err(bad(format!(
+            "interpolation {:?}, this crate implements {RESIDUAL_INTERPOLATION:?}",
+            r.interpolation
+        )));
+    }
+    if r.scale.len() != NUM_LEG_JOINTS || r.scale.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+        return Err(bad(format!("scale must be {NUM_LEG_JOINTS} positive finite numbers, got {:?}", r.scale)));
+    }
+    if r.time.len() < 2 || r.joint_pos.len() != r.time.len() {
+        return Err(bad(format!(
+            "{} sample times for {} joint rows (need the same number, at least 2)",
+            r.time.len(),
+            r.joint_pos.len()
+        )));
+    }
+    if r.time.windows(2).any(|w| !(w[1] > w[0])) || r.time.iter().any(|t| !t.is_finite()) {
+        return Err(bad("sample times must be finite and increasing".into()));
+    }
+    if r.joint_pos.iter().flatten().any(|q| !q.is_finite()) {
+        return Err(bad("joint_pos holds a non-finite value".into()));
+    }
+    Ok(r)
 }
 
 /// Checks the Cartesian part of a spec (no model needed); used when a policy file is loaded.
@@ -288,12 +357,35 @@ impl Cartesian {
 }
 
 #[derive(Debug, Clone)]
+struct Residual {
+    low: [f64; NUM_LEG_JOINTS],
+    high: [f64; NUM_LEG_JOINTS],
+    scale: [f64; NUM_LEG_JOINTS],
+    time: Vec<f64>,
+    joint_pos: Vec<[f64; NUM_LEG_JOINTS]>,
+}
+
+impl Residual {
+    /// The reference joint positions at kick time `t` (linear, held at the ends; as the env reads it).
+    fn reference(&self, t: f64) -> [f64; NUM_LEG_JOINTS] {
+        let last = self.time.len() - 1;
+        let t = t.clamp(self.time[0], self.time[last]);
+        // The segment [i, i + 1] holding t (the last one at the very end).
+        let i = self.time.partition_point(|&s| s <= t).saturating_sub(1).min(last - 1);
+        let w = ((t - self.time[i]) / (self.time[i + 1] - self.time[i])).clamp(0.0, 1.0);
+        let (a, b) = (&self.joint_pos[i], &self.joint_pos[i + 1]);
+        std::array::from_fn(|j| a[j] * (1.0 - w) + b[j] * w)
+    }
+}
+
+#[derive(Debug, Clone)]
 enum Mode {
     Joint {
         low: [f64; NUM_LEG_JOINTS],
         high: [f64; NUM_LEG_JOINTS],
     },
     Cartesian(Box<Cartesian>),
+    Residual(Box<Residual>),
 }
 
 /// Turns actions into joint targets, for either action type of a policy file; keeps the previous
@@ -381,6 +473,20 @@ impl ActionDecoder {
     }
 
     fn joint_only(spec: &ActionSpec, initial: [f64; NUM_LEG_JOINTS]) -> Result<Self, ActionError> {
+        if spec.kind == "residual" {
+            let r = check_residual(spec)?;
+            return Ok(ActionDecoder {
+                mode: Mode::Residual(Box::new(Residual {
+                    low: array12("low", &spec.low)?,
+                    high: array12("high", &spec.high)?,
+                    scale: array12("residual.scale", &r.scale)?,
+                    time: r.time.clone(),
+                    joint_pos: r.joint_pos.clone(),
+                })),
+                previous: initial,
+                last_ik_error: None,
+            });
+        }
         if spec.kind != "joint" {
             return Err(ActionError::UnknownType(spec.kind.clone()));
         }
@@ -399,6 +505,7 @@ impl ActionDecoder {
         match self.mode {
             Mode::Joint { .. } => ActionKind::Joint,
             Mode::Cartesian(_) => ActionKind::Cartesian,
+            Mode::Residual(_) => ActionKind::Residual,
         }
     }
 
@@ -423,18 +530,23 @@ impl ActionDecoder {
     pub fn sole_goals(&self, action: &[f32; NUM_LEG_JOINTS]) -> Option<[Isometry3<f64>; 2]> {
         match &self.mode {
             Mode::Cartesian(c) => Some(c.goals(action)),
-            Mode::Joint { .. } => None,
+            Mode::Joint { .. } | Mode::Residual(_) => None,
         }
     }
 
     /// The action that commands joint `targets` (spec joint order), clamped to [-1, 1]: the inverse
     /// of the joint mapping, or for a Cartesian action the forward kinematics of `targets` in
-    /// action coordinates (e.g. the walkready pose as the policy's output bias).
+    /// action coordinates (e.g. the walkready pose as the policy's output bias); for a residual
+    /// action the offset from the reference at its first sample (kick time 0) over the scale.
     pub fn encode(&self, targets: &[f64; NUM_LEG_JOINTS]) -> [f64; NUM_LEG_JOINTS] {
         match &self.mode {
             Mode::Joint { low, high } => std::array::from_fn(|i| {
                 (2.0 * (targets[i] - low[i]) / (high[i] - low[i]) - 1.0).clamp(-1.0, 1.0)
             }),
+            Mode::Residual(r) => {
+                let q = r.reference(r.time[0]);
+                std::array::from_fn(|i| ((targets[i] - q[i]) / r.scale[i]).clamp(-1.0, 1.0))
+            }
             Mode::Cartesian(c) => {
                 let mut canon = [0.0; NUM_LEG_JOINTS];
                 for (k, &j) in c.canonical.iter().enumerate() {
@@ -456,9 +568,37 @@ impl ActionDecoder {
         }
     }
 
+    /// The reference joint positions a residual action adds to at kick time `t` (None for the other
+    /// action types).
+    pub fn residual_reference(&self, t: f64) -> Option<[f64; NUM_LEG_JOINTS]> {
+        match &self.mode {
+            Mode::Residual(r) => Some(r.reference(t)),
+            _ => None,
+        }
+    }
+
+    /// Decodes one action for the control step that ends at kick time `t_next` [s] (the instant the
+    /// targets are meant for: the residual action's reference is read there; joint and Cartesian
+    /// actions ignore it). Otherwise as [`ActionDecoder::decode`].
+    pub fn decode_at(&mut self, action: &[f32], t_next: f64) -> Result<Decoded, PolicyError> {
+        if let Mode::Residual(r) = &self.mode {
+            let a = as_action(action)?;
+            let q = r.reference(t_next);
+            self.previous = std::array::from_fn(|i| {
+                (q[i] + r.scale[i] * f64::from(a[i]).clamp(-1.0, 1.0)).clamp(r.low[i], r.high[i])
+            });
+            return Ok(Decoded {
+                targets: self.previous,
+                applied: true,
+            });
+        }
+        self.decode(action)
+    }
+
     /// Decodes one action (12 values; outside [-1, 1] is clamped) into joint targets in the spec's
     /// joint order. For a Cartesian action whose IK fails for either leg, the previous targets are
-    /// returned with `applied = false` ([`ActionDecoder::last_ik_error`] says why).
+    /// returned with `applied = false` ([`ActionDecoder::last_ik_error`] says why). A residual action
+    /// needs the kick time: [`ActionDecoder::decode_at`] (here an error).
     pub fn decode(&mut self, action: &[f32]) -> Result<Decoded, PolicyError> {
         let action = as_action(action)?;
         let ActionDecoder {
@@ -474,6 +614,7 @@ impl ActionDecoder {
                     applied: true,
                 })
             }
+            Mode::Residual(_) => Err(ActionError::NeedsKickTime.into()),
             Mode::Cartesian(c) => {
                 let goals = c.goals(action);
                 let mut canon = [0.0; NUM_LEG_JOINTS];

@@ -63,7 +63,7 @@ pub struct ComponentSpec {
 /// `metadata.action`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ActionSpec {
-    /// Action type: `"joint"` or `"cartesian"` (see [`crate::action`]).
+    /// Action type: `"joint"`, `"cartesian"` or `"residual"` (see [`crate::action`]).
     #[serde(rename = "type")]
     pub kind: String,
     /// Number of action values (12 for both types).
@@ -77,6 +77,9 @@ pub struct ActionSpec {
     /// The sole-pose mapping of a `"cartesian"` action (absent for `"joint"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cartesian: Option<crate::action::CartesianSpec>,
+    /// The reference table and scale of a `"residual"` action (absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub residual: Option<crate::action::ResidualSpec>,
 }
 
 /// `metadata.rates`.
@@ -195,9 +198,9 @@ impl PolicyMetadata {
 
 impl ActionSpec {
     fn validate(&self) -> Result<(), InvalidPolicy> {
-        if self.kind != "joint" && self.kind != "cartesian" {
+        if !["joint", "cartesian", "residual"].contains(&self.kind.as_str()) {
             return Err(bad(format!(
-                "unknown action.type {:?} (version 1 knows \"joint\" and \"cartesian\")",
+                "unknown action.type {:?} (version 1 knows \"joint\", \"cartesian\" and \"residual\")",
                 self.kind
             )));
         }
@@ -242,6 +245,9 @@ impl ActionSpec {
         }
         if self.kind == "cartesian" {
             crate::action::check_cartesian(self).map_err(|e| bad(e.to_string()))?;
+        }
+        if self.kind == "residual" {
+            crate::action::check_residual(self).map_err(|e| bad(e.to_string()))?;
         }
         Ok(())
     }

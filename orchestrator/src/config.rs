@@ -80,6 +80,18 @@ pub struct EnvSection {
     pub rsi_ball: String,
     /// Observation clipping after normalisation (0 = off).
     pub obs_clip: f64,
+    /// Residual action: joint offset per unit action [rad], one value or one per leg joint.
+    pub residual_scale: ResidualScale,
+}
+
+/// `env.residual_scale`: one scale for every joint, or one per leg joint (reference joint order).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ResidualScale {
+    /// The same scale for all 12 joints [rad].
+    All(f64),
+    /// One scale per leg joint [rad].
+    PerJoint(Vec<f64>),
 }
 
 /// `[cartesian]`: the Cartesian action's box around each foot and its angle range (used when
@@ -137,6 +149,8 @@ pub struct PpoSection {
     pub vf_loss_coefficient: f64,
     pub max_grad_norm: f64,
     pub action_std: f64,
+    /// "fixed" (action_std is the std) or "learned" (a state-independent log-std starting at action_std).
+    pub std: String,
     pub policy_hidden: Vec<u32>,
     pub value_hidden: Vec<u32>,
     pub activation: String,
@@ -156,6 +170,8 @@ pub struct TrainSection {
     pub num_eval_envs: u32,
     /// Checkpoint every N evaluations.
     pub checkpoint_every: u32,
+    /// Which parameters become policy.safetensors: "last" or "best" (the best evaluated kick).
+    pub export: String,
 }
 
 /// The whole resolved configuration.
@@ -191,7 +207,9 @@ pub const OBSERVATIONS: &[&str] = &[
     "ComprehensiveState",
 ];
 /// Action spaces this build implements.
-pub const ACTIONS: &[&str] = &["joint", "cartesian"];
+pub const ACTIONS: &[&str] = &["joint", "cartesian", "residual"];
+/// How the action std is set.
+pub const STD_MODES: &[&str] = &["fixed", "learned"];
 /// Activations the network factory knows.
 pub const ACTIVATIONS: &[&str] = &["relu", "tanh", "swish", "elu"];
 /// Start poses.
@@ -465,6 +483,20 @@ pub fn validate(c: &Config) -> Check {
     one_of("env.action", &e.action, ACTIONS)?;
     one_of("env.rsi_ball", &e.rsi_ball, &["replay", "thesis"])?;
     range("env.obs_clip", e.obs_clip, 0.0, 1e6)?;
+    match &e.residual_scale {
+        ResidualScale::All(v) => range("env.residual_scale", *v, 1e-3, 3.2)?,
+        ResidualScale::PerJoint(v) => {
+            if v.len() != 12 {
+                return Err((
+                    "env.residual_scale",
+                    format!("has {} values; give one number or 12 (one per leg joint)", v.len()),
+                ));
+            }
+            for x in v {
+                range("env.residual_scale", *x, 1e-3, 3.2)?;
+            }
+        }
+    }
     let ca = &c.cartesian;
     for (ck, centre, hk, half) in [
         (
@@ -541,6 +573,11 @@ pub fn validate(c: &Config) -> Check {
     range("ppo.vf_loss_coefficient", p.vf_loss_coefficient, 0.0, 100.0)?;
     range("ppo.max_grad_norm", p.max_grad_norm, 0.0, 1e6)?;
     range("ppo.action_std", p.action_std, 1e-4, 10.0)?;
+    one_of("ppo.std", &p.std, STD_MODES)?;
+    if p.std == "learned" {
+        // The learned std is kept in [1e-3, 1] (jax_env/networks.py): it must start inside.
+        range("ppo.action_std", p.action_std, 1e-3, 1.0)?;
+    }
     range("ppo.reward_scaling", p.reward_scaling, 1e-6, 1e6)?;
     one_of("ppo.activation", &p.activation, ACTIVATIONS)?;
     for (key, layers) in [
@@ -555,6 +592,7 @@ pub fn validate(c: &Config) -> Check {
         }
     }
     let t = &c.train;
+    one_of("train.export", &t.export, &["last", "best"])?;
     range("train.num_evals", t.num_evals as f64, 1.0, 10_000.0)?;
     range("train.num_eval_envs", t.num_eval_envs as f64, 1.0, 1e6)?;
     range(

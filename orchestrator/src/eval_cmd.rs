@@ -301,13 +301,20 @@ pub fn format_table(r: &Value) -> String {
     let threshold = r["timesteps_to_reward"]["threshold"]
         .as_f64()
         .unwrap_or(35.0);
+    let kick = match &r["steps_to_kick"] {
+        Value::Null => None,
+        k => Some(match k["step"].as_u64() {
+            Some(s) => s.to_string(),
+            None => k["note"].as_str().unwrap_or("-").to_string(),
+        }),
+    };
     let head = [
         "State".to_string(),
         "Action".into(),
         "Time to stability [s]".into(),
         "Distance [m] (mean ± std [min, max])".into(),
         "Fallen".into(),
-        format!("Timesteps (r = {threshold})"),
+        format!("Timesteps (r = {threshold}, thesis criterion)"),
     ];
     let row = [
         state.to_string(),
@@ -317,6 +324,14 @@ pub fn format_table(r: &Value) -> String {
         fallen,
         steps,
     ];
+    let (mut head, mut row) = (head.to_vec(), row.to_vec());
+    if let Some(k) = kick {
+        head.push(format!(
+            "Steps to a kick (>= {:.0} % of the demonstration's distance, no fall)",
+            r["steps_to_kick"]["fraction"].as_f64().unwrap_or(0.8) * 100.0
+        ));
+        row.push(k);
+    }
     let mut out = String::new();
     for line in [&head, &row] {
         let cells: Vec<String> = line
@@ -457,7 +472,7 @@ mod tests {
             "Time to stability",
             "Distance",
             "Fallen",
-            "Timesteps (r = 35)",
+            "Timesteps (r = 35, thesis criterion)",
         ] {
             assert!(head.contains(col), "{head}");
         }
@@ -472,6 +487,16 @@ mod tests {
         ] {
             assert!(row.contains(cell), "{row}");
         }
+        assert!(!head.contains("Steps to a kick"), "no steps_to_kick entry: no column\n{head}");
+        let mut with_kick = r.clone();
+        with_kick["steps_to_kick"] =
+            serde_json::json!({"fraction": 0.8, "step": 2457600, "note": null});
+        let t2 = format_table(&with_kick);
+        assert!(t2.lines().next().unwrap().contains("Steps to a kick (>= 80 %"), "{t2}");
+        assert!(t2.lines().nth(1).unwrap().trim_end().ends_with("2457600"), "{t2}");
+        with_kick["steps_to_kick"] =
+            serde_json::json!({"fraction": 0.8, "step": null, "note": "not reached"});
+        assert!(format_table(&with_kick).lines().nth(1).unwrap().ends_with("not reached"));
         assert!(t.contains("falls: 1 of 4 episodes, at 2.00 s"), "{t}");
         assert!(t.contains("over the 3 of 4 episodes"), "{t}");
         assert!(t.contains("one physics substep per policy step"), "{t}");

@@ -17,6 +17,7 @@ mod reference_cmd;
 mod render_cmd;
 mod report;
 mod run_dir;
+mod study_cmd;
 mod train_cmd;
 
 /// The project root (where `configs/`, `assets/` and `jax_env/` live): `$DEEPKICK_ROOT`, else the
@@ -54,6 +55,9 @@ enum Command {
     /// Evaluate a policy (or the demonstration) as the thesis did: ball distance, falls, time to
     /// stability, timesteps to reward 35 (Table 5.1); optional push test.
     Eval(eval_cmd::Args),
+    /// Run several trainings side by side (one GPU shared), stop them before a deadline, resume them
+    /// on the next call, and collect their learning curves into one table and plot.
+    Study(study_cmd::Args),
     /// Film a kick (policy or demonstration) headless to .mp4 or .gif, the reference as a ghost robot.
     Render(render_cmd::Args),
     /// Check the Python environment, package versions, JAX devices and the compile cache; say how to fix.
@@ -107,6 +111,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench_cmd::run(&args),
         Command::Eval(args) => eval_cmd::run(&args),
         Command::Render(args) => render_cmd::run(&args),
+        Command::Study(args) => study_cmd::run(&args),
         Command::Doctor => doctor_cmd::run(),
         Command::Setup => setup(),
     };

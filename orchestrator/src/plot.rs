@@ -159,6 +159,33 @@ fn chart(
     series: &[(String, Vec<(f64, f64)>, bool)],
     markers: &[(f64, &str)],
 ) -> Result<()> {
+    chart_in(area, title, x_label, y_label, series, markers, None)
+}
+
+/// Axis numbers like "2.5M" / "120k" (environment steps run into the millions).
+fn human(v: f64) -> String {
+    let a = v.abs();
+    if a >= 1e6 {
+        format!("{:.1}M", v / 1e6)
+    } else if a >= 1e4 {
+        format!("{:.0}k", v / 1e3)
+    } else if a >= 100.0 || v == v.round() {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.2}")
+    }
+}
+
+/// [`chart`] with an optional fixed y range (e.g. [0, 1] for a rate).
+fn chart_in(
+    area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(String, Vec<(f64, f64)>, bool)],
+    markers: &[(f64, &str)],
+    y_range: Option<(f64, f64)>,
+) -> Result<()> {
     let labels = font_available();
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for (_, pts, _) in series {
@@ -168,6 +195,9 @@ fn chart(
             y0 = y0.min(y);
             y1 = y1.max(y);
         }
+    }
+    if let Some((lo, hi)) = y_range {
+        (y0, y1) = (lo, hi);
     }
     if x0 >= x1 {
         x1 = x0 + 1.0;
@@ -183,8 +213,9 @@ fn chart(
     }
     let mut c = builder.build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))?;
     let mut mesh = c.configure_mesh();
+    let fmt = |v: &f64| human(*v);
     if labels {
-        mesh.x_desc(x_label).y_desc(y_label);
+        mesh.x_desc(x_label).y_desc(y_label).x_label_formatter(&fmt);
     } else {
         mesh.disable_x_axis().disable_y_axis();
     }
@@ -357,6 +388,93 @@ pub fn curves_png(
             .map(|(n, p)| (n.clone(), p.clone(), false))
             .collect();
         chart(&root, title, "environment steps", y_label, &s, &[])?;
+        root.present()?;
+    }
+    kick_engine::atomic::write_atomic(path, &encode_png(&buf, w, h)?)?;
+    Ok(())
+}
+
+fn hline(name: &str, x0: f64, x1: f64, y: f64) -> (String, Vec<(f64, f64)>, bool) {
+    (name.to_string(), vec![(x0, y), (x1, y)], true)
+}
+
+/// learning.png: episode reward, final ball distance and fall rate of the evaluations against
+/// environment steps (top row) and wall time (bottom row); `demo` = the demonstration's (ball
+/// distance, fall rate, reward) as dashed lines.
+pub fn learning_png(
+    points: &[crate::report::EvalPoint],
+    demo: Option<(f64, f64, f64)>,
+    path: &Path,
+) -> Result<()> {
+    let (w, h) = (1500u32, 800u32);
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let panels = root.split_evenly((2, 3));
+        type Get = fn(&crate::report::EvalPoint) -> Option<f64>;
+        let metrics: [(&str, &str, Get, Option<f64>); 3] = [
+            ("episode reward", "reward", |p| Some(p.reward), demo.map(|d| d.2)),
+            ("final ball distance", "m", |p| p.ball, demo.map(|d| d.0)),
+            ("fall rate", "share of episodes", |p| p.fall, demo.map(|d| d.1)),
+        ];
+        for (row, (x_label, x_of)) in [
+            ("environment steps", (|p: &crate::report::EvalPoint| p.step) as fn(&crate::report::EvalPoint) -> f64),
+            ("wall time [s]", |p: &crate::report::EvalPoint| p.elapsed_s),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            for (col, (title, unit, get, demo_v)) in metrics.iter().enumerate() {
+                let pts: Vec<(f64, f64)> = points
+                    .iter()
+                    .filter_map(|p| get(p).map(|v| (x_of(p), v)))
+                    .filter(|(x, _)| x.is_finite())
+                    .collect();
+                if pts.is_empty() {
+                    continue;
+                }
+                let (x0, x1) = (pts[0].0, pts[pts.len() - 1].0.max(pts[0].0 + 1.0));
+                let mut s = vec![("policy".to_string(), pts, false)];
+                if let Some(d) = demo_v {
+                    s.push(hline("demonstration", x0, x1, *d));
+                }
+                let range = (col == 2).then_some((0.0, 1.0));
+                chart_in(&panels[row * 3 + col], title, x_label, unit, &s, &[], range)?;
+            }
+        }
+        root.present()?;
+    }
+    kick_engine::atomic::write_atomic(path, &encode_png(&buf, w, h)?)?;
+    Ok(())
+}
+
+/// study.png: final ball distance and fall rate against environment steps, one line per variant.
+pub fn study_png(curves: &[(String, Vec<crate::report::EvalPoint>)], path: &Path) -> Result<()> {
+    let (w, h) = (1400u32, 600u32);
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let panels = root.split_evenly((1, 2));
+        type Get = fn(&crate::report::EvalPoint) -> Option<f64>;
+        let metrics: [(&str, &str, Get); 2] = [
+            ("final ball distance", "m", |p| p.ball),
+            ("fall rate", "share of episodes", |p| p.fall),
+        ];
+        for (i, (title, unit, get)) in metrics.iter().enumerate() {
+            let s: Vec<(String, Vec<(f64, f64)>, bool)> = curves
+                .iter()
+                .map(|(n, pts)| {
+                    (n.clone(), pts.iter().filter_map(|p| get(p).map(|v| (p.step, v))).collect::<Vec<_>>(), false)
+                })
+                .filter(|(_, p, _)| !p.is_empty())
+                .collect();
+            if !s.is_empty() {
+                let range = (i == 1).then_some((0.0, 1.0));
+                chart_in(&panels[i], title, "environment steps", unit, &s, &[], range)?;
+            }
+        }
         root.present()?;
     }
     kick_engine::atomic::write_atomic(path, &encode_png(&buf, w, h)?)?;

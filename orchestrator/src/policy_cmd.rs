@@ -21,6 +21,10 @@ pub enum Cmd {
         /// The raw (unnormalised) observation as a JSON array, e.g. '[0.5]' for PhaseState.
         #[arg(long)]
         obs: String,
+        /// Kick time [s] of the control instant the targets are for (the end of the control step);
+        /// a residual action adds to the reference there. Joint and Cartesian actions ignore it.
+        #[arg(long, default_value_t = 0.0)]
+        time: f64,
     },
 }
 
@@ -57,6 +61,17 @@ pub fn run(cmd: &Cmd) -> Result<()> {
                     j, m.action.low[i], m.action.high[i]
                 );
             }
+            if let Some(r) = &m.action.residual {
+                let (lo, hi) = r
+                    .scale
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(a, b), &s| (a.min(s), b.max(s)));
+                println!(
+                    "  residual: reference + [{lo:.3}, {hi:.3}] rad x a, reference table of {} samples over {:.3} s (read at the next control instant; --time)",
+                    r.time.len(),
+                    r.time.last().copied().unwrap_or(0.0) - r.time[0]
+                );
+            }
             println!(
                 "rates          physics {} Hz, control {} Hz",
                 m.rates.physics_hz, m.rates.control_hz
@@ -65,7 +80,7 @@ pub fn run(cmd: &Cmd) -> Result<()> {
             println!("created by     {}", m.created_by);
             Ok(())
         }
-        Cmd::Act { file, obs } => {
+        Cmd::Act { file, obs, time } => {
             let obs: Vec<f32> =
                 serde_json::from_str(obs).context("--obs must be a JSON array of numbers")?;
             let p = Policy::load(file)?;
@@ -76,7 +91,7 @@ pub fn run(cmd: &Cmd) -> Result<()> {
             let mut decoder = actor
                 .policy()
                 .action_decoder(kick_engine::joints::WALKREADY)?;
-            let decoded = decoder.decode(&action)?;
+            let decoded = decoder.decode_at(&action, *time)?;
             let targets = decoded.targets;
             let out = serde_json::json!({
                 "action": action,

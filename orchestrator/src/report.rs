@@ -1,6 +1,7 @@
 //! Reading a run's outputs back for the user: training curves (PNG) and the closing summary table.
 
 use anyhow::Result;
+use kick_engine::atomic::write_atomic;
 use std::path::Path;
 
 /// Columns of metrics.csv as (step, value) series.
@@ -33,8 +34,101 @@ fn read_metrics(path: &Path) -> Result<Vec<(String, Vec<(f64, f64)>)>> {
         .collect())
 }
 
-/// Write reward.png (episode reward) and reward_components.png from metrics.csv.
+/// metrics.csv columns of the kick's learning curves (episode sums of the env's end-of-episode
+/// metrics over the deterministic evaluation episodes from kick time 0; jax_env/env.py).
+pub const BALL_COLUMN: &str = "eval/episode_final_ball_distance";
+/// The fall rate column (mean of a 0/1 per episode).
+pub const FALL_COLUMN: &str = "eval/episode_fell";
+/// Time to stability of the standing episodes times their share (divide by 1 - fall rate).
+pub const STABLE_COLUMN: &str = "eval/episode_stable_time_standing";
+/// The episode reward column.
+pub const REWARD_COLUMN: &str = "eval/episode_reward";
+
+/// One evaluation row of metrics.csv: step, elapsed s, reward, ball distance, fall rate, time to
+/// stability (None where the run's metrics lack the column or every episode fell).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalPoint {
+    /// Environment steps.
+    pub step: f64,
+    /// Seconds since the run started.
+    pub elapsed_s: f64,
+    /// Mean episode reward.
+    pub reward: f64,
+    /// Mean final ball distance [m].
+    pub ball: Option<f64>,
+    /// Fall rate in [0, 1].
+    pub fall: Option<f64>,
+    /// Mean time to stability of the standing episodes [s].
+    pub stable: Option<f64>,
+}
+
+/// The evaluation rows of a run's metrics.csv, in step order.
+pub fn eval_points(path: &Path) -> Result<Vec<EvalPoint>> {
+    let text = std::fs::read_to_string(path)?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name);
+    let (step, kind, elapsed, reward) = (col("step"), col("kind"), col("elapsed_s"), col(REWARD_COLUMN));
+    let (ball, fall, stable) = (col(BALL_COLUMN), col(FALL_COLUMN), col(STABLE_COLUMN));
+    let mut out = Vec::new();
+    for line in lines {
+        let cells: Vec<&str> = line.split(',').collect();
+        let get = |c: Option<usize>| {
+            c.and_then(|i| cells.get(i))
+                .and_then(|s| s.parse::<f64>().ok())
+                .filter(|v| v.is_finite())
+        };
+        if kind.and_then(|i| cells.get(i)).copied() != Some("eval") {
+            continue;
+        }
+        let (Some(s), Some(r)) = (get(step), get(reward)) else {
+            continue;
+        };
+        let f = get(fall);
+        let st = match (get(stable), f) {
+            (Some(v), Some(f)) if f < 1.0 - 1e-9 => Some(v / (1.0 - f)),
+            _ => None,
+        };
+        out.push(EvalPoint {
+            step: s,
+            elapsed_s: get(elapsed).unwrap_or(f64::NAN),
+            reward: r,
+            ball: get(ball),
+            fall: f,
+            stable: st,
+        });
+    }
+    out.sort_by(|a, b| a.step.total_cmp(&b.step));
+    Ok(out)
+}
+
+/// The demonstration's (ball distance, fall rate, reward) from a run's eval.json, if it has one.
+fn demo_values(dir: &Path) -> Option<(f64, f64, f64)> {
+    let e: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("eval.json")).ok()?).ok()?;
+    let d = &e["demonstration"];
+    Some((
+        d["ball_distance"]["mean"].as_f64()?,
+        d["fall_rate"].as_f64()?,
+        d["episode_reward"]["mean"].as_f64()?,
+    ))
+}
+
+/// Write reward.png (episode reward), reward_components.png and learning.png (reward, ball
+/// distance and fall rate against steps and wall time, the demonstration as dashed lines) from
+/// metrics.csv.
 pub fn training_plots(dir: &Path) -> Result<()> {
+    let path = dir.join("metrics.csv");
+    if path.exists() {
+        let points = eval_points(&path)?;
+        if points.iter().any(|p| p.ball.is_some()) {
+            crate::plot::learning_png(&points, demo_values(dir), &dir.join("learning.png"))?;
+        }
+    }
+    training_curve_plots(dir)
+}
+
+fn training_curve_plots(dir: &Path) -> Result<()> {
     let path = dir.join("metrics.csv");
     if !path.exists() {
         return Ok(());
@@ -119,4 +213,66 @@ pub fn print_training_summary(dir: &Path, s: &serde_json::Value) {
         println!("  policy.safetensors  (run it from Rust: orchestrator policy info {}/policy.safetensors)", dir.display());
     }
     println!("  metrics.csv, tb/ (tensorboard --logdir {}/tb), reward.png, eval.json, checkpoints/, reference/", dir.display());
+}
+
+/// study.csv (every evaluation of every variant), study.md (one row per variant: its last and its
+/// best evaluation, the final kick of eval.json) and study.png (ball distance and fall rate against
+/// steps, one line per variant) for the runs `OUT/<name>`.
+pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()> {
+    let mut csv = String::from("variant,step,elapsed_s,reward,ball_distance,fall_rate,time_to_stability\n");
+    let mut md = String::from(
+        "| variant | what | steps | wall [s] | last eval: ball [m] / falls / reward | best kick (ball, no fall) at step | final kick (eval.json): ball [m], falls |\n|---|---|---|---|---|---|---|\n",
+    );
+    let mut curves = Vec::new();
+    let f = |v: Option<f64>, d: usize| v.map(|x| format!("{x:.d$}")).unwrap_or_else(|| "-".into());
+    for (name, note) in names.iter().zip(notes) {
+        let dir = out.join(name);
+        // Interrupted runs have no plots yet: draw their learning.png from what they logged.
+        let _ = training_plots(&dir);
+        let points = eval_points(&dir.join("metrics.csv")).unwrap_or_default();
+        for p in &points {
+            csv += &format!(
+                "{name},{},{:.1},{:.4},{},{},{}\n",
+                p.step,
+                p.elapsed_s,
+                p.reward,
+                f(p.ball, 4),
+                f(p.fall, 4),
+                f(p.stable, 3)
+            );
+        }
+        let last = points.last();
+        let best = points
+            .iter()
+            .filter(|p| p.fall == Some(0.0))
+            .max_by(|a, b| a.ball.unwrap_or(0.0).total_cmp(&b.ball.unwrap_or(0.0)));
+        let fin = std::fs::read_to_string(dir.join("eval.json"))
+            .ok()
+            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+            .map(|e| {
+                format!(
+                    "{} ± {}, {} %",
+                    f(e["policy"]["ball_distance"]["mean"].as_f64(), 3),
+                    f(e["policy"]["ball_distance"]["std"].as_f64(), 3),
+                    f(e["policy"]["fall_rate"].as_f64().map(|x| x * 100.0), 0)
+                )
+            })
+            .unwrap_or_else(|| "(unfinished)".into());
+        md += &format!(
+            "| {name} | {note} | {} | {} | {} / {} / {} | {} |  {fin} |\n",
+            last.map(|p| format!("{:.0}", p.step)).unwrap_or("-".into()),
+            last.map(|p| format!("{:.0}", p.elapsed_s)).unwrap_or("-".into()),
+            f(last.and_then(|p| p.ball), 3),
+            f(last.and_then(|p| p.fall), 2),
+            f(last.map(|p| p.reward), 1),
+            best.map(|p| format!("{} m at {:.0}", f(p.ball, 3), p.step)).unwrap_or("none".into()),
+        );
+        curves.push((name.clone(), points));
+    }
+    write_atomic(&out.join("study.csv"), csv.as_bytes())?;
+    write_atomic(&out.join("study.md"), md.as_bytes())?;
+    if curves.iter().any(|(_, p)| !p.is_empty()) {
+        crate::plot::study_png(&curves, &out.join("study.png"))?;
+    }
+    Ok(())
 }

@@ -321,3 +321,69 @@ fn cartesian_action_decodes_in_rust_as_in_jax() {
         "Rust vs JAX Cartesian decoding: {worst:e} rad"
     );
 }
+
+/// The residual action of a real env (the demonstration of runs/ref): the spec export writes and
+/// the JAX env's targets for random actions at random kick times, including before 0 and past the
+/// end of the reference (held there).
+const RESIDUAL_SCRIPT: &str = r#"
+import json, sys
+import jax, jax.numpy as jnp, numpy as np
+sys.path.insert(0, "jax_env/tests")
+from _common import default_config, real_reference_path
+from jax_env import reference, scene
+from jax_env.actions import ResidualAction
+src, dst = sys.argv[1], sys.argv[2]
+inp = json.load(open(src))
+ref = reference.load_reference(real_reference_path())
+act = ResidualAction.from_model(scene.build_model(default_config()), ref.joint_order,
+                                np.asarray(inp["scale"]), ref)
+a = jnp.asarray(inp["actions"], jnp.float32)
+t = jnp.asarray(inp["times"], jnp.float32)
+q = jax.vmap(lambda tt: ref.at(tt)["joint_pos"])(t)
+targets = jax.jit(jax.vmap(lambda ai, qi: act.to_targets(ai, None, qi)))(a, q)
+json.dump({"spec": act.spec(), "targets": np.asarray(targets, np.float64).tolist()}, open(dst, "w"))
+"#;
+
+#[test]
+fn residual_action_decodes_in_rust_as_in_jax() {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    let scale: Vec<f64> = (0..12).map(|i| 0.2 + 0.05 * i as f64).collect();
+    // Actions beyond [-1, 1] too (clamped by both), kick times beyond the table (held by both).
+    let actions: Vec<[f32; 12]> = (0..400)
+        .map(|_| std::array::from_fn(|_| rng.random_range(-1.3f32..1.3)))
+        .collect();
+    let times: Vec<f64> = (0..400).map(|_| rng.random_range(-0.2..3.2)).collect();
+    let tmp = tempfile::tempdir().unwrap();
+    let (src, dst) = (tmp.path().join("in.json"), tmp.path().join("out.json"));
+    let inp = serde_json::json!({"scale": scale, "actions": actions, "times": times});
+    std::fs::write(&src, inp.to_string()).unwrap();
+    run_python(RESIDUAL_SCRIPT, &[&src, &dst]);
+    let out: serde_json::Value = serde_json::from_slice(&std::fs::read(&dst).unwrap()).unwrap();
+    let spec: ActionSpec = serde_json::from_value(out["spec"].clone()).unwrap();
+    kick_policy::action::check_residual(&spec).expect("the exported residual spec is valid");
+    let mut dec = ActionDecoder::new(&spec, [0.0; 12]).unwrap();
+    assert_eq!(dec.kind(), ActionKind::Residual);
+    // Without the kick time a residual action cannot be decoded.
+    assert!(dec.decode(&actions[0]).is_err());
+    let targets: Vec<Vec<f64>> = serde_json::from_value(out["targets"].clone()).unwrap();
+    let mut worst = 0.0f64;
+    for (i, (a, t)) in actions.iter().zip(&times).enumerate() {
+        let d = dec.decode_at(a, *t).unwrap();
+        assert!(d.applied);
+        for (k, (r, j)) in d.targets.iter().zip(&targets[i]).enumerate() {
+            assert!(
+                *r >= spec.low[k] - 1e-12 && *r <= spec.high[k] + 1e-12,
+                "target outside the joint limits"
+            );
+            worst = worst.max((r - j).abs());
+        }
+    }
+    println!("residual decoding, Rust vs JAX: max |dq| {worst:.2e} rad over 400 actions");
+    assert!(worst < 1e-5, "max |dq| {worst}");
+    // The zero action is the reference itself.
+    let r = spec.residual.as_ref().unwrap();
+    let d = dec.decode_at(&[0.0; 12], r.time[7]).unwrap();
+    for k in 0..12 {
+        assert!((d.targets[k] - r.joint_pos[7][k].clamp(spec.low[k], spec.high[k])).abs() < 1e-12);
+    }
+}
