@@ -717,3 +717,39 @@ def test_finished_envs_restart_from_a_fresh_rsi_draw_with_or_without_the_cond(ki
     for x, y in ((s1, u1), (s2, u2)):
         for (path, p), q in zip(jax.tree_util.tree_flatten_with_path(x)[0], jax.tree_util.tree_leaves(y)):
             np.testing.assert_array_equal(np.asarray(p), np.asarray(q), err_msg=jax.tree_util.keystr(path))
+
+
+def test_residual_training_exports_the_best_evaluated_kick(kick, tmp_path):
+    """A residual-action run with train.export = best: metrics.csv carries the kick curves, checkpoints/best
+    holds the evaluation with the best kick score, and policy.safetensors is that policy (with the
+    residual reference table)."""
+    from jax_env import train as T
+    from jax_env.env import KickEnv
+
+    ref, _, _ = kick
+    cfg = tiny_config()
+    cfg["env"] = dict(cfg["env"], action="residual", residual_scale=0.3)
+    cfg["train"] = dict(cfg["train"], export="best", num_evals=4)
+    env = KickEnv(ref, cfg)
+    run_dir = str(tmp_path / "res")
+    s = T.train(ref, cfg, run_dir, env=env)
+    with open(os.path.join(run_dir, "metrics.csv"), newline="") as f:
+        evals = [r for r in csv.DictReader(f) if r["kind"] == "eval"]
+    assert len(evals) == 4
+    for r in evals:
+        assert float(r["eval/episode_fell"]) in (0.0, 1.0)  # one deterministic episode shape: all or none
+        assert float(r["eval/episode_final_ball_distance"]) >= 0.0
+        assert float(r["eval/episode_stable_time_standing"]) >= 0.0
+    scored = [(T.kick_score({k: float(v) for k, v in r.items() if k.startswith("eval/")}), int(r["step"]))
+              for r in evals if int(r["step"]) > 0]
+    best_score = max(sc for sc, _ in scored)
+    best_step = min(st for sc, st in scored if sc == best_score)  # the first evaluation reaching it is kept
+    assert s["exported_step"] == best_step and tuple(s["exported_score"]) == best_score
+    template = T.params_template(int(env.observation_size), 12, cfg, env.walkready_bias())
+    best_params, state = T.load_checkpoint(os.path.join(run_dir, "checkpoints", T.BEST_CHECKPOINT), template)
+    assert state["step"] == best_step
+    loaded = export.load_policy(os.path.join(run_dir, "policy.safetensors"))
+    np.testing.assert_array_equal(loaded.layers[-1][0], np.asarray(best_params[1]["params"]["hidden_2"]["kernel"]))
+    meta = loaded.metadata["action"]
+    assert meta["type"] == "residual" and meta["residual"]["scale"] == pytest.approx([0.3] * 12)
+    np.testing.assert_allclose(meta["residual"]["joint_pos"], ref.numpy("joint_pos"), atol=1e-6)
