@@ -1,3 +1,14 @@
 """DeepKick-RS Python side: the MJX kick environment (scene, reference, env, rewards, observations,
 actions) and its Brax PPO training, evaluation and export. Submodules are imported explicitly
-(`from jax_env.env import KickEnv`) so that importing the package pulls in no heavy dependency."""
+(`from jax_env.env import KickEnv`); importing the package pulls in only mujoco.mjx (and jax), silenced."""
+
+# mujoco.mjx prints "Failed to import warp: ..." on stdout when its optional Warp backend is missing; the
+# project does not use it, and stdout carries the commands' results: import it once here, silenced.
+import contextlib as _contextlib
+import io as _io
+
+try:
+    with _contextlib.redirect_stdout(_io.StringIO()):
+        import mujoco.mjx  # noqa: F401
+except ImportError:  # the standard-library-only probes (e.g. render --check-gl) run without it
+    pass

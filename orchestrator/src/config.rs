@@ -206,6 +206,8 @@ pub const OBSERVATIONS: &[&str] = &[
     "PressureFootState",
     "ComprehensiveState",
 ];
+/// Keys whose value is one number or a list of numbers.
+const NUMBER_OR_LIST: &[&str] = &["env.residual_scale"];
 /// Action spaces this build implements.
 pub const ACTIONS: &[&str] = &["joint", "cartesian", "residual"];
 /// How the action std is set.
@@ -348,7 +350,13 @@ impl ConfigBuilder {
                 format!("unknown key `{key}`; keys of [{section}] are {known}"),
             ));
         };
-        if !compatible(old, &value) {
+        // Keys that take one number or a list of numbers (one per joint).
+        let number_or_list = NUMBER_OR_LIST.contains(&key)
+            && matches!(
+                value,
+                toml::Value::Float(_) | toml::Value::Integer(_) | toml::Value::Array(_)
+            );
+        if !number_or_list && !compatible(old, &value) {
             return Err(err(
                 source,
                 format!(

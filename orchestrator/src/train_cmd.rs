@@ -219,6 +219,7 @@ fn train_in(
             let reference = reference_to_py(py, traj)?;
             let config = json_to_py(py, &cfg.to_json())?;
             let b = Arc::new(bar.clone());
+            let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
             let progress = PyCFunction::new_closure(
                 py,
                 None,
@@ -248,6 +249,24 @@ fn train_in(
                     }
                     if !msg.is_empty() {
                         b.set_message(msg);
+                    }
+                    // Without a terminal the bar is hidden: one log line per evaluation instead.
+                    if !tty {
+                        if let Ok(Some(ev)) = d.get_item("eval") {
+                            if let Ok(ev) = ev.cast_into::<PyDict>() {
+                                let f = |k: &str| get_f64(&ev, k);
+                                eprintln!(
+                                    "step {}/{}  {:.0} s  {} steps/s  reward {}  ball {} m  falls {}",
+                                    get_f64(&d, "step").unwrap_or(0.0) as u64,
+                                    get_f64(&d, "total").unwrap_or(0.0) as u64,
+                                    get_f64(&d, "elapsed").unwrap_or(f64::NAN),
+                                    get_f64(&d, "steps_per_sec").map(|v| format!("{v:.0}")).unwrap_or("-".into()),
+                                    f("episode_reward").map(|v| format!("{v:.2}")).unwrap_or("-".into()),
+                                    f("episode_final_ball_distance").map(|v| format!("{v:.3}")).unwrap_or("-".into()),
+                                    f("episode_fell").map(|v| format!("{:.0} %", v * 100.0)).unwrap_or("-".into()),
+                                );
+                            }
+                        }
                     }
                     Ok(())
                 },
