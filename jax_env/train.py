@@ -761,12 +761,14 @@ def train(
     ref_digest = _reference_digest(reference)
     cfg_digest = export.config_digest(config)
 
-    start_step, restore, resumed_from, skipped = 0, None, None, []
+    start_step, restore, resumed_from, skipped, wall_before = 0, None, None, [], 0.0
     if resume:
         found = newest_valid_checkpoint(ckpt_root, template, skipped)
         if found is not None:
             resumed_from, restore, cstate = found
             start_step = int(cstate["step"])
+            # Elapsed time continues across resumes (metrics.csv's elapsed_s, the checkpoints' wall_time).
+            wall_before = float(cstate.get("wall_time") or 0.0)
         for why in skipped:
             # A damaged newest checkpoint (e.g. the disk filled up mid-write) must not end the run.
             print(f"warning: skipping checkpoint {why}", file=sys.stderr, flush=True)
@@ -798,7 +800,7 @@ def train(
 
     def ckpt_meta():
         return {"total": layout["total"], "epoch_steps": layout["epoch_steps"], "config_digest": cfg_digest,
-                "reference_digest": ref_digest, "seed": seed, "wall_time": time.time() - t0,
+                "reference_digest": ref_digest, "seed": seed, "wall_time": wall_before + time.time() - t0,
                 "devices": n_devices}
 
     def write_ckpt(step):
@@ -833,7 +835,7 @@ def train(
     def progress_fn(step, metrics):
         abs_step = start_step + int(step)
         m = _scalars(metrics)
-        elapsed = time.time() - t0
+        elapsed = wall_before + time.time() - t0
         if any(k.startswith("episode/") for k in m):
             # Training-log point, called from inside the jitted epoch (jax.debug.callback): never raise here.
             try:
@@ -861,7 +863,8 @@ def train(
         if run["pending_first_eval"] is not None:
             pending, run["pending_first_eval"] = run["pending_first_eval"], None
             progress_fn(0, pending.result())
-        if resumed_from is not None and step == 0:
+        if resumed_from is not None and step == 0 and any(
+                r.get("kind") == "eval" and _num(r.get("step")) == start_step for r in log.rows):
             return  # the initial evaluation of a resumed run repeats the checkpoint's last one
         bad = _bad_metrics(m)
         if bad:

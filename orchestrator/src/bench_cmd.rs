@@ -11,11 +11,11 @@ use pyo3::prelude::*;
 pub struct Args {
     #[command(flatten)]
     pub config: ConfigArgs,
-    /// Parallel environments (default: ppo.num_envs of the config).
-    #[arg(long)]
+    /// Parallel environments (default: ppo.num_envs of the config; at least 1).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     pub envs: Option<u32>,
-    /// Policy steps per measurement (each is physics_hz / control_hz physics steps).
-    #[arg(long, default_value_t = 100)]
+    /// Policy steps per measurement (each is physics_hz / control_hz physics steps; at least 1).
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..))]
     pub steps: u32,
     /// Also write the result as JSON to this file.
     #[arg(long)]

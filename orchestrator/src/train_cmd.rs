@@ -152,6 +152,9 @@ fn get_f64(d: &Bound<'_, PyDict>, k: &str) -> Option<f64> {
 
 /// Run the command.
 pub fn run(args: &Args) -> Result<()> {
+    // First thing: a SIGINT that comes during setup or compile (e.g. from `orchestrator study`'s
+    // deadline) must stop the run at its first update, not kill it without a checkpoint.
+    install_ctrlc();
     let cfg = args.config.resolve(args.seed)?;
     let traj = reference_for(&cfg)?;
     let preset = args
@@ -210,7 +213,6 @@ fn train_in(
         write_atomic(&dir.join("config.digest"), cfg.digest().as_bytes())?;
         crate::reference_cmd::write_all(traj, &dir.join("reference"))?;
     }
-    install_ctrlc();
     let total = cfg.config.ppo.num_timesteps;
     let bar = progress_bar(total);
     bar.set_message("starting (XLA compile can take minutes on CPU)");

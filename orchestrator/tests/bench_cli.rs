@@ -63,3 +63,19 @@ fn bench_measures_every_variant_and_its_figures_agree() {
     assert!(f("physics_compile_s") > 0.0);
     let _ = std::fs::remove_dir_all(&tmp);
 }
+
+#[test]
+fn bench_refuses_zero_envs_or_steps_before_any_work() {
+    for args in [["--envs", "0"], ["--steps", "0"]] {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+            .arg("bench")
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?} was accepted");
+        assert!(err.contains(args[0]) && err.contains("not in 1.."), "{args:?}: {err}");
+        // Refused by the argument parser: no Python started, nothing compiled.
+        assert!(!err.contains("measuring"), "{err}");
+    }
+}

@@ -1,0 +1,119 @@
+//! `orchestrator study` through the real binary: bad study files are refused before any training
+//! starts; a real study (MJX physics, Brax PPO) is stopped by its deadline, resumed by a second call
+//! to the end, skipped by a third, and reported (study.md / study.csv / study.png). Slow: minutes.
+mod common;
+
+use common::root;
+use std::path::Path;
+use std::process::Command;
+
+fn study(spec: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+        .current_dir(root())
+        .arg("study")
+        .arg("--spec")
+        .arg(spec)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn bad_study_files_are_refused_before_any_run_starts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    for (text, expect) in [
+        (
+            "[[variant]]\nname = \"a\"\n[[variant]]\nname = \"a\"\n",
+            "variant \"a\" appears twice",
+        ),
+        (
+            "[[variant]]\nname = \"../x\"\n",
+            "must be letters, digits",
+        ),
+        (
+            "preset = \"quick\"\n[[variant]]\nname = \"ok\"\n[[variant]]\nname = \"bad\"\nset = [\"ppo.num_envs=0\"]\n",
+            "`ppo.num_envs` = 0 is outside",
+        ),
+        ("preset = \"quick\"\n", "variant"),
+        ("[[variant]]\nname = \"a\"\nsets = []\n", "unknown field `sets`"),
+    ] {
+        let spec = tmp.path().join("s.toml");
+        std::fs::write(&spec, text).unwrap();
+        let o = study(&spec, &out, &[]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{text}");
+        assert!(err.contains(expect), "{text}: {err}");
+        assert!(!out.exists(), "a refused study created {}", out.display());
+    }
+}
+
+#[test]
+fn a_study_stops_at_its_deadline_resumes_and_reports() {
+    let tmp = tempfile::tempdir().unwrap();
+    let spec = tmp.path().join("study.toml");
+    // Quick preset cut to 2 epochs of one training step (2048 env steps each); the residual action
+    // with the best-kick export, the path a GPU study takes.
+    std::fs::write(
+        &spec,
+        r#"preset = "quick"
+set = ["ppo.num_timesteps=4096", "train.num_evals=3", "train.num_eval_envs=2", "train.export=best"]
+[[variant]]
+name = "res"
+note = "residual 0.25 rad"
+set = ["env.action=residual", "env.residual_scale=0.25"]
+"#,
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    // Deadline 1 s: the run gets SIGINT during its compile, finishes its first epoch, checkpoints.
+    let o = study(&spec, &out, &["--deadline", "1", "--grace", "1800"]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("deadline: asking 1 run(s)"), "{stdout}");
+    let run = out.join("res");
+    assert!(run.join("checkpoints/2048/state.json").exists(), "{stdout}");
+    assert!(!run.join("policy.safetensors").exists(), "interrupted: no policy yet");
+    // Stopped before its 2048-step evaluation: the table has the initial one, no final kick.
+    let md = std::fs::read_to_string(out.join("study.md")).unwrap();
+    assert!(md.contains("| res | residual 0.25 rad | 0 |"), "{md}");
+    assert!(md.contains("(unfinished)"), "{md}");
+
+    // No deadline: the second call resumes the run to the end.
+    let o = study(&spec, &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let log = std::fs::read_to_string(out.join("res.log")).unwrap();
+    assert!(log.contains("resumed from"), "{log}");
+    assert!(run.join("policy.safetensors").exists());
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["interrupted"], false);
+    assert_eq!(s["step"], 4096);
+    let csv = std::fs::read_to_string(out.join("study.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    // Evaluations at 0 (first call), 2048 (the resumed run's initial one: the first call stopped before
+    // it) and 4096.
+    let steps: Vec<&str> = rows.iter().map(|r| r.split(',').nth(1).unwrap()).collect();
+    assert_eq!(steps, ["0", "2048", "4096"], "{csv}");
+    for r in &rows {
+        let c: Vec<&str> = r.split(',').collect();
+        let (ball, fall): (f64, f64) = (c[4].parse().unwrap(), c[5].parse().unwrap());
+        assert!(ball >= 0.0 && (fall == 0.0 || fall == 1.0), "{r}");
+    }
+    // The untrained residual policy replays the demonstration: the ball goes about 1 m.
+    let first_ball: f64 = rows[0].split(',').nth(4).unwrap().parse().unwrap();
+    assert!(first_ball > 0.8, "{csv}");
+    let md = std::fs::read_to_string(out.join("study.md")).unwrap();
+    assert!(md.contains("| res | residual 0.25 rad | 4096 |"), "{md}");
+    assert!(!md.contains("(unfinished)"), "{md}");
+    assert!(out.join("study.png").exists() && run.join("learning.png").exists());
+
+    // A third call finds it finished.
+    let o = study(&spec, &out, &[]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("res: finished earlier, skipped"));
+    let o = study(&spec, &out, &["--only", "nope"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("matches no variant"));
+}
