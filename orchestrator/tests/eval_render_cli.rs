@@ -161,7 +161,7 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
         "Time to stability [s]",
         "Distance [m]",
         "Fallen",
-        "Timesteps (r = 35)",
+        "Timesteps (r = 35, thesis criterion)",
     ] {
         assert!(head.contains(col), "table header lacks {col:?}:\n{out}");
     }
