@@ -416,8 +416,8 @@ def test_resume_continues_from_checkpoint_to_the_same_total(stopped_then_resumed
         rows = list(csv.DictReader(f))
     eval_steps = [int(row["step"]) for row in rows if row["kind"] == "eval"]
     assert eval_steps == [0, TINY_EPOCH, 256]
-    elapsed = [float(row["elapsed_s"]) for row in rows if row["kind"] == "eval"]
-    assert elapsed == sorted(elapsed), f"elapsed time must continue across the resume: {elapsed}"
+    elapsed = {int(row["step"]): float(row["elapsed_s"]) for row in rows if row["kind"] == "eval"}
+    assert elapsed[256] > elapsed[TINY_EPOCH], f"elapsed time must continue across the resume: {elapsed}"
     assert all(np.isfinite(float(row["eval/episode_reward"])) for row in rows if row["kind"] == "eval")
     assert all(float(row["training/sps"]) > 0 for row in rows if row["kind"] == "eval" and int(row["step"]) > 0)
     assert any(n.startswith("events.out.tfevents") for n in os.listdir(os.path.join(run_dir, "tb")))

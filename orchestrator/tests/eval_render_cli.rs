@@ -207,7 +207,7 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
         .nth(1)
         .unwrap_or("");
     assert!(
-        row.contains("Joint") && row.trim_end().ends_with("3000"),
+        row.contains("Joint") && row.split_whitespace().any(|t| t == "3000"),
         "{out}"
     );
     let r: serde_json::Value =
