@@ -184,7 +184,10 @@ pub fn check_residual(spec: &ActionSpec) -> Result<&ResidualSpec, ActionError> {
     let r = spec.residual.as_ref().ok_or(ActionError::MissingResidual)?;
     let bad = |m: String| ActionError::BadResidual(m);
     if r.clock != RESIDUAL_CLOCK {
-        return Err(bad(format!("clock {:?}, this crate implements {RESIDUAL_CLOCK:?}", r.clock)));
+        return Err(bad(format!(
+            "clock {:?}, this crate implements {RESIDUAL_CLOCK:?}",
+            r.clock
+        )));
     }
     if r.interpolation != RESIDUAL_INTERPOLATION {
         return Err(bad(format!(
@@ -193,7 +196,10 @@ pub fn check_residual(spec: &ActionSpec) -> Result<&ResidualSpec, ActionError> {
         )));
     }
     if r.scale.len() != NUM_LEG_JOINTS || r.scale.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-        return Err(bad(format!("scale must be {NUM_LEG_JOINTS} positive finite numbers, got {:?}", r.scale)));
+        return Err(bad(format!(
+            "scale must be {NUM_LEG_JOINTS} positive finite numbers, got {:?}",
+            r.scale
+        )));
     }
     if r.time.len() < 2 || r.joint_pos.len() != r.time.len() {
         return Err(bad(format!(
@@ -371,7 +377,11 @@ impl Residual {
         let last = self.time.len() - 1;
         let t = t.clamp(self.time[0], self.time[last]);
         // The segment [i, i + 1] holding t (the last one at the very end).
-        let i = self.time.partition_point(|&s| s <= t).saturating_sub(1).min(last - 1);
+        let i = self
+            .time
+            .partition_point(|&s| s <= t)
+            .saturating_sub(1)
+            .min(last - 1);
         let w = ((t - self.time[i]) / (self.time[i + 1] - self.time[i])).clamp(0.0, 1.0);
         let (a, b) = (&self.joint_pos[i], &self.joint_pos[i + 1]);
         std::array::from_fn(|j| a[j] * (1.0 - w) + b[j] * w)

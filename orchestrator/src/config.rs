@@ -497,7 +497,10 @@ pub fn validate(c: &Config) -> Check {
             if v.len() != 12 {
                 return Err((
                     "env.residual_scale",
-                    format!("has {} values; give one number or 12 (one per leg joint)", v.len()),
+                    format!(
+                        "has {} values; give one number or 12 (one per leg joint)",
+                        v.len()
+                    ),
                 ));
             }
             for x in v {

@@ -487,16 +487,32 @@ mod tests {
         ] {
             assert!(row.contains(cell), "{row}");
         }
-        assert!(!head.contains("Steps to a kick"), "no steps_to_kick entry: no column\n{head}");
+        assert!(
+            !head.contains("Steps to a kick"),
+            "no steps_to_kick entry: no column\n{head}"
+        );
         let mut with_kick = r.clone();
         with_kick["steps_to_kick"] =
             serde_json::json!({"fraction": 0.8, "step": 2457600, "note": null});
         let t2 = format_table(&with_kick);
-        assert!(t2.lines().next().unwrap().contains("Steps to a kick (>= 80 %"), "{t2}");
-        assert!(t2.lines().nth(1).unwrap().trim_end().ends_with("2457600"), "{t2}");
+        assert!(
+            t2.lines()
+                .next()
+                .unwrap()
+                .contains("Steps to a kick (>= 80 %"),
+            "{t2}"
+        );
+        assert!(
+            t2.lines().nth(1).unwrap().trim_end().ends_with("2457600"),
+            "{t2}"
+        );
         with_kick["steps_to_kick"] =
             serde_json::json!({"fraction": 0.8, "step": null, "note": "not reached"});
-        assert!(format_table(&with_kick).lines().nth(1).unwrap().ends_with("not reached"));
+        assert!(format_table(&with_kick)
+            .lines()
+            .nth(1)
+            .unwrap()
+            .ends_with("not reached"));
         assert!(t.contains("falls: 1 of 4 episodes, at 2.00 s"), "{t}");
         assert!(t.contains("over the 3 of 4 episodes"), "{t}");
         assert!(t.contains("one physics substep per policy step"), "{t}");

@@ -414,12 +414,25 @@ pub fn learning_png(
         let panels = root.split_evenly((2, 3));
         type Get = fn(&crate::report::EvalPoint) -> Option<f64>;
         let metrics: [(&str, &str, Get, Option<f64>); 3] = [
-            ("episode reward", "reward", |p| Some(p.reward), demo.map(|d| d.2)),
+            (
+                "episode reward",
+                "reward",
+                |p| Some(p.reward),
+                demo.map(|d| d.2),
+            ),
             ("final ball distance", "m", |p| p.ball, demo.map(|d| d.0)),
-            ("fall rate", "share of episodes", |p| p.fall, demo.map(|d| d.1)),
+            (
+                "fall rate",
+                "share of episodes",
+                |p| p.fall,
+                demo.map(|d| d.1),
+            ),
         ];
         for (row, (x_label, x_of)) in [
-            ("environment steps", (|p: &crate::report::EvalPoint| p.step) as fn(&crate::report::EvalPoint) -> f64),
+            (
+                "environment steps",
+                (|p: &crate::report::EvalPoint| p.step) as fn(&crate::report::EvalPoint) -> f64,
+            ),
             ("wall time [s]", |p: &crate::report::EvalPoint| p.elapsed_s),
         ]
         .into_iter()
@@ -466,7 +479,13 @@ pub fn study_png(curves: &[(String, Vec<crate::report::EvalPoint>)], path: &Path
             let s: Vec<(String, Vec<(f64, f64)>, bool)> = curves
                 .iter()
                 .map(|(n, pts)| {
-                    (n.clone(), pts.iter().filter_map(|p| get(p).map(|v| (p.step, v))).collect::<Vec<_>>(), false)
+                    (
+                        n.clone(),
+                        pts.iter()
+                            .filter_map(|p| get(p).map(|v| (p.step, v)))
+                            .collect::<Vec<_>>(),
+                        false,
+                    )
                 })
                 .filter(|(_, p, _)| !p.is_empty())
                 .collect();

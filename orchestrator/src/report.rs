@@ -68,7 +68,12 @@ pub fn eval_points(path: &Path) -> Result<Vec<EvalPoint>> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name);
-    let (step, kind, elapsed, reward) = (col("step"), col("kind"), col("elapsed_s"), col(REWARD_COLUMN));
+    let (step, kind, elapsed, reward) = (
+        col("step"),
+        col("kind"),
+        col("elapsed_s"),
+        col(REWARD_COLUMN),
+    );
     let (ball, fall, stable) = (col(BALL_COLUMN), col(FALL_COLUMN), col(STABLE_COLUMN));
     let mut out = Vec::new();
     for line in lines {
@@ -219,7 +224,8 @@ pub fn print_training_summary(dir: &Path, s: &serde_json::Value) {
 /// best evaluation, the final kick of eval.json) and study.png (ball distance and fall rate against
 /// steps, one line per variant) for the runs `OUT/<name>`.
 pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()> {
-    let mut csv = String::from("variant,step,elapsed_s,reward,ball_distance,fall_rate,time_to_stability\n");
+    let mut csv =
+        String::from("variant,step,elapsed_s,reward,ball_distance,fall_rate,time_to_stability\n");
     let mut md = String::from(
         "| variant | what | steps | wall [s] | last eval: ball [m] / falls / reward | best kick (ball, no fall) at step | final kick (eval.json): ball [m], falls |\n|---|---|---|---|---|---|---|\n",
     );
@@ -261,11 +267,13 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
         md += &format!(
             "| {name} | {note} | {} | {} | {} / {} / {} | {} |  {fin} |\n",
             last.map(|p| format!("{:.0}", p.step)).unwrap_or("-".into()),
-            last.map(|p| format!("{:.0}", p.elapsed_s)).unwrap_or("-".into()),
+            last.map(|p| format!("{:.0}", p.elapsed_s))
+                .unwrap_or("-".into()),
             f(last.and_then(|p| p.ball), 3),
             f(last.and_then(|p| p.fall), 2),
             f(last.map(|p| p.reward), 1),
-            best.map(|p| format!("{} m at {:.0}", f(p.ball, 3), p.step)).unwrap_or("none".into()),
+            best.map(|p| format!("{} m at {:.0}", f(p.ball, 3), p.step))
+                .unwrap_or("none".into()),
         );
         curves.push((name.clone(), points));
     }

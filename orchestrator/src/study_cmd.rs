@@ -69,8 +69,8 @@ pub struct Variant {
 /// Read and check a study file: names unique and usable as folder names, every variant's config
 /// valid (so that no run starts when one would fail at once).
 pub fn load_spec(path: &Path) -> Result<Spec> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read study {}", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read study {}", path.display()))?;
     let spec: Spec = toml::from_str(&text).with_context(|| format!("study {}", path.display()))?;
     if spec.variant.is_empty() {
         bail!("study {}: no [[variant]]", path.display());
@@ -90,7 +90,11 @@ pub fn load_spec(path: &Path) -> Result<Spec> {
             );
         }
         if !seen.insert(v.name.clone()) {
-            bail!("study {}: variant {:?} appears twice", path.display(), v.name);
+            bail!(
+                "study {}: variant {:?} appears twice",
+                path.display(),
+                v.name
+            );
         }
         let args = crate::train_cmd::ConfigArgs {
             config: None,
@@ -160,7 +164,11 @@ pub fn run(args: &Args) -> Result<()> {
         .cloned()
         .collect();
     if variants.is_empty() {
-        bail!("--only {:?} matches no variant of {}", args.only, args.spec.display());
+        bail!(
+            "--only {:?} matches no variant of {}",
+            args.only,
+            args.spec.display()
+        );
     }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
@@ -214,7 +222,10 @@ fn run_variants(spec: &Spec, variants: &[Variant], args: &Args) -> Result<()> {
             Ok(Some(status)) => {
                 println!(
                     "{name}: exit {} after {:.0} s",
-                    status.code().map(|c| c.to_string()).unwrap_or("signal".into()),
+                    status
+                        .code()
+                        .map(|c| c.to_string())
+                        .unwrap_or("signal".into()),
                     start.elapsed().as_secs_f64()
                 );
                 false
@@ -223,7 +234,10 @@ fn run_variants(spec: &Spec, variants: &[Variant], args: &Args) -> Result<()> {
         });
         if let (Some(d), None) = (deadline, interrupted_at) {
             if start.elapsed() >= d {
-                println!("deadline: asking {} run(s) to checkpoint and stop", running.len());
+                println!(
+                    "deadline: asking {} run(s) to checkpoint and stop",
+                    running.len()
+                );
                 for (_, c) in &running {
                     signal(c, "INT");
                 }
@@ -233,7 +247,10 @@ fn run_variants(spec: &Spec, variants: &[Variant], args: &Args) -> Result<()> {
         if let Some(t) = interrupted_at {
             if t.elapsed() >= Duration::from_secs(args.grace) {
                 for (name, c) in &mut running {
-                    println!("{name}: no exit {} s after SIGINT, killed (its last checkpoint stays)", args.grace);
+                    println!(
+                        "{name}: no exit {} s after SIGINT, killed (its last checkpoint stays)",
+                        args.grace
+                    );
                     let _ = c.kill();
                     let _ = c.wait();
                 }

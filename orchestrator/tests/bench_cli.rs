@@ -74,7 +74,10 @@ fn bench_refuses_zero_envs_or_steps_before_any_work() {
             .unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "{args:?} was accepted");
-        assert!(err.contains(args[0]) && err.contains("not in 1.."), "{args:?}: {err}");
+        assert!(
+            err.contains(args[0]) && err.contains("not in 1.."),
+            "{args:?}: {err}"
+        );
         // Refused by the argument parser: no Python started, nothing compiled.
         assert!(!err.contains("measuring"), "{err}");
     }

@@ -71,11 +71,18 @@ set = ["env.action=residual", "env.residual_scale=0.25"]
     // Deadline 1 s: the run gets SIGINT during its compile, finishes its first epoch, checkpoints.
     let o = study(&spec, &out, &["--deadline", "1", "--grace", "1800"]);
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert!(stdout.contains("deadline: asking 1 run(s)"), "{stdout}");
     let run = out.join("res");
     assert!(run.join("checkpoints/2048/state.json").exists(), "{stdout}");
-    assert!(!run.join("policy.safetensors").exists(), "interrupted: no policy yet");
+    assert!(
+        !run.join("policy.safetensors").exists(),
+        "interrupted: no policy yet"
+    );
     // Stopped before its 2048-step evaluation: the table has the initial one, no final kick.
     let md = std::fs::read_to_string(out.join("study.md")).unwrap();
     assert!(md.contains("| res | residual 0.25 rad | 0 |"), "{md}");
