@@ -162,6 +162,18 @@ METRIC_NAMES = ("reward_joint_pos", "reward_joint_vel", "reward_end_effector", "
                 "final_ball_distance", "fell", "stable_time_standing")
 # A trunk angular velocity component above this [rad/s] counts as "not stable" (thesis: time to stability).
 STABLE_THRESHOLD = 0.1
+# How a step is judged "not stable": "abs" = some |w_i| above the threshold; "thesis" = the thesis code's
+# signed comparison w_i > threshold (a fast negative rotation does not count).
+STABLE_RULES = ("abs", "thesis")
+
+
+def unstable(w, rule: str = "abs"):
+    """Whether trunk angular velocities w (..., 3) [rad/s] count as "not stable" on a step (STABLE_RULES)."""
+    if rule == "abs":
+        return jnp.any(jnp.abs(w) > STABLE_THRESHOLD, axis=-1)
+    if rule == "thesis":
+        return jnp.any(w > STABLE_THRESHOLD, axis=-1)
+    raise ValueError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {rule!r}")
 
 # Thesis: with RSI after t_k the ball starts this far ahead in x ("the ball distance of the reference kick").
 RSI_BALL_OFFSET = 0.25
@@ -476,8 +488,7 @@ class KickEnv(Env):
         info["time"] = t
         info["ball_prev_xy"] = ball_xy
         info["fallen"] = jnp.maximum(state.info["fallen"], fallen)
-        shaky = jnp.any(jnp.abs(data.qvel[3:6]) > STABLE_THRESHOLD)
-        info["unstable_time"] = jnp.where(shaky, t, state.info["unstable_time"]).astype(jnp.float32)
+        info["unstable_time"] = jnp.where(unstable(data.qvel[3:6]), t, state.info["unstable_time"]).astype(jnp.float32)
         distance = jnp.linalg.norm(ball_xy - state.info["ball_start_xy"])
         ends = done > 0
         metrics = dict(terms)

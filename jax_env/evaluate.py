@@ -49,14 +49,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from jax_env import export
-# Thesis: the robot is stable once no trunk angular velocity component exceeds this [rad/s] (one threshold
-# for the training curves and the evaluation).
-from jax_env.env import STABLE_THRESHOLD
+# Thesis: the robot is stable once no trunk angular velocity component exceeds STABLE_THRESHOLD [rad/s];
+# one rule for the training curves (the env's metrics) and the evaluation.
+from jax_env.env import STABLE_RULES, STABLE_THRESHOLD, unstable  # noqa: F401  (re-exported)
 
 # Thesis: "a force is exerted to the robot from a random direction for a third of a second".
 PUSH_WINDOW_S = 1.0 / 3.0
 PUSH_MODES = ("window", "thesis")
-STABLE_RULES = ("abs", "thesis")
 # Thesis: the first training step at which the episode reward reached this "corresponds to a solid kick".
 REWARD_THRESHOLD = 35.0
 
@@ -165,17 +164,6 @@ def _compiled_cache(env) -> dict:
         except AttributeError:
             pass
     return cache
-
-
-def unstable(w, rule: str = "abs"):
-    """Whether trunk angular velocities w (..., 3) [rad/s] count as "not stable" on a step: some component
-    above STABLE_THRESHOLD in magnitude ("abs"), or, as the thesis code compared, above it signed ("thesis":
-    a fast negative rotation does not count)."""
-    if rule == "abs":
-        return jnp.any(jnp.abs(w) > STABLE_THRESHOLD, axis=-1)
-    if rule == "thesis":
-        return jnp.any(w > STABLE_THRESHOLD, axis=-1)
-    raise ValueError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {rule!r}")
 
 
 def _pushed_step_fn(env):

@@ -113,7 +113,7 @@ class _LearnedStdNormal(_FixedStdNormal):
 
 class LearnedStdNormalDistribution(distribution.ParametricDistribution):
     """Brax parametric distribution over [mean, log_std] (the policy network appends its log_std
-    parameter to the mean, see KickPolicy)."""
+    parameter to the mean, see MeanAndLogStd)."""
 
     def __init__(self, event_size: int):
         super().__init__(
@@ -166,7 +166,7 @@ class KickMLP(linen.Module):
         return x
 
 
-class _FlatPolicy(KickMLP):
+class MeanAndLogStd(KickMLP):
     """KickMLP for the mean plus a state-independent `log_std` parameter beside its layers; outputs
     [mean, log_std]."""
 
@@ -223,22 +223,18 @@ def make_kick_networks(
     act = activation_fn(activation)
     preprocess = _clipped(preprocess_observations_fn, float(obs_clip))
 
-    module = KickMLP(
-        layer_sizes=tuple(int(s) for s in policy_hidden) + (action_size,),
-        activation=act,
-        output_gain=0.01,
-        output_bias=tuple(float(b) for b in action_bias),
-    )
+    mlp = dict(layer_sizes=tuple(int(s) for s in policy_hidden) + (action_size,), activation=act,
+               output_gain=0.01, output_bias=tuple(float(b) for b in action_bias))
     if std == "fixed":
         dist = FixedStdNormalDistribution(action_size, action_std)
+        module = KickMLP(**mlp)
     elif std == "learned":
         if not (STD_MIN <= action_std <= STD_MAX):
             raise ValueError(f"a learned std starts at ppo.action_std, which must be in [{STD_MIN}, {STD_MAX}], "
                              f"got {action_std!r}")
         dist = LearnedStdNormalDistribution(action_size)
         # Parameters: the MLP's layers under their own names (hidden_i), log_std beside them.
-        module = _FlatPolicy(layer_sizes=module.layer_sizes, activation=act, output_gain=0.01,
-                             output_bias=module.output_bias, action_size=action_size, initial_std=float(action_std))
+        module = MeanAndLogStd(**mlp, action_size=action_size, initial_std=float(action_std))
     else:
         raise ValueError(f"ppo.std must be one of {', '.join(STD_MODES)}, got {std!r}")
     value_module = KickMLP(
