@@ -11,11 +11,14 @@ import os
 import tempfile
 from typing import Any, Callable
 
+from jax_env import files
+
 
 def _write_json(path: str, obj: Any) -> None:
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=os.path.dirname(path))
     with os.fdopen(fd, "w") as f:
         json.dump(obj, f, indent=2, default=str)
+    files.as_plain_file(tmp)
     os.replace(tmp, path)
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from safetensors import safe_open
 from safetensors.numpy import save_file
 
-from jax_env import networks
+from jax_env import files, networks
 
 FORMAT = "deepkick.policy"
 VERSION = 1
@@ -182,6 +182,7 @@ def export_policy(
     os.close(fd)
     try:
         save_file(tensors, tmp, metadata={"deepkick": json.dumps(meta)})
+        files.as_plain_file(tmp)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

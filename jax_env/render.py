@@ -31,6 +31,8 @@ import tempfile
 import warnings
 from typing import Any, Iterable, Iterator, Mapping
 
+from jax_env import files
+
 GHOST_RGBA = (0.35, 0.65, 1.0, 0.35)
 FORMATS = (".mp4", ".gif")
 DEFAULT_WIDTH, DEFAULT_HEIGHT, DEFAULT_FPS = 640, 480, 30
@@ -202,9 +204,7 @@ def write_video(frames: Iterable, out: str | os.PathLike, fps: float) -> int:
                              duration=1000.0 / fps, loop=0)
         if n == 0:
             raise RenderError("no frames to write")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp made it private; the video is an ordinary file
+        files.as_plain_file(tmp)
         os.replace(tmp, out)
     except BaseException:
         if os.path.exists(tmp):

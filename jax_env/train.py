@@ -96,7 +96,7 @@ from brax.training.acme import running_statistics, specs  # noqa: E402
 from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 from safetensors.numpy import load_file, save_file  # noqa: E402
 
-from jax_env import export, networks  # noqa: E402
+from jax_env import export, files, networks  # noqa: E402
 
 CHECKPOINT_FORMAT = "deepkick.checkpoint"
 CHECKPOINT_VERSION = 1
@@ -460,6 +460,7 @@ def save_checkpoint(ckpt_root: str, step: int, params, meta: dict, name: str | N
         state = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "step": int(step), **meta}
         with open(os.path.join(tmp, "state.json"), "w") as f:
             json.dump(state, f, indent=1, default=export._json_default)
+        files.as_plain_dir(tmp)
         if os.path.exists(final):
             # Same step written twice (stop right after a periodic checkpoint): replace it whole.
             old = tempfile.mkdtemp(prefix=f".old-{step}-", dir=ckpt_root)
@@ -575,6 +576,7 @@ class _MetricsLog:
                 w = csv.DictWriter(f, fieldnames=cols, restval="")
                 w.writeheader()
                 w.writerows(self.rows)
+            files.as_plain_file(tmp)
             os.replace(tmp, self.path)
         except BaseException:
             if os.path.exists(tmp):

@@ -446,6 +446,24 @@ def test_trained_policy_file_matches_jax(stopped_then_resumed, kick):
                                np.asarray(export.deterministic_action(params, obs, cfg)), atol=1e-5, rtol=0)
 
 
+def test_run_directory_entries_have_the_umask_mode(stopped_then_resumed):
+    """Atomic writes go through private temp files (mkstemp / mkdtemp); what lands in the run directory
+    (policy, metrics, checkpoints) has the mode a plain open() / mkdir() gives."""
+    mask = os.umask(0)
+    os.umask(mask)
+    run_dir = stopped_then_resumed["run_dir"]
+    seen = set()
+    for folder, dirs, names in os.walk(run_dir):
+        for d in dirs:
+            path = os.path.join(folder, d)
+            assert os.stat(path).st_mode & 0o777 == 0o777 & ~mask, f"{path}: {oct(os.stat(path).st_mode)}"
+        for n in names:
+            path = os.path.join(folder, n)
+            assert os.stat(path).st_mode & 0o777 == 0o666 & ~mask, f"{path}: {oct(os.stat(path).st_mode)}"
+            seen.add(n)
+    assert {"policy.safetensors", "metrics.csv", "params.safetensors", "state.json"} <= seen, seen
+
+
 def test_divergence_stops_naming_the_step_and_keeps_last_good_checkpoint(stopped_then_resumed, kick, tmp_path,
                                                                         monkeypatch):
     import shutil

@@ -14,6 +14,15 @@ pub fn temp_name(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
 }
 
+/// Check, before any long work, that [`write_atomic`] will be able to write `path`: its folder
+/// exists and takes a new file (the temporary sibling is created and removed again).
+pub fn check_writable(path: &Path) -> Result<()> {
+    let tmp = temp_name(path);
+    std::fs::File::create(&tmp).map_err(|e| Error::io(path, e))?;
+    let _ = std::fs::remove_file(&tmp);
+    Ok(())
+}
+
 /// Write `bytes` to `path` atomically.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = temp_name(path);

@@ -3,10 +3,13 @@
 use std::path::PathBuf;
 
 /// Errors of the kick engine, the model and the reference files.
+///
+/// A variant wrapping another error does not repeat it in its message: the cause is its
+/// [`std::error::Error::source`] (print the chain, e.g. anyhow's `{:#}`, to see both).
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file.
         path: PathBuf,
@@ -31,7 +34,7 @@ pub enum Error {
     #[error(transparent)]
     Ik(#[from] crate::ik::IkError),
     /// The kick cannot be executed: the IK failed somewhere along the planned motion.
-    #[error("kick not executable at t = {time:.3} s (phase {phase}, {leg} leg): {source}")]
+    #[error("kick not executable at t = {time:.3} s (phase {phase}, {leg} leg)")]
     Unreachable {
         /// Kick time of the failing sample.
         time: f64,

@@ -6,10 +6,13 @@
 use std::path::PathBuf;
 
 /// Everything that can go wrong in this crate.
+///
+/// [`PolicyError::Io`] does not repeat the OS error in its message: that is its
+/// [`std::error::Error::source`] (print the chain, e.g. anyhow's `{:#}`, to see both).
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyError {
     /// The policy file could not be read (missing, permissions, ...).
-    #[error("cannot read policy file {path}: {source}")]
+    #[error("cannot read policy file {path}")]
     Io {
         /// The path that was opened.
         path: PathBuf,

@@ -405,6 +405,10 @@ pub fn format_table(r: &Value) -> String {
 /// Run the command.
 pub fn run(args: &Args) -> Result<()> {
     let src = args.source.resolve()?;
+    if let Some(p) = &args.json {
+        // Before minutes of compile and simulation, not after them.
+        kick_engine::atomic::check_writable(p).context("--json: cannot write the result")?;
+    }
     let what = match &src.policy {
         Some(p) => p.display().to_string(),
         None => "the demonstration replay".to_string(),
@@ -442,7 +446,7 @@ pub fn run(args: &Args) -> Result<()> {
     println!("{}", format_table(&result));
     if let Some(p) = &args.json {
         kick_engine::atomic::write_atomic(p, serde_json::to_string_pretty(&result)?.as_bytes())
-            .with_context(|| format!("cannot write {}", p.display()))?;
+            .context("--json: cannot write the result")?;
         println!("result: {}", p.display());
     }
     Ok(())

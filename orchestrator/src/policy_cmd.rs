@@ -2,7 +2,26 @@
 
 use anyhow::{Context, Result};
 use kick_policy::{Actor, Policy};
+use serde::Serialize;
 use std::path::PathBuf;
+
+/// What `policy act` prints (fields in this order).
+#[derive(Serialize)]
+struct ActOutput<'a, A: Serialize> {
+    action: &'a [f32],
+    applied: A,
+    joint_targets: JointTargets<'a>,
+}
+
+/// Joint targets keyed by name in the policy's joint order (a JSON object keeps the order it is
+/// written in; serde_json's own map would sort the names).
+struct JointTargets<'a>(Vec<(&'a str, f64)>);
+
+impl Serialize for JointTargets<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.collect_map(self.0.iter().map(|(k, v)| (k, v)))
+    }
+}
 
 /// Policy subcommands.
 #[derive(clap::Subcommand, Debug)]
@@ -93,11 +112,19 @@ pub fn run(cmd: &Cmd) -> Result<()> {
                 .action_decoder(kick_engine::joints::WALKREADY)?;
             let decoded = decoder.decode_at(&action, *time)?;
             let targets = decoded.targets;
-            let out = serde_json::json!({
-                "action": action,
-                "applied": decoded.applied,
-                "joint_targets": actor.policy().joint_order().iter().zip(targets).map(|(n, t)| (n.clone(), serde_json::json!(t))).collect::<serde_json::Map<String, serde_json::Value>>(),
-            });
+            let out = ActOutput {
+                action: &action,
+                applied: decoded.applied,
+                joint_targets: JointTargets(
+                    actor
+                        .policy()
+                        .joint_order()
+                        .iter()
+                        .map(String::as_str)
+                        .zip(targets)
+                        .collect(),
+                ),
+            };
             println!("{}", serde_json::to_string_pretty(&out)?);
             Ok(())
         }

@@ -284,12 +284,16 @@ pub fn format_py_err(e: &PyErr) -> String {
 
 /// Short form of a Python exception: its type and message only (for expected failures).
 pub fn short_py_err(py: Python<'_>, e: &PyErr) -> String {
-    let name = e
-        .get_type(py)
-        .name()
-        .map(|n| n.to_string())
-        .unwrap_or_else(|_| "Error".into());
-    format!("{name}: {}", e.value(py))
+    // The message only: the Python class name (RenderError, ValueError) means nothing to a user.
+    let msg = e.value(py).to_string();
+    if msg.is_empty() {
+        e.get_type(py)
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_else(|_| "error".into())
+    } else {
+        msg
+    }
 }
 
 /// numpy arrays and metadata of a reference, as `jax_env.reference.reference_from_arrays` takes them.

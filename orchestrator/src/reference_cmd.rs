@@ -73,12 +73,11 @@ pub fn build(
         start,
     };
     generate(&model, &params, goal, &opts).map_err(|e| match e {
-        kick_engine::Error::Unreachable { .. } => anyhow::anyhow!(
-            "ball ({}, {}) with direction {} rad cannot be kicked: {e}",
-            goal.ball[0],
-            goal.ball[1],
-            goal.direction
-        ),
+        // The chain (printed with `{:#}`) then reads: goal, failing sample, IK reason.
+        kick_engine::Error::Unreachable { .. } => anyhow::Error::new(e).context(format!(
+            "ball ({}, {}) with direction {} rad cannot be kicked",
+            goal.ball[0], goal.ball[1], goal.direction
+        )),
         other => other.into(),
     })
 }

@@ -2,7 +2,7 @@
 //! the reference motion drawn as a transparent ghost robot; writes an mp4 or gif (`jax_env.render`).
 
 use crate::eval_cmd::{call_python, PushArgs, SourceArgs};
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use serde_json::Value;
 use std::path::PathBuf;
 
@@ -48,6 +48,13 @@ pub fn run(args: &Args) -> Result<()> {
             args.out.display()
         );
     }
+    if ext == "mp4" && (args.width % 2 == 1 || args.height % 2 == 1) {
+        bail!(
+            "--width {} --height {}: mp4 (H.264) needs an even width and height (or write a .gif)",
+            args.width,
+            args.height
+        );
+    }
     if !(args.fps > 0.0 && args.fps <= 240.0) {
         bail!("--fps must be in (0, 240], got {}", args.fps);
     }
@@ -56,6 +63,7 @@ pub fn run(args: &Args) -> Result<()> {
             bail!("--duration must be a positive number of seconds, got {d}");
         }
     }
+    kick_engine::atomic::check_writable(&args.out).context("--out: cannot write the video")?;
     let src = args.source.resolve()?;
     eprintln!(
         "simulating the episode (compiling first; about a minute on CPU), then rendering {}x{} at {} fps ...",

@@ -173,17 +173,28 @@ fn stat(v: &serde_json::Value, key: &str) -> String {
 /// Print what the run produced and the policy vs demonstration table.
 pub fn print_training_summary(dir: &Path, s: &serde_json::Value) {
     let interrupted = s["interrupted"].as_bool().unwrap_or(false);
+    // Timings a run did not measure (stopped during the compile, nothing left to train) are left out.
+    let mut timing: Vec<String> = Vec::new();
+    if let Some(c) = s["compile_s"].as_f64().filter(|v| v.is_finite()) {
+        timing.push(format!("compile {c:.0} s"));
+    }
+    if let Some(r) = s["steady_steps_per_sec"].as_f64().filter(|v| v.is_finite()) {
+        timing.push(format!("{r:.0} steps/s steady"));
+    }
     println!(
-        "{} after {} steps in {:.0} s (compile {:.0} s, {:.0} steps/s steady)",
+        "{} after {} steps in {:.0} s{}",
         if interrupted {
             "interrupted; checkpoint saved"
         } else {
             "training done"
         },
         s["step"].as_u64().unwrap_or(0),
-        s["wall_time_s"].as_f64().unwrap_or(f64::NAN),
-        s["compile_s"].as_f64().unwrap_or(f64::NAN),
-        s["steady_steps_per_sec"].as_f64().unwrap_or(f64::NAN),
+        s["wall_time_s"].as_f64().unwrap_or(0.0),
+        if timing.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", timing.join(", "))
+        },
     );
     if let Some(from) = s["resumed_from"].as_str() {
         println!("resumed from {from}");
@@ -217,7 +228,25 @@ pub fn print_training_summary(dir: &Path, s: &serde_json::Value) {
     if dir.join("policy.safetensors").exists() {
         println!("  policy.safetensors  (run it from Rust: orchestrator policy info {}/policy.safetensors)", dir.display());
     }
-    println!("  metrics.csv, tb/ (tensorboard --logdir {}/tb), reward.png, eval.json, checkpoints/, reference/", dir.display());
+    let listed: Vec<String> = [
+        ("metrics.csv", "metrics.csv".to_string()),
+        (
+            "tb",
+            format!("tb/ (tensorboard --logdir {}/tb)", dir.display()),
+        ),
+        ("learning.png", "learning.png".to_string()),
+        ("reward.png", "reward.png".to_string()),
+        ("eval.json", "eval.json".to_string()),
+        ("checkpoints", "checkpoints/".to_string()),
+        ("reference", "reference/".to_string()),
+    ]
+    .into_iter()
+    .filter(|(f, _)| dir.join(f).exists())
+    .map(|(_, text)| text)
+    .collect();
+    if !listed.is_empty() {
+        println!("  {}", listed.join(", "));
+    }
 }
 
 /// study.csv (every evaluation of every variant), study.md (one row per variant: its last and its

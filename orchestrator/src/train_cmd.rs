@@ -134,13 +134,52 @@ fn progress_bar(total: u64) -> indicatif::ProgressBar {
     let bar = indicatif::ProgressBar::new(total);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:30.cyan/blue} {human_pos}/{human_len} steps  {msg}  ETA {eta}",
+            "{spinner} [{elapsed_precise}] {bar:30.cyan/blue} {human_pos}/{human_len} steps  {msg}  {prefix}",
         )
         .unwrap()
         .progress_chars("=> "),
     );
     bar.enable_steady_tick(std::time::Duration::from_millis(250));
+    bar.set_prefix("compiling");
     bar
+}
+
+/// ETA from the steady training rate: steps and time since the first training update of this
+/// process, so the XLA compile before it (minutes on CPU) and a resume's starting step do not skew it.
+/// (indicatif's own estimate counts the compile and decays between the rare updates.)
+#[derive(Default)]
+struct Eta {
+    anchor: Option<(u64, std::time::Instant)>,
+}
+
+impl Eta {
+    /// The bar's ETA text after a training update at `step` of `total`.
+    fn update(&mut self, step: u64, total: u64) -> String {
+        let now = std::time::Instant::now();
+        let Some((s0, t0)) = self.anchor else {
+            self.anchor = Some((step, now));
+            return "ETA after the next update".into();
+        };
+        let dt = now.duration_since(t0).as_secs_f64();
+        if step <= s0 || dt <= 0.0 {
+            return "ETA after the next update".into();
+        }
+        let left = total.saturating_sub(step) as f64 / ((step - s0) as f64 / dt);
+        format!(
+            "ETA {}",
+            indicatif::HumanDuration(std::time::Duration::from_secs_f64(left))
+        )
+    }
+}
+
+/// The line printed without a terminal when training enters `phase` (None: nothing to say).
+fn phase_line(phase: &str) -> Option<&'static str> {
+    match phase {
+        "setup" => Some("setting up the env and the networks"),
+        "compile" => Some("compiling the training step and the evaluation (XLA; minutes on CPU)"),
+        "evaluate" => Some("final evaluation: the policy and the demonstration"),
+        _ => None,
+    }
 }
 
 fn get_f64(d: &Bound<'_, PyDict>, k: &str) -> Option<f64> {
@@ -182,6 +221,18 @@ pub fn run(args: &Args) -> Result<()> {
     python::start(&env, &root)?;
     let resumed = run_dir::prepare(&dir, mode, &cfg.digest(), args.force)?;
     let _lock = run_dir::lock(&dir)?;
+    if let Some(step) = resumed
+        .then(|| finished(&dir, cfg.config.ppo.num_timesteps))
+        .flatten()
+    {
+        // Keep summary.json, the plots and the policy as they are (no retraining, no re-evaluation).
+        println!(
+            "{} is complete ({step} steps); nothing to resume. Its policy: {}",
+            dir.display(),
+            dir.join("policy.safetensors").display()
+        );
+        return Ok(());
+    }
     let result = train_in(&dir, &cfg, &traj, resumed, args);
     if let Err(e) = &result {
         if !resumed && !run_dir::has_checkpoint(&dir) {
@@ -222,6 +273,9 @@ fn train_in(
             let config = json_to_py(py, &cfg.to_json())?;
             let b = Arc::new(bar.clone());
             let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
+            let eta = std::sync::Mutex::new(Eta::default());
+            let last_phase = std::sync::Mutex::new(String::new());
+            let eta_text = std::sync::Mutex::new(String::new());
             let progress = PyCFunction::new_closure(
                 py,
                 None,
@@ -240,7 +294,7 @@ fn train_in(
                         .flatten()
                         .and_then(|v| v.extract().ok());
                     let mut msg = String::new();
-                    if let Some(p) = phase.filter(|p| p != "train") {
+                    if let Some(p) = phase.as_deref().filter(|p| *p != "train") {
                         msg += &format!("[{p}] ");
                     }
                     if let Some(r) = get_f64(&d, "episode_reward") {
@@ -252,13 +306,29 @@ fn train_in(
                     if !msg.is_empty() {
                         b.set_message(msg);
                     }
+                    if let (Some("train"), Some(step), Some(total)) =
+                        (phase.as_deref(), get_f64(&d, "step"), get_f64(&d, "total"))
+                    {
+                        let text = eta.lock().unwrap().update(step as u64, total as u64);
+                        b.set_prefix(text.clone());
+                        *eta_text.lock().unwrap() = text;
+                    }
+                    if let Some(p) = &phase {
+                        let mut last = last_phase.lock().unwrap();
+                        if *last != *p {
+                            if let (false, Some(line)) = (tty, phase_line(p)) {
+                                eprintln!("{line}");
+                            }
+                            *last = p.clone();
+                        }
+                    }
                     // Without a terminal the bar is hidden: one log line per evaluation instead.
                     if !tty {
                         if let Ok(Some(ev)) = d.get_item("eval") {
                             if let Ok(ev) = ev.cast_into::<PyDict>() {
                                 let f = |k: &str| get_f64(&ev, k);
                                 eprintln!(
-                                    "step {}/{}  {:.0} s  {} steps/s  reward {}  ball {} m  falls {}",
+                                    "step {}/{}  {:.0} s  {} steps/s  reward {}  ball {} m  falls {}  {}",
                                     get_f64(&d, "step").unwrap_or(0.0) as u64,
                                     get_f64(&d, "total").unwrap_or(0.0) as u64,
                                     get_f64(&d, "elapsed").unwrap_or(f64::NAN),
@@ -266,6 +336,7 @@ fn train_in(
                                     f("episode_reward").map(|v| format!("{v:.2}")).unwrap_or("-".into()),
                                     f("episode_final_ball_distance").map(|v| format!("{v:.3}")).unwrap_or("-".into()),
                                     f("episode_fell").map(|v| format!("{:.0} %", v * 100.0)).unwrap_or("-".into()),
+                                    eta_text.lock().unwrap(),
                                 );
                             }
                         }
@@ -318,5 +389,81 @@ fn train_in(
     )?;
     crate::report::training_plots(dir)?;
     crate::report::print_training_summary(dir, &summary);
+    if summary["interrupted"].as_bool().unwrap_or(false) {
+        println!("continue with: {}", resume_command(std::env::args()));
+    }
     Ok(())
+}
+
+/// The command line that continues this run: the same arguments (the configuration must match the
+/// run's) with `--resume` instead of `--force`, quoted for a POSIX shell.
+fn resume_command(args: impl Iterator<Item = String>) -> String {
+    let mut out: Vec<String> = args.filter(|a| a != "--force").collect();
+    if !out.iter().any(|a| a == "--resume") {
+        out.push("--resume".into());
+    }
+    out.iter()
+        .map(|a| {
+            let plain = !a.is_empty()
+                && a.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "_-./=:,+@%".contains(c));
+            if plain {
+                a.clone()
+            } else {
+                format!("'{}'", a.replace('\'', r"'\''"))
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// A resumed run that already reached its step count and exported its policy: nothing to train.
+fn finished(dir: &Path, total: u64) -> Option<u64> {
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).ok()?).ok()?;
+    let step = s["step"].as_u64()?;
+    let done = !s["interrupted"].as_bool().unwrap_or(true)
+        && step >= total
+        && dir.join("policy.safetensors").is_file();
+    done.then_some(step)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resume_command_repeats_the_arguments_with_resume_and_shell_quoting() {
+        let args = [
+            "orchestrator",
+            "train",
+            "--preset",
+            "quick",
+            "--force",
+            "--set",
+            "ppo.policy_hidden=[64, 64]",
+            "--run-dir",
+            "runs/it's",
+        ]
+        .map(String::from);
+        assert_eq!(
+            resume_command(args.into_iter()),
+            r#"orchestrator train --preset quick --set 'ppo.policy_hidden=[64, 64]' --run-dir 'runs/it'\''s' --resume"#
+        );
+        let again = ["orchestrator", "train", "--resume"].map(String::from);
+        assert_eq!(
+            resume_command(again.into_iter()),
+            "orchestrator train --resume"
+        );
+    }
+
+    #[test]
+    fn eta_comes_from_the_rate_after_the_first_update() {
+        let mut eta = Eta::default();
+        assert_eq!(eta.update(2048, 12288), "ETA after the next update");
+        // Move the anchor back 10 s: 2048 steps in 10 s leaves 8192 steps = 40 s.
+        let (s0, t0) = eta.anchor.unwrap();
+        eta.anchor = Some((s0, t0 - std::time::Duration::from_secs(10)));
+        assert_eq!(eta.update(4096, 12288), "ETA 40 seconds");
+    }
 }

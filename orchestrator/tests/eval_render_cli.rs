@@ -25,13 +25,15 @@ fn text(o: &Output) -> (String, String) {
     )
 }
 
-fn fails_with(args: &[&str], needle: &str) {
+/// Run the CLI, assert it fails with `needle` in its stderr, and return the stderr.
+fn fails_with(args: &[&str], needle: &str) -> String {
     let o = cli(args);
     let (out, err) = text(&o);
     assert!(
         !o.status.success() && err.contains(needle),
         "{args:?}: expected an error containing {needle:?}\nstdout: {out}\nstderr: {err}"
     );
+    err
 }
 
 fn s(p: &Path) -> &str {
@@ -130,6 +132,55 @@ fn argument_and_run_directory_errors_are_clear() {
         "--fps must be in (0, 240]",
     );
     fails_with(&["render", "--out", "kick.gif"], "give --policy");
+    // Checked in Rust before any compile, in the user's words (no Python class names).
+    let err = fails_with(
+        &[
+            "render",
+            "--demonstration",
+            "--out",
+            "k.mp4",
+            "--width",
+            "321",
+        ],
+        "mp4 (H.264) needs an even width and height",
+    );
+    assert!(!err.contains("RenderError"), "{err}");
+    let file = tmp.path().join("a-file");
+    std::fs::write(&file, b"x").unwrap();
+    let under_file = file.join("result.json");
+    let err = fails_with(
+        &["eval", "--demonstration", "--json", s(&under_file)],
+        "--json: cannot write the result",
+    );
+    // The path once, the OS error once, and no evaluation before the refusal.
+    assert_eq!(err.matches(s(&under_file)).count(), 1, "{err}");
+    assert_eq!(err.matches("os error").count(), 1, "{err}");
+    assert!(!err.contains("evaluating"), "{err}");
+    let err = fails_with(
+        &["render", "--demonstration", "--out", s(&file.join("k.gif"))],
+        "--out: cannot write the video",
+    );
+    assert_eq!(err.matches("os error").count(), 1, "{err}");
+    for (args, path) in [
+        (
+            vec!["policy", "info", "/nonexistent/policy.safetensors"],
+            "/nonexistent/policy.safetensors",
+        ),
+        (vec!["policy", "info", s(tmp.path())], s(tmp.path())),
+        (
+            vec![
+                "reference",
+                "--kick-params",
+                "/nonexistent.toml",
+                "--out",
+                s(&tmp.path().join("r")),
+            ],
+            "/nonexistent.toml",
+        ),
+    ] {
+        let err = fails_with(&args, path);
+        assert_eq!(err.matches("os error").count(), 1, "{args:?}: {err}");
+    }
 }
 
 #[test]

@@ -154,7 +154,12 @@ fn rust_observations_equal_the_env_s() {
         .current_dir(root())
         .env("PYTHONPATH", root())
         .env("TF_CPP_MIN_LOG_LEVEL", "3")
-        .env("JAX_COMPILATION_CACHE_DIR", root().join(".jax_cache"))
+        .env(
+            "JAX_COMPILATION_CACHE_DIR",
+            std::env::var_os("JAX_COMPILATION_CACHE_DIR")
+                .map(PathBuf::from)
+                .unwrap_or_else(|| root().join(".jax_cache")),
+        )
         .args(["-c", &script])
         .arg(refdir.join("reference.safetensors"))
         .args(&files)

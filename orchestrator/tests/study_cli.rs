@@ -93,6 +93,13 @@ set = ["env.action=residual", "env.residual_scale=0.25"]
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let log = std::fs::read_to_string(out.join("res.log")).unwrap();
     assert!(log.contains("resumed from"), "{log}");
+    // Without a terminal: the setup steps and one line per evaluation, with the ETA once measured.
+    assert!(
+        log.contains("setting up the env")
+            && log.contains("compiling the training step")
+            && log.contains("step 4096/4096"),
+        "{log}"
+    );
     assert!(run.join("policy.safetensors").exists());
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();

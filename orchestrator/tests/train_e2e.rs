@@ -22,9 +22,12 @@ fn train(dir: &Path, extra: &[&str]) -> Command {
             "quick",
             "--set",
             "env.observation=GyroState",
-            // 6 epochs of 8192 steps, so that two interruptions still leave work to resume.
+            // 6 epochs of one training step (2048 env steps), so that two interruptions still leave
+            // work to resume; more steps would only add CPU time, not coverage.
             "--set",
             "train.num_evals=7",
+            "--set",
+            "ppo.num_timesteps=12288",
             "--run-dir",
         ])
         .arg(dir)
@@ -81,6 +84,12 @@ fn interrupt_after(mut cmd: Command, dir: &Path, after: u64, signal: &str) -> St
         "run interrupted by SIG{signal} must exit cleanly:\n{stdout}"
     );
     assert!(stdout.contains("interrupted; checkpoint saved"), "{stdout}");
+    assert!(
+        stdout.contains("continue with: ")
+            && stdout.contains(" --resume")
+            && !stdout.contains("NaN"),
+        "{stdout}"
+    );
     stdout
 }
 
@@ -88,7 +97,7 @@ fn interrupt_after(mut cmd: Command, dir: &Path, after: u64, signal: &str) -> St
 fn quick_training_end_to_end() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
-    let total = 49_152;
+    let total = 12_288;
 
     // 1. Train; interrupt with SIGINT (Ctrl-C) once the first checkpoint is on disk.
     interrupt_after(train(&dir, &[]), &dir, 0, "INT");
@@ -164,6 +173,29 @@ fn quick_training_end_to_end() {
         "{stdout}"
     );
     assert_eq!(summary(&dir)["step"].as_u64().unwrap(), total);
+
+    // 4b. Resuming the finished run changes nothing: no training, no evaluation, same summary.
+    let before = std::fs::read(dir.join("summary.json")).unwrap();
+    let eval_time = std::fs::metadata(dir.join("eval.json"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    let o = train(&dir, &["--resume"]).output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success()
+            && stdout.contains(&format!("is complete ({total} steps); nothing to resume")),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(std::fs::read(dir.join("summary.json")).unwrap(), before);
+    assert_eq!(
+        std::fs::metadata(dir.join("eval.json"))
+            .unwrap()
+            .modified()
+            .unwrap(),
+        eval_time
+    );
 
     // 4. Everything a user expects is there.
     for f in [
@@ -325,6 +357,15 @@ fn quick_training_end_to_end() {
         .unwrap();
     let act: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(act["action"].as_array().unwrap().len(), 12);
+    // joint_targets are printed in the policy's joint order (not sorted by name).
+    let raw = String::from_utf8_lossy(&o.stdout);
+    let at: Vec<usize> = actor
+        .policy()
+        .joint_order()
+        .iter()
+        .map(|n| raw.find(&format!("\"{n}\":")).unwrap())
+        .collect();
+    assert!(at.windows(2).all(|w| w[0] < w[1]), "{raw}");
     let knee = act["joint_targets"]["LKnee"].as_f64().unwrap();
     assert!(
         (-0.2..=2.8).contains(&knee),

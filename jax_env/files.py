@@ -1,0 +1,27 @@
+"""Modes of atomically written files.
+
+tempfile.mkstemp / mkdtemp create private entries (0600 / 0700) on purpose; a run directory's files are
+ordinary user files, so before the final rename they get the mode a plain open()/mkdir would have given
+them (0666 / 0777 less the umask), like everything else in the run directory.
+"""
+
+from __future__ import annotations
+
+import os
+
+
+def _umask() -> int:
+    # os.umask both sets and returns: read it by setting it back at once.
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def as_plain_file(path: str) -> None:
+    """Give `path` (made by mkstemp) the mode of a newly created ordinary file."""
+    os.chmod(path, 0o666 & ~_umask())
+
+
+def as_plain_dir(path: str) -> None:
+    """Give `path` (made by mkdtemp) the mode of a newly created ordinary folder."""
+    os.chmod(path, 0o777 & ~_umask())
