@@ -10,11 +10,14 @@ same RSI draws; training env step = the same inside the wrappers the trainer use
 (jax_env.train.wrap_for_training: episode bookkeeping and a fresh RSI reset of every finished env,
 gathered from the env's precomputed reset states as in training), i.e. what a PPO rollout costs without
 the policy network. All loop `steps` policy steps inside one jit, so Python dispatch is not measured.
-Compile time is reported separately.
+Compile time is reported separately. Each figure is timed `repeats` times after a warm-up run: the
+throughputs are the median run's, with the fastest and slowest run as their range (`*_range`), and
+the ratios are of medians, so the noise of a shared machine is visible instead of hidden in one run.
 """
 
 from __future__ import annotations
 
+import statistics
 import time
 
 import jax
@@ -22,23 +25,34 @@ import jax.numpy as jnp
 from mujoco import mjx
 
 
-def _timed(fn, *args):
-    """(compile s, [run s for each argument]) of one compiled fn: every input has the same types."""
+def _timed(fn, *args, repeats: int = 1):
+    """(compile s, [[run s] * repeats for each argument]) of one compiled fn: every input has the same
+    types."""
     t0 = time.perf_counter()
     compiled = jax.jit(fn).lower(args[0]).compile()
     compile_s = time.perf_counter() - t0
     runs = []
     for arg in args:
         jax.block_until_ready(compiled(arg))  # warm-up run
-        t0 = time.perf_counter()
-        jax.block_until_ready(compiled(arg))
-        runs.append(time.perf_counter() - t0)
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            jax.block_until_ready(compiled(arg))
+            times.append(time.perf_counter() - t0)
+        runs.append(times)
     return compile_s, runs
 
 
-def throughput(reference, config: dict, num_envs: int, steps: int, seed: int = 0) -> dict:
+def _rate(n: float, times: list[float]) -> tuple[float, list[float]]:
+    """n / the median time, and [n / slowest, n / fastest]."""
+    return n / statistics.median(times), [n / max(times), n / min(times)]
+
+
+def throughput(reference, config: dict, num_envs: int, steps: int, seed: int = 0, repeats: int = 5) -> dict:
     from jax_env.env import KickEnv
 
+    if num_envs < 1 or steps < 1 or repeats < 1:
+        raise ValueError(f"num_envs, steps and repeats must be >= 1, got {num_envs}, {steps}, {repeats}")
     env = KickEnv(reference, config)
     env.precompute_resets()
     model = env.mjx_model
@@ -69,28 +83,36 @@ def throughput(reference, config: dict, num_envs: int, steps: int, seed: int = 0
         s, _ = jax.lax.scan(lambda s, _: (wrapped.step(s, action), None), s, None, length=steps)
         return s.reward
 
-    pc, (pt, rt) = _timed(physics, kick_start.pipeline_state, rsi.pipeline_state)
-    ec, (et,) = _timed(env_steps, rsi)
-    tc, (tt,) = _timed(train_env_steps, jax.jit(wrapped.reset)(keys))
+    pc, (pt, rt) = _timed(physics, kick_start.pipeline_state, rsi.pipeline_state, repeats=repeats)
+    ec, (et,) = _timed(env_steps, rsi, repeats=repeats)
+    tc, (tt,) = _timed(train_env_steps, jax.jit(wrapped.reset)(keys), repeats=repeats)
     n = num_envs * steps
-    rsi_sps = n / rt
+    phys_sps, phys_range = _rate(n, pt)
+    rsi_sps, rsi_range = _rate(n, rt)
+    env_sps, env_range = _rate(n, et)
+    train_sps, train_range = _rate(n, tt)
     return {
         "device": str(jax.devices()[0]),
         "num_devices": jax.device_count(),
         "num_envs": num_envs,
         "policy_steps": steps,
         "substeps": substeps,
+        "repeats": repeats,
         "physics_compile_s": pc,
-        "physics_steps_per_s": n * substeps / pt,
-        "physics_policy_steps_per_s": n / pt,
-        "physics_rsi_steps_per_s": n * substeps / rt,
+        "physics_steps_per_s": phys_sps * substeps,
+        "physics_policy_steps_per_s": phys_sps,
+        "physics_policy_steps_per_s_range": phys_range,
+        "physics_rsi_steps_per_s": rsi_sps * substeps,
         "physics_rsi_policy_steps_per_s": rsi_sps,
+        "physics_rsi_policy_steps_per_s_range": rsi_range,
         "env_compile_s": ec,
-        "env_steps_per_s": n / et,
-        "env_over_physics": (n / et) / (n / pt),
-        "env_over_physics_rsi": (n / et) / rsi_sps,
+        "env_steps_per_s": env_sps,
+        "env_steps_per_s_range": env_range,
+        "env_over_physics": env_sps / phys_sps,
+        "env_over_physics_rsi": env_sps / rsi_sps,
         "train_env_compile_s": tc,
-        "train_env_steps_per_s": n / tt,
-        "train_env_over_physics": (n / tt) / (n / pt),
-        "train_env_over_physics_rsi": (n / tt) / rsi_sps,
+        "train_env_steps_per_s": train_sps,
+        "train_env_steps_per_s_range": train_range,
+        "train_env_over_physics": train_sps / phys_sps,
+        "train_env_over_physics_rsi": train_sps / rsi_sps,
     }

@@ -303,8 +303,9 @@ def test_residual_mapping_adds_to_the_reference_and_clips(residual_env, ref):
 
 def test_residual_env_reads_the_reference_at_the_next_control_instant(residual_env, ref):
     env = residual_env
+    reset_at = jax.jit(env.reset_at)  # one compile for the four start times (eager mjx is minutes)
     for t0 in (0.0, 0.5, float(ref.time[17]), float(ref.duration) - 0.01):
-        s = env.reset_at(jax.random.PRNGKey(1), t0)
+        s = reset_at(jax.random.PRNGKey(1), t0)
         q_next = np.asarray(ref.at(t0 + env.dt)["joint_pos"])
         np.testing.assert_allclose(env.targets(s, jnp.zeros(12)), q_next, atol=1e-6)
         # demo_action is the zero residual: the same targets as the joint action's replay.

@@ -572,32 +572,7 @@ def _train_in_subprocess(cfg: dict, run_dir, resume: bool = False) -> tuple[dict
     return json.loads(line[len("SUMMARY "):]), p.stderr
 
 
-def test_resume_skips_a_damaged_newest_checkpoint_with_a_warning(stopped_then_resumed, kick, tmp_path):
-    """The newest checkpoint is truncated (as by a full disk): resume warns, continues from the one before
-    it, and still reaches the full step count."""
-    import shutil
-
-    from jax_env import train as T
-
-    ref, cfg, env = kick
-    src = stopped_then_resumed["run_dir"]
-    run_dir = tmp_path / "run"
-    (run_dir / "checkpoints").mkdir(parents=True)
-    shutil.copy(os.path.join(src, "metrics.csv"), run_dir / "metrics.csv")
-    for step in (TINY_EPOCH, 2 * TINY_EPOCH):
-        shutil.copytree(os.path.join(src, "checkpoints", str(step)), run_dir / "checkpoints" / str(step))
-    damaged = run_dir / "checkpoints" / str(2 * TINY_EPOCH) / "params.safetensors"
-    damaged.write_bytes(damaged.read_bytes()[: damaged.stat().st_size // 2])
-
-    s, err = _train_in_subprocess(cfg, run_dir, resume=True)
-    assert s["resumed_from"].endswith(os.path.join("checkpoints", str(TINY_EPOCH)))
-    assert len(s["skipped_checkpoints"]) == 1 and str(2 * TINY_EPOCH) in s["skipped_checkpoints"][0]
-    assert "warning: skipping checkpoint" in err and "resuming from the older checkpoint" in err
-    assert s["interrupted"] is False and s["step"] == 2 * TINY_EPOCH
-    assert os.path.isfile(run_dir / "policy.safetensors")
-    # The damaged folder was replaced by a good checkpoint of the same step.
-    T.load_checkpoint(str(run_dir / "checkpoints" / str(2 * TINY_EPOCH)),
-                      T.params_template(env.observation_size, env.action_size, cfg, env.walkready_bias()))
+# A damaged newest checkpoint on resume: orchestrator/tests/train_e2e.rs (the CLI, with its warning).
 
 
 def _metric_rows(run_dir) -> list[dict]:

@@ -3,7 +3,7 @@
 
 use crate::python::{self, format_py_err, json_to_py, py_to_json, reference_to_py};
 use crate::train_cmd::{reference_for, ConfigArgs};
-use anyhow::Result;
+use anyhow::{Context, Result};
 use pyo3::prelude::*;
 
 /// Arguments of `orchestrator bench`.
@@ -17,6 +17,10 @@ pub struct Args {
     /// Policy steps per measurement (each is physics_hz / control_hz physics steps; at least 1).
     #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..))]
     pub steps: u32,
+    /// Timed runs per figure after a warm-up run: figures are the median run's, printed with the
+    /// range of all runs (at least 1).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..))]
+    pub repeats: u32,
     /// Also write the result as JSON to this file.
     #[arg(long)]
     pub json: Option<std::path::PathBuf>,
@@ -25,64 +29,140 @@ pub struct Args {
 /// Run the command.
 pub fn run(args: &Args) -> Result<()> {
     let cfg = args.config.resolve(None)?;
+    if let Some(p) = &args.json {
+        kick_engine::atomic::check_writable(p).context("--json: cannot write the result")?;
+    }
     let traj = reference_for(&cfg)?;
     let root = crate::project_root();
     let env = python::ensure_env(&root)?;
     python::start(&env, &root)?;
     let envs = args.envs.unwrap_or(cfg.config.ppo.num_envs);
     eprintln!(
-        "measuring {envs} envs x {} policy steps (compiling first) ...",
-        args.steps
+        "measuring {envs} envs x {} policy steps, {} timed runs each (compiling first) ...",
+        args.steps, args.repeats
     );
     let json = Python::attach(|py| -> PyResult<String> {
         let reference = reference_to_py(py, &traj)?;
         let config = json_to_py(py, &cfg.to_json())?;
-        let out = py
-            .import("jax_env.bench")?
-            .getattr("throughput")?
-            .call1((reference, config, envs, args.steps))?;
+        let out = py.import("jax_env.bench")?.getattr("throughput")?.call1((
+            reference,
+            config,
+            envs,
+            args.steps,
+            0,
+            args.repeats,
+        ))?;
         py_to_json(py, &out)
     })
     .map_err(|e| anyhow::anyhow!("bench failed in Python:\n{}", format_py_err(&e)))?;
     let v: serde_json::Value = serde_json::from_str(&json)?;
+    let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    // "min-max" of the timed runs, in policy steps/s.
+    let range = |k: &str| {
+        let r = &v[format!("{k}_range")];
+        format!(
+            "{:.0}-{:.0}",
+            r[0].as_f64().unwrap_or(f64::NAN),
+            r[1].as_f64().unwrap_or(f64::NAN)
+        )
+    };
     println!(
         "device                 {}",
         v["device"].as_str().unwrap_or("?")
     );
     println!("envs                   {envs}");
     println!(
-        "physics steps/s        {:.0} ({:.0} policy steps/s; compile {:.1} s)",
-        v["physics_steps_per_s"].as_f64().unwrap_or(0.0),
-        v["physics_policy_steps_per_s"].as_f64().unwrap_or(0.0),
-        v["physics_compile_s"].as_f64().unwrap_or(0.0)
+        "timing                 median of {} runs of {} policy steps (range: slowest-fastest run)",
+        args.repeats, args.steps
     );
     println!(
-        "  from RSI states      {:.0} ({:.0} policy steps/s; the states training starts from)",
-        v["physics_rsi_steps_per_s"].as_f64().unwrap_or(0.0),
-        v["physics_rsi_policy_steps_per_s"].as_f64().unwrap_or(0.0)
+        "physics steps/s        {:.0} ({:.0} policy steps/s, range {}; compile {:.1} s)",
+        f("physics_steps_per_s"),
+        f("physics_policy_steps_per_s"),
+        range("physics_policy_steps_per_s"),
+        f("physics_compile_s")
     );
     println!(
-        "env steps/s            {:.0} (from RSI states; compile {:.1} s)",
-        v["env_steps_per_s"].as_f64().unwrap_or(0.0),
-        v["env_compile_s"].as_f64().unwrap_or(0.0)
+        "  from RSI states      {:.0} ({:.0} policy steps/s, range {}; the states training starts from)",
+        f("physics_rsi_steps_per_s"),
+        f("physics_rsi_policy_steps_per_s"),
+        range("physics_rsi_policy_steps_per_s")
     );
     println!(
-        "training env steps/s   {:.0} (episode bookkeeping, RSI resets from the reset table; compile {:.1} s)",
-        v["train_env_steps_per_s"].as_f64().unwrap_or(0.0),
-        v["train_env_compile_s"].as_f64().unwrap_or(0.0)
+        "env steps/s            {:.0} (range {}; from RSI states; compile {:.1} s)",
+        f("env_steps_per_s"),
+        range("env_steps_per_s"),
+        f("env_compile_s")
+    );
+    println!(
+        "training env steps/s   {:.0} (range {}; episode bookkeeping, RSI resets from the reset table; compile {:.1} s)",
+        f("train_env_steps_per_s"),
+        range("train_env_steps_per_s"),
+        f("train_env_compile_s")
     );
     println!(
         "env / physics          {:.2} ({:.2} of physics from RSI states)",
-        v["env_over_physics"].as_f64().unwrap_or(0.0),
-        v["env_over_physics_rsi"].as_f64().unwrap_or(0.0)
+        f("env_over_physics"),
+        f("env_over_physics_rsi")
     );
     println!(
         "training env / physics {:.2} ({:.2} of physics from RSI states)",
-        v["train_env_over_physics"].as_f64().unwrap_or(0.0),
-        v["train_env_over_physics_rsi"].as_f64().unwrap_or(0.0)
+        f("train_env_over_physics"),
+        f("train_env_over_physics_rsi")
     );
+    let noisy = noisy_figures(&v);
+    if !noisy.is_empty() {
+        println!(
+            "note: the runs of {} spread by more than {:.0} % of the median: too few steps or a busy \
+             machine; ratios near 1 are not resolved (more --steps or --repeats)",
+            noisy.join(", "),
+            NOISE * 100.0
+        );
+    }
     if let Some(p) = &args.json {
         kick_engine::atomic::write_atomic(p, serde_json::to_string_pretty(&v)?.as_bytes())?;
     }
     Ok(())
+}
+
+/// Relative spread (fastest - slowest run, over the median) above which a figure is called noisy.
+const NOISE: f64 = 0.1;
+
+/// The figures of a bench result whose timed runs spread by more than [`NOISE`].
+fn noisy_figures(v: &serde_json::Value) -> Vec<&'static str> {
+    [
+        ("physics", "physics_policy_steps_per_s"),
+        ("physics from RSI states", "physics_rsi_policy_steps_per_s"),
+        ("env steps", "env_steps_per_s"),
+        ("training env steps", "train_env_steps_per_s"),
+    ]
+    .into_iter()
+    .filter(|(_, k)| {
+        let (m, r) = (v[*k].as_f64(), &v[format!("{k}_range")]);
+        match (m, r[0].as_f64(), r[1].as_f64()) {
+            (Some(m), Some(lo), Some(hi)) if m > 0.0 => (hi - lo) / m > NOISE,
+            _ => false,
+        }
+    })
+    .map(|(name, _)| name)
+    .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn figures_whose_runs_spread_are_called_noisy() {
+        let v = serde_json::json!({
+            "physics_policy_steps_per_s": 100.0, "physics_policy_steps_per_s_range": [95.0, 104.0],
+            "physics_rsi_policy_steps_per_s": 100.0, "physics_rsi_policy_steps_per_s_range": [80.0, 120.0],
+            "env_steps_per_s": 50.0, "env_steps_per_s_range": [49.0, 51.0],
+            "train_env_steps_per_s": 40.0, "train_env_steps_per_s_range": [30.0, 41.0],
+        });
+        assert_eq!(
+            noisy_figures(&v),
+            ["physics from RSI states", "training env steps"]
+        );
+    }
 }

@@ -234,24 +234,30 @@ fn chart_in(
             });
         }
     }
+    // A label that would run past the right edge ends at the edge instead (about 6.5 px per
+    // character at size 11).
+    let px_per_x = c.plotting_area().dim_in_pixel().0 as f64 / (x1 - x0);
     for &(t, name) in markers {
         c.draw_series(LineSeries::new(
             vec![(t, y0 - pad), (t, y1 + pad)],
             BLACK.mix(0.3),
         ))?;
         if labels && !name.is_empty() {
+            let width = 6.5 * name.chars().count() as f64 / px_per_x;
             c.draw_series(std::iter::once(Text::new(
                 name.to_string(),
-                (t, y1 + pad * 0.5),
+                (t.min(x1 - width), y1 + pad * 0.5),
                 ("sans-serif", 11),
             )))?;
         }
     }
     if labels {
+        // Below the row of marker labels, so that it hides none of them.
+        let below = if markers.is_empty() { 5 } else { 28 };
         c.configure_series_labels()
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperLeft)
+            .position(SeriesLabelPosition::Coordinate(5, below))
             .draw()?;
     }
     Ok(())

@@ -14,7 +14,16 @@ fn bench_measures_every_variant_and_its_figures_agree() {
     let o = Command::new(env!("CARGO_BIN_EXE_orchestrator"))
         .current_dir(root())
         .env("TF_CPP_MIN_LOG_LEVEL", "3")
-        .args(["bench", "--envs", "4", "--steps", "3", "--json"])
+        .args([
+            "bench",
+            "--envs",
+            "4",
+            "--steps",
+            "3",
+            "--repeats",
+            "3",
+            "--json",
+        ])
         .arg(&json)
         .output()
         .unwrap();
@@ -43,7 +52,24 @@ fn bench_measures_every_variant_and_its_figures_agree() {
     assert_eq!(f("num_envs"), 4.0);
     assert_eq!(f("policy_steps"), 3.0);
     assert_eq!(f("substeps"), 8.0); // 240 Hz physics, 30 Hz policy
-                                    // Physics steps are policy steps times substeps; every ratio is its two throughputs divided.
+    assert_eq!(f("repeats"), 3.0);
+    assert!(out.contains("median of 3 runs"), "{out}");
+    // Every throughput is its median run's, inside the range of the timed runs.
+    for k in [
+        "physics_policy_steps_per_s",
+        "physics_rsi_policy_steps_per_s",
+        "env_steps_per_s",
+        "train_env_steps_per_s",
+    ] {
+        let r = &v[format!("{k}_range")];
+        let (lo, hi) = (r[0].as_f64().unwrap(), r[1].as_f64().unwrap());
+        assert!(
+            0.0 < lo && lo <= f(k) && f(k) <= hi,
+            "{k}: {lo} {} {hi}",
+            f(k)
+        );
+    }
+    // Physics steps are policy steps times substeps; every ratio is its two throughputs divided.
     let physics = f("physics_policy_steps_per_s");
     let physics_rsi = f("physics_rsi_policy_steps_per_s");
     assert!((f("physics_steps_per_s") / physics - 8.0).abs() < 1e-9);
@@ -66,7 +92,7 @@ fn bench_measures_every_variant_and_its_figures_agree() {
 
 #[test]
 fn bench_refuses_zero_envs_or_steps_before_any_work() {
-    for args in [["--envs", "0"], ["--steps", "0"]] {
+    for args in [["--envs", "0"], ["--steps", "0"], ["--repeats", "0"]] {
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_orchestrator"))
             .arg("bench")
             .args(args)

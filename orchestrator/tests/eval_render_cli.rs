@@ -270,20 +270,7 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
     );
     assert_eq!(r["timesteps_to_reward"]["step"], 3000);
     assert_eq!(r["run_dir"].as_str(), Some(s(&run)));
-    let o = cli(&[
-        "eval",
-        "--policy",
-        s(&policy),
-        "--episodes",
-        "1",
-        "--reward-threshold",
-        "40",
-    ]);
-    let (out, err) = text(&o);
-    assert!(
-        o.status.success() && out.contains("not reached"),
-        "{out}\n{err}"
-    );
+    // (A threshold never reached prints "not reached": eval_cmd's unit tests and test_evaluate.py.)
 
     // 3. A broken policy file in a good run directory: Python's loader names it.
     let broken = run.join("broken.safetensors");
@@ -295,8 +282,9 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
         "{err}"
     );
 
-    // 4. Render the demonstration (same compiled rollout as step 1) to gif and mp4.
-    for (ext, frames) in [("gif", 6), ("mp4", 6)] {
+    // 4. Render the demonstration (same compiled rollout as step 1) to mp4 (the gif writer:
+    //    test_render.py).
+    for (ext, frames) in [("mp4", 6)] {
         let video = tmp.path().join(format!("kick.{ext}"));
         let o = cli(&[
             "render",

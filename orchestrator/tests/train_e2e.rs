@@ -1,6 +1,6 @@
 //! End to end on CPU: `orchestrator train --preset quick` (real MJX physics, real Brax PPO, through the
-//! pyo3 bridge), interrupted by SIGINT after its first checkpoint, resumed and interrupted by SIGTERM,
-//! then resumed past a damaged newest checkpoint to the full step count;
+//! pyo3 bridge), stopped by SIGTERM after its first checkpoint, then resumed past a damaged newest
+//! checkpoint to the full step count, and resumed once more when finished (nothing to do);
 //! then the exported policy runs in Rust (kick_policy) and matches JAX, and the Rust observation builder
 //! matches the env. Slow (XLA compile): minutes.
 mod common;
@@ -99,8 +99,10 @@ fn quick_training_end_to_end() {
     let dir = tmp.path().join("run");
     let total = 12_288;
 
-    // 1. Train; interrupt with SIGINT (Ctrl-C) once the first checkpoint is on disk.
-    interrupt_after(train(&dir, &[]), &dir, 0, "INT");
+    // 1. Train; stop it with SIGTERM (what a batch system sends; Ctrl-C's SIGINT takes the same path
+    //    and is sent by `orchestrator study`'s deadline in study_cli.rs) once the first checkpoint is
+    //    on disk.
+    interrupt_after(train(&dir, &[]), &dir, 0, "TERM");
     let s = summary(&dir);
     assert_eq!(s["interrupted"], true);
     let stopped_at = s["step"].as_u64().unwrap();
@@ -124,30 +126,13 @@ fn quick_training_end_to_end() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("configuration differs"));
 
-    // 3. Resume, and stop again with SIGTERM (what a batch system sends) after a new checkpoint.
-    let stdout = interrupt_after(train(&dir, &["--resume"]), &dir, stopped_at, "TERM");
-    assert!(
-        stdout.contains(&format!(
-            "resumed from {}",
-            dir.join("checkpoints")
-                .join(stopped_at.to_string())
-                .display()
-        )),
-        "{stdout}"
-    );
-    let stopped_again = summary(&dir)["step"].as_u64().unwrap();
-    assert!(
-        stopped_at < stopped_again && stopped_again < total,
-        "second stop at {stopped_again}"
-    );
-
-    // 4. A damaged newest checkpoint (half written, as on a full disk) is skipped with a warning and
+    // 3. A damaged newest checkpoint (half written, as on a full disk) is skipped with a warning and
     //    the run resumes from the one before it, to the full step count.
     let damaged = dir
         .join("checkpoints")
-        .join((stopped_again + 4096).to_string());
+        .join((stopped_at + 4096).to_string());
     std::fs::create_dir(&damaged).unwrap();
-    let good = dir.join("checkpoints").join(stopped_again.to_string());
+    let good = dir.join("checkpoints").join(stopped_at.to_string());
     std::fs::copy(good.join("state.json"), damaged.join("state.json")).unwrap();
     let params = std::fs::read(good.join("params.safetensors")).unwrap();
     std::fs::write(
@@ -161,7 +146,8 @@ fn quick_training_end_to_end() {
     assert!(o.status.success(), "resume failed:\n{stdout}\n{stderr}");
     assert!(
         stderr.contains("warning: skipping checkpoint")
-            && stderr.contains(&damaged.display().to_string()),
+            && stderr.contains(&damaged.display().to_string())
+            && stderr.contains("resuming from the older checkpoint"),
         "{stderr}"
     );
     assert!(

@@ -1,0 +1,130 @@
+#!/usr/bin/env python3
+"""Run the whole test suite as independent units on a few workers (scripts/test calls this).
+
+The suite is mostly XLA compiles, and XLA compiles on one core: two units side by side keep both cores
+of the CI machine busy. A unit is one Rust test executable (as `cargo test --workspace` would run it,
+from its package folder), the doc tests, or one Python test file (its own interpreter: jaxlib 0.9.2 on
+CPU was seen to segfault in its compile-cache (de)serialisation after many compilations in one
+process). The longest units start first. Each worker has its own JAX compile cache, because JAX writes
+its cache files in place and a reader in another process could see half a file.
+
+Standard library only (it runs before anything else is known to work).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# Seconds each unit took on the 2-core CPU machine (2026-12-16, two units at a time), for the order
+# only: the longest first, so that no long unit starts last. Units not listed count as short.
+EXPECTED_S = {
+    "multi_device": 830, "test_train.py": 800, "train_e2e": 600, "test_evaluate.py": 680,
+    "study_cli": 650, "test_env.py": 470, "eval_render_cli": 350, "bench_cli": 320,
+    "obs_parity": 300, "test_actions.py": 250, "test_observations.py": 170, "ik_parity": 80,
+    "test_render.py": 50,
+}
+
+print_lock = threading.Lock()
+
+
+def say(line: str) -> None:
+    with print_lock:
+        sys.stdout.write(line)
+        sys.stdout.flush()
+
+
+def rust_units() -> list[dict]:
+    """Every test executable of the workspace (unit tests of libs and bins, tests/), built already."""
+    out = subprocess.run(["cargo", "test", "--workspace", "--no-run", "--message-format=json"], cwd=ROOT,
+                         stdout=subprocess.PIPE, check=True, text=True).stdout
+    units = []
+    for line in out.splitlines():
+        try:
+            m = json.loads(line)
+        except ValueError:
+            continue
+        if m.get("reason") == "compiler-artifact" and m.get("profile", {}).get("test") and m.get("executable"):
+            units.append({"name": m["target"]["name"], "cmd": [m["executable"]],
+                          "cwd": os.path.dirname(m["manifest_path"])})
+    if not units:
+        raise SystemExit("cargo listed no test executables")
+    units.append({"name": "doc tests", "cmd": ["cargo", "test", "--workspace", "--doc", "-q"], "cwd": str(ROOT)})
+    return units
+
+
+def python_units(python: str) -> list[dict]:
+    files = sorted((ROOT / "jax_env" / "tests").glob("test_*.py"))
+    return [{"name": f.name, "cmd": [python, "-m", "pytest", "-q", "--durations=5", str(f)], "cwd": str(ROOT)}
+            for f in files]
+
+
+def run_unit(unit: dict, worker: int, cache: str) -> tuple[bool, float]:
+    env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=os.path.join(cache, f"worker{worker}"))
+    tag = f"[{unit['name']}] "
+    t0 = time.monotonic()
+    say(f"{tag}start (worker {worker})\n")
+    p = subprocess.Popen(unit["cmd"], cwd=unit["cwd"], env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True, errors="replace")
+    for line in p.stdout:
+        say(tag + line if line.endswith("\n") else tag + line + "\n")
+    ok = p.wait() == 0
+    dt = time.monotonic() - t0
+    say(f"{tag}{'ok' if ok else 'FAILED'} in {dt:.0f} s\n")
+    return ok, dt
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--jobs", type=int, default=2, help="units run at a time (default 2: one per core "
+                    "of the CI machine; each XLA-heavy unit needs up to about 4 GB of memory)")
+    ap.add_argument("--python", required=True, help="the project venv's python, for the Python tests")
+    ap.add_argument("--cache", required=True, help="folder of the workers' JAX compile caches")
+    ap.add_argument("--only", nargs="+", metavar="UNIT", help="run only these units (e.g. train_e2e "
+                    "test_env.py; `doc tests`); default: all")
+    args = ap.parse_args()
+    units = rust_units() + python_units(args.python)
+    if args.only:
+        unknown = set(args.only) - {u["name"] for u in units}
+        if unknown:
+            raise SystemExit(f"--only: no unit named {', '.join(sorted(unknown))}; units: "
+                             + ", ".join(u["name"] for u in units))
+        units = [u for u in units if u["name"] in args.only]
+    units.sort(key=lambda u: -EXPECTED_S.get(u["name"], 10))
+    queue, results, lock = list(units), [], threading.Lock()
+
+    def worker(i: int) -> None:
+        while True:
+            with lock:
+                if not queue:
+                    return
+                unit = queue.pop(0)
+            ok, dt = run_unit(unit, i, args.cache)
+            with lock:
+                results.append((unit["name"], ok, dt))
+
+    t0 = time.monotonic()
+    threads = [threading.Thread(target=worker, args=(i,)) for i in range(max(1, args.jobs))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    failed = [n for n, ok, _ in results if not ok]
+    say("\nunits, longest first:\n")
+    for name, ok, dt in sorted(results, key=lambda r: -r[2]):
+        say(f"  {dt:7.0f} s  {'ok    ' if ok else 'FAILED'}  {name}\n")
+    say(f"{len(results)} units in {time.monotonic() - t0:.0f} s on {args.jobs} workers: "
+        f"{'all passed' if not failed else 'FAILED: ' + ', '.join(failed)}\n")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
