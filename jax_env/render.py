@@ -41,6 +41,12 @@ CAMERA_AZIMUTH = -125.0
 CAMERA_ELEVATION = -15.0
 CAMERA_DISTANCE = 1.9
 CAMERA_HEIGHT = 0.3
+# Cameras: "kick" looks at the middle of the trunk and the ball and backs off as they separate, so the
+# rolling ball stays in the frame; "robot" follows the trunk at CAMERA_DISTANCE (the ball leaves the frame
+# after the kick).
+CAMERAS = ("kick", "robot")
+# Frames narrower than this get the smaller font and a caption of one item per line.
+NARROW_WIDTH = 480
 # Visual geoms of the robot are group 2 (jax_env.scene.GROUP_VISUAL); the ball and floor are group 0.
 _VISUAL_GROUP = 2
 
@@ -238,11 +244,14 @@ def simulate(env, policy=None, demonstration: bool = False, config: Mapping[str,
 class Filmer:
     """Draws frames of one model headless; `ghost_qpos` adds the transparent reference robot."""
 
-    def __init__(self, mj_model, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT):
+    def __init__(self, mj_model, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, camera: str = "kick"):
         import copy
 
         import mujoco
 
+        if camera not in CAMERAS:
+            raise RenderError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
+        self.camera = camera
         self.width, self.height = int(width), int(height)
         self.backend = gl_backend()
         m = copy.deepcopy(mj_model)  # the offscreen buffer size is part of the model; keep the env's as is
@@ -253,7 +262,12 @@ class Filmer:
         m.vis.headlight.diffuse[:] = 0.55
         self.model = m
         self._ctx = _gl_context(self.backend, self.width, self.height)
-        self._con = mujoco.MjrContext(m, mujoco.mjtFontScale.mjFONTSCALE_150)
+        self.narrow = self.width < NARROW_WIDTH
+        scale = mujoco.mjtFontScale.mjFONTSCALE_100 if self.narrow else mujoco.mjtFontScale.mjFONTSCALE_150
+        self._con = mujoco.MjrContext(m, scale)
+        from jax_env import scene
+
+        self._ball = m.body(scene.BALL_BODY).id
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
         self._scene = mujoco.MjvScene(m, maxgeom=3 * m.ngeom + 50)
         self._data = mujoco.MjData(m)
@@ -279,7 +293,15 @@ class Filmer:
         self._ctx.make_current()  # another Filmer may have taken the thread's OpenGL context
         d.qpos[:] = qpos
         mujoco.mj_kinematics(m, d)
-        self._cam.lookat[:] = [d.qpos[0], d.qpos[1], CAMERA_HEIGHT]  # follow the trunk (free joint first)
+        trunk = np.array(d.qpos[0:2])  # the robot's free joint comes first
+        if self.camera == "kick":
+            ball = np.array(d.xpos[self._ball][0:2])
+            centre, apart = (trunk + ball) / 2.0, float(np.linalg.norm(ball - trunk))
+            self._cam.lookat[:] = [centre[0], centre[1], CAMERA_HEIGHT]
+            self._cam.distance = max(CAMERA_DISTANCE, 1.0 + 1.3 * apart)
+        else:
+            self._cam.lookat[:] = [trunk[0], trunk[1], CAMERA_HEIGHT]
+            self._cam.distance = CAMERA_DISTANCE
         mujoco.mjv_updateScene(m, d, self._opt, self._pert, self._cam, mujoco.mjtCatBit.mjCAT_ALL, self._scene)
         if ghost_qpos is not None:
             g = self._ghost
@@ -348,6 +370,7 @@ def _interpolate(m, q0, q1, w):
 
 def frames(env, episode: Mapping[str, Any], filmer: Filmer, fps: float = DEFAULT_FPS,
            duration: float | None = None, ghost: bool = True, label: str = "") -> Iterator:
+    # Caption items side by side, or one per line on narrow frames (they would be cut off).
     """The frames of a simulated episode (from simulate) at `fps`, up to `duration` seconds of it."""
     import numpy as np
 
@@ -363,32 +386,36 @@ def frames(env, episode: Mapping[str, Any], filmer: Filmer, fps: float = DEFAULT
         w = 0.0 if j == i else float(np.clip((t - times[i]) / (times[j] - times[i]), 0.0, 1.0))
         q = _interpolate(m, qpos[i], qpos[j], w)
         gq = ghost_qpos(env, t, q) if ghost else None
-        text = f"{label}  t = {t:.2f} s" + ("   (ghost: reference)" if ghost else "")
-        yield filmer.frame(q, gq, text.strip())
+        items = [x for x in (label, f"t = {t:.2f} s", "(ghost: reference)" if ghost else "") if x]
+        yield filmer.frame(q, gq, ("\n" if filmer.narrow else "   ").join(items))
 
 
 def render_episode(env, policy=None, out: str | os.PathLike = "kick.mp4", demonstration: bool = False,
                    width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, fps: float = DEFAULT_FPS,
                    duration: float | None = None, ghost: bool = True, config: Mapping[str, Any] | None = None,
-                   push: float | None = None, push_mode: str = "window", seed: int = 0, label: str = "") -> dict:
+                   push: float | None = None, push_mode: str = "window", seed: int = 0, label: str = "",
+                   camera: str = "kick") -> dict:
     """Simulate one episode and write its video to `out`; returns what was written and the episode's values."""
+    if camera not in CAMERAS:
+        raise RenderError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
     check_output(out, width, height, fps)
     if duration is not None and not duration > 0:
         raise RenderError(f"duration must be positive, got {duration}")
     backend = gl_backend()  # fail before the (slow) simulation when there is no OpenGL
     ep = simulate(env, policy, demonstration=demonstration, config=config, push=push, push_mode=push_mode,
                   seed=seed)
-    with Filmer(env.mj_model, width, height) as f:
+    with Filmer(env.mj_model, width, height, camera=camera) as f:
         n = write_video(frames(env, ep, f, fps=fps, duration=duration, ghost=ghost, label=label), out, fps)
     return {"out": os.fspath(out), "frames": n, "width": int(width), "height": int(height), "fps": float(fps),
-            "seconds": n / float(fps), "gl": backend, "ghost": bool(ghost),
+            "seconds": n / float(fps), "gl": backend, "ghost": bool(ghost), "camera": camera,
             "episode_seconds": float(ep["time"][-1] - ep["time"][0]), "ball_distance": ep["ball_distance"],
             "fallen": ep["fallen"], "fall_time": ep["fall_time"], "push_time": ep["push_time"]}
 
 
 def render_for_cli(reference, config: dict, policy_path: str | None, out: str, width: int = DEFAULT_WIDTH,
                    height: int = DEFAULT_HEIGHT, fps: float = DEFAULT_FPS, duration: float | None = None,
-                   ghost: bool = True, push: float | None = None, push_mode: str = "window", seed: int = 0) -> dict:
+                   ghost: bool = True, push: float | None = None, push_mode: str = "window", seed: int = 0,
+                   camera: str = "kick") -> dict:
     """What `orchestrator render` runs: the policy file (or, with policy_path None, the demonstration)."""
     from jax_env import evaluate
     from jax_env.env import KickEnv
@@ -406,7 +433,7 @@ def render_for_cli(reference, config: dict, policy_path: str | None, out: str, w
         label = "policy " + str(loaded.metadata.get("observation", {}).get("name", ""))
     return render_episode(env, loaded, out=out, demonstration=loaded is None, width=width, height=height, fps=fps,
                           duration=duration, ghost=ghost, config=config, push=push, push_mode=push_mode, seed=seed,
-                          label=label)
+                          label=label, camera=camera)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -146,3 +146,36 @@ def test_this_machine_has_a_headless_backend():
     if os.environ.get("MUJOCO_GL"):
         pytest.skip("MUJOCO_GL is set; the probe is not used")
     assert render._probe_egl() is None or render._probe_osmesa() is None
+
+
+def test_kick_camera_keeps_the_rolled_ball_in_view(env, episode):
+    """The ball 2.5 m ahead of the robot: the "kick" camera shows it, the trunk-following "robot" camera
+    does not. The ball's pixels are those that change when only the ball is hidden (same camera pose:
+    the camera depends on the state, not on what is drawn)."""
+    from jax_env import scene
+
+    m = env.mj_model
+    q = np.array(episode["qpos"][-1], np.float64)
+    adr = m.jnt_qposadr[m.joint(scene.BALL_BODY).id]
+    q[adr:adr + 2] = q[0:2] + np.array([2.5, 0.3])
+    ball_pixels = {}
+    for camera in render.CAMERAS:
+        with render.Filmer(m, 160, 120, camera=camera) as f:
+            shown = f.frame(q).astype(int)
+            f.model.geom_group[f.model.geom(scene.BALL_BODY).id] = 5  # a group the film does not draw
+            hidden = f.frame(q).astype(int)
+        ball_pixels[camera] = int((np.abs(shown - hidden).max(axis=-1) > 30).sum())
+    assert ball_pixels["kick"] > 0 and ball_pixels["robot"] == 0, ball_pixels
+    with pytest.raises(render.RenderError, match="camera"):
+        render.Filmer(m, W, H, camera="drone")
+
+
+def test_narrow_frames_caption_one_item_per_line(env, episode):
+    with render.Filmer(env.mj_model, 320, 240) as narrow:
+        assert narrow.narrow
+        captions = []
+        narrow.frame = lambda q, gq=None, text="": captions.append(text)  # record what would be drawn
+        list(render.frames(env, episode, narrow, fps=10, duration=0.1, ghost=True, label="demonstration"))
+    assert captions[0] == "demonstration\nt = 0.00 s\n(ghost: reference)"
+    with render.Filmer(env.mj_model, 640, 480) as wide:
+        assert not wide.narrow

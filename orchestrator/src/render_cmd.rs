@@ -28,11 +28,33 @@ pub struct Args {
     /// Film only the first SECONDS of the episode (default: all of it, until the 3 s horizon or a fall).
     #[arg(long, value_name = "SECONDS")]
     pub duration: Option<f64>,
+    /// Camera: "kick" keeps the robot and the ball in view (it looks at their midpoint and backs off
+    /// as the ball rolls away); "robot" follows the trunk at a fixed distance.
+    #[arg(long, value_enum, default_value_t = Camera::Kick)]
+    pub camera: Camera,
     /// Leave out the transparent ghost robot that follows the reference motion.
     #[arg(long)]
     pub no_ghost: bool,
     #[command(flatten)]
     pub push: PushArgs,
+}
+
+/// The camera of `render --camera`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Camera {
+    /// Robot and ball in view.
+    Kick,
+    /// Follow the trunk.
+    Robot,
+}
+
+impl Camera {
+    fn as_str(self) -> &'static str {
+        match self {
+            Camera::Kick => "kick",
+            Camera::Robot => "robot",
+        }
+    }
 }
 
 /// Run the command.
@@ -78,6 +100,7 @@ pub fn run(args: &Args) -> Result<()> {
         args.duration.map(Value::from).unwrap_or(Value::Null),
     );
     kw.insert("ghost".into(), (!args.no_ghost).into());
+    kw.insert("camera".into(), args.camera.as_str().into());
     kw.insert(
         "push".into(),
         args.push.push.map(Value::from).unwrap_or(Value::Null),

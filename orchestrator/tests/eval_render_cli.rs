@@ -132,6 +132,17 @@ fn argument_and_run_directory_errors_are_clear() {
         "--fps must be in (0, 240]",
     );
     fails_with(&["render", "--out", "kick.gif"], "give --policy");
+    fails_with(
+        &[
+            "render",
+            "--demonstration",
+            "--out",
+            "k.gif",
+            "--camera",
+            "drone",
+        ],
+        "possible values: kick, robot",
+    );
     // Checked in Rust before any compile, in the user's words (no Python class names).
     let err = fails_with(
         &[
@@ -299,6 +310,8 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
             "10",
             "--duration",
             "0.5",
+            "--camera",
+            "robot",
         ]);
         let (out, err) = text(&o);
         assert!(o.status.success(), "{out}\n{err}");
