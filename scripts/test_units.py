@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -67,18 +68,32 @@ def python_units(python: str) -> list[dict]:
             for f in files]
 
 
-def run_unit(unit: dict, worker: int, cache: str) -> tuple[bool, float]:
+def run_unit(unit: dict, worker: int, cache: str, timeout: float) -> tuple[bool, float]:
     env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=os.path.join(cache, f"worker{worker}"))
     tag = f"[{unit['name']}] "
     t0 = time.monotonic()
     say(f"{tag}start (worker {worker})\n")
+    # Its own process group, so that a unit past its time limit goes with everything it started.
     p = subprocess.Popen(unit["cmd"], cwd=unit["cwd"], env=env, stdout=subprocess.PIPE,
-                         stderr=subprocess.STDOUT, text=True, errors="replace")
+                         stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True)
+    timed_out = threading.Event()
+
+    def kill() -> None:
+        timed_out.set()
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+    timer = threading.Timer(timeout, kill)
+    timer.start()
     for line in p.stdout:
         say(tag + line if line.endswith("\n") else tag + line + "\n")
-    ok = p.wait() == 0
+    ok = p.wait() == 0 and not timed_out.is_set()
+    timer.cancel()
     dt = time.monotonic() - t0
-    say(f"{tag}{'ok' if ok else 'FAILED'} in {dt:.0f} s\n")
+    why = f" (killed after the {timeout:.0f} s limit)" if timed_out.is_set() else ""
+    say(f"{tag}{'ok' if ok else 'FAILED'} in {dt:.0f} s{why}\n")
     return ok, dt
 
 
@@ -88,6 +103,8 @@ def main() -> int:
                     "of the CI machine; each XLA-heavy unit needs up to about 4 GB of memory)")
     ap.add_argument("--python", required=True, help="the project venv's python, for the Python tests")
     ap.add_argument("--cache", required=True, help="folder of the workers' JAX compile caches")
+    ap.add_argument("--timeout", type=float, default=1800, help="seconds after which a unit is killed "
+                    "and counts as failed (default 1800)")
     ap.add_argument("--only", nargs="+", metavar="UNIT", help="run only these units (e.g. train_e2e "
                     "test_env.py; `doc tests`); default: all")
     args = ap.parse_args()
@@ -107,7 +124,7 @@ def main() -> int:
                 if not queue:
                     return
                 unit = queue.pop(0)
-            ok, dt = run_unit(unit, i, args.cache)
+            ok, dt = run_unit(unit, i, args.cache, args.timeout)
             with lock:
                 results.append((unit["name"], ok, dt))
 
