@@ -382,6 +382,7 @@ pub fn curves_png(
     title: &str,
     y_label: &str,
     series: &[(String, Vec<(f64, f64)>)],
+    reference: Option<(&str, f64)>,
     path: &Path,
 ) -> Result<()> {
     let (w, h) = (1000u32, 600u32);
@@ -389,10 +390,16 @@ pub fn curves_png(
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         root.fill(&WHITE)?;
-        let s: Vec<(String, Vec<(f64, f64)>, bool)> = series
+        let mut s: Vec<(String, Vec<(f64, f64)>, bool)> = series
             .iter()
             .map(|(n, p)| (n.clone(), p.clone(), false))
             .collect();
+        // A horizontal dashed line across the curves' steps (e.g. the demonstration's value).
+        let xs = series.iter().flat_map(|(_, p)| p.iter().map(|q| q.0));
+        let (x0, x1) = xs.fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
+        if let (Some((name, y)), true) = (reference, x0 <= x1) {
+            s.push(hline(name, x0, x1, y));
+        }
         chart(&root, title, "environment steps", y_label, &s, &[])?;
         root.present()?;
     }

@@ -144,10 +144,12 @@ fn training_curve_plots(dir: &Path) -> Result<()> {
     };
     let reward = pick(&|n: &str| n == "eval/episode_reward" || n == "episode_reward");
     if !reward.is_empty() {
+        let demo = demo_values(dir).map(|(_, _, r)| ("demonstration replay", r));
         crate::plot::curves_png(
             "episode reward",
             "reward per episode",
             &reward,
+            demo,
             &dir.join("reward.png"),
         )?;
     }
@@ -157,6 +159,7 @@ fn training_curve_plots(dir: &Path) -> Result<()> {
             "reward components (episode sums)",
             "reward",
             &comps,
+            None,
             &dir.join("reward_components.png"),
         )?;
     }
@@ -312,4 +315,29 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
         crate::plot::study_png(&curves, &out.join("study.png"))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reward_plot_draws_the_demonstration_when_the_run_has_its_evaluation() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(
+            dir.path().join("metrics.csv"),
+            "step,kind,elapsed_s,eval/episode_reward\n0,eval,1,40.0\n2048,eval,2,45.0\n4096,eval,3,44.0\n",
+        )
+        .unwrap();
+        training_plots(dir.path()).unwrap();
+        let without = std::fs::read(dir.path().join("reward.png")).unwrap();
+        std::fs::write(
+            dir.path().join("eval.json"),
+            r#"{"demonstration": {"ball_distance": {"mean": 1.04}, "fall_rate": 1.0, "episode_reward": {"mean": 53.6}}}"#,
+        )
+        .unwrap();
+        training_plots(dir.path()).unwrap();
+        let with = std::fs::read(dir.path().join("reward.png")).unwrap();
+        assert!(!without.is_empty() && without != with);
+    }
 }
