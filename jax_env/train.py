@@ -457,6 +457,7 @@ def save_checkpoint(ckpt_root: str, step: int, params, meta: dict, name: str | N
     tmp = tempfile.mkdtemp(prefix=f".tmp-{step}-", dir=ckpt_root)
     try:
         save_file({k: np.ascontiguousarray(v) for k, v in _flatten(params).items()}, os.path.join(tmp, "params.safetensors"))
+        files.as_plain_file(os.path.join(tmp, "params.safetensors"))  # safetensors writes 0600
         state = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "step": int(step), **meta}
         with open(os.path.join(tmp, "state.json"), "w") as f:
             json.dump(state, f, indent=1, default=export._json_default)

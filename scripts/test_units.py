@@ -25,13 +25,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# Seconds each unit took on the 2-core CPU machine (2026-12-16, two units at a time), for the order
-# only: the longest first, so that no long unit starts last. Units not listed count as short.
+# Seconds each unit took on the 2-core CPU machine (2026-12-16, two units at a time, empty compile
+# cache), for the order only: the longest first, so that no long unit starts last. Units not listed
+# count as short.
 EXPECTED_S = {
-    "multi_device": 830, "test_train.py": 800, "train_e2e": 600, "test_evaluate.py": 680,
-    "study_cli": 650, "test_env.py": 470, "eval_render_cli": 350, "bench_cli": 320,
-    "obs_parity": 300, "test_actions.py": 250, "test_observations.py": 170, "ik_parity": 80,
-    "test_render.py": 50,
+    "test_train.py": 2500, "multi_device": 1140, "study_cli": 965, "train_e2e": 900, "test_evaluate.py": 680,
+    "test_env.py": 470, "eval_render_cli": 400, "bench_cli": 320, "obs_parity": 300, "test_actions.py": 250,
+    "test_observations.py": 170, "ik_parity": 80, "test_render.py": 160,
 }
 
 print_lock = threading.Lock()

@@ -598,11 +598,13 @@ def test_same_seed_same_device_gives_identical_metrics(kick, tmp_path):
     np.testing.assert_array_equal(pa.obs_mean, pb.obs_mean)
     for la, lb in zip(pa.layers, pb.layers):
         np.testing.assert_array_equal(la[0], lb[0])
-    # Another seed trains differently (so the equality above is not vacuous).
-    other = copy.deepcopy(cfg)
-    other["train"]["seed"] = 1
-    _train_in_subprocess(other, tmp_path / "c")
-    assert _metric_rows(tmp_path / "c") != a
+    # The equality is not between constants: every evaluation's reward and every epoch's policy loss
+    # differ from the others, as the policy trains. (A third training with another seed would show the
+    # same at the price of another process's tracing: minutes on 2 cores.)
+    rewards = [r["eval/episode_reward"] for r in a]
+    assert len(set(rewards)) == len(rewards), rewards
+    losses = [r["training/policy_loss"] for r in a if r.get("training/policy_loss")]
+    assert len(losses) >= 2 and len(set(losses)) == len(losses), losses
 
 
 def test_evaluator_compiles_once_whatever_the_parameter_placement(kick):
@@ -714,23 +716,23 @@ def test_finished_envs_restart_from_a_fresh_rsi_draw_with_or_without_the_cond(ki
             np.testing.assert_array_equal(np.asarray(p), np.asarray(q), err_msg=jax.tree_util.keystr(path))
 
 
-def test_residual_training_exports_the_best_evaluated_kick(kick, tmp_path):
-    """A residual-action run with train.export = best: metrics.csv carries the kick curves, checkpoints/best
-    holds the evaluation with the best kick score, and policy.safetensors is that policy (with the
-    residual reference table)."""
+def test_training_exports_the_best_evaluated_kick(kick, tmp_path):
+    """A run with train.export = best: metrics.csv carries the kick curves, checkpoints/best holds the
+    evaluation with the best kick score, and policy.safetensors is that policy. The TINY shapes of the
+    other tests (their programs are in the compile cache); the residual action's policy file and its
+    training through the CLI: test_actions.py, ik_parity.rs and study_cli.rs."""
     from jax_env import train as T
     from jax_env.env import KickEnv
 
     ref, _, _ = kick
     cfg = tiny_config()
-    cfg["env"] = dict(cfg["env"], action="residual", residual_scale=0.3)
-    cfg["train"] = dict(cfg["train"], export="best", num_evals=4)
+    cfg["train"] = dict(cfg["train"], export="best")
     env = KickEnv(ref, cfg)
-    run_dir = str(tmp_path / "res")
+    run_dir = str(tmp_path / "best")
     s = T.train(ref, cfg, run_dir, env=env)
     with open(os.path.join(run_dir, "metrics.csv"), newline="") as f:
         evals = [r for r in csv.DictReader(f) if r["kind"] == "eval"]
-    assert len(evals) == 4
+    assert len(evals) == 3
     for r in evals:
         assert float(r["eval/episode_fell"]) in (0.0, 1.0)  # one deterministic episode shape: all or none
         assert float(r["eval/episode_final_ball_distance"]) >= 0.0
@@ -745,6 +747,7 @@ def test_residual_training_exports_the_best_evaluated_kick(kick, tmp_path):
     assert state["step"] == best_step
     loaded = export.load_policy(os.path.join(run_dir, "policy.safetensors"))
     np.testing.assert_array_equal(loaded.layers[-1][0], np.asarray(best_params[1]["params"]["hidden_2"]["kernel"]))
-    meta = loaded.metadata["action"]
-    assert meta["type"] == "residual" and meta["residual"]["scale"] == pytest.approx([0.3] * 12)
-    np.testing.assert_allclose(meta["residual"]["joint_pos"], ref.numpy("joint_pos"), atol=1e-6)
+    # The last evaluation's policy differs from the exported one unless it is the best.
+    last, _ = T.load_checkpoint(os.path.join(run_dir, "checkpoints", str(int(evals[-1]["step"]))), template)
+    same = np.array_equal(np.asarray(last[1]["params"]["hidden_2"]["kernel"]), loaded.layers[-1][0])
+    assert same == (best_step == int(evals[-1]["step"]))
