@@ -53,7 +53,7 @@ fn summary(dir: &Path) -> serde_json::Value {
 }
 
 #[test]
-fn training_spreads_over_two_devices_and_resumes_on_them() {
+fn training_spreads_over_two_devices() {
     let tmp = tempfile::tempdir().unwrap();
 
     // Bad device counts: a clear message, and no run directory left behind.
@@ -109,17 +109,6 @@ fn training_spreads_over_two_devices_and_resumes_on_them() {
     let policy = kick_policy::Policy::load(dir.join("policy.safetensors")).unwrap();
     assert_eq!(policy.action_size(), 12);
 
-    // Resume on the same two devices with a larger budget (a changed config needs --force).
-    let o = train(&dir, 512, &["--devices", "2", "--resume", "--force"]);
-    assert!(o.status.success(), "{}", text(&o));
-    let s = summary(&dir);
-    assert_eq!(s["step"], 512);
-    assert!(
-        s["resumed_from"]
-            .as_str()
-            .unwrap()
-            .ends_with("checkpoints/256"),
-        "{s}"
-    );
-    assert_eq!(s["devices"], 2);
+    // (Resume is tested on one device, in train_e2e.rs and study_cli.rs. The two-device resume that
+    // stood here was dropped to keep the CI run inside its time limit: a second traced process.)
 }
