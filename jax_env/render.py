@@ -146,6 +146,11 @@ def _gl_context(backend: str, width: int, height: int):
 # ------------------------------------------------------------------------------------------ video
 
 
+def check_camera(camera: str) -> None:
+    if camera not in CAMERAS:
+        raise RenderError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
+
+
 def check_output(out: str | os.PathLike, width: int, height: int, fps: float) -> str:
     """Validate the output path and size before any work; returns the extension."""
     ext = os.path.splitext(os.fspath(out))[1].lower()
@@ -249,8 +254,7 @@ class Filmer:
 
         import mujoco
 
-        if camera not in CAMERAS:
-            raise RenderError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
+        check_camera(camera)
         self.camera = camera
         self.width, self.height = int(width), int(height)
         self.backend = gl_backend()
@@ -396,8 +400,7 @@ def render_episode(env, policy=None, out: str | os.PathLike = "kick.mp4", demons
                    push: float | None = None, push_mode: str = "window", seed: int = 0, label: str = "",
                    camera: str = "kick") -> dict:
     """Simulate one episode and write its video to `out`; returns what was written and the episode's values."""
-    if camera not in CAMERAS:
-        raise RenderError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
+    check_camera(camera)  # before the (slow) simulation
     check_output(out, width, height, fps)
     if duration is not None and not duration > 0:
         raise RenderError(f"duration must be positive, got {duration}")
