@@ -103,8 +103,9 @@ def main() -> int:
                     "of the CI machine; each XLA-heavy unit needs up to about 4 GB of memory)")
     ap.add_argument("--python", required=True, help="the project venv's python, for the Python tests")
     ap.add_argument("--cache", required=True, help="folder of the workers' JAX compile caches")
-    ap.add_argument("--timeout", type=float, default=1800, help="seconds after which a unit is killed "
-                    "and counts as failed (default 1800)")
+    ap.add_argument("--timeout", type=float, default=3600, help="seconds after which a unit is killed "
+                    "and counts as failed (default 3600: a guard against hangs; the longest unit, "
+                    "test_train.py, needs 30-47 min on a 2-core machine)")
     ap.add_argument("--only", nargs="+", metavar="UNIT", help="run only these units (e.g. train_e2e "
                     "test_env.py; `doc tests`); default: all")
     args = ap.parse_args()
