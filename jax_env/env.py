@@ -152,7 +152,7 @@ from brax.envs.base import Env, State
 from mujoco import mjx
 from mujoco.mjx._src import support as mjx_support  # contact forces (MJX 3.17 has no public API for them)
 
-from jax_env import observations, rewards, scene
+from jax_env import observations, replay, rewards, scene
 from jax_env.actions import CartesianAction, JointAction, ResidualAction
 from jax_env.observations import ObsInputs, roll_pitch
 from jax_env.reference import Reference
@@ -608,42 +608,23 @@ def replay_demonstration(mj_model: mujoco.MjModel, reference: Reference, n_subst
     (T, 3); and over the control steps up to `horizon_s` (default: the reference's end): time, ball_xy,
     fallen (the env's fall test); plus first_ball_contact_time (None if the robot never touches the ball)."""
     m = mj_model
-    d = mujoco.MjData(m)
-    names = reference.joint_order
-    qa = [m.jnt_qposadr[m.joint(n).id] for n in names]
-    acts = [m.actuator(n).id for n in names]
-    fq = [m.jnt_qposadr[m.joint(n).id] for n in scene.FIXED_TARGETS]
-    fa = [m.actuator(n).id for n in scene.FIXED_TARGETS]
-    ref_q = np.asarray(reference.joint_pos, np.float64)
-    ref_t = np.asarray(reference.time, np.float64)
-
-    def q_at(t):
-        return np.array([np.interp(t, ref_t, ref_q[:, j]) for j in range(ref_q.shape[1])])
-
-    d.qpos[:] = m.qpos0
-    d.qpos[0:3] = np.asarray(reference.trunk_pos)[0]
-    d.qpos[3:7] = np.asarray(reference.trunk_quat)[0]
-    d.qpos[qa] = ref_q[0]
-    d.qpos[fq] = list(scene.FIXED_TARGETS.values())
+    d = replay.initial_data(m, reference)
+    acts = [m.actuator(n).id for n in reference.joint_order]
     bq = m.jnt_qposadr[m.joint(scene.BALL_BODY).id]
     bd = m.jnt_dofadr[m.joint(scene.BALL_BODY).id]
-    d.qpos[bq:bq + 3] = np.asarray(reference.ball_start)
-    d.qpos[bq + 3:bq + 7] = [1.0, 0.0, 0.0, 0.0]
-    d.ctrl[fa] = list(scene.FIXED_TARGETS.values())
-    d.ctrl[acts] = ref_q[0]
-    mujoco.mj_forward(m, d)
+    ref_t = np.asarray(reference.time, np.float64)
     start_z = d.qpos[2]
-    head = m.site(scene.HEAD_SITE).id
     ball_geom = m.geom(scene.BALL_BODY).id
     floor_geom = m.geom(scene.FLOOR_GEOM).id
     horizon = float(ref_t[-1] if horizon_s is None else horizon_s)
     n_steps = int(round(horizon * control_hz))
+    targets = replay.control_targets(reference, control_hz, n_steps)
     times, balls, trunks, fallen, ball_vel = [0.0], [d.qpos[bq:bq + 7].copy()], [d.qpos[0:3].copy()], [0.0], \
         [d.qvel[bd:bd + 6].copy()]
     first_contact = None
     for n in range(n_steps):
         t = (n + 1) / control_hz
-        d.ctrl[acts] = q_at(t)
+        d.ctrl[acts] = targets[n]
         for _ in range(n_substeps):
             mujoco.mj_step(m, d)
             if first_contact is None:
@@ -653,10 +634,7 @@ def replay_demonstration(mj_model: mujoco.MjModel, reference: Reference, n_subst
                         first_contact = t
                         break
         mujoco.mj_kinematics(m, d)
-        w, x, y, z = d.qpos[3:7]
-        roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-        pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-        fell = abs(roll) > 0.5 * math.pi or abs(pitch) > 0.5 * math.pi or d.site_xpos[head, 2] < start_z
+        _tilt, fell = replay.tilt_and_fallen(m, d, start_z)
         times.append(t)
         balls.append(d.qpos[bq:bq + 7].copy())
         ball_vel.append(d.qvel[bd:bd + 6].copy())

@@ -38,8 +38,14 @@ What the generator does, and why
   The arms and head only hold fixed targets and keep the full model's MX-64 gain.
   Servo velocity limits are not modelled (MuJoCo has no actuator velocity limit).
 * Ball: sphere r 0.07 m, 0.25 kg, hollow-shell inertia 2/3 m r^2 (the thesis used 1 kg m^2 by mistake),
-  free joint `ball`, condim 6 so that rolling friction acts; BALL_ROLLING_FRICTION is tuned so that the
-  demonstration replay rolls the ball about 1 m (measured: 1.05 m at 3 s; see jax_env/env.py's docstring).
+  free joint `ball`, condim 6 so that rolling friction acts. Contact friction is decided explicitly: the ball
+  geom has priority 1, so every ball contact (floor, cleats, foot plates, shins) uses the ball's own
+  coefficients (sliding 0.5, torsional 0.005, rolling 0.015 m). Without it MuJoCo combines by the maximum and
+  the ball-floor contact slid at 1.0, twice the 0.5 that PyBullet's product rule gave the thesis ball
+  (0.5 x plane 1.0). BALL_ROLLING_FRICTION 0.015 m is a rolling-resistance torque of 0.015 m x the normal
+  force: a rolling deceleration of g x 0.015 / (r (1 + 2/3)) = 1.26 m/s^2 for this hollow ball, in the
+  range a kid-size ball shows on artificial turf (about 0.5-1.5 m/s^2); no longer tuned to a distance
+  (docs/deviations.md "Ball contact" has the measured distances).
 * Sensors: gyro `imu_gyro` and framequat `imu_quat` at imu_frame, and 8 contact sensors `<cleat>_force`
   (cleat sphere vs floor, data=force, first contact: component 0 is the normal force). All are supported by
   MJX 3.17 (its contact sensor refuses only netforce reduction and site/body matching).
@@ -71,7 +77,7 @@ BALL_RADIUS = 0.07
 BALL_MASS = 0.25
 BALL_SLIDE_FRICTION = 0.5  # PyBullet default lateral friction the thesis ball used
 BALL_TORSIONAL_FRICTION = 0.005
-BALL_ROLLING_FRICTION = 0.015  # [m]; tuned so the demonstration replay rolls the ball about 1 m
+BALL_ROLLING_FRICTION = 0.015  # [m]; rolling deceleration 1.26 m/s^2 (module docstring)
 FLOOR_FRICTION = 1.0  # thesis plane: lateral friction 1
 
 CLEATS = ("llb", "llf", "lrf", "lrb", "rlb", "rlf", "rrf", "rrb")  # thesis pressure-sensor order
@@ -256,7 +262,7 @@ def build_spec(config: dict | None = None, urdf_path: str | os.PathLike = URDF_P
     shell = 2.0 / 3.0 * BALL_MASS * BALL_RADIUS**2
     ball.inertia = [shell, shell, shell]
     ball.add_geom(name=BALL_BODY, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[BALL_RADIUS, 0, 0],
-                  contype=_BALL_BIT, conaffinity=_FLOOR_BIT, condim=6,
+                  contype=_BALL_BIT, conaffinity=_FLOOR_BIT, condim=6, priority=1,
                   friction=[BALL_SLIDE_FRICTION, BALL_TORSIONAL_FRICTION, BALL_ROLLING_FRICTION],
                   group=0, rgba=[0.95, 0.95, 0.95, 1])
 

@@ -211,7 +211,7 @@
     <body name="ball" pos="0.25 0.1 0.07">
       <inertial pos="0 0 0" mass="0.25" diaginertia="0.000816667 0.000816667 0.000816667"/>
       <joint name="ball" type="free"/>
-      <geom name="ball" size="0.07" contype="2" condim="6" friction="0.5 0.005 0.015" rgba="0.95 0.95 0.95 1"/>
+      <geom name="ball" size="0.07" contype="2" condim="6" priority="1" friction="0.5 0.005 0.015" rgba="0.95 0.95 0.95 1"/>
     </body>
   </worldbody>
 

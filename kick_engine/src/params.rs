@@ -136,6 +136,65 @@ impl KickParams {
         Ok(p)
     }
 
+    /// The names of the plain numeric parameters (top-level fields), the ones a study may vary.
+    pub fn numeric_names() -> Vec<String> {
+        let value = toml::Value::try_from(Self::thesis()).expect("parameters serialise");
+        let mut names: Vec<String> = value
+            .as_table()
+            .expect("a table")
+            .iter()
+            .filter(|(_, v)| v.is_float() || v.is_integer())
+            .map(|(k, _)| k.clone())
+            .collect();
+        names.sort();
+        names
+    }
+
+    /// A copy with the named numeric parameters set to new values, validated; an unknown name or an
+    /// invalid value is an error naming it.
+    pub fn with_values(&self, values: &[(String, f64)]) -> Result<KickParams> {
+        let origin = "<parameter values>";
+        let mut value = toml::Value::try_from(self).map_err(|e| Error::Params {
+            path: origin.into(),
+            message: e.to_string(),
+        })?;
+        let table = value
+            .as_table_mut()
+            .expect("KickParams serialises to a table");
+        for (name, v) in values {
+            match table.get(name) {
+                Some(old) if old.is_float() || old.is_integer() => {
+                    table.insert(name.clone(), toml::Value::Float(*v));
+                }
+                _ => {
+                    return Err(Error::Params {
+                        path: origin.into(),
+                        message: format!(
+                            "'{name}' is not a numeric kick parameter (known: {})",
+                            Self::numeric_names().join(", ")
+                        ),
+                    })
+                }
+            }
+        }
+        let p: KickParams = value
+            .try_into()
+            .map_err(|e: toml::de::Error| Error::Params {
+                path: origin.into(),
+                message: e.message().to_string(),
+            })?;
+        p.validate().map_err(|message| Error::Params {
+            path: origin.into(),
+            message,
+        })?;
+        Ok(p)
+    }
+
+    /// The parameters as TOML text (what [`KickParams::from_toml_str`] reads back).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("parameters serialise")
+    }
+
     /// The seven phase durations, in order.
     pub fn phase_durations(&self) -> [f64; 7] {
         [
@@ -214,5 +273,32 @@ pub(crate) fn span_hint(text: &str, span: Option<std::ops::Range<usize>>) -> Str
             text[..s.start.min(text.len())].matches('\n').count() + 1
         ),
         None => String::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn with_values_sets_validates_and_round_trips() {
+        let base = KickParams::thesis();
+        let p = base
+            .with_values(&[("kick_time".into(), 0.2), ("trunk_pitch".into(), 0.05)])
+            .unwrap();
+        assert_eq!(p.kick_time, 0.2);
+        assert_eq!(p.trunk_pitch, 0.05);
+        assert_eq!(p.foot_rise, base.foot_rise);
+        assert_eq!(
+            KickParams::from_toml_str(&p.to_toml(), "round trip").unwrap(),
+            p
+        );
+        let names = KickParams::numeric_names();
+        assert!(names.contains(&"move_trunk_back_time".to_string()));
+        assert!(!names.contains(&"stabilizer".to_string()));
+        let e = base.with_values(&[("kick_tme".into(), 0.2)]).unwrap_err();
+        assert!(e.to_string().contains("'kick_tme'"), "{e}");
+        let e = base.with_values(&[("kick_time".into(), -1.0)]).unwrap_err();
+        assert!(e.to_string().contains("kick_time"), "{e}");
     }
 }

@@ -10,6 +10,7 @@ mod bench_cmd;
 mod config;
 mod doctor_cmd;
 mod eval_cmd;
+mod interrupt;
 mod plot;
 mod policy_cmd;
 mod python;
@@ -19,6 +20,7 @@ mod report;
 mod run_dir;
 mod study_cmd;
 mod train_cmd;
+mod tune_cmd;
 
 /// The project root (where `configs/`, `assets/` and `jax_env/` live): `$DEEPKICK_ROOT`, else the
 /// source tree this binary was built from.
@@ -58,6 +60,10 @@ enum Command {
     /// Run several trainings side by side (one GPU shared), stop them before a deadline, resume them
     /// on the next call, and collect their learning curves into one table and plot.
     Study(study_cmd::Args),
+    /// Tune the kick-engine parameters (multi-objective TPE, Optuna) against batched MuJoCo C
+    /// replays: ball distance, stability under pushes, kick direction; writes the Pareto front and
+    /// the chosen parameters for `reference` and `train`.
+    TuneKick(tune_cmd::Args),
     /// Film a kick (policy or demonstration) headless to .mp4 or .gif, the reference as a ghost robot.
     Render(render_cmd::Args),
     /// Check the Python environment, package versions, JAX devices and the compile cache; say how to fix.
@@ -112,6 +118,7 @@ fn main() -> ExitCode {
         Command::Eval(args) => eval_cmd::run(&args),
         Command::Render(args) => render_cmd::run(&args),
         Command::Study(args) => study_cmd::run(&args),
+        Command::TuneKick(args) => tune_cmd::run(&args),
         Command::Doctor => doctor_cmd::run(),
         Command::Setup => setup(),
     };

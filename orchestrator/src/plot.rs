@@ -587,3 +587,113 @@ mod tests {
         );
     }
 }
+
+/// One point of a tuning study's scatter plot.
+#[derive(Debug, Clone, Copy)]
+pub struct TrialPoint {
+    /// Ball distance [m].
+    pub ball: f64,
+    /// Instability (below 1: no draw fell).
+    pub instability: f64,
+    /// Launch direction error [deg].
+    pub direction_error: f64,
+    /// On the Pareto front.
+    pub front: bool,
+}
+
+/// front.png of `orchestrator tune-kick`: ball distance against instability and against direction
+/// error, every finished trial in grey, the Pareto front in blue, the base parameters (red) and the
+/// chosen kick (green) marked.
+pub fn front_png(
+    points: &[TrialPoint],
+    base: Option<TrialPoint>,
+    chosen: Option<TrialPoint>,
+    path: &Path,
+) -> Result<()> {
+    let (w, h) = (1400u32, 600u32);
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let labels = font_available();
+        let panels = root.split_evenly((1, 2));
+        type Axis = fn(&TrialPoint) -> f64;
+        let axes: [(&str, &str, Axis); 2] = [
+            (
+                "ball distance against instability",
+                "instability: falls + severity (< 1: no fall)",
+                |p| p.instability,
+            ),
+            (
+                "ball distance against direction error",
+                "launch direction error [deg]",
+                |p| p.direction_error.min(90.0),
+            ),
+        ];
+        for (panel, (title, x_label, x_of)) in panels.iter().zip(axes) {
+            let all = points.iter().chain(base.iter()).chain(chosen.iter());
+            let (mut x1, mut y1) = (1e-3f64, 1e-3f64);
+            for p in all {
+                x1 = x1.max(x_of(p));
+                y1 = y1.max(p.ball);
+            }
+            let mut builder = ChartBuilder::on(panel);
+            builder
+                .margin(12)
+                .x_label_area_size(if labels { 40 } else { 5 })
+                .y_label_area_size(if labels { 55 } else { 5 });
+            if labels {
+                builder.caption(title, ("sans-serif", 18));
+            }
+            let mut c = builder.build_cartesian_2d(0.0..x1 * 1.05, 0.0..y1 * 1.08)?;
+            let mut mesh = c.configure_mesh();
+            if labels {
+                mesh.x_desc(x_label).y_desc("ball distance [m]");
+            } else {
+                mesh.disable_x_axis().disable_y_axis();
+            }
+            mesh.draw()?;
+            let grey = RGBColor(170, 170, 170);
+            c.draw_series(
+                points
+                    .iter()
+                    .filter(|p| !p.front)
+                    .map(|p| Circle::new((x_of(p), p.ball), 2, grey.filled())),
+            )?;
+            let s = c.draw_series(
+                points
+                    .iter()
+                    .filter(|p| p.front)
+                    .map(|p| Circle::new((x_of(p), p.ball), 4, BLUE.filled())),
+            )?;
+            if labels {
+                s.label("Pareto front")
+                    .legend(|(x, y)| Circle::new((x, y), 4, BLUE.filled()));
+            }
+            for (p, color, name) in [(base, RED, "base parameters"), (chosen, GREEN, "chosen")] {
+                if let Some(p) = p {
+                    let s = c.draw_series(std::iter::once(Circle::new(
+                        (x_of(&p), p.ball),
+                        7,
+                        color.stroke_width(3),
+                    )))?;
+                    if labels {
+                        s.label(name)
+                            .legend(move |(x, y)| Circle::new((x, y), 5, color.stroke_width(2)));
+                    }
+                }
+            }
+            if labels {
+                c.configure_series_labels()
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .position(SeriesLabelPosition::UpperRight)
+                    .label_font(("sans-serif", 13))
+                    .draw()?;
+            }
+        }
+        root.present()?;
+    }
+    kick_engine::atomic::write_atomic(path, &encode_png(&buf, w, h)?)?;
+    Ok(())
+}

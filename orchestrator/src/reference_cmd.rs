@@ -14,24 +14,27 @@ pub struct Args {
     /// Output folder (created if missing); receives reference.safetensors, reference.csv, reference.png.
     #[arg(long)]
     pub out: PathBuf,
-    /// Kick-engine parameter file (TOML).
-    #[arg(long, default_value = "configs/kick_params/thesis.toml")]
-    pub kick_params: String,
-    /// Ball centre X,Y in base_footprint [m] (the thesis ball is 0.2,0.08).
-    #[arg(long, value_parser = parse_xy, default_value = "0.2,0.08", allow_hyphen_values = true)]
-    pub ball: [f64; 2],
-    /// Kick direction yaw in base_footprint [rad].
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
-    pub direction: f64,
-    /// Flying-foot speed at the ball [m/s].
-    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
-    pub speed: f64,
+    /// Kick-engine parameter file (TOML) [default: configs/default.toml's kick.params, the tuned
+    /// configs/kick_params/tuned.toml; the thesis set is configs/kick_params/thesis.toml].
+    #[arg(long)]
+    pub kick_params: Option<String>,
+    /// Ball centre X,Y in base_footprint [m] [default: kick.ball, the thesis ball 0.2,0.08].
+    #[arg(long, value_parser = parse_xy, allow_hyphen_values = true)]
+    pub ball: Option<[f64; 2]>,
+    /// Kick direction yaw in base_footprint [rad] [default: kick.direction, 0].
+    #[arg(long, allow_hyphen_values = true)]
+    pub direction: Option<f64>,
+    /// Flying-foot speed at the ball [m/s] [default: kick.speed, 0.653 with the tuned parameters;
+    /// the thesis kick used 1.0].
+    #[arg(long, allow_hyphen_values = true)]
+    pub speed: Option<f64>,
     /// Sampling rate [Hz] (30 = policy rate, 240 = physics rate).
     #[arg(long, default_value_t = 30.0, allow_hyphen_values = true)]
     pub rate: f64,
-    /// Start pose: "stance" (walkready re-solved on the project model) or "thesis" (the thesis joint values).
-    #[arg(long, default_value = "stance", value_parser = ["stance", "thesis"])]
-    pub walkready: String,
+    /// Start pose: "stance" (walkready re-solved on the project model) or "thesis" (the thesis joint
+    /// values) [default: kick.walkready, stance].
+    #[arg(long, value_parser = ["stance", "thesis"])]
+    pub walkready: Option<String>,
 }
 
 fn parse_xy(s: &str) -> Result<[f64; 2], String> {
@@ -100,12 +103,16 @@ pub fn write_all(traj: &ReferenceTrajectory, dir: &Path) -> anyhow::Result<()> {
 
 /// Run the command.
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    // Unset flags come from the default configuration, so `reference` plans what `train` uses.
+    let defaults = crate::config::ConfigBuilder::new().build()?.config.kick;
     let goal = KickGoal {
-        ball: args.ball,
-        direction: args.direction,
-        speed: args.speed,
+        ball: args.ball.unwrap_or(defaults.ball),
+        direction: args.direction.unwrap_or(defaults.direction),
+        speed: args.speed.unwrap_or(defaults.speed),
     };
-    let traj = build(&args.kick_params, &goal, args.rate, &args.walkready)?;
+    let params = args.kick_params.clone().unwrap_or(defaults.params);
+    let walkready = args.walkready.clone().unwrap_or(defaults.walkready);
+    let traj = build(&params, &goal, args.rate, &walkready)?;
     write_all(&traj, &args.out)?;
     print_summary(&traj);
     println!(

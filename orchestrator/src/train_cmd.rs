@@ -11,7 +11,6 @@ use kick_engine::engine::KickGoal;
 use pyo3::prelude::*;
 use pyo3::types::{PyCFunction, PyDict, PyTuple};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 /// Arguments of `orchestrator train`.
@@ -113,23 +112,6 @@ pub fn reference_for(cfg: &Resolved) -> Result<kick_engine::reference::Reference
     )
 }
 
-static INTERRUPTED: AtomicBool = AtomicBool::new(false);
-
-fn install_ctrlc() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        let _ = ctrlc::set_handler(|| {
-            if INTERRUPTED.swap(true, Ordering::SeqCst) {
-                eprintln!("\nsecond interrupt: exiting without a checkpoint");
-                std::process::exit(130);
-            }
-            eprintln!(
-                "\ninterrupt: saving a checkpoint at the next update (Ctrl-C again to quit now)"
-            );
-        });
-    });
-}
-
 fn progress_bar(total: u64) -> indicatif::ProgressBar {
     let bar = indicatif::ProgressBar::new(total);
     bar.set_style(
@@ -193,7 +175,7 @@ fn get_f64(d: &Bound<'_, PyDict>, k: &str) -> Option<f64> {
 pub fn run(args: &Args) -> Result<()> {
     // First thing: a SIGINT that comes during setup or compile (e.g. from `orchestrator study`'s
     // deadline) must stop the run at its first update, not kill it without a checkpoint.
-    install_ctrlc();
+    crate::interrupt::install("saving a checkpoint at the next update");
     let cfg = args.config.resolve(args.seed)?;
     let traj = reference_for(&cfg)?;
     let preset = args
@@ -349,7 +331,7 @@ fn train_in(
                 None,
                 None,
                 |_a: &Bound<'_, PyTuple>, _k| -> PyResult<bool> {
-                    Ok(INTERRUPTED.load(Ordering::SeqCst))
+                    Ok(crate::interrupt::requested())
                 },
             )?;
             let bridge = py.import("jax_env.bridge")?;

@@ -1,4 +1,7 @@
 //! `orchestrator reference` end to end: real binary, real files, and every bad input.
+mod common;
+
+use common::root;
 use std::path::Path;
 use std::process::Command;
 
@@ -39,10 +42,11 @@ fn writes_all_three_files_and_a_summary() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
+    // Without flags it plans the default configuration's kick: the tuned parameters at 0.653 m/s.
     for s in [
-        "duration        1.640 s (100 samples at 60 Hz)",
+        "duration        1.755 s (107 samples at 60 Hz)",
         "kicking foot    left",
-        "kick time t_k   1.090 s",
+        "kick time t_k   1.022 s",
         "windup point",
         "worst IK error",
     ] {
@@ -56,8 +60,14 @@ fn writes_all_three_files_and_a_summary() {
         &out.join("reference.safetensors"),
     )
     .unwrap();
-    assert_eq!(t.len(), 100);
+    assert_eq!(t.len(), 107);
     assert_eq!(t.meta.rate_hz, 60.0);
+    assert_eq!(t.meta.goal.speed, 0.653);
+    assert_eq!(
+        t.meta.kick_params,
+        kick_engine::params::KickParams::load(root().join("configs/kick_params/tuned.toml"))
+            .unwrap()
+    );
     let png = std::fs::read(out.join("reference.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
     assert!(png.len() > 20_000, "the plot has content");
@@ -73,6 +83,28 @@ fn writes_all_three_files_and_a_summary() {
         .output()
         .unwrap();
     assert!(String::from_utf8_lossy(&o.stdout).contains("kicking foot    right"));
+    // The thesis kick when asked for.
+    let o = orchestrator()
+        .args([
+            "reference",
+            "--out",
+            out.to_str().unwrap(),
+            "--rate",
+            "60",
+            "--speed",
+            "1",
+        ])
+        .arg("--kick-params")
+        .arg(root().join("configs/kick_params/thesis.toml"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    for s in [
+        "duration        1.640 s (100 samples at 60 Hz)",
+        "kick time t_k   1.090 s",
+    ] {
+        assert!(stdout.contains(s), "summary lacks {s:?}:\n{stdout}");
+    }
 }
 
 #[test]
