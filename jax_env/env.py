@@ -122,13 +122,16 @@ The pressure component reads the normal forces of the cleat-floor contacts from 
 every substep (equal to MuJoCo C's `<cleat>_force` sensors, see jax_env/tests/test_observations.py); only
 observations with pressure pay for it. env.mj_model keeps the sensors (rendering, MuJoCo C tools).
 
-Measured (thesis reference from `orchestrator reference`, default config, 2-core CPU unless noted)
---------------------------------------------------------------------------------------------------
-* Demonstration replay (reference joint targets as actions, from t = 0): the flying foot first touches the
-  ball at 1.167 s; the robot stays up through the whole kick (1.64 s) and falls at about 2.67-2.7 s, after
-  the kick (MJX and MuJoCo C agree). Mean r_I 0.99 over the first 0.6 s, 0.90 over the 80 steps until the
-  fall. The ball ends 1.04-1.05 m from its start at 3 s (BALL_ROLLING_FRICTION 0.015 tuned for this;
-  it leaves at about 1.6 m/s, 22 degrees to the left of straight ahead).
+Measured (2-core CPU unless noted; until 2026-12-16 the thesis reference and the ball-floor friction 1.0)
+-----------------------------------------------------------------------------------------------------------
+* Thesis demonstration replay (reference joint targets as actions, from t = 0): the flying foot first
+  touches the ball at 1.167 s; the robot stays up through the whole kick (1.64 s) and falls at about
+  2.67-2.7 s, after the kick (MJX and MuJoCo C agree). Mean r_I 0.99 over the first 0.6 s, 0.90 over the
+  80 steps until the fall. The ball ended 1.04-1.05 m from its start at 3 s, leaving 22 degrees to the left
+  of straight ahead; with the ball's own friction (scene.py, ball priority) 1.22 m and 18 degrees, falling
+  at 2.63 s.
+* The default (tuned) demonstration, configs/kick_params/tuned.toml at 0.653 m/s (2026-12-16): stands
+  through the 3 s; ball 0.905 m in MuJoCo C, 1.3 degrees off the commanded direction.
 * At physics_hz 120 or 60 (4 or 2 substeps) the replay falls before the kick (1.57 s / 1.33 s): a lower
   physics rate is not a faithful quick preset. It is not needed: 8 substeps at 240 Hz compile on CPU.
 * jax.jit(jax.vmap(env.step)), 16 envs, 8 substeps (lax.scan), CPU: compile about 51-57 s, peak RSS

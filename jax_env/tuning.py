@@ -14,8 +14,8 @@ after every batch; a resumed study re-creates them in Optuna and continues).
 
 Objectives (all three minimised by Optuna, see objective_values: "ball" negated, and a kick that fell in some
 draw gets ball 0 and direction error 180 there; the measures keep the true values):
-    0  -ball_distance         planar ball distance at the horizon, mean over the draws (the nominal replay
-                              and the perturbed ones: pushed, the ball moved up to ball_jitter) [m]
+    0  -ball_distance         planar ball distance at the horizon, the least over the draws (the nominal
+                              replay and the perturbed ones: pushed, the ball moved up to ball_jitter) [m]
     1  instability            the number of draws (nominal + pushes) in which the robot fell, plus the
                               mean over the draws of a severity in [0, 1): for a fall how early it came
                               (1 - fall time / horizon), for a standing draw its worst trunk tilt / 90
@@ -214,8 +214,11 @@ class KickStudy:
             dir_err = 180.0 if launch is None else _angle_diff_deg(launch, self.direction)
             end_err = None if nom["end_dir"] is None else _angle_diff_deg(nom["end_dir"], self.direction)
             out.append({
-                # The mean over the draws: a kick whose distance hangs on the exact contact scores low.
-                "ball_distance": float(np.mean([r["ball_distance"] for r in runs])),
+                # The least over the draws: a kick whose distance hangs on the exact contact scores low
+                # (with the mean, the study's first choice kicked 0.98 m on average in MuJoCo C, 0.67 m
+                # nominally, and 0.69 m in the float32 MJX env).
+                "ball_distance": float(min(r["ball_distance"] for r in runs)),
+                "mean_ball_distance": float(np.mean([r["ball_distance"] for r in runs])),
                 "nominal_ball_distance": nom["ball_distance"], "instability": instability,
                 "direction_error": dir_err, "end_direction_error": end_err,
                 "fell": bool(nom["fell"]), "fall_time": nom["fall_time"],

@@ -56,7 +56,7 @@ pub struct Args {
     #[arg(long, default_value_t = 10.0)]
     pub push_force: f64,
     /// How far each pushed replay also moves the ball from its place (uniform in a disc) [m]: the
-    /// ball distance objective is the mean over the replays, so a kick whose distance hangs on the
+    /// ball distance objective is the least over the replays, so a kick whose distance hangs on the
     /// exact contact (as it does between MuJoCo C and the float32 MJX env) scores low.
     #[arg(long, default_value_t = 0.01)]
     pub ball_jitter: f64,
@@ -82,8 +82,12 @@ pub struct Args {
     /// Pushed episodes of the chosen kick's final check in MuJoCo C (push test, --push-force).
     #[arg(long, default_value_t = 20)]
     pub verify_pushes: usize,
-    /// Skip the chosen kick's replay in the MJX env that training uses (saves its XLA compile,
-    /// about a minute on a CPU).
+    /// Replay this many of the leading candidates (in the order of the choice) in the MJX env that
+    /// training uses, and choose among them by their MJX replays (each costs an XLA compile, about a
+    /// minute on a CPU): float32 MJX and MuJoCo C part ways where a kick is marginal.
+    #[arg(long, default_value_t = 3)]
+    pub mjx_candidates: usize,
+    /// Skip the MJX replays (the choice then rests on the MuJoCo C replays alone).
     #[arg(long)]
     pub no_mjx_check: bool,
     /// Continue the study in --out (its finished trials are kept; the trials of a batch that was
@@ -262,44 +266,76 @@ fn pareto_front(trials: &[Trial]) -> Vec<u64> {
         .collect()
 }
 
-/// The chosen trial and the rule that chose it: among the trials that stood in every draw and
-/// launched the ball within `max_dir` degrees, the steadiest of those reaching `min_ball`, else the
-/// farthest; without such a trial, the steadiest overall.
-fn choose(trials: &[Trial], max_dir: f64, min_ball: f64) -> Option<(u64, String)> {
-    let done: Vec<(&Trial, [f64; 3])> = trials
-        .iter()
-        .filter_map(|t| t.objectives().map(|o| (t, o)))
-        .collect();
+/// Every complete trial in the order the choice prefers them, each with the rule that placed it:
+/// first the trials that stood in every draw, launched the ball within `max_dir` degrees and reached
+/// `min_ball`, steadiest first; then the other standing ones within `max_dir`, farthest first; then
+/// the rest, steadiest first.
+fn ranked(trials: &[Trial], max_dir: f64, min_ball: f64) -> Vec<(u64, String)> {
     let cmp = |a: f64, b: f64| a.partial_cmp(&b).unwrap_or(std::cmp::Ordering::Equal);
-    let ok: Vec<&(&Trial, [f64; 3])> = done
+    let mut groups: [Vec<(u64, [f64; 3])>; 3] = Default::default();
+    for t in trials {
+        if let Some(o) = t.objectives() {
+            let ok = o[1] < 1.0 && o[2] <= max_dir;
+            let g = match (ok, o[0] >= min_ball) {
+                (true, true) => 0,
+                (true, false) => 1,
+                _ => 2,
+            };
+            groups[g].push((t.number, o));
+        }
+    }
+    groups[0].sort_by(|a, b| cmp(a.1[1], b.1[1]));
+    groups[1].sort_by(|a, b| cmp(b.1[0], a.1[0]));
+    groups[2].sort_by(|a, b| cmp(a.1[1], b.1[1]));
+    let rules = [
+        format!("the steadiest kick that stood in every draw, launched within {max_dir} deg and kicked >= {min_ball} m"),
+        format!("no standing kick within {max_dir} deg reached {min_ball} m: the farthest standing one within {max_dir} deg"),
+        format!("no trial stood in every draw within {max_dir} deg: the steadiest trial"),
+    ];
+    groups
         .iter()
-        .filter(|(_, o)| o[1] < 1.0 && o[2] <= max_dir)
-        .collect();
-    let far: Vec<&&(&Trial, [f64; 3])> = ok.iter().filter(|(_, o)| o[0] >= min_ball).collect();
-    if let Some((t, _)) = far.iter().min_by(|a, b| cmp(a.1[1], b.1[1])) {
-        return Some((
-            t.number,
-            format!(
-                "steadiest trial that stood in every draw, launched within {max_dir} deg and kicked >= {min_ball} m"
-            ),
-        ));
+        .zip(rules)
+        .flat_map(|(g, r)| g.iter().map(move |(n, _)| (*n, r.clone())))
+        .collect()
+}
+
+/// The trial the choice prefers (the first of [`ranked`]).
+#[cfg(test)]
+fn choose(trials: &[Trial], max_dir: f64, min_ball: f64) -> Option<(u64, String)> {
+    ranked(trials, max_dir, min_ball).into_iter().next()
+}
+
+/// Among the MJX checks of the leading candidates (in ranked order), the index to keep: the first
+/// that stood in the MJX env, launched within `max_dir` and reached `min_ball` there; else the
+/// farthest that stood within `max_dir`; else the first candidate.
+fn pick_by_mjx(checks: &[Value], max_dir: f64, min_ball: f64) -> (usize, &'static str) {
+    let good = |c: &Value| {
+        c["fell"] == Value::Bool(false)
+            && c["direction_error"].as_f64().is_some_and(|d| d <= max_dir)
+    };
+    let ball = |c: &Value| c["ball_distance"].as_f64().unwrap_or(0.0);
+    if let Some(i) = checks.iter().position(|c| good(c) && ball(c) >= min_ball) {
+        return (i, "the first candidate that also did so in the MJX env");
     }
-    if let Some((t, _)) = ok.iter().max_by(|a, b| cmp(a.1[0], b.1[0])) {
-        return Some((
-            t.number,
-            format!(
-                "no standing kick within {max_dir} deg reached {min_ball} m: the farthest standing one within {max_dir} deg"
-            ),
-        ));
+    let best = checks
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| good(c))
+        .max_by(|a, b| {
+            ball(a.1)
+                .partial_cmp(&ball(b.1))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+    match best {
+        Some((i, _)) => (
+            i,
+            "the candidate that kicked farthest standing in the MJX env",
+        ),
+        None => (
+            0,
+            "no candidate stood within the direction error in the MJX env: the first",
+        ),
     }
-    done.iter()
-        .min_by(|a, b| cmp(a.1[1], b.1[1]))
-        .map(|(t, _)| {
-            (
-                t.number,
-                format!("no trial stood in every draw within {max_dir} deg: the steadiest trial"),
-            )
-        })
 }
 
 fn csv_field(s: &str) -> String {
@@ -310,8 +346,9 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-const MEASURES: [&str; 11] = [
+const MEASURES: [&str; 12] = [
     "ball_distance",
+    "mean_ball_distance",
     "nominal_ball_distance",
     "instability",
     "direction_error",
@@ -411,6 +448,9 @@ fn check_args(a: &Args) -> Result<()> {
     }
     if !a.min_ball.is_finite() {
         bail!("--min-ball must be a number of metres");
+    }
+    if a.mjx_candidates == 0 && !a.no_mjx_check {
+        bail!("--mjx-candidates must be at least 1 (or pass --no-mjx-check)");
     }
     if a.threads == Some(0) {
         bail!("--threads must be at least 1");
@@ -687,7 +727,47 @@ fn finish(
         );
     }
     let front = pareto_front(trials);
-    let chosen = choose(trials, args.max_direction_error, args.min_ball);
+    let order = ranked(trials, args.max_direction_error, args.min_ball);
+    // The leading candidates in the MJX env of training: float32 MJX and float64 MuJoCo C part ways
+    // where a kick is marginal, and training sees MJX.
+    let mut mjx_checks: Vec<Value> = Vec::new();
+    let k = if args.no_mjx_check {
+        0
+    } else {
+        args.mjx_candidates.min(order.len())
+    };
+    for (i, (n, _)) in order.iter().take(k).enumerate() {
+        let t = trials
+            .iter()
+            .find(|t| t.number == *n)
+            .expect("ranked trial exists");
+        eprintln!(
+            "checking candidate {}/{k} (trial {n}) in the MJX env (XLA compile; about a minute on a CPU)",
+            i + 1
+        );
+        let reference = reference_to_py(py, &planner.plan(&t.params)?).map_err(pyerr)?;
+        let r = py
+            .import("jax_env.tuning")
+            .and_then(|m| m.getattr("mjx_check"))
+            .and_then(|f| f.call1((reference, json_to_py(py, &cfg.to_json())?)))
+            .map_err(pyerr)?;
+        let mut v: Value = serde_json::from_str(&py_to_json(py, &r).map_err(pyerr)?)?;
+        v["number"] = json!(n);
+        mjx_checks.push(v);
+    }
+    let (pick, mjx_rule) = if mjx_checks.is_empty() {
+        (0, "")
+    } else {
+        pick_by_mjx(&mjx_checks, args.max_direction_error, args.min_ball)
+    };
+    let chosen = order.get(pick).map(|(n, r)| {
+        let rule = if mjx_rule.is_empty() {
+            r.clone()
+        } else {
+            format!("{r}; of the {k} best so ranked, {mjx_rule}")
+        };
+        (*n, rule)
+    });
     let chosen_n = chosen.as_ref().map(|c| c.0);
     kick_engine::atomic::write_atomic(
         &out.join("trials.csv"),
@@ -703,7 +783,7 @@ fn finish(
         .collect();
     let base_pt = trials.iter().find(|t| t.base).and_then(|t| t.point(false));
     let chosen_t = chosen_n.and_then(|n| trials.iter().find(|t| t.number == n));
-    let chosen_pt = chosen_t.and_then(|t| t.point(true));
+    let chosen_pt = chosen_t.and_then(|t| t.point(front.contains(&t.number)));
     front_png(&points, base_pt, chosen_pt, &out.join("front.png"))?;
 
     let complete = trials.iter().filter(|t| t.state == "complete").count();
@@ -751,28 +831,15 @@ fn finish(
     let verify = study
         .call_method1(
             "verify",
-            (
-                reference.clone(),
-                args.verify_pushes,
-                args.push_force,
-                args.seed,
-            ),
+            (reference, args.verify_pushes, args.push_force, args.seed),
         )
         .map_err(pyerr)?;
     let verify: Value = serde_json::from_str(&py_to_json(py, &verify).map_err(pyerr)?)?;
-    let mjx: Value = if args.no_mjx_check {
-        Value::Null
-    } else {
-        eprintln!("checking the chosen kick in the MJX env (XLA compile; about a minute on a CPU)");
-        let r = py
-            .import("jax_env.tuning")
-            .and_then(|m| m.getattr("mjx_check"))
-            .and_then(|f| f.call1((reference, json_to_py(py, &cfg.to_json())?)))
-            .map_err(pyerr)?;
-        serde_json::from_str(&py_to_json(py, &r).map_err(pyerr)?)?
-    };
+    let mjx = mjx_checks.get(pick).cloned().unwrap_or(Value::Null);
+    summary["mjx_candidates"] = json!(mjx_checks);
     summary["chosen"] = json!({
         "number": number, "rule": rule, "params": t.params, "measures": t.measures,
+        "on_front": front.contains(&number),
         "duration": traj.meta.duration, "speed": goal.speed,
         "mujoco_check": verify, "mjx_check": mjx,
         "kick_params": params_path, "config_overlay": out.join("kick.toml"),
@@ -900,6 +967,24 @@ mod tests {
         // Nothing stands within 0.5 deg: the steadiest trial overall.
         assert_eq!(choose(&ts, 0.5, 1.0).unwrap().0, 4);
         assert!(choose(&[], 5.0, 1.0).is_none());
+    }
+
+    #[test]
+    fn the_mjx_replays_decide_among_the_candidates() {
+        let c = |fell: bool, ball: f64, dir: f64| json!({"fell": fell, "ball_distance": ball, "direction_error": dir});
+        // The first candidate falls in MJX, the second kicks 1.1 m straight: the second.
+        let checks = [c(true, 1.5, 1.0), c(false, 1.1, 2.0), c(false, 1.3, 3.0)];
+        assert_eq!(pick_by_mjx(&checks, 5.0, 1.0).0, 1);
+        // Nobody reaches 2 m: the farthest standing straight one.
+        assert_eq!(pick_by_mjx(&checks, 5.0, 2.0).0, 2);
+        // A crooked kick does not count; none left: the first.
+        assert_eq!(
+            pick_by_mjx(&[c(false, 1.2, 9.0), c(true, 1.0, 1.0)], 5.0, 1.0).0,
+            0
+        );
+        // No launch at all (direction null) does not count either.
+        let none = json!({"fell": false, "ball_distance": 0.0, "direction_error": null});
+        assert_eq!(pick_by_mjx(&[c(true, 0.5, 1.0), none], 5.0, 1.0).0, 0);
     }
 
     #[test]

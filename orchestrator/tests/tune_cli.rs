@@ -194,7 +194,13 @@ fn a_study_is_interrupted_resumed_and_chooses_a_kick_that_the_engine_plans() {
     assert!(!ok && err.contains("--resume"), "{err}");
     let total = n + 16;
     let mut c = tune(&out, &common_args);
-    c.args(["--trials", &total.to_string(), "--resume"]);
+    c.args([
+        "--trials",
+        &total.to_string(),
+        "--resume",
+        "--mjx-candidates",
+        "1",
+    ]);
     let (ok, stdout, err) = run(c);
     assert!(ok, "{err}");
     assert!(!stdout.contains("interrupted"), "{stdout}");
@@ -259,6 +265,8 @@ fn a_study_is_interrupted_resumed_and_chooses_a_kick_that_the_engine_plans() {
     assert_eq!(ch["mujoco_check"]["push"]["episodes"], 3);
     let ball = ch["mjx_check"]["ball_distance"].as_f64().unwrap();
     assert!(ball.is_finite() && ball >= 0.0, "{}", ch["mjx_check"]);
+    assert_eq!(s["mjx_candidates"].as_array().unwrap().len(), 1);
+    assert_eq!(ch["mjx_check"]["number"], ch["number"]);
 
     // 4. The chosen file is a kick the engine plans (reference with the chosen speed).
     let ref_out = tmp.path().join("ref");
