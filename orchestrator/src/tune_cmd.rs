@@ -158,7 +158,7 @@ fn trial_kick(
     goal: &KickGoal,
     values: &BTreeMap<String, f64>,
 ) -> Result<(KickParams, KickGoal)> {
-    let mut goal = goal.clone();
+    let mut goal = *goal;
     let mut engine = Vec::new();
     for (k, v) in values {
         if k == GOAL_SPEED {
