@@ -115,6 +115,8 @@ def rollout(m: mujoco.MjModel, episodes: list[tuple], control_hz: float, n_subst
                       (None if it never gets that far)
         end_dir       direction of its displacement at the horizon [rad] (None if below 1 cm)
         ball_xy       (2,) ball position at the horizon [m]
+        diverged      bool: the physics became non-finite or MuJoCo reset it (bad acceleration); the
+                      episode then counts as a fall at its first control step
     """
     if not episodes:
         return []
@@ -145,6 +147,15 @@ def rollout(m: mujoco.MjModel, episodes: list[tuple], control_hz: float, n_subst
     out = []
     for b, (a, start_z, ball0) in enumerate(meta):
         q = qpos[b, nsub - 1::nsub]  # the state after each control step
+        # MuJoCo C resets a diverging simulation to qpos0 (with a warning) instead of carrying NaNs on:
+        # both show as a jump of the time stamp back to 0 or a non-finite state.
+        times = state[b, :, 0]
+        diverged = bool(not np.all(np.isfinite(state[b])) or np.any(np.diff(times) <= 0))
+        if diverged:
+            out.append({"fell": True, "fall_time": 1.0 / float(control_hz), "max_tilt": 0.5 * math.pi,
+                        "ball_distance": 0.0, "launch_dir": None, "end_dir": None, "ball_xy": [0.0, 0.0],
+                        "diverged": True})
+            continue
         fall_time, max_tilt = None, 0.0
         for k in range(q.shape[0]):
             d.qpos[:] = q[k]
@@ -162,5 +173,5 @@ def rollout(m: mujoco.MjModel, episodes: list[tuple], control_hz: float, n_subst
         end = None if dist[-1] < 0.01 else math.atan2(disp[-1, 1], disp[-1, 0])
         out.append({"fell": fall_time is not None, "fall_time": fall_time, "max_tilt": float(max_tilt),
                     "ball_distance": float(dist[-1]), "launch_dir": launch, "end_dir": end,
-                    "ball_xy": [float(v) for v in q[-1, bq:bq + 2]]})
+                    "ball_xy": [float(v) for v in q[-1, bq:bq + 2]], "diverged": False})
     return out

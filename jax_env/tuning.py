@@ -224,6 +224,7 @@ class KickStudy:
                 "fell": bool(nom["fell"]), "fall_time": nom["fall_time"],
                 "pushed_falls": None if nom["fell"] else int(falls), "draws": len(runs),
                 "max_tilt_deg": math.degrees(tilt), "duration": float(ref.duration),
+                "diverged": any(r["diverged"] for r in runs),
             })
         return out
 

@@ -90,3 +90,14 @@ def test_study_log_recreates_the_trials_and_drops_a_torn_line(config, ref, tmp_p
     assert len(log.read_text().splitlines()) == 3, "the torn line was not removed"
     nxt = again.ask(1)
     assert nxt[0]["number"] == 3, "numbering did not continue after the restored trials"
+
+
+def test_a_diverging_simulation_counts_as_an_immediate_fall(model, ref):
+    import copy
+
+    bad = copy.deepcopy(model)
+    bad.opt.timestep = 0.5  # 120x the scene's step: the contact solve blows up and MuJoCo resets
+    (out,) = replay.rollout(bad, [(ref, None)], 30, 8, 3.0, threads=1)
+    assert out["diverged"] and out["fell"] and out["ball_distance"] == 0.0
+    (ok,) = replay.rollout(model, [(ref, None)], 30, 8, 3.0, threads=1)
+    assert not ok["diverged"]
