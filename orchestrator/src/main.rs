@@ -60,9 +60,9 @@ enum Command {
     /// Run several trainings side by side (one GPU shared), stop them before a deadline, resume them
     /// on the next call, and collect their learning curves into one table and plot.
     Study(study_cmd::Args),
-    /// Tune the kick-engine parameters (multi-objective TPE, Optuna) against batched MuJoCo C
-    /// replays: ball distance, stability under pushes, kick direction; writes the Pareto front and
-    /// the chosen parameters for `reference` and `train`.
+    /// Tune the kick-engine parameters (multi-objective Optuna study: NSGA-II or TPE) against batched
+    /// MuJoCo C replays: ball distance, stability under pushes, kick direction; writes the Pareto
+    /// front and the chosen parameters for `reference` and `train`.
     TuneKick(tune_cmd::Args),
     /// Film a kick (policy or demonstration) headless to .mp4 or .gif, the reference as a ghost robot.
     Render(render_cmd::Args),
