@@ -3,7 +3,7 @@
     from jax_env import replay
     d = replay.initial_data(mj_model, reference)            # robot on the reference at kick time 0, ball at rest
     q = replay.control_targets(reference, control_hz, n)   # (n, 12) targets of control steps 1..n
-    out = replay.rollout(mj_model, references, control_hz, n_substeps, horizon_s, pushes=..., threads=2)
+    out = replay.rollout(mj_model, [(reference, push), ...], control_hz, n_substeps, horizon_s, threads=2)
 
 The env (jax_env.env) steps the same scene in MJX: the robot starts on the reference; each control step
 commands the reference joint targets of the *next* control instant for n_substeps physics steps; after the
@@ -43,7 +43,6 @@ def _addresses(m: mujoco.MjModel, reference) -> dict:
         "fixed_q": [int(m.jnt_qposadr[m.joint(n).id]) for n in scene.FIXED_TARGETS],
         "fixed_act": [int(m.actuator(n).id) for n in scene.FIXED_TARGETS],
         "ball_q": int(m.jnt_qposadr[m.joint(scene.BALL_BODY).id]),
-        "ball_v": int(m.jnt_dofadr[m.joint(scene.BALL_BODY).id]),
     }
 
 
@@ -78,13 +77,16 @@ def control_targets(reference, control_hz: float, n_steps: int) -> np.ndarray:
     return np.stack([np.interp(t, ref_t, ref_q[:, j]) for j in range(ref_q.shape[1])], axis=1)
 
 
-def tilt_and_fallen(m: mujoco.MjModel, d: mujoco.MjData, start_z: float) -> tuple[float, bool]:
-    """(trunk tilt from upright [rad], the env's fall test) of the positions in `d` (kinematics done)."""
+def tilt_and_fallen(m: mujoco.MjModel, d: mujoco.MjData, start_z: float, head: int | None = None
+                    ) -> tuple[float, bool]:
+    """(trunk tilt from upright [rad], the env's fall test) of the positions in `d` (kinematics done);
+    `head` is the head site's id (looked up when not given)."""
     w, x, y, z = d.qpos[3:7]
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
     tilt = math.acos(max(-1.0, min(1.0, 1 - 2 * (x * x + y * y))))
-    head = m.site(scene.HEAD_SITE).id
+    if head is None:
+        head = m.site(scene.HEAD_SITE).id
     fell = abs(roll) > 0.5 * math.pi or abs(pitch) > 0.5 * math.pi or d.site_xpos[head, 2] < start_z
     return tilt, bool(fell)
 
@@ -144,6 +146,7 @@ def rollout(m: mujoco.MjModel, episodes: list[tuple], control_hz: float, n_subst
     state, _ = mj_rollout.rollout(m, datas, np.stack(states), np.stack(controls), control_spec=ctrl_spec)
     qpos = state[:, :, 1:1 + m.nq]
     d = mujoco.MjData(m)
+    head = m.site(scene.HEAD_SITE).id
     out = []
     for b, (a, start_z, ball0) in enumerate(meta):
         q = qpos[b, nsub - 1::nsub]  # the state after each control step
@@ -160,7 +163,7 @@ def rollout(m: mujoco.MjModel, episodes: list[tuple], control_hz: float, n_subst
         for k in range(q.shape[0]):
             d.qpos[:] = q[k]
             mujoco.mj_kinematics(m, d)
-            tilt, fell = tilt_and_fallen(m, d, start_z)
+            tilt, fell = tilt_and_fallen(m, d, start_z, head)
             if fell:
                 fall_time = (k + 1) / float(control_hz)
                 break

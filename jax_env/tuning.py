@@ -1,4 +1,5 @@
-"""The Optuna side of `orchestrator tune-kick`: a multi-objective TPE study over kick-engine parameters.
+"""The Optuna side of `orchestrator tune-kick`: a multi-objective study (NSGA-II or TPE) over kick-engine
+parameters.
 
 Rust owns the loop (orchestrator/src/tune_cmd.rs): it asks this study for a batch of parameter sets, plans
 each one with kick_engine, hands the planned references back for one batched replay, and reads the trials
@@ -6,7 +7,8 @@ back to compute the Pareto front and choose a kick. This module only samples (Op
 jax_env.replay) and stores (trials.jsonl in the run directory: one line per finished trial, made durable
 after every batch; a resumed study re-creates them in Optuna and continues).
 
-    study = KickStudy(config, space, log_path, seed=0, pushes=2, push_force=30.0, threads=None)
+    study = KickStudy(config, space, log_path, seed=0, pushes=2, push_force=10.0, threads=None,
+                      ball_jitter=0.01, sampler="nsga2", population=64)   (the CLI's defaults)
     study.ask(n)                 -> [{"number", "params"}]   (the base parameters are trial 0 of a new study)
     study.fail(number, reason)   the engine or IK rejected the trial's parameters
     study.replay(numbers, refs)  replays every trial (nominal + `pushes` pushed draws) and tells Optuna
@@ -61,8 +63,8 @@ class KickStudy:
     """See the module docstring."""
 
     def __init__(self, config: dict, space: dict, log_path: str, seed: int = 0, pushes: int = 2,
-                 push_force: float = 30.0, threads: int | None = None, ball_jitter: float = 0.01,
-                 sampler: str = "tpe", population: int = 64):
+                 push_force: float = 10.0, threads: int | None = None, ball_jitter: float = 0.01,
+                 sampler: str = "nsga2", population: int = 64):
         import optuna
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)

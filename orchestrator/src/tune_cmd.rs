@@ -204,6 +204,17 @@ struct Trial {
     measures: Option<serde_json::Map<String, Value>>,
 }
 
+/// The numeric entries of a JSON object (a trial's parameter values).
+fn float_map(v: &Value) -> BTreeMap<String, f64> {
+    v.as_object()
+        .map(|o| {
+            o.iter()
+                .filter_map(|(k, x)| x.as_f64().map(|f| (k.clone(), f)))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
 impl Trial {
     fn from_json(v: &Value) -> Trial {
         Trial {
@@ -211,14 +222,7 @@ impl Trial {
             state: v["state"].as_str().unwrap_or("").to_string(),
             base: v["base"].as_bool().unwrap_or(false),
             error: v["error"].as_str().map(str::to_string),
-            params: v["params"]
-                .as_object()
-                .map(|o| {
-                    o.iter()
-                        .filter_map(|(k, x)| x.as_f64().map(|f| (k.clone(), f)))
-                        .collect()
-                })
-                .unwrap_or_default(),
+            params: float_map(&v["params"]),
             measures: v["measures"].as_object().cloned(),
         }
     }
@@ -617,14 +621,7 @@ fn study(
             secs[0] += (t_plan - t_ask).as_secs_f64();
             for a in asked.as_array().into_iter().flatten() {
                 let number = a["number"].as_u64().unwrap_or(0);
-                let values: BTreeMap<String, f64> = a["params"]
-                    .as_object()
-                    .map(|o| {
-                        o.iter()
-                            .filter_map(|(k, v)| v.as_f64().map(|f| (k.clone(), f)))
-                            .collect()
-                    })
-                    .unwrap_or_default();
+                let values = float_map(&a["params"]);
                 match planner.plan(&values) {
                     Ok(traj) => {
                         refs.append(reference_to_py(py, &traj).map_err(pyerr)?)
