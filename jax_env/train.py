@@ -7,7 +7,8 @@ Config mapping (config["ppo"], config["train"] -> brax.training.agents.ppo.train
 ppo.num_timesteps -> num_timesteps (total env/policy steps over the whole run, resumes included)
 ppo.num_envs, unroll_length, batch_size, num_minibatches, num_updates_per_batch -> same names
 ppo.learning_rate, discounting, gae_lambda, clipping_epsilon, entropy_cost, vf_loss_coefficient,
-    reward_scaling, normalize_observations -> same names
+    reward_scaling, normalize_observations, desired_kl -> same names
+ppo.learning_rate_schedule ("constant" | "adaptive_kl") -> learning_rate_schedule (NONE | ADAPTIVE_KL)
 ppo.max_grad_norm -> max_grad_norm (<= 0 means no clipping)
 ppo.action_std, policy_hidden, value_hidden, activation, env.obs_clip -> network_factory (networks.py)
 train.seed -> seed; train.num_evals -> num_evals; train.num_eval_envs -> num_eval_envs
@@ -354,6 +355,18 @@ def resolve_devices(devices: int | None) -> int:
     return devices
 
 
+LR_SCHEDULES = {"constant": "NONE", "adaptive_kl": "ADAPTIVE_KL"}
+
+
+def _lr_schedule(config: Mapping[str, Any]) -> str:
+    """ppo.learning_rate_schedule as brax's LRSchedule name."""
+    name = str(_get(config, "ppo", "learning_rate_schedule"))
+    try:
+        return LR_SCHEDULES[name]
+    except KeyError:
+        raise ValueError(f"ppo.learning_rate_schedule = {name!r} is not one of {sorted(LR_SCHEDULES)}") from None
+
+
 def ppo_settings(config: Mapping[str, Any], devices: int | None = None) -> dict:
     """The brax ppo.train keyword arguments that come straight from the config (see module docstring).
 
@@ -368,6 +381,8 @@ def ppo_settings(config: Mapping[str, Any], devices: int | None = None) -> dict:
         num_minibatches=int(g("num_minibatches")),
         num_updates_per_batch=int(g("num_updates_per_batch")),
         learning_rate=float(g("learning_rate")),
+        learning_rate_schedule=_lr_schedule(config),
+        desired_kl=float(g("desired_kl")),
         discounting=float(g("discounting")),
         gae_lambda=float(g("gae_lambda")),
         clipping_epsilon=float(g("clipping_epsilon")),

@@ -323,6 +323,11 @@ def test_plan_and_settings_follow_brax_batch_semantics():
     with pytest.raises(ValueError, match="ppo.learning_rate"):
         T.ppo_settings(bad)
     assert T.ppo_settings(tiny_config())["max_grad_norm"] == 0.5
+    assert T.ppo_settings(tiny_config())["learning_rate_schedule"] == "NONE"
+    with pytest.raises(ValueError, match="learning_rate_schedule"):
+        bad = tiny_config()
+        bad["ppo"] = dict(bad["ppo"], learning_rate_schedule="cosine")
+        T.ppo_settings(bad)
     # Device split: more devices than the host has, or envs/segments that do not divide, are refused.
     n = jax.local_device_count()
     assert T.resolve_devices(None) == n and T.resolve_devices(n) == n
@@ -727,12 +732,20 @@ def test_training_exports_the_best_evaluated_kick(kick, tmp_path):
     ref, _, _ = kick
     cfg = tiny_config()
     cfg["train"] = dict(cfg["train"], export="best")
+    # Also the KL-adaptive learning rate: brax logs the rate each update used, and with the TINY
+    # steps' small KL it must have been raised from the configured start (constant: logged as is).
+    cfg["ppo"] = dict(cfg["ppo"], learning_rate_schedule="adaptive_kl", desired_kl=0.01)
     env = KickEnv(ref, cfg)
     run_dir = str(tmp_path / "best")
     s = T.train(ref, cfg, run_dir, env=env)
     with open(os.path.join(run_dir, "metrics.csv"), newline="") as f:
-        evals = [r for r in csv.DictReader(f) if r["kind"] == "eval"]
+        rows = list(csv.DictReader(f))
+    evals = [r for r in rows if r["kind"] == "eval"]
     assert len(evals) == 3
+    lrs = [float(r["training/learning_rate"]) for r in rows if r.get("training/learning_rate")]
+    start = float(cfg["ppo"]["learning_rate"])
+    assert lrs and all(1e-5 <= lr <= 1e-2 for lr in lrs), lrs
+    assert any(abs(lr - start) > 1e-3 * start for lr in lrs), (lrs, start)
     for r in evals:
         assert float(r["eval/episode_fell"]) in (0.0, 1.0)  # one deterministic episode shape: all or none
         assert float(r["eval/episode_final_ball_distance"]) >= 0.0

@@ -142,6 +142,14 @@ pub struct PpoSection {
     pub num_minibatches: u32,
     pub num_updates_per_batch: u32,
     pub learning_rate: f64,
+    /// "constant" (learning_rate throughout, the thesis) or "adaptive_kl" (brax's KL-adaptive schedule:
+    /// starts at learning_rate, divided by 1.5 when an update's KL exceeds 2 x desired_kl, multiplied by
+    /// 1.5 below desired_kl / 2). Absent in run directories written before it existed: "constant".
+    #[serde(default = "default_lr_schedule")]
+    pub learning_rate_schedule: String,
+    /// The KL divergence per update that "adaptive_kl" aims at (rsl_rl's default 0.01).
+    #[serde(default = "default_desired_kl")]
+    pub desired_kl: f64,
     pub discounting: f64,
     pub gae_lambda: f64,
     pub clipping_epsilon: f64,
@@ -212,6 +220,16 @@ const NUMBER_OR_LIST: &[&str] = &["env.residual_scale"];
 pub const ACTIONS: &[&str] = &["joint", "cartesian", "residual"];
 /// How the action std is set.
 pub const STD_MODES: &[&str] = &["fixed", "learned"];
+/// Values of `ppo.learning_rate_schedule`.
+pub const LR_SCHEDULES: &[&str] = &["constant", "adaptive_kl"];
+
+fn default_lr_schedule() -> String {
+    "constant".into()
+}
+
+fn default_desired_kl() -> f64 {
+    0.01
+}
 /// Activations the network factory knows.
 pub const ACTIVATIONS: &[&str] = &["relu", "tanh", "swish", "elu"];
 /// Start poses.
@@ -577,6 +595,18 @@ pub fn validate(c: &Config) -> Check {
         ));
     }
     range("ppo.learning_rate", p.learning_rate, 1e-8, 1.0)?;
+    one_of("ppo.learning_rate_schedule", &p.learning_rate_schedule, LR_SCHEDULES)?;
+    range("ppo.desired_kl", p.desired_kl, 1e-6, 10.0)?;
+    if p.learning_rate_schedule == "adaptive_kl" && !(1e-5..=1e-2).contains(&p.learning_rate) {
+        // brax keeps the adapted rate in [1e-5, 1e-2]; a start outside is clipped at the first update.
+        return Err((
+            "ppo.learning_rate",
+            format!(
+                "= {} must lie in [1e-5, 1e-2] with learning_rate_schedule = \"adaptive_kl\" (the schedule's bounds)",
+                p.learning_rate
+            ),
+        ));
+    }
     range("ppo.discounting", p.discounting, 0.0, 1.0)?;
     range("ppo.gae_lambda", p.gae_lambda, 0.0, 1.0)?;
     range("ppo.clipping_epsilon", p.clipping_epsilon, 1e-4, 1.0)?;
@@ -670,5 +700,24 @@ mod tests {
                 .contains("`ppo.learning_rate` = 5 is outside the allowed range"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn learning_rate_schedule_is_checked() {
+        let build = |toml: &str| {
+            let mut b = ConfigBuilder::new();
+            b.layer_str(toml, "s.toml").unwrap();
+            b.build()
+        };
+        let c = build("[ppo]\nlearning_rate_schedule = \"adaptive_kl\"\ndesired_kl = 0.02\n").unwrap();
+        assert_eq!(c.config.ppo.learning_rate_schedule, "adaptive_kl");
+        assert_eq!(c.config.ppo.desired_kl, 0.02);
+        let e = build("[ppo]\nlearning_rate_schedule = \"cosine\"\n").unwrap_err();
+        assert!(e.message.contains("`ppo.learning_rate_schedule`"), "{e}");
+        let e = build("[ppo]\nlearning_rate_schedule = \"adaptive_kl\"\nlearning_rate = 0.05\n")
+            .unwrap_err();
+        assert!(e.message.contains("must lie in [1e-5, 1e-2]"), "{e}");
+        let e = build("[ppo]\ndesired_kl = 0.0\n").unwrap_err();
+        assert!(e.message.contains("`ppo.desired_kl`"), "{e}");
     }
 }
