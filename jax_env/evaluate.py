@@ -195,17 +195,25 @@ def _pushed_step_fn(env):
     return step
 
 
-def _make_rollout(env, act, episodes: int, pushed: bool):
+def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = None):
+    """The jitted rollout run(params, key, force, full): `force` [N] and `full` (1: push on every
+    substep, 0: the thesis's first substep only) are scalars or one value per episode. `draws` distinct
+    push times and directions are drawn and episode i takes draw i % draws (a push sweep gives every
+    force the same draws)."""
     steps = int(env.episode_length)
     dt = float(env.dt)
     duration = float(env.reference.duration)
     pushed_step = _pushed_step_fn(env) if pushed else None
+    draws = episodes if draws is None else int(draws)
+    pick = np.arange(episodes) % draws
 
     def run(params, key, force, full):
         reset_keys = jax.random.split(key, episodes)
         k_time, k_dir = jax.random.split(jax.random.fold_in(key, 1))
-        push_time = jax.random.uniform(k_time, (episodes,), minval=0.0, maxval=duration)
-        theta = jax.random.uniform(k_dir, (episodes,), minval=-math.pi, maxval=math.pi)
+        push_time = jax.random.uniform(k_time, (draws,), minval=0.0, maxval=duration)[pick]
+        theta = jax.random.uniform(k_dir, (draws,), minval=-math.pi, maxval=math.pi)[pick]
+        force = jnp.reshape(jnp.asarray(force, jnp.float32), (-1, 1))
+        full = jnp.reshape(jnp.asarray(full, jnp.float32), (-1, 1))
         direction = jnp.stack([jnp.cos(theta), jnp.sin(theta), jnp.zeros_like(theta)], axis=-1)
         state = jax.vmap(env.eval_reset)(reset_keys)
         zeros = jnp.zeros((episodes,), jnp.float32)
@@ -220,7 +228,7 @@ def _make_rollout(env, act, episodes: int, pushed: bool):
             if pushed:
                 t0 = s.info["time"] + s.info["ref_offset"]  # kick time at the start of this step
                 hit = (t0 >= push_time - 1e-5) & (t0 < push_time + PUSH_WINDOW_S - 1e-5)
-                f = force * hit[:, None].astype(jnp.float32) * direction
+                f = force * hit[:, None].astype(jnp.float32) * direction  # force: (1 or episodes, 1)
                 ns = jax.vmap(pushed_step)(s, a, f, f * full)
                 push_steps = c["push_steps"] + (hit & on).astype(jnp.float32)
             else:
@@ -256,12 +264,12 @@ def _make_rollout(env, act, episodes: int, pushed: bool):
     return jax.jit(run)
 
 
-def _cached_rollout(env, cache_key, act, episodes: int, pushed: bool):
+def _cached_rollout(env, cache_key, act, episodes: int, pushed: bool, draws: int | None = None):
     """The jitted rollout of this variant, compiled once per env and cache_key (None: not cached)."""
     cache = _compiled_cache(env)
     fn = cache.get(cache_key) if cache_key is not None else None
     if fn is None:
-        fn = _make_rollout(env, act, episodes, pushed)
+        fn = _make_rollout(env, act, episodes, pushed, draws)
         if cache_key is not None:
             cache[cache_key] = fn
     return fn
@@ -355,6 +363,94 @@ def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
     halves = [{k: v[:episodes] for k, v in c.items()}, {k: v[episodes:] for k, v in c.items()}]
     return (_summarise(env, halves[0], episodes, seed, False, None, "window", stable_rule),
             _summarise(env, halves[1], episodes, seed, True, None, "window", stable_rule))
+
+
+SWEEP_SOURCES = ("policy", "demonstration")
+
+
+def push_sweep(env, policy, forces, episodes: int = 100, seed: int = 0, config: Mapping[str, Any] | None = None,
+               modes=PUSH_MODES, stable_rule: str = "abs") -> dict:
+    """The push-robustness curve: fall rate and ball distance against push force, for the policy (None:
+    only the demonstration) and the demonstration, in every push mode, from one batched rollout.
+
+    All (source, mode, force, episode) combinations run side by side; every force and mode sees the
+    same `episodes` push times and directions (draws from `seed`), so the curves differ by the force
+    alone. A force of 0 is the unpushed kick. Returns {"forces", "episodes", "seed", "modes",
+    "window_s", "curves": {source: {mode: {"fall_rate", "fall_rate_se", "ball_distance_mean",
+    "ball_distance_std", "time_to_stability_mean", "impulse_mean"}}}} with one value per force;
+    fall_rate_se is the binomial standard error sqrt(p (1 - p) / episodes)."""
+    _check_stable_rule(stable_rule)
+    forces = [float(f) for f in forces]
+    if not forces:
+        raise ValueError("the push sweep needs at least one force")
+    for f in forces:
+        _check_push(f, "window")
+    modes = tuple(modes)
+    for m in modes:
+        _check_push(0.0, m)
+    episodes = int(episodes)
+    if episodes <= 0:
+        raise ValueError(f"episodes must be positive, got {episodes}")
+    sources = SWEEP_SOURCES if policy is not None else ("demonstration",)
+    grid = [(src, m, f) for src in sources for m in modes for f in forces]
+    n = len(grid) * episodes
+    force = np.repeat(np.asarray([g[2] for g in grid], np.float32), episodes)
+    full = np.repeat(np.asarray([1.0 if g[1] == "window" else 0.0 for g in grid], np.float32), episodes)
+    is_demo = jnp.asarray(np.repeat([g[0] == "demonstration" for g in grid], episodes))
+    if policy is None:
+        key, act, params = _actor(env, None, True, config)
+        name = "sweep_demonstration"
+    else:
+        key, inner, arrays = _actor(env, policy, False, config)
+
+        def act(p, s):
+            a, demo = p
+            return jnp.where(demo[:, None], jax.vmap(env.demo_action)(s), inner(a, s))
+
+        params, name = (arrays, is_demo), "sweep"
+    fn = _cached_rollout(env, None if key is None else (name,) + key + (n, episodes), act, n, True, episodes)
+    c, _, _ = jax.tree_util.tree_map(np.asarray, fn(params, jax.random.PRNGKey(int(seed)), force, full))
+    n_sub = int(env.n_substeps)
+    curves: dict = {src: {m: {k: [] for k in ("fall_rate", "fall_rate_se", "ball_distance_mean",
+                                               "ball_distance_std", "time_to_stability_mean", "impulse_mean")}
+                          for m in modes} for src in sources}
+    stable_key = "stable_abs" if stable_rule == "abs" else "stable_thesis"
+    for i, (src, m, f) in enumerate(grid):
+        sl = slice(i * episodes, (i + 1) * episodes)
+        fallen = c["fallen"][sl] > 0
+        p = float(np.mean(fallen))
+        dist = c["dist"][sl]
+        stable = c[stable_key][sl][~fallen]
+        per_step_s = env.dt if m == "window" else env.dt / n_sub
+        cur = curves[src][m]
+        cur["fall_rate"].append(p)
+        cur["fall_rate_se"].append(float(np.sqrt(p * (1.0 - p) / episodes)))
+        cur["ball_distance_mean"].append(float(np.mean(dist)))
+        cur["ball_distance_std"].append(float(np.std(dist)))
+        cur["time_to_stability_mean"].append(float(np.mean(stable)) if stable.size else None)
+        cur["impulse_mean"].append(float(np.mean(f * c["push_steps"][sl] * per_step_s)))
+    return {"forces": forces, "episodes": episodes, "seed": int(seed), "modes": list(modes),
+            "window_s": PUSH_WINDOW_S, "stable_rule": stable_rule, "kick_duration": float(env.reference.duration),
+            "nan_episodes": int(np.sum(c["nan"] > 0)), "curves": curves}
+
+
+def push_sweep_for_cli(reference, config: dict, policy_path: str | None, forces, episodes: int, seed: int = 0,
+                       stable_rule: str = "abs") -> dict:
+    """What `orchestrator eval --push-sweep` runs: push_sweep of the policy file (None: the
+    demonstration only) with the demonstration beside it."""
+    from jax_env.env import KickEnv
+    from jax_env.reference import Reference, load_reference
+
+    loaded = None if policy_path is None else load_policy(policy_path)
+    if not isinstance(reference, Reference):
+        reference = load_reference(reference)
+    env = KickEnv(reference, config)
+    res = push_sweep(env, loaded, forces, episodes=episodes, seed=seed, config=config, stable_rule=stable_rule)
+    if loaded is not None:
+        res["policy"] = os.fspath(policy_path)
+        res["state"] = loaded.metadata.get("observation", {}).get("name", "?")
+        res["action"] = str(loaded.metadata.get("action", {}).get("type", "?")).capitalize()
+    return res
 
 
 def lower_with_demonstration(env, policy: export.LoadedPolicy, episodes: int):

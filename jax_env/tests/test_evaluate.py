@@ -237,3 +237,47 @@ def test_a_precompiled_side_by_side_evaluation_only_runs(hold_policy, env, confi
     expected = E.evaluate_with_demonstration(env, loaded, episodes=1, seed=0)
     for mine, ref in zip((learned, demonstration), expected):
         assert mine["per_episode"] == ref["per_episode"]
+
+
+def test_push_sweep_is_the_single_push_tests_side_by_side(env, hold_policy, demo):
+    """One batched sweep (policy and demonstration x both push modes x 3 forces x 4 episodes) gives
+    what the separate push evaluations give: the same draws for every force, force 0 = no push."""
+    forces = [0.0, 30.0, 150.0]
+    sw = E.push_sweep(env, hold_policy, forces, episodes=PUSH_EPISODES, seed=3)
+    assert sw["forces"] == forces and sw["episodes"] == PUSH_EPISODES and sw["nan_episodes"] == 0
+    assert set(sw["curves"]) == {"policy", "demonstration"}
+    for src in sw["curves"].values():
+        assert set(src) == {"window", "thesis"}
+        for cur in src.values():
+            assert all(len(v) == len(forces) for v in cur.values())
+            for p, se in zip(cur["fall_rate"], cur["fall_rate_se"]):
+                assert 0.0 <= p <= 1.0 and se == pytest.approx(math.sqrt(p * (1 - p) / PUSH_EPISODES))
+    demo_w, demo_t = sw["curves"]["demonstration"]["window"], sw["curves"]["demonstration"]["thesis"]
+    # Force 0 is the unpushed demonstration, in both modes.
+    for cur in (demo_w, demo_t):
+        assert cur["fall_rate"][0] == demo["fall_rate"]
+        assert cur["ball_distance_mean"][0] == pytest.approx(demo["ball_distance"]["mean"], abs=0.02)
+        assert cur["impulse_mean"][0] == 0.0
+    # 30 N: the single push evaluation with the same seed has the same pushes.
+    for mode, cur in (("window", demo_w), ("thesis", demo_t)):
+        r = E.evaluate(env, None, episodes=PUSH_EPISODES, seed=3, demonstration=True, push=30.0, push_mode=mode)
+        assert cur["fall_rate"][1] == r["fall_rate"], mode
+        assert cur["ball_distance_mean"][1] == pytest.approx(r["ball_distance"]["mean"], abs=0.03), mode
+        assert cur["impulse_mean"][1] == pytest.approx(r["push"]["impulse"]["mean"], rel=1e-5), mode
+    # 150 N for 1/3 s (50 N s on a 6 kg robot) knocks the demonstration over; the thesis's one substep
+    # per policy step is an eighth of that impulse.
+    assert demo_w["fall_rate"][2] == 1.0 and demo_w["fall_rate"][2] > demo_w["fall_rate"][0]
+    assert demo_t["impulse_mean"][2] < demo_w["impulse_mean"][2] / 4
+    # The policy half is the policy: the hold policy barely moves the ball unpushed.
+    hold = E.evaluate(env, hold_policy, episodes=1, seed=0)
+    pol = sw["curves"]["policy"]["window"]
+    assert pol["ball_distance_mean"][0] == pytest.approx(hold["ball_distance"]["mean"], abs=0.02)
+    assert pol["ball_distance_mean"][0] < 0.5 * demo_w["ball_distance_mean"][0]
+    # The demonstration alone (no policy) gives the same demonstration curves.
+    alone = E.push_sweep(env, None, forces[:1], episodes=1, seed=3, modes=("window",))
+    assert set(alone["curves"]) == {"demonstration"}
+    assert alone["curves"]["demonstration"]["window"]["fall_rate"][0] == demo["fall_rate"]
+    with pytest.raises(ValueError, match="at least one force"):
+        E.push_sweep(env, None, [], episodes=1)
+    with pytest.raises(ValueError, match="push must be a force"):
+        E.push_sweep(env, None, [10.0, -1.0], episodes=1)

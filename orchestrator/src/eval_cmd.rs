@@ -107,6 +107,40 @@ pub struct Args {
     /// Also write the full result (per-episode values included) as JSON to this file.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Push-robustness curve instead of one evaluation: forces START:STOP:STEP [N] (e.g. 0:250:25),
+    /// each with --episodes pushed episodes, in both push modes (sustained and the thesis's one
+    /// substep), the policy and the demonstration side by side in one batched run (every force sees
+    /// the same push times and directions). Writes push.json and push.png into --out.
+    #[arg(long, value_name = "START:STOP:STEP", value_parser = parse_sweep,
+          conflicts_with_all = ["push", "thesis_push", "json"])]
+    pub push_sweep: Option<Vec<f64>>,
+    /// Folder for push.json and push.png of --push-sweep (default: the policy's run directory, or
+    /// the current directory for the demonstration alone).
+    #[arg(long, value_name = "DIR", requires = "push_sweep")]
+    pub out: Option<PathBuf>,
+}
+
+/// Forces of a sweep `START:STOP:STEP` (STOP included when the steps reach it).
+fn parse_sweep(s: &str) -> std::result::Result<Vec<f64>, String> {
+    let parts: Vec<&str> = s.split(':').collect();
+    if parts.len() != 3 {
+        return Err(format!("{s:?}: expected START:STOP:STEP in newtons, e.g. 0:250:25"));
+    }
+    let v: Vec<f64> = parts
+        .iter()
+        .map(|p| parse_force(p))
+        .collect::<std::result::Result<_, _>>()?;
+    let (start, stop, step) = (v[0], v[1], v[2]);
+    if step <= 0.0 || stop < start {
+        return Err(format!(
+            "{s:?}: needs STEP > 0 and STOP >= START (got start {start}, stop {stop}, step {step})"
+        ));
+    }
+    let n = ((stop - start) / step + 1e-9).floor() as usize + 1;
+    if n > 64 {
+        return Err(format!("{s:?} gives {n} forces; at most 64"));
+    }
+    Ok((0..n).map(|i| start + step * i as f64).collect())
 }
 
 /// The resolved source: config and reference, and the policy file unless the demonstration is run.
@@ -405,6 +439,9 @@ pub fn format_table(r: &Value) -> String {
 /// Run the command.
 pub fn run(args: &Args) -> Result<()> {
     let src = args.source.resolve()?;
+    if let Some(forces) = &args.push_sweep {
+        return run_sweep(args, &src, forces);
+    }
     if let Some(p) = &args.json {
         // Before minutes of compile and simulation, not after them.
         kick_engine::atomic::check_writable(p).context("--json: cannot write the result")?;
@@ -449,6 +486,122 @@ pub fn run(args: &Args) -> Result<()> {
             .context("--json: cannot write the result")?;
         println!("result: {}", p.display());
     }
+    Ok(())
+}
+
+/// The curves of a sweep result for push.png and the printed table: (source, mode, curve).
+fn sweep_curves(r: &Value) -> Vec<crate::plot::PushCurve> {
+    let forces: Vec<f64> = r["forces"]
+        .as_array()
+        .map(|a| a.iter().filter_map(Value::as_f64).collect())
+        .unwrap_or_default();
+    let col = |c: &Value, k: &str| -> Vec<f64> {
+        c[k].as_array()
+            .map(|a| a.iter().map(|v| v.as_f64().unwrap_or(f64::NAN)).collect())
+            .unwrap_or_default()
+    };
+    let mut out = Vec::new();
+    for (src, dashed) in [("policy", false), ("demonstration", true)] {
+        for (mode, how) in [("window", "sustained push"), ("thesis", "thesis push")] {
+            let c = &r["curves"][src][mode];
+            if c.is_null() {
+                continue;
+            }
+            let (p, se) = (col(c, "fall_rate"), col(c, "fall_rate_se"));
+            let (b, bs) = (col(c, "ball_distance_mean"), col(c, "ball_distance_std"));
+            let zip3 = |a: &[f64], e: &[f64]| -> Vec<(f64, f64, f64)> {
+                forces
+                    .iter()
+                    .zip(a.iter().zip(e))
+                    .map(|(&f, (&v, &e))| (f, v, e))
+                    .collect()
+            };
+            out.push(crate::plot::PushCurve {
+                name: format!("{src}, {how}"),
+                dashed,
+                fall: zip3(&p, &se),
+                ball: zip3(&b, &bs),
+            });
+        }
+    }
+    out
+}
+
+/// The sweep as a table: one row per force, fall rate and ball distance per curve.
+pub fn format_sweep(r: &Value) -> String {
+    let curves = sweep_curves(r);
+    let mut out = format!("{:>9}", "force [N]");
+    for c in &curves {
+        out += &format!(" | {:>30}", c.name);
+    }
+    out += "\n";
+    out += &format!("{:>9}", "");
+    for _ in &curves {
+        out += &format!(" | {:>30}", "fell [%]   ball [m] (std)");
+    }
+    out += "\n";
+    let n = curves.first().map(|c| c.fall.len()).unwrap_or(0);
+    for i in 0..n {
+        out += &format!("{:>9.1}", curves[0].fall[i].0);
+        for c in &curves {
+            let (_, p, _) = c.fall[i];
+            let (_, b, s) = c.ball[i];
+            out += &format!(" | {:>9.0} {:>12.3} ({:.3})", p * 100.0, b, s);
+        }
+        out += "\n";
+    }
+    out += &format!(
+        "{} episodes per force and curve, the same push times and directions for every force (seed {}); \
+         sustained: the force on every physics substep for {:.3} s; thesis: on one substep per policy step",
+        r["episodes"], r["seed"], r["window_s"].as_f64().unwrap_or(f64::NAN)
+    );
+    out
+}
+
+fn run_sweep(args: &Args, src: &Source, forces: &[f64]) -> Result<()> {
+    let out_dir = match (&args.out, &src.policy, &src.run_dir) {
+        (Some(d), _, _) => d.clone(),
+        (None, Some(_), Some(run)) => run.clone(),
+        _ => PathBuf::from("."),
+    };
+    let (json_path, png_path) = (out_dir.join("push.json"), out_dir.join("push.png"));
+    for p in [&json_path, &png_path] {
+        kick_engine::atomic::check_writable(p).context("--out: cannot write the sweep")?;
+    }
+    let who = if src.policy.is_some() {
+        "the policy and the demonstration"
+    } else {
+        "the demonstration"
+    };
+    eprintln!(
+        "push sweep of {who}: {} forces x 2 push modes x {} episodes in one batched run (compiling first; \
+         about a minute on CPU) ...",
+        forces.len(),
+        args.episodes
+    );
+    let mut kw = serde_json::Map::new();
+    kw.insert("seed".into(), args.push.seed.into());
+    kw.insert("stable_rule".into(), args.stable_rule.as_str().into());
+    let forces_json: Vec<Value> = forces.iter().map(|&f| Value::from(f)).collect();
+    let mut result = call_python(
+        src,
+        "evaluate",
+        "push_sweep_for_cli",
+        &[Value::Array(forces_json), args.episodes.into()],
+        &kw,
+    )?;
+    if let Some(obj) = result.as_object_mut() {
+        obj.insert("config_digest".into(), src.cfg.digest().into());
+    }
+    println!("{}", format_sweep(&result));
+    kick_engine::atomic::write_atomic(&json_path, serde_json::to_string_pretty(&result)?.as_bytes())
+        .context("cannot write push.json")?;
+    crate::plot::push_png(
+        &sweep_curves(&result),
+        result["episodes"].as_u64().unwrap_or(0),
+        &png_path,
+    )?;
+    println!("wrote {} and {}", json_path.display(), png_path.display());
     Ok(())
 }
 

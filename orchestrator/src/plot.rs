@@ -697,3 +697,98 @@ pub fn front_png(
     kick_engine::atomic::write_atomic(path, &encode_png(&buf, w, h)?)?;
     Ok(())
 }
+
+/// One curve of push.png: a name, and per force (force, value, error bar half-width).
+#[derive(Debug, Clone)]
+pub struct PushCurve {
+    /// Legend entry, e.g. "policy, sustained push".
+    pub name: String,
+    /// Dashed (the demonstration) or solid (the policy).
+    pub dashed: bool,
+    /// (force [N], fall rate, its standard error).
+    pub fall: Vec<(f64, f64, f64)>,
+    /// (force [N], mean ball distance [m], its std over the episodes).
+    pub ball: Vec<(f64, f64, f64)>,
+}
+
+/// push.png of `orchestrator eval --push-sweep`: fall rate (left) and ball distance (right) against
+/// the push force, one line per source and push mode, error bars over the episodes.
+pub fn push_png(curves: &[PushCurve], episodes: u64, path: &Path) -> Result<()> {
+    let (w, h) = (1400u32, 560u32);
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let labels = font_available();
+        let panels = root.split_evenly((1, 2));
+        type Get = fn(&PushCurve) -> &Vec<(f64, f64, f64)>;
+        let kinds: [(&str, &str, Get); 2] = [
+            ("fall rate (error bar: binomial standard error)", "share of episodes that fell", |c| &c.fall),
+            ("ball distance (error bar: std over episodes)", "ball distance [m]", |c| &c.ball),
+        ];
+        let x1 = curves
+            .iter()
+            .flat_map(|c| c.fall.iter().map(|p| p.0))
+            .fold(1.0f64, f64::max);
+        for (k, (panel, (title, y_label, get))) in panels.iter().zip(kinds).enumerate() {
+            let y1 = if k == 0 {
+                1.0
+            } else {
+                curves
+                    .iter()
+                    .flat_map(|c| get(c).iter().map(|p| p.1 + p.2))
+                    .fold(0.1f64, f64::max)
+            };
+            let mut builder = ChartBuilder::on(panel);
+            builder
+                .margin(12)
+                .x_label_area_size(if labels { 40 } else { 5 })
+                .y_label_area_size(if labels { 55 } else { 5 });
+            if labels {
+                builder.caption(format!("{title}, {episodes} episodes per force"), ("sans-serif", 16));
+            }
+            let mut c = builder.build_cartesian_2d(-x1 * 0.03..x1 * 1.03, -0.03 * y1..y1 * 1.08)?;
+            let mut mesh = c.configure_mesh();
+            if labels {
+                mesh.x_desc("push force [N]").y_desc(y_label);
+            } else {
+                mesh.disable_x_axis().disable_y_axis();
+            }
+            mesh.draw()?;
+            for (i, curve) in curves.iter().enumerate() {
+                let color = palette(i);
+                let pts = get(curve);
+                let width = if curve.dashed { 1 } else { 2 };
+                let line: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.1)).collect();
+                let s = if curve.dashed {
+                    c.draw_series(DashedLineSeries::new(line, 6, 4, color.stroke_width(width)))?
+                } else {
+                    c.draw_series(LineSeries::new(line, color.stroke_width(width)))?
+                };
+                if labels {
+                    s.label(curve.name.as_str()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 15, y)], color.stroke_width(2))
+                    });
+                }
+                c.draw_series(pts.iter().map(|&(x, y, e)| {
+                    plotters::element::ErrorBar::new_vertical(x, y - e, y, y + e, color.stroke_width(1), 6)
+                }))?;
+            }
+            if labels {
+                c.configure_series_labels()
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .position(if k == 0 {
+                        SeriesLabelPosition::LowerRight
+                    } else {
+                        SeriesLabelPosition::UpperRight
+                    })
+                    .label_font(("sans-serif", 13))
+                    .draw()?;
+            }
+        }
+        root.present()?;
+    }
+    kick_engine::atomic::write_atomic(path, &encode_png(&buf, w, h)?)?;
+    Ok(())
+}
