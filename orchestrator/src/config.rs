@@ -595,7 +595,11 @@ pub fn validate(c: &Config) -> Check {
         ));
     }
     range("ppo.learning_rate", p.learning_rate, 1e-8, 1.0)?;
-    one_of("ppo.learning_rate_schedule", &p.learning_rate_schedule, LR_SCHEDULES)?;
+    one_of(
+        "ppo.learning_rate_schedule",
+        &p.learning_rate_schedule,
+        LR_SCHEDULES,
+    )?;
     range("ppo.desired_kl", p.desired_kl, 1e-6, 10.0)?;
     if p.learning_rate_schedule == "adaptive_kl" && !(1e-5..=1e-2).contains(&p.learning_rate) {
         // brax keeps the adapted rate in [1e-5, 1e-2]; a start outside is clipped at the first update.
@@ -709,7 +713,8 @@ mod tests {
             b.layer_str(toml, "s.toml").unwrap();
             b.build()
         };
-        let c = build("[ppo]\nlearning_rate_schedule = \"adaptive_kl\"\ndesired_kl = 0.02\n").unwrap();
+        let c =
+            build("[ppo]\nlearning_rate_schedule = \"adaptive_kl\"\ndesired_kl = 0.02\n").unwrap();
         assert_eq!(c.config.ppo.learning_rate_schedule, "adaptive_kl");
         assert_eq!(c.config.ppo.desired_kl, 0.02);
         let e = build("[ppo]\nlearning_rate_schedule = \"cosine\"\n").unwrap_err();

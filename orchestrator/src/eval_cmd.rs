@@ -113,18 +113,24 @@ pub struct Args {
     /// the same push times and directions). Writes push.json and push.png into --out.
     #[arg(long, value_name = "START:STOP:STEP", value_parser = parse_sweep,
           conflicts_with_all = ["push", "thesis_push", "json"])]
-    pub push_sweep: Option<Vec<f64>>,
+    pub push_sweep: Option<ForceSweep>,
     /// Folder for push.json and push.png of --push-sweep (default: the policy's run directory, or
     /// the current directory for the demonstration alone).
     #[arg(long, value_name = "DIR", requires = "push_sweep")]
     pub out: Option<PathBuf>,
 }
 
+/// The forces [N] of `--push-sweep`, in increasing order.
+#[derive(Debug, Clone)]
+pub struct ForceSweep(pub Vec<f64>);
+
 /// Forces of a sweep `START:STOP:STEP` (STOP included when the steps reach it).
-fn parse_sweep(s: &str) -> std::result::Result<Vec<f64>, String> {
+fn parse_sweep(s: &str) -> std::result::Result<ForceSweep, String> {
     let parts: Vec<&str> = s.split(':').collect();
     if parts.len() != 3 {
-        return Err(format!("{s:?}: expected START:STOP:STEP in newtons, e.g. 0:250:25"));
+        return Err(format!(
+            "{s:?}: expected START:STOP:STEP in newtons, e.g. 0:250:25"
+        ));
     }
     let v: Vec<f64> = parts
         .iter()
@@ -140,7 +146,9 @@ fn parse_sweep(s: &str) -> std::result::Result<Vec<f64>, String> {
     if n > 64 {
         return Err(format!("{s:?} gives {n} forces; at most 64"));
     }
-    Ok((0..n).map(|i| start + step * i as f64).collect())
+    Ok(ForceSweep(
+        (0..n).map(|i| start + step * i as f64).collect(),
+    ))
 }
 
 /// The resolved source: config and reference, and the policy file unless the demonstration is run.
@@ -439,7 +447,7 @@ pub fn format_table(r: &Value) -> String {
 /// Run the command.
 pub fn run(args: &Args) -> Result<()> {
     let src = args.source.resolve()?;
-    if let Some(forces) = &args.push_sweep {
+    if let Some(ForceSweep(forces)) = &args.push_sweep {
         return run_sweep(args, &src, forces);
     }
     if let Some(p) = &args.json {
@@ -594,8 +602,11 @@ fn run_sweep(args: &Args, src: &Source, forces: &[f64]) -> Result<()> {
         obj.insert("config_digest".into(), src.cfg.digest().into());
     }
     println!("{}", format_sweep(&result));
-    kick_engine::atomic::write_atomic(&json_path, serde_json::to_string_pretty(&result)?.as_bytes())
-        .context("cannot write push.json")?;
+    kick_engine::atomic::write_atomic(
+        &json_path,
+        serde_json::to_string_pretty(&result)?.as_bytes(),
+    )
+    .context("cannot write push.json")?;
     crate::plot::push_png(
         &sweep_curves(&result),
         result["episodes"].as_u64().unwrap_or(0),
@@ -685,5 +696,40 @@ mod tests {
         never["timesteps_to_reward"] =
             serde_json::json!({"threshold": 35.0, "step": null, "note": "not reached"});
         assert!(format_table(&never).contains("not reached"));
+    }
+
+    #[test]
+    fn sweeps_parse_and_print_one_row_per_force() {
+        let f = parse_sweep("0:250:25").unwrap().0;
+        assert_eq!(f.len(), 11);
+        assert_eq!((f[0], f[10]), (0.0, 250.0));
+        assert_eq!(parse_sweep("0:10:3").unwrap().0, vec![0.0, 3.0, 6.0, 9.0]);
+        assert_eq!(parse_sweep("5:5:1").unwrap().0, vec![5.0]);
+        let r = serde_json::json!({
+            "forces": [0.0, 50.0], "episodes": 3, "seed": 2, "window_s": 0.3333,
+            "curves": {
+                "policy": {"window": {"fall_rate": [0.0, 1.0 / 3.0], "fall_rate_se": [0.0, 0.27],
+                                      "ball_distance_mean": [1.1, 0.8], "ball_distance_std": [0.0, 0.1]}},
+                "demonstration": {"window": {"fall_rate": [0.0, 1.0], "fall_rate_se": [0.0, 0.0],
+                                             "ball_distance_mean": [0.9, 0.2], "ball_distance_std": [0.0, 0.05]}},
+            }
+        });
+        let curves = sweep_curves(&r);
+        assert_eq!(curves.len(), 2, "no thesis-mode entries: two curves");
+        assert_eq!(curves[0].name, "policy, sustained push");
+        assert!(!curves[0].dashed && curves[1].dashed);
+        assert_eq!(curves[1].fall[1], (50.0, 1.0, 0.0));
+        assert_eq!(curves[0].ball[1], (50.0, 0.8, 0.1));
+        let t = format_sweep(&r);
+        let rows: Vec<&str> = t.lines().collect();
+        assert!(
+            rows[2].trim_start().starts_with("0.0") && rows[3].trim_start().starts_with("50.0"),
+            "{t}"
+        );
+        assert!(
+            rows[3].contains("33") && rows[3].contains("0.800 (0.100)") && rows[3].contains("100"),
+            "{t}"
+        );
+        assert!(t.contains("3 episodes per force"), "{t}");
     }
 }

@@ -723,8 +723,16 @@ pub fn push_png(curves: &[PushCurve], episodes: u64, path: &Path) -> Result<()> 
         let panels = root.split_evenly((1, 2));
         type Get = fn(&PushCurve) -> &Vec<(f64, f64, f64)>;
         let kinds: [(&str, &str, Get); 2] = [
-            ("fall rate (error bar: binomial standard error)", "share of episodes that fell", |c| &c.fall),
-            ("ball distance (error bar: std over episodes)", "ball distance [m]", |c| &c.ball),
+            (
+                "fall rate (error bar: binomial standard error)",
+                "share of episodes that fell",
+                |c| &c.fall,
+            ),
+            (
+                "ball distance (error bar: std over episodes)",
+                "ball distance [m]",
+                |c| &c.ball,
+            ),
         ];
         let x1 = curves
             .iter()
@@ -745,7 +753,10 @@ pub fn push_png(curves: &[PushCurve], episodes: u64, path: &Path) -> Result<()> 
                 .x_label_area_size(if labels { 40 } else { 5 })
                 .y_label_area_size(if labels { 55 } else { 5 });
             if labels {
-                builder.caption(format!("{title}, {episodes} episodes per force"), ("sans-serif", 16));
+                builder.caption(
+                    format!("{title}, {episodes} episodes per force"),
+                    ("sans-serif", 16),
+                );
             }
             let mut c = builder.build_cartesian_2d(-x1 * 0.03..x1 * 1.03, -0.03 * y1..y1 * 1.08)?;
             let mut mesh = c.configure_mesh();
@@ -771,7 +782,14 @@ pub fn push_png(curves: &[PushCurve], episodes: u64, path: &Path) -> Result<()> 
                     });
                 }
                 c.draw_series(pts.iter().map(|&(x, y, e)| {
-                    plotters::element::ErrorBar::new_vertical(x, y - e, y, y + e, color.stroke_width(1), 6)
+                    plotters::element::ErrorBar::new_vertical(
+                        x,
+                        y - e,
+                        y,
+                        y + e,
+                        color.stroke_width(1),
+                        6,
+                    )
                 }))?;
             }
             if labels {

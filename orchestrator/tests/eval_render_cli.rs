@@ -171,6 +171,40 @@ fn argument_and_run_directory_errors_are_clear() {
         &["render", "--demonstration", "--out", s(&file.join("k.gif"))],
         "--out: cannot write the video",
     );
+    // The push sweep: its range and its output folder are checked before any work.
+    for (sweep, needle) in [
+        ("0:100", "expected START:STOP:STEP"),
+        ("100:0:10", "STOP >= START"),
+        ("0:100:0", "STEP > 0"),
+        ("0:1000:1", "at most 64"),
+        ("0:x:10", "is not a number"),
+    ] {
+        fails_with(&["eval", "--demonstration", "--push-sweep", sweep], needle);
+    }
+    fails_with(
+        &[
+            "eval",
+            "--demonstration",
+            "--push-sweep",
+            "0:50:25",
+            "--push",
+            "10",
+        ],
+        "cannot be used with",
+    );
+    fails_with(&["eval", "--demonstration", "--out", "x"], "--push-sweep");
+    let err = fails_with(
+        &[
+            "eval",
+            "--demonstration",
+            "--push-sweep",
+            "0:50:25",
+            "--out",
+            s(&file),
+        ],
+        "--out: cannot write the sweep",
+    );
+    assert!(!err.contains("push sweep of"), "{err}");
     assert_eq!(err.matches("os error").count(), 1, "{err}");
     for (args, path) in [
         (
@@ -293,7 +327,40 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
         "{err}"
     );
 
-    // 4. Render the demonstration (same compiled rollout as step 1) to mp4 (the gif writer:
+    // 4. The push sweep of the tiny run: policy and demonstration, both push modes, 0 and 150 N,
+    //    2 episodes each, in one batched run; push.json and push.png land in the run directory.
+    let o = cli(&[
+        "eval",
+        "--policy",
+        s(&policy),
+        "--push-sweep",
+        "0:150:150",
+        "--episodes",
+        "2",
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(
+        out.contains("policy, sustained push") && out.contains("demonstration, thesis push"),
+        "{out}"
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("push.json")).unwrap()).unwrap();
+    assert_eq!(r["forces"], serde_json::json!([0.0, 150.0]));
+    assert_eq!(r["episodes"], 2);
+    let demo = &r["curves"]["demonstration"]["window"];
+    assert_eq!(demo["fall_rate"][0], 0.0, "{r}");
+    assert!(demo["ball_distance_mean"][0].as_f64().unwrap() > 0.5, "{r}");
+    // 150 N for 1/3 s (50 N s) knocks the 6 kg robot over.
+    assert_eq!(demo["fall_rate"][1], 1.0, "{r}");
+    let held = r["curves"]["policy"]["window"]["ball_distance_mean"][0]
+        .as_f64()
+        .unwrap();
+    assert!(held < 0.1, "the walkready policy moved the ball {held} m");
+    let png = std::fs::read(run.join("push.png")).unwrap();
+    assert!(png.len() > 1000 && png.starts_with(b"\x89PNG"), "push.png");
+
+    // 5. Render the demonstration (same compiled rollout as step 1) to mp4 (the gif writer:
     //    test_render.py).
     for (ext, frames) in [("mp4", 6)] {
         let video = tmp.path().join(format!("kick.{ext}"));
