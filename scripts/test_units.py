@@ -32,7 +32,7 @@ EXPECTED_S = {
     "test_train.py": 2500, "multi_device": 1140, "study_cli": 965, "train_e2e": 900, "test_evaluate.py": 680,
     "test_env.py": 470, "eval_render_cli": 400, "bench_cli": 320, "obs_parity": 300, "test_actions.py": 250,
     "test_observations.py": 170, "ik_parity": 80, "test_render.py": 160,
-    "tune_cli": 150, "test_replay.py": 20,
+    "tune_cli": 150, "shipped_policy": 150, "test_replay.py": 20,
 }
 
 print_lock = threading.Lock()

@@ -48,8 +48,9 @@ pub struct ConfigArgs {
     /// Config file (TOML) layered over the built-in defaults (configs/default.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Preset layered over the config: quick (a few CPU minutes), thesis (thesis hyperparameters),
-    /// gpu (thousands of envs for one GPU). Files in configs/presets/.
+    /// Preset layered over the config: quick (a few CPU minutes, checks the pipeline), kick_cpu (learns
+    /// a kick on a 2-core CPU in about half an hour), thesis (thesis hyperparameters), gpu (thousands
+    /// of envs for one GPU). Files in configs/presets/.
     #[arg(long)]
     pub preset: Option<String>,
     /// Override one key, e.g. --set ppo.num_envs=64 --set env.observation=GyroState (repeatable).
@@ -413,6 +414,40 @@ fn finished(dir: &Path, total: u64) -> Option<u64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn args(config: Option<PathBuf>, preset: Option<&str>) -> ConfigArgs {
+        ConfigArgs {
+            config,
+            preset: preset.map(String::from),
+            set: vec![],
+        }
+    }
+
+    #[test]
+    fn every_preset_resolves_and_kick_cpu_is_the_shipped_policy_recipe() {
+        let dir = crate::project_root().join("configs/presets");
+        let mut n = 0;
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let name = e
+                .unwrap()
+                .path()
+                .file_stem()
+                .unwrap()
+                .to_string_lossy()
+                .into_owned();
+            args(None, Some(&name))
+                .resolve(None)
+                .unwrap_or_else(|e| panic!("preset {name}: {e}"));
+            n += 1;
+        }
+        assert!(n >= 5, "{n} presets");
+        // The preset reproduces the shipped policy's resolved configuration key for key.
+        let shipped = crate::project_root().join("policies/residual-kick-quick/config.toml");
+        let a = args(Some(shipped), None).resolve(None).unwrap();
+        let b = args(None, Some("kick_cpu")).resolve(None).unwrap();
+        assert_eq!(a.to_json(), b.to_json());
+        assert!(args(None, Some("nope")).resolve(None).is_err());
+    }
 
     #[test]
     fn resume_command_repeats_the_arguments_with_resume_and_shell_quoting() {

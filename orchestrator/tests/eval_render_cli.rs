@@ -171,6 +171,7 @@ fn argument_and_run_directory_errors_are_clear() {
         &["render", "--demonstration", "--out", s(&file.join("k.gif"))],
         "--out: cannot write the video",
     );
+    assert_eq!(err.matches("os error").count(), 1, "{err}");
     // The push sweep: its range and its output folder are checked before any work.
     for (sweep, needle) in [
         ("0:100", "expected START:STOP:STEP"),
@@ -205,7 +206,6 @@ fn argument_and_run_directory_errors_are_clear() {
         "--out: cannot write the sweep",
     );
     assert!(!err.contains("push sweep of"), "{err}");
-    assert_eq!(err.matches("os error").count(), 1, "{err}");
     for (args, path) in [
         (
             vec!["policy", "info", "/nonexistent/policy.safetensors"],
