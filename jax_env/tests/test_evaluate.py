@@ -264,7 +264,7 @@ def test_push_sweep_is_the_single_push_tests_side_by_side(env, hold_policy, demo
         assert cur["fall_rate"][1] == r["fall_rate"], mode
         assert cur["ball_distance_mean"][1] == pytest.approx(r["ball_distance"]["mean"], abs=0.03), mode
         assert cur["impulse_mean"][1] == pytest.approx(r["push"]["impulse"]["mean"], rel=1e-5), mode
-    # 150 N for 1/3 s (50 N s on a 6 kg robot) knocks the demonstration over; the thesis's one substep
+    # 150 N for 1/3 s (50 N s on a 7 kg robot) knocks the demonstration over; the thesis's one substep
     # per policy step is an eighth of that impulse.
     assert demo_w["fall_rate"][2] == 1.0 and demo_w["fall_rate"][2] > demo_w["fall_rate"][0]
     assert demo_t["impulse_mean"][2] < demo_w["impulse_mean"][2] / 4

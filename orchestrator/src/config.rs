@@ -220,6 +220,12 @@ const NUMBER_OR_LIST: &[&str] = &["env.residual_scale"];
 pub const ACTIONS: &[&str] = &["joint", "cartesian", "residual"];
 /// How the action std is set.
 pub const STD_MODES: &[&str] = &["fixed", "learned"];
+/// Keys with their default values as `to_json` writes them, left out of the digest (see `digest`).
+const ADDED_LATER: &[&str] = &[
+    ",\"learning_rate_schedule\":\"constant\"",
+    ",\"desired_kl\":0.01",
+];
+
 /// Values of `ppo.learning_rate_schedule`.
 pub const LR_SCHEDULES: &[&str] = &["constant", "adaptive_kl"];
 
@@ -446,9 +452,14 @@ impl Resolved {
         out
     }
 
-    /// sha256 of the canonical JSON.
+    /// sha256 of the canonical JSON, less the keys added after run directories existed while they hold
+    /// their defaults (ADDED_LATER): a run started before a key existed keeps its digest and resumes.
     pub fn digest(&self) -> String {
-        format!("{:x}", Sha256::digest(self.to_json().as_bytes()))
+        let mut json = self.to_json();
+        for fragment in ADDED_LATER {
+            json = json.replacen(fragment, "", 1);
+        }
+        format!("{:x}", Sha256::digest(json.as_bytes()))
     }
 }
 
@@ -724,5 +735,31 @@ mod tests {
         assert!(e.message.contains("must lie in [1e-5, 1e-2]"), "{e}");
         let e = build("[ppo]\ndesired_kl = 0.0\n").unwrap_err();
         assert!(e.message.contains("`ppo.desired_kl`"), "{e}");
+    }
+
+    #[test]
+    fn keys_added_later_leave_the_digest_of_older_configs_alone() {
+        let build = |toml: &str| {
+            let mut b = ConfigBuilder::new();
+            b.layer_str(toml, "s.toml").unwrap();
+            b.build().unwrap()
+        };
+        let c = build("");
+        let json = c.to_json();
+        for f in ADDED_LATER {
+            assert!(json.contains(f), "{f} not in {json}");
+        }
+        // The digest a config had before the keys existed.
+        let mut old = json.clone();
+        for f in ADDED_LATER {
+            old = old.replace(f, "");
+        }
+        assert_eq!(c.digest(), format!("{:x}", Sha256::digest(old.as_bytes())));
+        // Set away from their defaults they count.
+        let kl = build("[ppo]\nlearning_rate_schedule = \"adaptive_kl\"\n");
+        let target = build("[ppo]\ndesired_kl = 0.02\n");
+        assert_ne!(kl.digest(), c.digest());
+        assert_ne!(target.digest(), c.digest());
+        assert_ne!(kl.digest(), target.digest());
     }
 }

@@ -142,10 +142,11 @@ fn parse_sweep(s: &str) -> std::result::Result<ForceSweep, String> {
             "{s:?}: needs STEP > 0 and STOP >= START (got start {start}, stop {stop}, step {step})"
         ));
     }
-    let n = ((stop - start) / step + 1e-9).floor() as usize + 1;
-    if n > 64 {
-        return Err(format!("{s:?} gives {n} forces; at most 64"));
+    let steps = ((stop - start) / step + 1e-9).floor();
+    if !(steps < 64.0) {
+        return Err(format!("{s:?} gives {} forces; at most 64", steps + 1.0));
     }
+    let n = steps as usize + 1;
     Ok(ForceSweep(
         (0..n).map(|i| start + step * i as f64).collect(),
     ))
@@ -583,7 +584,7 @@ fn run_sweep(args: &Args, src: &Source, forces: &[f64]) -> Result<()> {
     };
     eprintln!(
         "push sweep of {who}: {} forces x 2 push modes x {} episodes in one batched run (compiling first; \
-         about a minute on CPU) ...",
+         minutes on a CPU) ...",
         forces.len(),
         args.episodes
     );
@@ -705,6 +706,13 @@ mod tests {
         assert_eq!((f[0], f[10]), (0.0, 250.0));
         assert_eq!(parse_sweep("0:10:3").unwrap().0, vec![0.0, 3.0, 6.0, 9.0]);
         assert_eq!(parse_sweep("5:5:1").unwrap().0, vec![5.0]);
+        assert_eq!(parse_sweep("0:63:1").unwrap().0.len(), 64);
+        for huge in ["0:64:1", "0:1e30:1", "0:1:1e-300"] {
+            assert!(
+                parse_sweep(huge).unwrap_err().contains("at most 64"),
+                "{huge}"
+            );
+        }
         let r = serde_json::json!({
             "forces": [0.0, 50.0], "episodes": 3, "seed": 2, "window_s": 0.3333,
             "curves": {

@@ -428,13 +428,11 @@ mod tests {
         let dir = crate::project_root().join("configs/presets");
         let mut n = 0;
         for e in std::fs::read_dir(&dir).unwrap() {
-            let name = e
-                .unwrap()
-                .path()
-                .file_stem()
-                .unwrap()
-                .to_string_lossy()
-                .into_owned();
+            let path = e.unwrap().path();
+            if path.extension().and_then(|x| x.to_str()) != Some("toml") {
+                continue;
+            }
+            let name = path.file_stem().unwrap().to_string_lossy().into_owned();
             args(None, Some(&name))
                 .resolve(None)
                 .unwrap_or_else(|e| panic!("preset {name}: {e}"));

@@ -351,7 +351,7 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
     let demo = &r["curves"]["demonstration"]["window"];
     assert_eq!(demo["fall_rate"][0], 0.0, "{r}");
     assert!(demo["ball_distance_mean"][0].as_f64().unwrap() > 0.5, "{r}");
-    // 150 N for 1/3 s (50 N s) knocks the 6 kg robot over.
+    // 150 N for 1/3 s (50 N s) knocks the 7 kg robot over.
     assert_eq!(demo["fall_rate"][1], 1.0, "{r}");
     let held = r["curves"]["policy"]["window"]["ball_distance_mean"][0]
         .as_f64()
