@@ -37,6 +37,7 @@ def evaluate_policy_file(reference, config: dict, policy_path: str, episodes: in
     learned, demo = evaluate.evaluate_with_demonstration(env, loaded, episodes=episodes, seed=seed, config=config)
     for r in (learned, demo):
         r.pop("per_episode", None)
+        r.pop("trajectory", None)
     return {"policy": learned, "demonstration": demo}
 
 

@@ -328,9 +328,18 @@ def evaluate(
 ) -> dict:
     """Run `episodes` deterministic episodes in parallel; returns summary statistics and per-episode values."""
     _check_stable_rule(stable_rule)
-    out = rollout(env, policy, episodes=episodes, seed=seed, demonstration=demonstration, config=config,
-                  push=push, push_mode=push_mode)["episode"]
-    return _summarise(env, out, int(episodes), seed, demonstration, push, push_mode, stable_rule)
+    r = rollout(env, policy, episodes=episodes, seed=seed, demonstration=demonstration, config=config,
+                push=push, push_mode=push_mode)
+    res = _summarise(env, r["episode"], int(episodes), seed, demonstration, push, push_mode, stable_rule)
+    res["trajectory"] = _trajectory(r, 0)
+    return res
+
+
+def _trajectory(r: dict, i: int) -> dict:
+    """Episode i's trunk path while it runs (kick time, base_link position per control step, the reset
+    first) from a rollout's arrays: what `orchestrator play` (MuJoCo C) is compared with."""
+    on = r["active"][:, i]
+    return {"time": r["time"][on, i].tolist(), "trunk_pos": r["qpos"][on, i, 0:3].tolist()}
 
 
 def _with_demonstration_call(env, policy, episodes: int, seed: int, config):
@@ -359,10 +368,15 @@ def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
     if episodes <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
     fn, args = _with_demonstration_call(env, policy, episodes, seed, config)
-    c, _, _ = jax.tree_util.tree_map(np.asarray, fn(*args))
+    c, traj, first = jax.tree_util.tree_map(np.asarray, fn(*args))
     halves = [{k: v[:episodes] for k, v in c.items()}, {k: v[episodes:] for k, v in c.items()}]
-    return (_summarise(env, halves[0], episodes, seed, False, None, "window", stable_rule),
-            _summarise(env, halves[1], episodes, seed, True, None, "window", stable_rule))
+    r = {"qpos": np.concatenate([first["qpos"][None], traj["qpos"]], axis=0),
+         "time": np.concatenate([first["time"][None], traj["time"]], axis=0),
+         "active": np.concatenate([np.ones((1, 2 * episodes), bool), traj["active"]], axis=0)}
+    pol = _summarise(env, halves[0], episodes, seed, False, None, "window", stable_rule)
+    demo = _summarise(env, halves[1], episodes, seed, True, None, "window", stable_rule)
+    pol["trajectory"], demo["trajectory"] = _trajectory(r, 0), _trajectory(r, episodes)
+    return pol, demo
 
 
 SWEEP_SOURCES = ("policy", "demonstration")

@@ -123,3 +123,70 @@ def write_observation_cases(reference_path: str, observation: str, out_path: str
     }
     save_file(cases, out_path, metadata=meta)
     return {k: list(v.shape) for k, v in cases.items()}
+
+
+def play_observation_cases(states_path: str, reference_path: str, observation: str, out_path: str,
+                           config: dict | None = None, thesis_foot_frame: bool = False) -> dict:
+    """The env's observation of every control-step state that `orchestrator play --states` recorded
+    (MuJoCo C in Rust), for the per-step parity test of the observations play builds.
+
+    Each recorded state (qpos, qvel) is put into MJX (mjx.forward) and observed by the env itself
+    (`observation` with its foot frames and foot velocities over consecutive states); the pressure
+    component filters the cleat samples play recorded at the physics rate with the env's filter (the
+    env's own contact forces need its stepped, warm-started solver state, which a single forward of a
+    recorded state does not have; test_observations checks them against MuJoCo C's sensors).
+    Tensors: `obs` (steps, n_obs) F32, the observation at the start of control step k. Metadata: the
+    observation spec JSON, rates, duration. Returns the shapes."""
+    import tomllib
+
+    from mujoco import mjx
+    from safetensors.numpy import load_file
+
+    from jax_env import observations
+    from jax_env.env import KickEnv
+    from jax_env.reference import load_reference
+
+    if config is None:
+        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        with open(os.path.join(root, "configs", "default.toml"), "rb") as f:
+            config = tomllib.load(f)
+    config = dict(config)
+    config["env"] = dict(config["env"], observation=observation, thesis_foot_frame=bool(thesis_foot_frame))
+    ref = load_reference(reference_path)
+    env = KickEnv(ref, config)
+    st = load_file(states_path)
+    qpos, qvel, times = st["qpos"], st["qvel"], st["time"]
+    cleats, cleats_reset = st["cleats"], st["cleats_reset"]
+    steps = cleats.shape[0]
+    coeffs = env._pressure_coeffs
+
+    @jax.jit
+    def observe(q, v, progress, z, y, prev_pos, prev_rot, first):
+        d = mjx.forward(env.mjx_model, mjx.make_data(env.mjx_model).replace(qpos=q, qvel=v))
+        pos, rot, _ = env._feet(d)
+        # At the first state the env has no previous foot poses (velocity 0): the current ones give 0.
+        prev = {"foot_pos_prev": jnp.where(first, pos, prev_pos), "foot_rot_prev": jnp.where(first, rot, prev_rot)}
+        o, _ = env._observe(d, progress, {"pressure_state": z, "pressure": y}, prev=prev)
+        return o, pos, rot
+
+    z, y = observations.filter_init(coeffs, jnp.asarray(cleats_reset[0], jnp.float32))
+    pos = jnp.zeros((2, 3), jnp.float32)
+    rot = jnp.tile(jnp.eye(3, dtype=jnp.float32), (2, 1, 1))
+    rows = []
+    for k in range(steps):
+        progress = ref.at(jnp.float32(times[k]))["progress"]
+        o, pos, rot = observe(jnp.asarray(qpos[k], jnp.float32), jnp.asarray(qvel[k], jnp.float32),
+                                       progress, z, y, pos, rot, k == 0)
+        rows.append(np.asarray(o))
+        for x in cleats[k]:
+            z, y = observations.filter_step(coeffs, z, jnp.asarray(x, jnp.float32))
+    cases = {"obs": np.stack(rows).astype(np.float32)}
+    sim = config["sim"]
+    meta = {
+        "observation": json.dumps(env.observation_spec),
+        "physics_hz": str(float(sim["physics_hz"])),
+        "control_hz": str(float(sim["control_hz"])),
+        "duration": str(float(ref.duration)),
+    }
+    save_file(cases, out_path, metadata=meta)
+    return {k: list(v.shape) for k, v in cases.items()}

@@ -15,4 +15,11 @@ fn main() {
     );
     println!("cargo:rerun-if-env-changed=PYO3_PYTHON");
     println!("cargo:rerun-if-env-changed=PYO3_CONFIG_FILE");
+    // `play` links MuJoCo C from target/mujoco-lib (kick_sim/build.rs); the binary finds it there.
+    if std::env::var_os("CARGO_FEATURE_PLAY").is_some() {
+        if let Ok(dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
+            println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
+        }
+    }
+    println!("cargo:rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
 }

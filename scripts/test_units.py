@@ -44,9 +44,13 @@ def say(line: str) -> None:
         sys.stdout.flush()
 
 
+# The orchestrator with `play` (MuJoCo C, linked after `orchestrator setup`), as scripts/test builds it.
+FEATURES = ["--features", "orchestrator/play"]
+
+
 def rust_units() -> list[dict]:
     """Every test executable of the workspace (unit tests of libs and bins, tests/), built already."""
-    out = subprocess.run(["cargo", "test", "--workspace", "--no-run", "--message-format=json"], cwd=ROOT,
+    out = subprocess.run(["cargo", "test", "--workspace", *FEATURES, "--no-run", "--message-format=json"], cwd=ROOT,
                          stdout=subprocess.PIPE, check=True, text=True).stdout
     units = []
     for line in out.splitlines():
@@ -59,7 +63,7 @@ def rust_units() -> list[dict]:
                           "cwd": os.path.dirname(m["manifest_path"])})
     if not units:
         raise SystemExit("cargo listed no test executables")
-    units.append({"name": "doc tests", "cmd": ["cargo", "test", "--workspace", "--doc", "-q"], "cwd": str(ROOT)})
+    units.append({"name": "doc tests", "cmd": ["cargo", "test", "--workspace", *FEATURES, "--doc", "-q"], "cwd": str(ROOT)})
     return units
 
 

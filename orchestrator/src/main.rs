@@ -11,6 +11,7 @@ mod config;
 mod doctor_cmd;
 mod eval_cmd;
 mod interrupt;
+mod play_cmd;
 mod plot;
 mod policy_cmd;
 mod python;
@@ -64,6 +65,10 @@ enum Command {
     /// MuJoCo C replays: ball distance, stability under pushes, kick direction; writes the Pareto
     /// front and the chosen parameters for `reference` and `train`.
     TuneKick(tune_cmd::Args),
+    /// Play a kick in MuJoCo C with the robot-side policy runtime in a Rust loop (no Python): the
+    /// deployment rehearsal. Needs the `play` build (see README); options for sensor noise, latency,
+    /// solver and servo gains; measures as `eval`, per-step CSV, the runtime's cost per step.
+    Play(play_cmd::Args),
     /// Film a kick (policy or demonstration) headless to .mp4 or .gif, the reference as a ghost robot.
     Render(render_cmd::Args),
     /// Check the Python environment, package versions, JAX devices and the compile cache; say how to fix.
@@ -76,18 +81,23 @@ fn setup() -> anyhow::Result<()> {
     let root = project_root();
     let env = python::ensure_env(&root)?;
     python::start(&env, &root)?;
-    let versions = pyo3::Python::attach(|py| -> pyo3::PyResult<String> {
-        let code = c"import jax, mujoco, brax, flax, optax; v = f'jax {jax.__version__}, mujoco {mujoco.__version__}, brax {brax.__version__}, devices {jax.devices()}'";
+    let versions = pyo3::Python::attach(|py| -> pyo3::PyResult<(String, String)> {
+        let code = c"import os, jax, mujoco, brax, flax, optax; v = f'jax {jax.__version__}, mujoco {mujoco.__version__}, brax {brax.__version__}, devices {jax.devices()}'; lib = os.path.join(os.path.dirname(mujoco.__file__), f'libmujoco.so.{mujoco.__version__}')";
         let d = pyo3::types::PyDict::new(py);
         py.run(code, None, Some(&d))?;
         use pyo3::prelude::*;
         use pyo3::types::PyDictMethods;
-        match d.get_item("v")? {
-            Some(v) => v.extract::<String>(),
-            None => Ok(String::new()),
-        }
+        let get = |k: &str| -> pyo3::PyResult<String> {
+            match d.get_item(k)? {
+                Some(v) => v.extract::<String>(),
+                None => Ok(String::new()),
+            }
+        };
+        Ok((get("v")?, get("lib")?))
     })
     .map_err(|e| anyhow::anyhow!(python::format_py_err(&e)))?;
+    let (versions, mujoco_lib) = versions;
+    let linked = link_mujoco(std::path::Path::new(&mujoco_lib))?;
     println!(
         "Python environment: {}",
         env.venv
@@ -96,7 +106,48 @@ fn setup() -> anyhow::Result<()> {
             .unwrap_or("interpreter's own sys.path".into())
     );
     println!("{versions}");
+    println!("MuJoCo C for `play`: {}", linked.display());
     Ok(())
+}
+
+/// Where `play` links MuJoCo C (the workspace's .cargo/config.toml sets it; kick_sim/build.rs).
+fn mujoco_lib_dir() -> PathBuf {
+    match option_env!("MUJOCO_DYNAMIC_LINK_DIR") {
+        Some(d) => PathBuf::from(d),
+        None => project_root().join("target").join("mujoco-lib"),
+    }
+}
+
+/// Copies the wheel's libmujoco into [`mujoco_lib_dir`] (with the unversioned name the linker looks
+/// for), so that `cargo build --features play` links the very library the Python side runs, with no
+/// download. A copy, not a link: the built binary keeps working when the venv is recreated.
+fn link_mujoco(lib: &std::path::Path) -> anyhow::Result<PathBuf> {
+    use anyhow::Context;
+    let dir = mujoco_lib_dir();
+    let name = lib
+        .file_name()
+        .context("the mujoco package's library path has no file name")?;
+    if !lib.is_file() {
+        anyhow::bail!(
+            "the mujoco wheel has no {} (MuJoCo C for `play` comes from it)",
+            lib.display()
+        );
+    }
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let target = dir.join(name);
+    let same = std::fs::metadata(&target)
+        .ok()
+        .zip(std::fs::metadata(lib).ok())
+        .is_some_and(|(a, b)| a.len() == b.len());
+    if !same {
+        let bytes = std::fs::read(lib).with_context(|| format!("cannot read {}", lib.display()))?;
+        kick_engine::atomic::write_atomic(&target, &bytes)?;
+    }
+    let link = dir.join("libmujoco.so");
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink(name, &link)
+        .with_context(|| format!("cannot create {}", link.display()))?;
+    Ok(dir)
 }
 
 fn main() -> ExitCode {
@@ -117,6 +168,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench_cmd::run(&args),
         Command::Eval(args) => eval_cmd::run(&args),
         Command::Render(args) => render_cmd::run(&args),
+        Command::Play(args) => play_cmd::run(&args),
         Command::Study(args) => study_cmd::run(&args),
         Command::TuneKick(args) => tune_cmd::run(&args),
         Command::Doctor => doctor_cmd::run(),

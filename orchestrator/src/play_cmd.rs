@@ -1,0 +1,429 @@
+//! `orchestrator play`: a kick in MuJoCo C with the robot-side policy runtime (kick_policy) in a
+//! Rust loop, no Python involved: the deployment rehearsal (crate kick_sim). Built with the cargo
+//! feature `play` (it links the MuJoCo library of the Python environment, see README).
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Result};
+
+use crate::eval_cmd::SourceArgs;
+
+/// Arguments of `orchestrator play`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    pub source: SourceArgs,
+    /// The MJCF scene (default: assets/wolfgang/scene.xml, the scene training builds).
+    #[arg(long, value_name = "FILE")]
+    pub scene: Option<PathBuf>,
+    /// Episode length [s] (default: the config's sim.horizon_s).
+    #[arg(long, value_name = "S")]
+    pub horizon: Option<f64>,
+    /// Newton solver iterations (default: the config's sim.solver_iterations, as in training).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub solver_iterations: Option<u32>,
+    /// Line-search iterations (default: the config's sim.ls_iterations).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub ls_iterations: Option<u32>,
+    /// MuJoCo's full solver (100 iterations, 50 line-search iterations) instead of training's.
+    #[arg(long, conflicts_with_all = ["solver_iterations", "ls_iterations"])]
+    pub full_solver: bool,
+    /// Factor on the 12 leg servos' position gain kp (1 = the scene's 100 Nm/rad).
+    #[arg(long, value_name = "F", default_value_t = 1.0)]
+    pub leg_gain_scale: f64,
+    /// Control latency: the targets reach the servos this many physics steps after the sensors
+    /// were read (0 = at once, as in training; 8 = one control step at 240/30 Hz).
+    #[arg(long, value_name = "K", default_value_t = 0,
+          value_parser = clap::value_parser!(u32).range(0..=240))]
+    pub latency: u32,
+    /// IMU orientation noise: std of a random rotation per axis [deg].
+    #[arg(long, value_name = "DEG", default_value_t = 0.0)]
+    pub noise_orientation: f64,
+    /// Gyro noise std [rad/s].
+    #[arg(long, value_name = "RAD_S", default_value_t = 0.0)]
+    pub noise_gyro: f64,
+    /// Joint encoder noise std [rad].
+    #[arg(long, value_name = "RAD", default_value_t = 0.0)]
+    pub noise_joints: f64,
+    /// Cleat force sensor noise std [N] (every physics step).
+    #[arg(long, value_name = "N", default_value_t = 0.0)]
+    pub noise_cleats: f64,
+    /// Seed of the sensor noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Push the trunk with this horizontal force [N] for 1/3 s (the evaluation's sustained push).
+    #[arg(long, value_name = "N")]
+    pub push: Option<f64>,
+    /// Kick time at which the push starts [s].
+    #[arg(long, value_name = "S", default_value_t = 1.0, requires = "push")]
+    pub push_time: f64,
+    /// Direction of the push in the horizontal plane [deg] (0 = +x, the kick direction).
+    #[arg(long, value_name = "DEG", default_value_t = 0.0, requires = "push")]
+    pub push_direction: f64,
+    /// Write one row per control step (time, observation, action, targets, joint positions,
+    /// trunk pose and tilt, ball, fall, runtime) to this CSV file.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Write the measures and settings as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Write every control step's physics state (qpos, qvel), the readings the controller got and
+    /// the physics-rate cleat samples to this safetensors file (docs/contracts.md, play states).
+    #[arg(long, value_name = "FILE")]
+    pub states: Option<PathBuf>,
+}
+
+#[cfg(not(feature = "play"))]
+pub fn run(_args: &Args) -> Result<()> {
+    bail!(
+        "this orchestrator was built without MuJoCo C (cargo feature `play`). Set it up and rebuild:\n  \
+         cargo run --release -p orchestrator -- setup   (creates .venv and copies its MuJoCo library to target/mujoco-lib)\n  \
+         cargo run --release -p orchestrator --features play -- play ..."
+    )
+}
+
+#[cfg(feature = "play")]
+pub use imp::run;
+
+#[cfg(feature = "play")]
+mod imp {
+    use super::*;
+    use anyhow::Context;
+    use kick_engine::joints::LEG_JOINTS;
+    use kick_policy::Policy;
+    use kick_sim::episode::States;
+    use kick_sim::{
+        Controller, Demonstration, Episode, EpisodeOptions, PolicyController, Push, Scene,
+        SensorNoise, SimSettings, MUJOCO_VERSION,
+    };
+    use serde_json::json;
+    use std::collections::HashMap;
+    use std::fmt::Write as _;
+
+    fn settings(args: &Args, cfg: &crate::config::Config) -> SimSettings {
+        let (it, ls) = if args.full_solver {
+            (100, 50)
+        } else {
+            (
+                args.solver_iterations.unwrap_or(cfg.sim.solver_iterations),
+                args.ls_iterations.unwrap_or(cfg.sim.ls_iterations),
+            )
+        };
+        SimSettings {
+            physics_hz: cfg.sim.physics_hz as f64,
+            control_hz: cfg.sim.control_hz as f64,
+            solver_iterations: it as i32,
+            ls_iterations: ls as i32,
+            leg_gain_scale: args.leg_gain_scale,
+        }
+    }
+
+    /// Checks what can be checked before any work: numbers, and that every output can be written.
+    fn check(args: &Args) -> Result<()> {
+        if let Some(h) = args.horizon {
+            if !(h.is_finite() && h > 0.0 && h <= 60.0) {
+                bail!("--horizon must be in (0, 60] s, got {h}");
+            }
+        }
+        if !(args.leg_gain_scale.is_finite() && args.leg_gain_scale > 0.0) {
+            bail!("--leg-gain-scale must be > 0, got {}", args.leg_gain_scale);
+        }
+        if let Some(f) = args.push {
+            if !(f.is_finite() && f >= 0.0) {
+                bail!("--push must be >= 0 newtons, got {f}");
+            }
+        }
+        for (flag, p) in [
+            ("--csv", &args.csv),
+            ("--json", &args.json),
+            ("--states", &args.states),
+        ] {
+            if let Some(p) = p {
+                kick_engine::atomic::check_writable(p)
+                    .with_context(|| format!("{flag}: cannot write {}", p.display()))?;
+            }
+        }
+        Ok(())
+    }
+
+    pub fn run(args: &Args) -> Result<()> {
+        check(args)?;
+        let src = args.source.resolve()?;
+        let cfg = &src.cfg.config;
+        let settings = settings(args, cfg);
+        let scene_path = args.scene.clone().unwrap_or_else(Scene::default_path);
+        let mut scene = Scene::load(&scene_path, settings)?;
+        let noise = SensorNoise {
+            orientation: args.noise_orientation.to_radians(),
+            gyro: args.noise_gyro,
+            joints: args.noise_joints,
+            cleats: args.noise_cleats,
+        };
+        noise.check().map_err(anyhow::Error::msg)?;
+        let options = EpisodeOptions {
+            horizon_s: args.horizon.unwrap_or(cfg.sim.horizon_s),
+            early_termination: cfg.env.early_termination,
+            latency_steps: args.latency as usize,
+            noise,
+            seed: args.seed,
+            push: args.push.map(|force| Push {
+                force,
+                start: args.push_time,
+                direction: args.push_direction.to_radians(),
+                window: 1.0 / 3.0,
+            }),
+            record_states: args.states.is_some(),
+        };
+        let (label, mut controller): (String, Box<dyn Controller + '_>) = match &src.policy {
+            Some(path) => {
+                let policy = Policy::load(path)?;
+                let m = policy.metadata();
+                if m.rates.physics_hz != settings.physics_hz
+                    || m.rates.control_hz != settings.control_hz
+                {
+                    bail!(
+                        "the policy was trained at {} Hz physics / {} Hz control, the config says {} / {}",
+                        m.rates.physics_hz, m.rates.control_hz, settings.physics_hz, settings.control_hz
+                    );
+                }
+                let label = format!(
+                    "policy {} ({}, {} action, {:?} network)",
+                    path.display(),
+                    m.observation.name,
+                    m.action.kind,
+                    m.layers
+                );
+                (label, Box::new(PolicyController::new(policy, &src.traj)?))
+            }
+            None => (
+                "the demonstration (reference joint targets, open loop)".into(),
+                Box::new(Demonstration::new(&src.traj)),
+            ),
+        };
+        let episode = kick_sim::run_episode(&mut scene, &src.traj, controller.as_mut(), &options)?;
+        print_summary(&label, &settings, &options, &episode);
+        if let Some(p) = &args.csv {
+            kick_engine::atomic::write_atomic(p, csv(&episode).as_bytes())?;
+            println!("wrote {}", p.display());
+        }
+        if let Some(p) = &args.json {
+            let v = result_json(args, &src, &scene_path, &settings, &options, &episode);
+            kick_engine::atomic::write_atomic(p, serde_json::to_string_pretty(&v)?.as_bytes())?;
+            println!("wrote {}", p.display());
+        }
+        if let (Some(p), Some(states)) = (&args.states, &episode.states) {
+            kick_engine::atomic::write_atomic(p, &states_file(&episode, states, &settings)?)?;
+            println!("wrote {}", p.display());
+        }
+        Ok(())
+    }
+
+    fn print_summary(label: &str, s: &SimSettings, o: &EpisodeOptions, e: &Episode) {
+        let m = &e.summary;
+        println!(
+            "play: MuJoCo C {MUJOCO_VERSION} in Rust, {} Hz physics / {} Hz control, Newton {} / {} iterations, leg kp x{}{}{}",
+            s.physics_hz, s.control_hz, s.solver_iterations, s.ls_iterations, s.leg_gain_scale,
+            if o.latency_steps > 0 { format!(", latency {} physics steps", o.latency_steps) } else { String::new() },
+            if o.noise.is_none() { String::new() } else { ", sensor noise".into() },
+        );
+        println!("  {label}");
+        if let Some(p) = o.push {
+            println!(
+                "  push {} N at {:.2} s towards {:.0} deg for {:.3} s",
+                p.force,
+                p.start,
+                p.direction.to_degrees(),
+                p.window
+            );
+        }
+        println!("  ball distance       {:.3} m", m.ball_distance);
+        match m.fall_time {
+            Some(t) => println!("  fallen              yes, at {t:.3} s"),
+            None => println!("  fallen              no"),
+        }
+        match m.time_to_stability {
+            Some(t) => println!("  time to stability   {t:.3} s"),
+            None => println!("  time to stability   - (fell)"),
+        }
+        println!("  max trunk tilt      {:.1} deg", m.max_tilt.to_degrees());
+        let (p50, p99, max) = e.runtime_percentiles();
+        println!(
+            "  runtime per control step (observation + policy + decoding): p50 {p50:.1} us, p99 {p99:.1} us, max {max:.1} us over {} steps",
+            m.control_steps
+        );
+        println!(
+            "  physics: {} steps in {:.3} s ({:.0} steps/s, loop included)",
+            m.physics_steps,
+            m.wall_s,
+            m.physics_steps as f64 / m.wall_s.max(1e-9)
+        );
+    }
+
+    fn result_json(
+        args: &Args,
+        src: &crate::eval_cmd::Source,
+        scene: &std::path::Path,
+        s: &SimSettings,
+        o: &EpisodeOptions,
+        e: &Episode,
+    ) -> serde_json::Value {
+        let m = &e.summary;
+        let (p50, p99, max) = e.runtime_percentiles();
+        json!({
+            "format": "deepkick.play",
+            "version": 1,
+            "source": if src.policy.is_some() { "policy" } else { "demonstration" },
+            "policy": src.policy.as_ref().map(|p| p.display().to_string()),
+            "config_digest": src.cfg.digest(),
+            "scene": scene.display().to_string(),
+            "mujoco": MUJOCO_VERSION,
+            "settings": {
+                "physics_hz": s.physics_hz, "control_hz": s.control_hz,
+                "solver_iterations": s.solver_iterations, "ls_iterations": s.ls_iterations,
+                "leg_gain_scale": s.leg_gain_scale, "horizon_s": o.horizon_s,
+                "early_termination": o.early_termination, "latency_steps": o.latency_steps,
+                "noise": {"orientation_rad": o.noise.orientation, "gyro": o.noise.gyro,
+                          "joints": o.noise.joints, "cleats": o.noise.cleats},
+                "seed": args.seed,
+                "push": o.push.map(|p| json!({"force": p.force, "start": p.start,
+                                              "direction_rad": p.direction, "window_s": p.window})),
+            },
+            "ball_distance": m.ball_distance,
+            "fell": m.fell,
+            "fall_time": m.fall_time,
+            "time_to_stability": m.time_to_stability,
+            "max_tilt": m.max_tilt,
+            "control_steps": m.control_steps,
+            "physics_steps": m.physics_steps,
+            "wall_s": m.wall_s,
+            "runtime_us": {"p50": p50, "p99": p99, "max": max},
+            "trunk_pos": e.steps.iter().map(|r| r.trunk_pos).collect::<Vec<_>>(),
+            "time": e.steps.iter().map(|r| r.time).collect::<Vec<_>>(),
+        })
+    }
+
+    fn csv(e: &Episode) -> String {
+        let n_obs = e.steps.first().map_or(0, |s| s.observation.len());
+        let n_act = e.steps.first().map_or(0, |s| s.action.len());
+        let mut out = String::from("time");
+        for i in 0..n_obs {
+            let _ = write!(out, ",obs_{i}");
+        }
+        for i in 0..n_act {
+            let _ = write!(out, ",action_{i}");
+        }
+        for j in LEG_JOINTS {
+            let _ = write!(out, ",target_{j}");
+        }
+        for j in LEG_JOINTS {
+            let _ = write!(out, ",q_{j}");
+        }
+        out.push_str(",trunk_x,trunk_y,trunk_z,roll,pitch,tilt,ball_x,ball_y,ball_z,ball_distance,fallen,runtime_us\n");
+        for r in &e.steps {
+            let _ = write!(out, "{:.6}", r.time);
+            for v in &r.observation {
+                let _ = write!(out, ",{v}");
+            }
+            for v in &r.action {
+                let _ = write!(out, ",{v}");
+            }
+            for v in r.targets.iter().chain(&r.joints).chain(&r.trunk_pos) {
+                let _ = write!(out, ",{v:.6}");
+            }
+            for v in [r.roll, r.pitch, r.tilt] {
+                let _ = write!(out, ",{v:.6}");
+            }
+            for v in r.ball.iter().chain(std::iter::once(&r.ball_distance)) {
+                let _ = write!(out, ",{v:.6}");
+            }
+            let _ = writeln!(out, ",{},{:.2}", u8::from(r.fallen), r.runtime_us);
+        }
+        out
+    }
+
+    fn f64_bytes<'a>(v: impl Iterator<Item = &'a f64>) -> Vec<u8> {
+        v.flat_map(|x| x.to_le_bytes()).collect()
+    }
+
+    fn states_file(e: &Episode, st: &States, s: &SimSettings) -> Result<Vec<u8>> {
+        use safetensors::tensor::{Dtype, TensorView};
+        let n = st.readings.len();
+        let nq = st.qpos.first().map_or(0, Vec::len);
+        let nv = st.qvel.first().map_or(0, Vec::len);
+        let sub = st.cleats.first().map_or(0, Vec::len);
+        let n_obs = e.steps.first().map_or(0, |r| r.observation.len());
+        let n_act = e.steps.first().map_or(0, |r| r.action.len());
+        let mut time = vec![0.0];
+        time.extend(e.steps.iter().map(|r| r.time));
+        let f64s: Vec<(&str, Vec<usize>, Vec<u8>)> = vec![
+            ("time", vec![n + 1], f64_bytes(time.iter())),
+            ("qpos", vec![n + 1, nq], f64_bytes(st.qpos.iter().flatten())),
+            ("qvel", vec![n + 1, nv], f64_bytes(st.qvel.iter().flatten())),
+            (
+                "orientation",
+                vec![n, 4],
+                f64_bytes(st.readings.iter().flat_map(|r| r.orientation.iter())),
+            ),
+            (
+                "gyro",
+                vec![n, 3],
+                f64_bytes(st.readings.iter().flat_map(|r| r.gyro.iter())),
+            ),
+            (
+                "joints",
+                vec![n, 12],
+                f64_bytes(st.readings.iter().flat_map(|r| r.joints.iter())),
+            ),
+            (
+                "cleats_reset",
+                vec![n, 8],
+                f64_bytes(st.readings.iter().flat_map(|r| r.cleats.iter())),
+            ),
+            (
+                "cleats",
+                vec![n, sub, 8],
+                f64_bytes(st.cleats.iter().flatten().flatten()),
+            ),
+        ];
+        let f32s: Vec<(&str, Vec<usize>, Vec<u8>)> = vec![
+            (
+                "observation",
+                vec![n, n_obs],
+                e.steps
+                    .iter()
+                    .flat_map(|r| r.observation.iter())
+                    .flat_map(|x| x.to_le_bytes())
+                    .collect(),
+            ),
+            (
+                "action",
+                vec![n, n_act],
+                e.steps
+                    .iter()
+                    .flat_map(|r| r.action.iter())
+                    .flat_map(|x| x.to_le_bytes())
+                    .collect(),
+            ),
+        ];
+        let mut views = Vec::new();
+        for (name, shape, bytes) in &f64s {
+            views.push((
+                name.to_string(),
+                TensorView::new(Dtype::F64, shape.clone(), bytes)?,
+            ));
+        }
+        for (name, shape, bytes) in &f32s {
+            views.push((
+                name.to_string(),
+                TensorView::new(Dtype::F32, shape.clone(), bytes)?,
+            ));
+        }
+        let meta = json!({
+            "format": "deepkick.play_states", "version": 1,
+            "joint_order": LEG_JOINTS, "cleats": kick_policy::CLEATS,
+            "physics_hz": s.physics_hz, "control_hz": s.control_hz,
+        });
+        let meta = HashMap::from([("deepkick".to_string(), meta.to_string())]);
+        Ok(safetensors::serialize(views, Some(meta))?)
+    }
+}

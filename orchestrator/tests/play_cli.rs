@@ -1,0 +1,403 @@
+//! `orchestrator play` (MuJoCo C in a Rust loop with the kick_policy runtime) against the MJX env
+//! that training and `eval` use: the observation play builds at every step equals the env's of the
+//! same state; play and eval agree on the demonstration (ball, fall, trunk path) and on the shipped
+//! policy's motion until its foot meets the ball (after contact the two physics part: BENCHMARKS.md,
+//! "Sim-to-sim"); options and bad input.
+mod common;
+
+use common::{python, root};
+use kick_policy::{ObservationBuilder, ObservationSpec, Rates, SensorReadings};
+use safetensors::SafeTensors;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const POLICY: &str = "policies/residual-kick-quick/policy.safetensors";
+const REFERENCE: &str = "policies/residual-kick-quick/reference/reference.safetensors";
+
+fn cli(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+        .current_dir(root())
+        .env("TF_CPP_MIN_LOG_LEVEL", "3")
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn ok(o: &Output) -> String {
+    let (out, err) = (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    );
+    assert!(o.status.success(), "{out}\n{err}");
+    out
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn play_json(tmp: &Path, name: &str, args: &[&str]) -> serde_json::Value {
+    let out = tmp.join(format!("{name}.json"));
+    let mut all = vec!["play"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--json", out.to_str().unwrap()]);
+    ok(&cli(&all));
+    json(&out)
+}
+
+fn points(v: &serde_json::Value) -> Vec<[f64; 3]> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            let p = p.as_array().unwrap();
+            [
+                p[0].as_f64().unwrap(),
+                p[1].as_f64().unwrap(),
+                p[2].as_f64().unwrap(),
+            ]
+        })
+        .collect()
+}
+
+/// Largest trunk-position difference [m] between play and eval over the kick times <= `until`.
+/// play lists the states after each control step, eval the reset state first.
+fn trunk_gap(play: &serde_json::Value, eval: &serde_json::Value, until: f64) -> (f64, usize) {
+    let p = points(&play["trunk_pos"]);
+    let pt: Vec<f64> = play["time"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_f64().unwrap())
+        .collect();
+    let e = points(&eval["trajectory"]["trunk_pos"]);
+    let et: Vec<f64> = eval["trajectory"]["time"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_f64().unwrap())
+        .collect();
+    let (mut worst, mut n) = (0.0f64, 0);
+    for (k, t) in pt.iter().enumerate() {
+        if *t > until + 1e-9 {
+            break;
+        }
+        let j = et
+            .iter()
+            .position(|s| (s - t).abs() < 1e-4)
+            .expect("eval has every step");
+        for a in 0..3 {
+            worst = worst.max((p[k][a] - e[j][a]).abs());
+        }
+        n += 1;
+    }
+    (worst, n)
+}
+
+#[test]
+fn play_and_eval_agree_on_the_demonstration_and_on_the_policy_until_the_kick() {
+    let tmp = tempfile::tempdir().unwrap();
+    // eval (MJX) of the shipped policy and of its demonstration, with the trunk path of episode 0.
+    let eval = |name: &str, extra: &[&str]| {
+        let path = tmp.path().join(format!("eval_{name}.json"));
+        let mut args = vec![
+            "eval",
+            "--policy",
+            POLICY,
+            "--episodes",
+            "1",
+            "--json",
+            path.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        ok(&cli(&args));
+        json(&path)
+    };
+    let (ev_demo, ev_pol) = (&eval("demo", &["--demonstration"]), &eval("policy", &[]));
+    assert_eq!(ev_demo["demonstration"], true);
+
+    let demo = play_json(tmp.path(), "demo", &["--policy", POLICY, "--demonstration"]);
+    assert_eq!(demo["source"], "demonstration");
+    assert_eq!(demo["fell"], false, "{demo}");
+    assert_eq!(ev_demo["fall_rate"].as_f64().unwrap(), 0.0);
+    let (d_play, d_eval) = (
+        demo["ball_distance"].as_f64().unwrap(),
+        ev_demo["ball_distance"]["mean"].as_f64().unwrap(),
+    );
+    assert!(
+        d_play > 0.5 && (d_play - d_eval).abs() < 0.05,
+        "ball: play {d_play} m, eval {d_eval} m"
+    );
+    let (s_play, s_eval) = (
+        demo["time_to_stability"].as_f64().unwrap(),
+        ev_demo["time_to_stability"]["mean"].as_f64().unwrap(),
+    );
+    assert!(
+        (s_play - s_eval).abs() <= 0.1 + 1e-6,
+        "time to stability: play {s_play}, eval {s_eval}"
+    );
+    let (gap, n) = trunk_gap(&demo, ev_demo, 3.0);
+    assert!(
+        n >= 89 && gap < 0.02,
+        "demonstration trunk path: {gap} m over {n} steps"
+    );
+
+    // The policy: the same motion until the foot meets the ball (about 1.17 s); the ball's flight
+    // after the contact is where MJX and MuJoCo C part (measured, not asserted here).
+    let pol = play_json(tmp.path(), "policy", &["--policy", POLICY]);
+    assert_eq!(pol["source"], "policy");
+    let (gap, n) = trunk_gap(&pol, ev_pol, 1.1);
+    assert!(
+        n >= 33 && gap < 0.005,
+        "policy trunk path until 1.1 s: {gap} m over {n} steps"
+    );
+    let (gap_late, _) = trunk_gap(&pol, ev_pol, 2.0);
+    println!(
+        "policy: play ball {} m fell {} / eval ball {} m fall rate {}; trunk gap to 1.1 s {gap} m, to 2 s {gap_late} m",
+        pol["ball_distance"], pol["fell"], ev_pol["ball_distance"]["mean"], ev_pol["fall_rate"]
+    );
+    // The runtime's cost was measured on every step.
+    let p50 = pol["runtime_us"]["p50"].as_f64().unwrap();
+    assert!(
+        p50 > 0.0 && pol["runtime_us"]["p99"].as_f64().unwrap() >= p50,
+        "{}",
+        pol["runtime_us"]
+    );
+}
+
+struct States {
+    tensors: std::collections::HashMap<String, (Vec<usize>, Vec<f64>)>,
+}
+
+fn load_f64s(path: &Path) -> (States, Option<std::collections::HashMap<String, String>>) {
+    let bytes = std::fs::read(path).unwrap();
+    let st = SafeTensors::deserialize(&bytes).unwrap();
+    let (_, header) = SafeTensors::read_metadata(&bytes).unwrap();
+    let mut tensors = std::collections::HashMap::new();
+    for (name, t) in st.tensors() {
+        let v: Vec<f64> = match t.dtype() {
+            safetensors::Dtype::F64 => t
+                .data()
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+                .collect(),
+            safetensors::Dtype::F32 => t
+                .data()
+                .chunks_exact(4)
+                .map(|c| f64::from(f32::from_le_bytes(c.try_into().unwrap())))
+                .collect(),
+            d => panic!("{name}: {d:?}"),
+        };
+        tensors.insert(name, (t.shape().to_vec(), v));
+    }
+    (States { tensors }, header.metadata().clone())
+}
+
+#[test]
+fn the_observation_play_builds_equals_the_envs_at_every_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    let states = tmp.path().join("states.safetensors");
+    let csv = tmp.path().join("play.csv");
+    let out = ok(&cli(&[
+        "play",
+        "--policy",
+        POLICY,
+        "--states",
+        states.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]));
+    assert!(
+        out.contains("ball distance") && out.contains("runtime per control step"),
+        "{out}"
+    );
+    let (st, meta) = load_f64s(&states);
+    let meta = meta.unwrap();
+    assert!(
+        meta["deepkick"].contains("deepkick.play_states"),
+        "{meta:?}"
+    );
+    let t = |n: &str| &st.tensors[n];
+    let steps = t("cleats").0[0];
+    let substeps = t("cleats").0[1];
+    assert!(steps >= 60 && substeps == 8, "{steps} steps x {substeps}");
+    // The CSV has a row per control step.
+    let rows = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(rows.lines().count(), steps + 1, "header + one row per step");
+
+    // The policy's own observation (PhaseState) is the kick phase at the step's start.
+    let duration =
+        kick_engine::reference::ReferenceTrajectory::read_safetensors(&root().join(REFERENCE))
+            .unwrap()
+            .meta
+            .duration;
+    let time = &t("time").1;
+    for k in 0..steps {
+        let phase = t("observation").1[k];
+        assert!(
+            (phase - (time[k] / duration).clamp(0.0, 1.0)).abs() < 1e-6,
+            "step {k}: phase {phase}"
+        );
+    }
+
+    // The env (MJX) observes the same recorded states as ComprehensiveState (every component).
+    let cases = tmp.path().join("env_obs.safetensors");
+    let script = "import sys\nfrom jax_env import parity\nprint(parity.play_observation_cases(sys.argv[1], sys.argv[2], 'ComprehensiveState', sys.argv[3]))\n";
+    let o = Command::new(python())
+        .current_dir(root())
+        .env("PYTHONPATH", root())
+        .env("TF_CPP_MIN_LOG_LEVEL", "3")
+        .env(
+            "JAX_COMPILATION_CACHE_DIR",
+            std::env::var_os("JAX_COMPILATION_CACHE_DIR")
+                .map(PathBuf::from)
+                .unwrap_or_else(|| root().join(".jax_cache")),
+        )
+        .args(["-c", script])
+        .arg(&states)
+        .arg(root().join(REFERENCE))
+        .arg(&cases)
+        .output()
+        .expect("the project venv (scripts/test creates it)");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (env_obs, env_meta) = load_f64s(&cases);
+    let env_meta = env_meta.unwrap();
+    let spec: ObservationSpec = serde_json::from_str(&env_meta["observation"]).unwrap();
+    let rates = Rates {
+        physics_hz: env_meta["physics_hz"].parse().unwrap(),
+        control_hz: env_meta["control_hz"].parse().unwrap(),
+    };
+    let mut b = ObservationBuilder::new("ComprehensiveState", &spec)
+        .unwrap()
+        .with_rates(rates)
+        .unwrap();
+    let n = b.size();
+    let want = &env_obs.tensors["obs"].1;
+    assert_eq!(want.len(), steps * n);
+
+    // play's readings fed to the robot-side builder as play feeds them: the reset sample sets the
+    // pressure filter at rest, then every physics step's sample.
+    b.reset();
+    let cleats_reset = &t("cleats_reset").1;
+    b.push_pressure(cleats_reset[0..8].try_into().unwrap())
+        .unwrap();
+    let mut got = vec![0f32; n];
+    let mut worst: Vec<(String, f64, f64)> = spec
+        .components
+        .iter()
+        .map(|c| (c.name.clone(), 0.0, 0.0))
+        .collect();
+    for k in 0..steps {
+        let r = SensorReadings {
+            orientation: t("orientation").1[4 * k..4 * k + 4].try_into().unwrap(),
+            gyro: t("gyro").1[3 * k..3 * k + 3].try_into().unwrap(),
+            time: time[k],
+            duration,
+            joint_positions: t("joints").1[12 * k..12 * k + 12].try_into().unwrap(),
+            cleat_forces: [f64::NAN; 8],
+        };
+        b.build(&r, &mut got).unwrap();
+        let mut off = 0;
+        for (w, c) in worst.iter_mut().zip(&spec.components) {
+            for j in off..off + c.size {
+                w.1 = w.1.max((f64::from(got[j]) - want[k * n + j]).abs());
+                w.2 = w.2.max(want[k * n + j].abs());
+            }
+            off += c.size;
+        }
+        for s in 0..substeps {
+            let row = &t("cleats").1[(k * substeps + s) * 8..][..8];
+            b.push_pressure(row.try_into().unwrap()).unwrap();
+        }
+    }
+    println!("(component, max |play - env|, max |env|): {worst:?}");
+    for (name, diff, size) in &worst {
+        assert!(
+            *diff < 1e-4,
+            "component {name} differs by {diff}: {worst:?}"
+        );
+        assert!(*size > 1e-3, "component {name} is always ~0: {worst:?}");
+    }
+}
+
+#[test]
+fn play_options_change_the_loop_and_bad_input_is_refused_before_any_work() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = play_json(tmp.path(), "base", &["--demonstration"]);
+    // A latency of one control step delays every target: the trunk moves differently.
+    let late = play_json(tmp.path(), "late", &["--demonstration", "--latency", "8"]);
+    assert_eq!(late["settings"]["latency_steps"], 8);
+    let (a, b) = (points(&base["trunk_pos"]), points(&late["trunk_pos"]));
+    let gap = a
+        .iter()
+        .zip(&b)
+        .map(|(p, q)| (p[1] - q[1]).abs())
+        .fold(0.0, f64::max);
+    assert!(gap > 1e-3, "latency changed nothing ({gap} m)");
+    // The full solver is another physics setting.
+    let full = play_json(tmp.path(), "full", &["--demonstration", "--full-solver"]);
+    assert_eq!(full["settings"]["solver_iterations"], 100);
+    assert_ne!(full["ball_distance"], base["ball_distance"]);
+    // Sensor noise is on the readings the controller gets (not on the physics): seeded, repeatable.
+    let noisy = |seed: &str| {
+        let path = tmp.path().join(format!("noisy{seed}.safetensors"));
+        ok(&cli(&[
+            "play",
+            "--demonstration",
+            "--noise-gyro",
+            "0.5",
+            "--seed",
+            seed,
+            "--states",
+            path.to_str().unwrap(),
+        ]));
+        let (st, _) = load_f64s(&path);
+        let (gyro, qvel) = (&st.tensors["gyro"], &st.tensors["qvel"]);
+        let nv = qvel.0[1];
+        let dev: Vec<f64> = (0..gyro.0[0])
+            .flat_map(|k| (0..3).map(move |a| (k, a)))
+            .map(|(k, a)| gyro.1[3 * k + a] - qvel.1[k * nv + 3 + a])
+            .collect();
+        dev
+    };
+    let (n1, n1b, n2) = (noisy("1"), noisy("1"), noisy("2"));
+    assert_eq!(n1, n1b, "same seed, same noise");
+    assert_ne!(n1, n2, "another seed, other noise");
+    let std = (n1.iter().map(|d| d * d).sum::<f64>() / n1.len() as f64).sqrt();
+    assert!((0.4..0.6).contains(&std), "gyro noise std {std}, asked 0.5");
+    let pushed = play_json(
+        tmp.path(),
+        "pushed",
+        &["--demonstration", "--push", "40", "--push-time", "0.5"],
+    );
+    assert_ne!(pushed["trunk_pos"], base["trunk_pos"]);
+
+    // Bad input: a clear message, non-zero exit, nothing written.
+    let csv = tmp.path().join("no/such/dir/play.csv");
+    for (args, want) in [
+        (
+            vec!["play", "--policy", "/nonexistent/policy.safetensors"],
+            "policy file not found",
+        ),
+        (vec!["play"], "nothing to run"),
+        (vec!["play", "--demonstration", "--horizon=-1"], "--horizon"),
+        (
+            vec!["play", "--demonstration", "--leg-gain-scale", "0"],
+            "--leg-gain-scale",
+        ),
+        (vec!["play", "--demonstration", "--noise-gyro=-1"], "noise"),
+        (
+            vec!["play", "--demonstration", "--scene", "/nonexistent.xml"],
+            "cannot load the MuJoCo scene",
+        ),
+        (
+            vec!["play", "--demonstration", "--csv", csv.to_str().unwrap()],
+            "--csv",
+        ),
+    ] {
+        let o = cli(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(want), "{args:?}: {err}");
+    }
+    assert!(!csv.exists());
+}
