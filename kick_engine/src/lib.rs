@@ -25,6 +25,7 @@ pub mod geometry;
 pub mod ik;
 pub mod joints;
 pub mod model;
+pub mod online;
 pub mod params;
 pub mod reference;
 pub mod spline;

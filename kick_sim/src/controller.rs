@@ -1,8 +1,12 @@
 //! What closes the loop: the robot-side policy runtime, or the demonstration's joint targets.
 
-use kick_engine::joints::{LEG_JOINTS, N_LEG};
+use kick_engine::joints::{Side, LEG_JOINTS, N_LEG};
+use kick_engine::model::RobotModel;
+use kick_engine::online::OnlineKick;
+use kick_engine::params::StabilizerParams;
 use kick_engine::reference::ReferenceTrajectory;
 use kick_policy::{ActionDecoder, Actor, ObservationBuilder, Policy, SensorReadings, NUM_CLEATS};
+use nalgebra::Vector2;
 
 use crate::error::SimError;
 use crate::scene::Sensors;
@@ -78,6 +82,103 @@ impl Controller for Demonstration<'_> {
 
     fn action(&self) -> &[f32] {
         &[]
+    }
+}
+
+/// The demonstration with the engine's centre-of-pressure stabiliser closing the loop, as the
+/// engine runs on the robot: every control step the kick engine ([`OnlineKick`]) solves the leg IK
+/// for the planned poses, the trunk moved by the PIDs from the support foot's CoP, measured by its
+/// four cleat force sensors.
+pub struct StabilizedDemonstration {
+    kick: OnlineKick,
+    /// Cleat positions (x, y) in their sole frame [m], `CLEATS` order.
+    cleats: [[f64; 2]; NUM_CLEATS],
+    dt: f64,
+    correction: Vec<f32>,
+}
+
+/// Below this load [N] the support foot's CoP is not measured (the stabiliser holds).
+const COP_MIN_LOAD: f64 = 5.0;
+
+impl StabilizedDemonstration {
+    /// The kick of `reference` (its metadata: parameters, goal, start pose, rate), planned again and
+    /// run online with `stabilizer` (gains; it is switched on here); `cleats` from
+    /// [`crate::Scene::cleat_positions`].
+    pub fn new(
+        reference: &ReferenceTrajectory,
+        stabilizer: &StabilizerParams,
+        cleats: [[f64; 2]; NUM_CLEATS],
+        control_hz: f64,
+    ) -> Result<Self, SimError> {
+        let m = &reference.meta;
+        let model = RobotModel::load_default().map_err(|e| SimError::Mismatch(e.to_string()))?;
+        let mut on = *stabilizer;
+        on.use_center_of_pressure = true;
+        let kick = OnlineKick::new(
+            &model,
+            &m.kick_params,
+            &m.goal,
+            &m.walkready,
+            m.rate_hz,
+            &on,
+        )
+        .map_err(|e| SimError::Mismatch(format!("cannot plan the reference's kick again: {e}")))?;
+        Ok(StabilizedDemonstration {
+            kick,
+            cleats,
+            dt: 1.0 / control_hz,
+            correction: vec![0.0; 2],
+        })
+    }
+
+    /// The support foot's centre of pressure in its sole frame, from the cleat forces.
+    pub fn cop(&self, forces: &[f64; NUM_CLEATS]) -> Option<Vector2<f64>> {
+        let first = match self.kick.support_side() {
+            Side::Left => 0,
+            Side::Right => 4,
+        };
+        let (mut f, mut x, mut y) = (0.0, 0.0, 0.0);
+        for k in first..first + 4 {
+            f += forces[k];
+            x += forces[k] * self.cleats[k][0];
+            y += forces[k] * self.cleats[k][1];
+        }
+        (f > COP_MIN_LOAD).then(|| Vector2::new(x / f, y / f))
+    }
+}
+
+impl Controller for StabilizedDemonstration {
+    fn reset(&mut self, _sensors: &Sensors) -> Result<(), SimError> {
+        Ok(())
+    }
+
+    fn push_pressure(&mut self, _cleats: &[f64; NUM_CLEATS]) -> Result<(), SimError> {
+        Ok(())
+    }
+
+    fn control(
+        &mut self,
+        sensors: &Sensors,
+        t: f64,
+        t_next: f64,
+    ) -> Result<[f64; N_LEG], SimError> {
+        let cop = self.cop(&sensors.cleats);
+        let q = self
+            .kick
+            .targets(t_next, cop, self.dt)
+            .map_err(|e| SimError::Mismatch(format!("the engine failed at t = {t:.3} s: {e}")))?;
+        let c = self.kick.correction();
+        self.correction = vec![c.x as f32, c.y as f32];
+        Ok(q)
+    }
+
+    fn observation(&self) -> &[f32] {
+        &[]
+    }
+
+    /// The stabiliser's trunk correction (x, y) [m] of the last step.
+    fn action(&self) -> &[f32] {
+        &self.correction
     }
 }
 

@@ -7,7 +7,9 @@
 //!
 //! * [`PolicyController`]: the robot-side runtime of `kick_policy` (observation builder, MLP, action
 //!   decoding), exactly the code that would run on the robot;
-//! * [`Demonstration`]: the reference joint targets, open loop (the env's demonstration replay).
+//! * [`Demonstration`]: the reference joint targets, open loop (the env's demonstration replay);
+//! * [`StabilizedDemonstration`]: the kick engine run online with its centre-of-pressure
+//!   stabiliser fed by the cleat sensors, as the engine runs on the robot.
 //!
 //! [`run_episode`] plays one kick from kick time 0 with the env's control semantics (the targets of
 //! control step n are meant for kick time (n + 1) / control_hz and held for the physics substeps of
@@ -25,7 +27,7 @@ pub mod error;
 pub mod noise;
 pub mod scene;
 
-pub use controller::{Controller, Demonstration, PolicyController};
+pub use controller::{Controller, Demonstration, PolicyController, StabilizedDemonstration};
 pub use episode::{run_episode, Episode, EpisodeOptions, Push, StepRecord, Summary};
 pub use error::SimError;
 pub use noise::SensorNoise;

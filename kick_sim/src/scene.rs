@@ -306,6 +306,33 @@ impl Scene {
         x[b] = [f[0], f[1], f[2], 0.0, 0.0, 0.0];
     }
 
+    /// The cleats' positions (x, y) in their foot's sole frame [m], [`CLEATS`] order (the scene's
+    /// cleat and sole sites; both are fixed to the foot).
+    pub fn cleat_positions(&mut self) -> Result<[[f64; 2]; NUM_CLEATS], SimError> {
+        self.data.forward();
+        let m = self.data.model();
+        let site = |n: &str| id(m, MjtObjBase::mjOBJ_SITE, "site", n);
+        let mut out = [[0.0; 2]; NUM_CLEATS];
+        for (k, c) in CLEATS.iter().enumerate() {
+            let b = c.as_bytes();
+            let foot = if b[0] == b'L' { "l" } else { "r" };
+            let name = format!(
+                "{foot}_cleat_{}_{}",
+                if b[1] == b'L' { "l" } else { "r" },
+                if b[2] == b'B' { "back" } else { "front" }
+            );
+            let (s, sole) = (site(&name)?, site(&format!("{foot}_sole"))?);
+            let (p, o) = (self.data.site_xpos()[s], self.data.site_xpos()[sole]);
+            let r = self.data.site_xmat()[sole]; // row-major: columns are the sole's axes
+            let d = [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
+            out[k] = [
+                r[0] * d[0] + r[3] * d[1] + r[6] * d[2],
+                r[1] * d[0] + r[4] * d[1] + r[7] * d[2],
+            ];
+        }
+        Ok(out)
+    }
+
     /// Whether MuJoCo warned of a diverging simulation (bad qacc; it then resets the state).
     pub(crate) fn diverged(&self) -> bool {
         let w = &self.data.ffi().warning;

@@ -60,6 +60,18 @@ pub struct Args {
     /// Direction of the push in the horizontal plane [deg] (0 = +x, the kick direction).
     #[arg(long, value_name = "DEG", default_value_t = 0.0, requires = "push")]
     pub push_direction: f64,
+    /// Close the demonstration's loop with the kick engine's centre-of-pressure stabiliser: the
+    /// engine runs online (IK every control step) and two PIDs move the trunk towards the support
+    /// foot's CoP measured by its cleat sensors (gains: the kick parameters' [stabilizer], or
+    /// --pid-x / --pid-y). Only with --demonstration.
+    #[arg(long, requires = "demonstration")]
+    pub stabilize: bool,
+    /// Stabiliser gains on the trunk x error: P,I,D (e.g. 0.2,0,0).
+    #[arg(long, value_name = "P,I,D", value_parser = parse_pid, requires = "stabilize")]
+    pub pid_x: Option<[f64; 3]>,
+    /// Stabiliser gains on the trunk y error: P,I,D.
+    #[arg(long, value_name = "P,I,D", value_parser = parse_pid, requires = "stabilize")]
+    pub pid_y: Option<[f64; 3]>,
     /// Write one row per control step (time, observation, action, targets, joint positions,
     /// trunk pose and tilt, ball, fall, runtime) to this CSV file.
     #[arg(long, value_name = "FILE")]
@@ -71,6 +83,21 @@ pub struct Args {
     /// the physics-rate cleat samples to this safetensors file (docs/contracts.md, play states).
     #[arg(long, value_name = "FILE")]
     pub states: Option<PathBuf>,
+}
+
+fn parse_pid(s: &str) -> std::result::Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("{s:?}: expected P,I,D numbers"))
+        })
+        .collect::<std::result::Result<_, _>>()?;
+    match v.as_slice() {
+        [p, i, d] if v.iter().all(|x| x.is_finite()) => Ok([*p, *i, *d]),
+        _ => Err(format!("{s:?}: expected three finite numbers P,I,D")),
+    }
 }
 
 #[cfg(not(feature = "play"))]
@@ -94,7 +121,7 @@ mod imp {
     use kick_sim::episode::States;
     use kick_sim::{
         Controller, Demonstration, Episode, EpisodeOptions, PolicyController, Push, Scene,
-        SensorNoise, SimSettings, MUJOCO_VERSION,
+        SensorNoise, SimSettings, StabilizedDemonstration, MUJOCO_VERSION,
     };
     use serde_json::json;
     use std::collections::HashMap;
@@ -195,6 +222,29 @@ mod imp {
                 );
                 (label, Box::new(PolicyController::new(policy, &src.traj)?))
             }
+            None if args.stabilize => {
+                let mut gains = src.traj.meta.kick_params.stabilizer;
+                let pid = |v: [f64; 3]| kick_engine::params::PidGains {
+                    p: v[0],
+                    i: v[1],
+                    d: v[2],
+                };
+                if let Some(v) = args.pid_x {
+                    gains.pid_x = pid(v);
+                }
+                if let Some(v) = args.pid_y {
+                    gains.pid_y = pid(v);
+                }
+                let label = format!(
+                    "the demonstration, closed loop: the engine online with its CoP stabiliser (x PID {:?}, y PID {:?})",
+                    [gains.pid_x.p, gains.pid_x.i, gains.pid_x.d],
+                    [gains.pid_y.p, gains.pid_y.i, gains.pid_y.d]
+                );
+                let cleats = scene.cleat_positions()?;
+                let c =
+                    StabilizedDemonstration::new(&src.traj, &gains, cleats, settings.control_hz)?;
+                (label, Box::new(c))
+            }
             None => (
                 "the demonstration (reference joint targets, open loop)".into(),
                 Box::new(Demonstration::new(&src.traj)),
@@ -273,6 +323,7 @@ mod imp {
             "format": "deepkick.play",
             "version": 1,
             "source": if src.policy.is_some() { "policy" } else { "demonstration" },
+            "stabilize": args.stabilize,
             "policy": src.policy.as_ref().map(|p| p.display().to_string()),
             "config_digest": src.cfg.digest(),
             "scene": scene.display().to_string(),

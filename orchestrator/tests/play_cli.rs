@@ -365,6 +365,58 @@ fn play_options_change_the_loop_and_bad_input_is_refused_before_any_work() {
     assert_ne!(n1, n2, "another seed, other noise");
     let std = (n1.iter().map(|d| d * d).sum::<f64>() / n1.len() as f64).sqrt();
     assert!((0.4..0.6).contains(&std), "gyro noise std {std}, asked 0.5");
+    // The closed-loop demonstration (engine online, CoP stabiliser): with zero gains it is the open
+    // loop; with gains the trunk moves and the correction (the CSV's action columns) acts only
+    // inside the single-support window.
+    let zero = play_json(
+        tmp.path(),
+        "stab0",
+        &[
+            "--demonstration",
+            "--stabilize",
+            "--pid-x=0,0,0",
+            "--pid-y=0,0,0",
+        ],
+    );
+    assert_eq!(zero["stabilize"], true);
+    let (za, zb) = (points(&zero["trunk_pos"]), points(&base["trunk_pos"]));
+    let gap0 = za
+        .iter()
+        .zip(&zb)
+        .flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs()))
+        .fold(0.0, f64::max);
+    assert!(
+        gap0 < 1e-6,
+        "zero-gain stabiliser differs from the open loop by {gap0} m"
+    );
+    let stab_csv = tmp.path().join("stab.csv");
+    ok(&cli(&[
+        "play",
+        "--demonstration",
+        "--stabilize",
+        "--pid-x=0,0,0",
+        "--pid-y=0.2,0,0",
+        "--csv",
+        stab_csv.to_str().unwrap(),
+    ]));
+    let text = std::fs::read_to_string(&stab_csv).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let ai = head
+        .iter()
+        .position(|h| *h == "action_1")
+        .expect("correction y column");
+    let mut inside = 0.0f64;
+    for l in lines {
+        let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+        // The tuned kick's single-support window lies within (0.3, 1.7) s.
+        if v[0] < 0.3 || v[0] > 1.7 {
+            assert_eq!(v[ai], 0.0, "correction outside the window at {}", v[0]);
+        } else {
+            inside = inside.max(v[ai].abs());
+        }
+    }
+    assert!(inside > 1e-4, "the stabiliser never acted ({inside} m)");
     let pushed = play_json(
         tmp.path(),
         "pushed",
@@ -393,6 +445,14 @@ fn play_options_change_the_loop_and_bad_input_is_refused_before_any_work() {
         (
             vec!["play", "--demonstration", "--csv", csv.to_str().unwrap()],
             "--csv",
+        ),
+        (
+            vec!["play", "--policy", POLICY, "--stabilize"],
+            "--demonstration",
+        ),
+        (
+            vec!["play", "--demonstration", "--stabilize", "--pid-y", "1,2"],
+            "P,I,D",
         ),
     ] {
         let o = cli(&args);
