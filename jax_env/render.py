@@ -439,6 +439,31 @@ def render_for_cli(reference, config: dict, policy_path: str | None, out: str, w
                           label=label, camera=camera)
 
 
+def render_states_for_cli(reference, config: dict, policy_path: str | None, qpos, time, out: str,
+                          label: str = "MuJoCo C", width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
+                          fps: float = DEFAULT_FPS, camera: str = "kick") -> dict:
+    """What `orchestrator play --video` runs: films given states (qpos (S, nq) at kick times `time` (S,),
+    e.g. a kick played in MuJoCo C by the Rust loop) with the reference ghost; nothing is simulated."""
+    import numpy as np
+
+    from jax_env.env import KickEnv
+    from jax_env.reference import Reference, load_reference
+
+    check_camera(camera)
+    check_output(out, width, height, fps)
+    backend = gl_backend()
+    if not isinstance(reference, Reference):
+        reference = load_reference(reference)
+    env = KickEnv(reference, config)
+    ep = {"qpos": np.asarray(qpos, np.float64), "time": np.asarray(time, np.float64)}
+    if ep["qpos"].ndim != 2 or ep["qpos"].shape[1] != env.mj_model.nq or len(ep["time"]) != len(ep["qpos"]):
+        raise RenderError(f"states of shape {ep['qpos'].shape} / {len(ep['time'])} times do not fit the scene "
+                          f"(nq {env.mj_model.nq})")
+    with Filmer(env.mj_model, width, height, camera=camera) as f:
+        n = write_video(frames(env, ep, f, fps=fps, ghost=True, label=label), out, fps)
+    return {"out": os.fspath(out), "frames": n, "fps": float(fps), "gl": backend}
+
+
 def main(argv: list[str] | None = None) -> int:
     import argparse
 

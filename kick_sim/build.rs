@@ -7,6 +7,13 @@ fn main() {
     println!("cargo:rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
     match std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
         Ok(dir) => {
+            if !std::path::Path::new(&dir).join("libmujoco.so").exists() {
+                panic!(
+                    "no MuJoCo C library in {dir}: run `cargo run --release -p orchestrator -- setup` \
+                     first (it creates the Python environment and copies the pinned mujoco wheel's \
+                     libmujoco there), then build again"
+                );
+            }
             // Applies to this package's tests, examples and benches (the rlib is not linked).
             println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
         }

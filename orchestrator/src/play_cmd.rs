@@ -76,6 +76,10 @@ pub struct Args {
     /// trunk pose and tilt, ball, fall, runtime) to this CSV file.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
+    /// Film the played kick (.mp4 or .gif, 640x480 at 30 fps, the reference as a ghost) through
+    /// the project's renderer (jax_env.render, Python; after the loop, which stays Python-free).
+    #[arg(long, value_name = "FILE")]
+    pub video: Option<PathBuf>,
     /// Write the measures and settings as JSON to this file.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
@@ -160,10 +164,23 @@ mod imp {
                 bail!("--push must be >= 0 newtons, got {f}");
             }
         }
+        if let Some(v) = &args.video {
+            let ext = v
+                .extension()
+                .map(|e| e.to_string_lossy().to_lowercase())
+                .unwrap_or_default();
+            if ext != "mp4" && ext != "gif" {
+                bail!(
+                    "--video {}: the format is chosen by the extension: .mp4 or .gif",
+                    v.display()
+                );
+            }
+        }
         for (flag, p) in [
             ("--csv", &args.csv),
             ("--json", &args.json),
             ("--states", &args.states),
+            ("--video", &args.video),
         ] {
             if let Some(p) = p {
                 kick_engine::atomic::check_writable(p)
@@ -199,7 +216,7 @@ mod imp {
                 direction: args.push_direction.to_radians(),
                 window: 1.0 / 3.0,
             }),
-            record_states: args.states.is_some(),
+            record_states: args.states.is_some() || args.video.is_some(),
         };
         let (label, mut controller): (String, Box<dyn Controller + '_>) = match &src.policy {
             Some(path) => {
@@ -264,6 +281,31 @@ mod imp {
         if let (Some(p), Some(states)) = (&args.states, &episode.states) {
             kick_engine::atomic::write_atomic(p, &states_file(&episode, states, &settings)?)?;
             println!("wrote {}", p.display());
+        }
+        if let (Some(p), Some(states)) = (&args.video, &episode.states) {
+            let qpos: Vec<serde_json::Value> = states.qpos.iter().map(|q| json!(q)).collect();
+            let mut time = vec![0.0];
+            time.extend(episode.steps.iter().map(|r| r.time));
+            let label = if src.policy.is_some() {
+                "policy, MuJoCo C"
+            } else {
+                "demonstration, MuJoCo C"
+            };
+            let mut kw = serde_json::Map::new();
+            kw.insert("label".into(), label.into());
+            let r = crate::eval_cmd::call_python(
+                &src,
+                "render",
+                "render_states_for_cli",
+                &[json!(qpos), json!(time), json!(p.to_string_lossy())],
+                &kw,
+            )?;
+            println!(
+                "wrote {} ({} frames, OpenGL: {})",
+                p.display(),
+                r["frames"],
+                r["gl"].as_str().unwrap_or("?")
+            );
         }
         Ok(())
     }

@@ -424,6 +424,24 @@ fn play_options_change_the_loop_and_bad_input_is_refused_before_any_work() {
     );
     assert_ne!(pushed["trunk_pos"], base["trunk_pos"]);
 
+    // --video films the played states through the renderer.
+    let gif = tmp.path().join("kick.gif");
+    let out = ok(&cli(&[
+        "play",
+        "--demonstration",
+        "--horizon",
+        "0.5",
+        "--video",
+        gif.to_str().unwrap(),
+    ]));
+    assert!(out.contains("frames"), "{out}");
+    let bytes = std::fs::read(&gif).unwrap();
+    assert!(
+        bytes.starts_with(b"GIF8") && bytes.len() > 10_000,
+        "{} bytes",
+        bytes.len()
+    );
+
     // Bad input: a clear message, non-zero exit, nothing written.
     let csv = tmp.path().join("no/such/dir/play.csv");
     for (args, want) in [
@@ -449,6 +467,10 @@ fn play_options_change_the_loop_and_bad_input_is_refused_before_any_work() {
         (
             vec!["play", "--policy", POLICY, "--stabilize"],
             "--demonstration",
+        ),
+        (
+            vec!["play", "--demonstration", "--video", "kick.avi"],
+            ".mp4 or .gif",
         ),
         (
             vec!["play", "--demonstration", "--stabilize", "--pid-y", "1,2"],
