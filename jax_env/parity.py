@@ -156,7 +156,7 @@ def play_observation_cases(states_path: str, reference_path: str, observation: s
     env = KickEnv(ref, config)
     st = load_file(states_path)
     qpos, qvel, times = st["qpos"], st["qvel"], st["time"]
-    cleats, cleats_reset = st["cleats"], st["cleats_reset"]
+    cleats, cleats_read = st["cleats"], st["cleats_read"]
     steps = cleats.shape[0]
     coeffs = env._pressure_coeffs
 
@@ -169,7 +169,7 @@ def play_observation_cases(states_path: str, reference_path: str, observation: s
         o, _ = env._observe(d, progress, {"pressure_state": z, "pressure": y}, prev=prev)
         return o, pos, rot
 
-    z, y = observations.filter_init(coeffs, jnp.asarray(cleats_reset[0], jnp.float32))
+    z, y = observations.filter_init(coeffs, jnp.asarray(cleats_read[0], jnp.float32))
     pos = jnp.zeros((2, 3), jnp.float32)
     rot = jnp.tile(jnp.eye(3, dtype=jnp.float32), (2, 1, 1))
     rows = []

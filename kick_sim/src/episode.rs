@@ -189,6 +189,12 @@ pub fn run_episode(
     let control_hz = scene.settings.control_hz;
     let substeps = scene.substeps;
     let n_steps = (options.horizon_s * control_hz).round() as usize;
+    if n_steps == 0 {
+        return Err(SimError::Setting(format!(
+            "the horizon ({} s) is shorter than one control step (1/{control_hz} s)",
+            options.horizon_s
+        )));
+    }
     let mut noise = Noise::new(options.noise, options.seed);
     let started = Instant::now();
 
@@ -247,7 +253,8 @@ pub fn run_episode(
             return Err(SimError::Diverged {
                 time: t_next,
                 what: if scene.diverged() {
-                    "MuJoCo reported a bad acceleration and reset the state".into()
+                    "MuJoCo reported bad positions, velocities or accelerations and reset the state"
+                        .into()
                 } else {
                     "non-finite positions or velocities".into()
                 },

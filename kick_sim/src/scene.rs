@@ -97,6 +97,14 @@ pub struct Scene {
     cleat_adr: [usize; NUM_CLEATS],
 }
 
+/// The version string of the MuJoCo library loaded at run time (mj_versionString).
+pub fn linked_version() -> String {
+    // SAFETY: MuJoCo returns a pointer to a static NUL-terminated string.
+    unsafe { std::ffi::CStr::from_ptr(mujoco_rs::mujoco_c::mj_versionString()) }
+        .to_string_lossy()
+        .into_owned()
+}
+
 fn id(m: &MjModel, kind: MjtObjBase, label: &'static str, name: &str) -> Result<usize, SimError> {
     m.name_to_id(kind, name).ok_or_else(|| SimError::Missing {
         kind: label,
@@ -113,6 +121,13 @@ impl Scene {
     /// Loads the MJCF scene and applies `settings` (timestep, solver iterations, leg gains).
     pub fn load(path: &Path, settings: SimSettings) -> Result<Scene, SimError> {
         let substeps = settings.check()?;
+        let version = linked_version();
+        if version != MUJOCO_VERSION {
+            return Err(SimError::Setting(format!(
+                "the linked MuJoCo library is {version}, kick_sim is built for {MUJOCO_VERSION}: run \
+                 `orchestrator setup` with the pinned environment and rebuild"
+            )));
+        }
         if !path.is_file() {
             return Err(SimError::Load {
                 path: path.display().to_string(),
@@ -333,10 +348,18 @@ impl Scene {
         Ok(out)
     }
 
-    /// Whether MuJoCo warned of a diverging simulation (bad qacc; it then resets the state).
+    /// Whether MuJoCo warned of a diverging simulation (bad qpos, qvel or qacc; it then resets the
+    /// state to qpos0, which is finite, so the warnings are what shows it).
     pub(crate) fn diverged(&self) -> bool {
+        use mujoco_rs::mujoco_c::mjtWarning;
         let w = &self.data.ffi().warning;
-        w[mujoco_rs::mujoco_c::mjtWarning::mjWARN_BADQACC as usize].number > 0
+        [
+            mjtWarning::mjWARN_BADQACC,
+            mjtWarning::mjWARN_BADQPOS,
+            mjtWarning::mjWARN_BADQVEL,
+        ]
+        .iter()
+        .any(|k| w[*k as usize].number > 0)
     }
 }
 

@@ -97,7 +97,15 @@ fn setup() -> anyhow::Result<()> {
     })
     .map_err(|e| anyhow::anyhow!(python::format_py_err(&e)))?;
     let (versions, mujoco_lib) = versions;
-    let linked = link_mujoco(std::path::Path::new(&mujoco_lib))?;
+    let linked = if mujoco_lib.ends_with(&format!("libmujoco.so.{PINNED_MUJOCO}")) {
+        Some(link_mujoco(std::path::Path::new(&mujoco_lib))?)
+    } else {
+        eprintln!(
+            "warning: this environment's mujoco is not the pinned {PINNED_MUJOCO} ({mujoco_lib}): \
+             `play` (kick_sim, built for {PINNED_MUJOCO}) will not be linked against it"
+        );
+        None
+    };
     println!(
         "Python environment: {}",
         env.venv
@@ -106,9 +114,14 @@ fn setup() -> anyhow::Result<()> {
             .unwrap_or("interpreter's own sys.path".into())
     );
     println!("{versions}");
-    println!("MuJoCo C for `play`: {}", linked.display());
+    if let Some(dir) = linked {
+        println!("MuJoCo C for `play`: {}", dir.display());
+    }
     Ok(())
 }
+
+/// The MuJoCo release of jax_env/requirements.txt and of kick_sim's binding.
+const PINNED_MUJOCO: &str = "3.17.0";
 
 /// Where `play` links MuJoCo C (the workspace's .cargo/config.toml sets it; kick_sim/build.rs).
 fn mujoco_lib_dir() -> PathBuf {

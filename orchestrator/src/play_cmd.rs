@@ -163,6 +163,31 @@ mod imp {
             if !(f.is_finite() && f >= 0.0) {
                 bail!("--push must be >= 0 newtons, got {f}");
             }
+            if !args.push_time.is_finite() {
+                bail!(
+                    "--push-time must be a finite kick time in seconds, got {}",
+                    args.push_time
+                );
+            }
+            if !args.push_direction.is_finite() {
+                bail!(
+                    "--push-direction must be a finite angle in degrees, got {}",
+                    args.push_direction
+                );
+            }
+        }
+        for (flag, v) in [
+            ("--noise-orientation", args.noise_orientation),
+            ("--noise-gyro", args.noise_gyro),
+            ("--noise-joints", args.noise_joints),
+            ("--noise-cleats", args.noise_cleats),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                bail!("{flag}: the noise std must be finite and >= 0, got {v}");
+            }
+        }
+        if args.video.is_some() && args.scene.is_some() {
+            bail!("--video films the training scene; it cannot be combined with --scene");
         }
         if let Some(v) = &args.video {
             let ext = v
@@ -195,7 +220,10 @@ mod imp {
         let src = args.source.resolve()?;
         let cfg = &src.cfg.config;
         let settings = settings(args, cfg);
-        let scene_path = args.scene.clone().unwrap_or_else(Scene::default_path);
+        let scene_path = args
+            .scene
+            .clone()
+            .unwrap_or_else(|| crate::project_root().join("assets/wolfgang/scene.xml"));
         let mut scene = Scene::load(&scene_path, settings)?;
         let noise = SensorNoise {
             orientation: args.noise_orientation.to_radians(),
@@ -468,7 +496,7 @@ mod imp {
                 f64_bytes(st.readings.iter().flat_map(|r| r.joints.iter())),
             ),
             (
-                "cleats_reset",
+                "cleats_read",
                 vec![n, 8],
                 f64_bytes(st.readings.iter().flat_map(|r| r.cleats.iter())),
             ),

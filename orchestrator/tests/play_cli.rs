@@ -142,7 +142,7 @@ fn play_and_eval_agree_on_the_demonstration_and_on_the_policy_until_the_kick() {
         "demonstration trunk path: {gap} m over {n} steps"
     );
 
-    // The policy: the same motion until the foot meets the ball (about 1.17 s); the ball's flight
+    // The policy: the same motion until the foot meets the ball (1.04 s); the ball's flight
     // after the contact is where MJX and MuJoCo C part (measured, not asserted here).
     let pol = play_json(tmp.path(), "policy", &["--policy", POLICY]);
     assert_eq!(pol["source"], "policy");
@@ -278,8 +278,8 @@ fn the_observation_play_builds_equals_the_envs_at_every_step() {
     // play's readings fed to the robot-side builder as play feeds them: the reset sample sets the
     // pressure filter at rest, then every physics step's sample.
     b.reset();
-    let cleats_reset = &t("cleats_reset").1;
-    b.push_pressure(cleats_reset[0..8].try_into().unwrap())
+    let cleats_read = &t("cleats_read").1;
+    b.push_pressure(cleats_read[0..8].try_into().unwrap())
         .unwrap();
     let mut got = vec![0f32; n];
     let mut worst: Vec<(String, f64, f64)> = spec
@@ -471,6 +471,32 @@ fn play_options_change_the_loop_and_bad_input_is_refused_before_any_work() {
         (
             vec!["play", "--demonstration", "--video", "kick.avi"],
             ".mp4 or .gif",
+        ),
+        (
+            vec![
+                "play",
+                "--demonstration",
+                "--video",
+                "k.gif",
+                "--scene",
+                "assets/wolfgang/scene.xml",
+            ],
+            "--scene",
+        ),
+        (
+            vec![
+                "play",
+                "--demonstration",
+                "--push",
+                "10",
+                "--push-time",
+                "nan",
+            ],
+            "--push-time",
+        ),
+        (
+            vec!["play", "--demonstration", "--horizon", "0.01"],
+            "shorter than one control step",
         ),
         (
             vec!["play", "--demonstration", "--stabilize", "--pid-y", "1,2"],
