@@ -158,6 +158,21 @@ impl Episode {
     }
 }
 
+/// `n` push draws (start time uniform in [0, duration) [s], direction uniform in [-pi, pi) [rad]),
+/// seeded: the push test's episodes.
+pub fn push_draws(n: usize, seed: u64, duration: f64) -> Vec<(f64, f64)> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
+    (0..n)
+        .map(|_| {
+            (
+                rng.random_range(0.0..duration.max(1e-9)),
+                rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
+            )
+        })
+        .collect()
+}
+
 /// Roll, pitch (as the env computes them) and tilt from upright of a (w, x, y, z) quaternion.
 fn roll_pitch_tilt(q: &[f64]) -> (f64, f64, f64) {
     let (w, x, y, z) = (q[0], q[1], q[2], q[3]);

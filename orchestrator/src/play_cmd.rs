@@ -54,12 +54,20 @@ pub struct Args {
     /// Push the trunk with this horizontal force [N] for 1/3 s (the evaluation's sustained push).
     #[arg(long, value_name = "N")]
     pub push: Option<f64>,
-    /// Kick time at which the push starts [s].
-    #[arg(long, value_name = "S", default_value_t = 1.0, requires = "push")]
-    pub push_time: f64,
-    /// Direction of the push in the horizontal plane [deg] (0 = +x, the kick direction).
-    #[arg(long, value_name = "DEG", default_value_t = 0.0, requires = "push")]
-    pub push_direction: f64,
+    /// Kick time at which the push starts [s] (default: 1.0 for one episode; drawn per episode,
+    /// uniform over the kick, with --episodes > 1).
+    #[arg(long, value_name = "S", requires = "push")]
+    pub push_time: Option<f64>,
+    /// Direction of the push in the horizontal plane [deg] (0 = +x, the kick direction; default: 0
+    /// for one episode, drawn uniformly per episode with --episodes > 1).
+    #[arg(long, value_name = "DEG", requires = "push")]
+    pub push_direction: Option<f64>,
+    /// Play this many kicks (the push test of `eval`: each its own push time and direction unless
+    /// given, and its own noise seed, seed + i); prints the fall rate and ball distance over them.
+    /// --csv, --states and --video record the first.
+    #[arg(long, value_name = "N", default_value_t = 1,
+          value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub episodes: u32,
     /// Close the demonstration's loop with the kick engine's centre-of-pressure stabiliser: the
     /// engine runs online (IK every control step) and two PIDs move the trunk towards the support
     /// foot's CoP measured by its cleat sensors (gains: the kick parameters' [stabilizer], or
@@ -163,16 +171,16 @@ mod imp {
             if !(f.is_finite() && f >= 0.0) {
                 bail!("--push must be >= 0 newtons, got {f}");
             }
-            if !args.push_time.is_finite() {
+            if !args.push_time.unwrap_or(0.0).is_finite() {
                 bail!(
                     "--push-time must be a finite kick time in seconds, got {}",
-                    args.push_time
+                    args.push_time.unwrap_or(0.0)
                 );
             }
-            if !args.push_direction.is_finite() {
+            if !args.push_direction.unwrap_or(0.0).is_finite() {
                 bail!(
                     "--push-direction must be a finite angle in degrees, got {}",
-                    args.push_direction
+                    args.push_direction.unwrap_or(0.0)
                 );
             }
         }
@@ -240,69 +248,118 @@ mod imp {
             seed: args.seed,
             push: args.push.map(|force| Push {
                 force,
-                start: args.push_time,
-                direction: args.push_direction.to_radians(),
+                start: args.push_time.unwrap_or(1.0),
+                direction: args.push_direction.unwrap_or(0.0).to_radians(),
                 window: 1.0 / 3.0,
             }),
             record_states: args.states.is_some() || args.video.is_some(),
         };
-        let (label, mut controller): (String, Box<dyn Controller + '_>) = match &src.policy {
-            Some(path) => {
-                let policy = Policy::load(path)?;
-                let m = policy.metadata();
-                if m.rates.physics_hz != settings.physics_hz
-                    || m.rates.control_hz != settings.control_hz
-                {
-                    bail!(
+        let cleats = scene.cleat_positions()?;
+        let policy = match &src.policy {
+            Some(path) => Some(Policy::load(path)?),
+            None => None,
+        };
+        // A fresh controller per episode (the stabiliser's PIDs and the engine's IK seed start over).
+        let make = || -> Result<(String, Box<dyn Controller + '_>)> {
+            Ok(match &src.policy {
+                Some(path) => {
+                    let policy = policy.clone().expect("loaded above");
+                    let m = policy.metadata();
+                    if m.rates.physics_hz != settings.physics_hz
+                        || m.rates.control_hz != settings.control_hz
+                    {
+                        bail!(
                         "the policy was trained at {} Hz physics / {} Hz control, the config says {} / {}",
                         m.rates.physics_hz, m.rates.control_hz, settings.physics_hz, settings.control_hz
                     );
+                    }
+                    let label = format!(
+                        "policy {} ({}, {} action, {:?} network)",
+                        path.display(),
+                        m.observation.name,
+                        m.action.kind,
+                        m.layers
+                    );
+                    (label, Box::new(PolicyController::new(policy, &src.traj)?))
                 }
-                let label = format!(
-                    "policy {} ({}, {} action, {:?} network)",
-                    path.display(),
-                    m.observation.name,
-                    m.action.kind,
-                    m.layers
-                );
-                (label, Box::new(PolicyController::new(policy, &src.traj)?))
-            }
-            None if args.stabilize => {
-                let mut gains = src.traj.meta.kick_params.stabilizer;
-                let pid = |v: [f64; 3]| kick_engine::params::PidGains {
-                    p: v[0],
-                    i: v[1],
-                    d: v[2],
-                };
-                if let Some(v) = args.pid_x {
-                    gains.pid_x = pid(v);
-                }
-                if let Some(v) = args.pid_y {
-                    gains.pid_y = pid(v);
-                }
-                let label = format!(
+                None if args.stabilize => {
+                    let mut gains = src.traj.meta.kick_params.stabilizer;
+                    let pid = |v: [f64; 3]| kick_engine::params::PidGains {
+                        p: v[0],
+                        i: v[1],
+                        d: v[2],
+                    };
+                    if let Some(v) = args.pid_x {
+                        gains.pid_x = pid(v);
+                    }
+                    if let Some(v) = args.pid_y {
+                        gains.pid_y = pid(v);
+                    }
+                    let label = format!(
                     "the demonstration, closed loop: the engine online with its CoP stabiliser (x PID {:?}, y PID {:?})",
                     [gains.pid_x.p, gains.pid_x.i, gains.pid_x.d],
                     [gains.pid_y.p, gains.pid_y.i, gains.pid_y.d]
                 );
-                let cleats = scene.cleat_positions()?;
-                let c =
-                    StabilizedDemonstration::new(&src.traj, &gains, cleats, settings.control_hz)?;
-                (label, Box::new(c))
-            }
-            None => (
-                "the demonstration (reference joint targets, open loop)".into(),
-                Box::new(Demonstration::new(&src.traj)),
-            ),
+                    let c = StabilizedDemonstration::new(
+                        &src.traj,
+                        &gains,
+                        cleats,
+                        settings.control_hz,
+                    )?;
+                    (label, Box::new(c))
+                }
+                None => (
+                    "the demonstration (reference joint targets, open loop)".into(),
+                    Box::new(Demonstration::new(&src.traj)),
+                ),
+            })
         };
+        let (label, mut controller) = make()?;
         let episode = kick_sim::run_episode(&mut scene, &src.traj, controller.as_mut(), &options)?;
         print_summary(&label, &settings, &options, &episode);
+        let many = (args.episodes > 1).then(|| -> Result<serde_json::Value> {
+            let draws = kick_sim::episode::push_draws(args.episodes as usize, args.seed, src.traj.meta.duration);
+            let mut rows = Vec::new();
+            for (i, (t, d)) in draws.into_iter().enumerate() {
+                let mut o = options.clone();
+                o.seed = args.seed + i as u64;
+                o.record_states = false;
+                if let Some(p) = o.push.as_mut() {
+                    p.start = args.push_time.unwrap_or(t);
+                    p.direction = args.push_direction.map_or(d, f64::to_radians);
+                }
+                let (_, mut c) = make()?;
+                let e = kick_sim::run_episode(&mut scene, &src.traj, c.as_mut(), &o)?;
+                rows.push(json!({
+                    "push_time": o.push.map(|p| p.start), "push_direction_rad": o.push.map(|p| p.direction),
+                    "ball_distance": e.summary.ball_distance, "fell": e.summary.fell,
+                    "fall_time": e.summary.fall_time, "time_to_stability": e.summary.time_to_stability,
+                }));
+            }
+            let n = rows.len() as f64;
+            let falls = rows.iter().filter(|r| r["fell"] == true).count();
+            let balls: Vec<f64> = rows.iter().map(|r| r["ball_distance"].as_f64().unwrap_or(0.0)).collect();
+            let mean = balls.iter().sum::<f64>() / n;
+            let std = (balls.iter().map(|b| (b - mean).powi(2)).sum::<f64>() / n).sqrt();
+            println!(
+                "  over {} episodes{}: fell {falls} of {} ({:.0} %), ball distance {mean:.3} +- {std:.3} m",
+                rows.len(),
+                if options.push.is_some() { " (pushed)" } else { "" },
+                rows.len(),
+                100.0 * falls as f64 / n
+            );
+            Ok(json!({"episodes": rows.len(), "falls": falls, "fall_rate": falls as f64 / n,
+                      "ball_distance": {"mean": mean, "std": std}, "per_episode": rows}))
+        }).transpose()?;
         if let Some(p) = &args.csv {
             kick_engine::atomic::write_atomic(p, csv(&episode).as_bytes())?;
             println!("wrote {}", p.display());
         }
         if let Some(p) = &args.json {
-            let v = result_json(args, &src, &scene_path, &settings, &options, &episode);
+            let mut v = result_json(args, &src, &scene_path, &settings, &options, &episode);
+            if let Some(m) = &many {
+                v["episodes"] = m.clone();
+            }
             kick_engine::atomic::write_atomic(p, serde_json::to_string_pretty(&v)?.as_bytes())?;
             println!("wrote {}", p.display());
         }

@@ -424,6 +424,32 @@ fn play_options_change_the_loop_and_bad_input_is_refused_before_any_work() {
     );
     assert_ne!(pushed["trunk_pos"], base["trunk_pos"]);
 
+    // --episodes: the push test in MuJoCo C, each episode its own seeded push draw.
+    let runs: Vec<serde_json::Value> = (0..2)
+        .map(|k| {
+            play_json(
+                tmp.path(),
+                &format!("pushes{k}"),
+                &["--demonstration", "--push", "20", "--episodes", "4"],
+            )
+        })
+        .collect();
+    let m = &runs[0]["episodes"];
+    assert_eq!(m, &runs[1]["episodes"], "same seed, same push test");
+    let rows = m["per_episode"].as_array().unwrap();
+    assert_eq!((m["episodes"].as_u64(), rows.len()), (Some(4), 4));
+    let times: Vec<f64> = rows
+        .iter()
+        .map(|r| r["push_time"].as_f64().unwrap())
+        .collect();
+    assert!(times.iter().all(|t| (0.0..2.0).contains(t)), "{times:?}");
+    assert!(
+        times.windows(2).all(|w| w[0] != w[1]),
+        "every episode its own push: {times:?}"
+    );
+    let falls = rows.iter().filter(|r| r["fell"] == true).count();
+    assert_eq!(m["falls"].as_u64(), Some(falls as u64));
+
     // --video films the played states through the renderer.
     let gif = tmp.path().join("kick.gif");
     let out = ok(&cli(&[
