@@ -221,7 +221,10 @@ pub fn run_episode(
         qvel: vec![scene.qvel().to_vec()],
         ..States::default()
     });
-    let mut readings = noise.readings(&scene.sensors());
+    // The sensors of the current state, read once per control step (the next step's readings and
+    // this step's record).
+    let mut sensed = scene.sensors();
+    let mut readings = noise.readings(&sensed);
     controller.reset(&readings)?;
 
     let mut steps = Vec::with_capacity(n_steps);
@@ -232,7 +235,7 @@ pub fn run_episode(
         let t = n as f64 / control_hz;
         let t_next = (n + 1) as f64 / control_hz;
         if n > 0 {
-            readings = noise.readings(&scene.sensors());
+            readings = noise.readings(&sensed);
         }
         let tick = Instant::now();
         let targets = controller.control(&readings, t, t_next)?;
@@ -262,6 +265,7 @@ pub fn run_episode(
             }
         }
         scene.forward();
+        sensed = scene.sensors();
         let qpos = scene.qpos();
         let qvel = scene.qvel();
         if scene.diverged() || !qpos.iter().chain(qvel).all(|v| v.is_finite()) {
@@ -300,7 +304,7 @@ pub fn run_episode(
             observation: controller.observation().to_vec(),
             action: controller.action().to_vec(),
             targets,
-            joints: scene.sensors().joints,
+            joints: sensed.joints,
             trunk_pos: [qpos[0], qpos[1], qpos[2]],
             roll,
             pitch,

@@ -239,7 +239,6 @@ mod imp {
             joints: args.noise_joints,
             cleats: args.noise_cleats,
         };
-        noise.check().map_err(anyhow::Error::msg)?;
         let options = EpisodeOptions {
             horizon_s: args.horizon.unwrap_or(cfg.sim.horizon_s),
             early_termination: cfg.env.early_termination,
@@ -254,7 +253,12 @@ mod imp {
             }),
             record_states: args.states.is_some() || args.video.is_some(),
         };
-        let cleats = scene.cleat_positions()?;
+        // Only the stabiliser reads the cleat geometry.
+        let cleats = if args.stabilize {
+            Some(scene.cleat_positions()?)
+        } else {
+            None
+        };
         let policy = match &src.policy {
             Some(path) => Some(Policy::load(path)?),
             None => None,
@@ -303,7 +307,7 @@ mod imp {
                     let c = StabilizedDemonstration::new(
                         &src.traj,
                         &gains,
-                        cleats,
+                        cleats.expect("read when stabilising"),
                         settings.control_hz,
                     )?;
                     (label, Box::new(c))
