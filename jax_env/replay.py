@@ -15,7 +15,8 @@ height.
 
 A push (the evaluation's push test, jax_env.evaluate) is a horizontal force of `force` newtons on the trunk's
 centre of mass during the PUSH_WINDOW_S that starts at `time`, applied on every physics substep of the control
-steps that start inside the window.
+steps that start inside the window (push_mode "window"), or on the first substep of each of them only
+(push_mode "thesis": what the thesis code did, 1/8 of the impulse at 240/30 Hz).
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ from jax_env import scene
 
 # Push window [s] (1/3 s = 10 policy steps; the thesis push test).
 PUSH_WINDOW_S = 1.0 / 3.0
+# "window": the force on every substep of the window; "thesis": on the first substep of each control step.
+PUSH_MODES = ("window", "thesis")
 # The ball has left when it is this far from its start [m]; its launch direction is measured there.
 LAUNCH_DISTANCE = 0.10
 
@@ -104,10 +107,11 @@ def _push_rows(m: mujoco.MjModel, n_steps: int, control_hz: float, push) -> np.n
 
 
 def rollout(m: mujoco.MjModel, episodes: list[tuple], control_hz: float, n_substeps: int, horizon_s: float,
-            threads: int | None = None) -> list[dict]:
+            threads: int | None = None, push_mode: str = "window") -> list[dict]:
     """Replays many episodes at once; `episodes` is a list of (reference, push) or (reference, push,
     ball_offset) with push = None or (force [N], start time [s], direction [rad]) and ball_offset the ball's
-    (x, y) displacement from the reference's ball start [m]. One dict per episode:
+    (x, y) displacement from the reference's ball start [m]; push_mode is one of PUSH_MODES. One dict per
+    episode:
 
         fell          bool: the env's fall test held at some control step
         fall_time     first control-step time with a fall [s], or None
@@ -120,6 +124,8 @@ def rollout(m: mujoco.MjModel, episodes: list[tuple], control_hz: float, n_subst
         diverged      bool: the physics became non-finite or MuJoCo reset it (bad acceleration); the
                       episode then counts as a fall at its first control step
     """
+    if push_mode not in PUSH_MODES:
+        raise ValueError(f"push_mode must be one of {', '.join(PUSH_MODES)}, got {push_mode!r}")
     if not episodes:
         return []
     n_steps = int(round(float(horizon_s) * float(control_hz)))
@@ -139,7 +145,12 @@ def rollout(m: mujoco.MjModel, episodes: list[tuple], control_hz: float, n_subst
         c[:, a["fixed_act"]] = list(scene.FIXED_TARGETS.values())
         c[:, a["leg_act"]] = control_targets(reference, control_hz, n_steps)
         c[:, m.nu + 6 * trunk:m.nu + 6 * trunk + 3] = _push_rows(m, n_steps, control_hz, push)
-        controls.append(np.repeat(c, nsub, axis=0))
+        c = np.repeat(c, nsub, axis=0)
+        if push_mode == "thesis":
+            # Only the first physics step of each control step keeps the force.
+            first = (np.arange(c.shape[0]) % nsub) == 0
+            c[~first, m.nu + 6 * trunk:m.nu + 6 * trunk + 3] = 0.0
+        controls.append(c)
         meta.append((a, float(d.qpos[2]), d.qpos[a["ball_q"]:a["ball_q"] + 2].copy()))
     threads = max(1, int(threads or os.cpu_count() or 1))
     datas = [mujoco.MjData(m) for _ in range(min(threads, len(episodes)))]

@@ -64,7 +64,7 @@ class KickStudy:
 
     def __init__(self, config: dict, space: dict, log_path: str, seed: int = 0, pushes: int = 2,
                  push_force: float = 10.0, threads: int | None = None, ball_jitter: float = 0.01,
-                 sampler: str = "nsga2", population: int = 64):
+                 sampler: str = "nsga2", population: int = 64, push_mode: str = "window"):
         import optuna
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -77,6 +77,9 @@ class KickStudy:
         self.direction = float(config["kick"]["direction"])
         self.pushes, self.push_force, self.seed = int(pushes), float(push_force), int(seed)
         self.ball_jitter = float(ball_jitter)
+        if push_mode not in replay.PUSH_MODES:
+            raise ValueError(f"push_mode must be one of {', '.join(replay.PUSH_MODES)}, got {push_mode!r}")
+        self.push_mode = push_mode
         self.threads = threads
         self.space = {k: (float(v[0]), float(v[1])) for k, v in space["search"].items()}
         self._dists = {k: optuna.distributions.FloatDistribution(lo, hi) for k, (lo, hi) in self.space.items()}
@@ -194,7 +197,7 @@ class KickStudy:
                     episodes.append((ref, push, offset))
                     owners.append(i)
         pushed = replay.rollout(self.model, episodes, self.control_hz, self.n_substeps, self.horizon_s,
-                                threads=self.threads)
+                                threads=self.threads, push_mode=self.push_mode)
         per = [[r] for r in nominal]
         for i, r in zip(owners, pushed):
             per[i].append(r)
@@ -247,7 +250,7 @@ class KickStudy:
         draws = [(float(push_force), rng.uniform(0.0, float(reference.duration)), rng.uniform(0.0, 2 * math.pi))
                  for _ in range(int(episodes))]
         res = replay.rollout(self.model, [(reference, None)] + [(reference, d) for d in draws], self.control_hz,
-                             self.n_substeps, self.horizon_s, threads=self.threads)
+                             self.n_substeps, self.horizon_s, threads=self.threads, push_mode=self.push_mode)
         nominal, pushed = res[0], res[1:]
         launch = nominal["launch_dir"]
         return {
@@ -259,7 +262,7 @@ class KickStudy:
                 else _angle_diff_deg(nominal["end_dir"], self.direction),
                 "max_tilt_deg": math.degrees(nominal["max_tilt"]),
             },
-            "push": {"force": float(push_force), "episodes": len(pushed),
+            "push": {"force": float(push_force), "mode": self.push_mode, "episodes": len(pushed),
                      "falls": int(sum(r["fell"] for r in pushed))},
         }
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -101,3 +102,28 @@ def test_a_diverging_simulation_counts_as_an_immediate_fall(model, ref):
     assert out["diverged"] and out["fell"] and out["ball_distance"] == 0.0
     (ok,) = replay.rollout(model, [(ref, None)], 30, 8, 3.0, threads=1)
     assert not ok["diverged"]
+
+
+def test_the_thesis_push_acts_on_the_first_substep_of_each_control_step_only(model, ref):
+    """push_mode "thesis" equals a plain MuJoCo loop that applies the force on the first of the 8
+    physics steps of every control step in the window, and moves the robot less than the window push."""
+    push = (60.0, 0.4, 2.0)
+    n_steps, nsub = 45, 8
+    thesis = replay.rollout(model, [(ref, push)], 30, nsub, n_steps / 30.0, threads=1, push_mode="thesis")[0]
+    window = replay.rollout(model, [(ref, push)], 30, nsub, n_steps / 30.0, threads=1)[0]
+    a = replay._addresses(model, ref)
+    d = replay.initial_data(model, ref)
+    targets = replay.control_targets(ref, 30, n_steps)
+    trunk = model.body(scene.ROOT_BODY).id
+    force = [push[0] * math.cos(push[2]), push[0] * math.sin(push[2]), 0.0]
+    for n in range(n_steps):
+        d.ctrl[a["leg_act"]] = targets[n]
+        hit = push[1] - 1e-5 <= n / 30.0 < push[1] + replay.PUSH_WINDOW_S - 1e-5
+        for sub in range(nsub):
+            d.xfrc_applied[trunk, :3] = force if (hit and sub == 0) else 0.0
+            mujoco.mj_step(model, d)
+    bq = a["ball_q"]
+    assert thesis["ball_xy"] == pytest.approx(list(d.qpos[bq:bq + 2]), abs=1e-9)
+    assert thesis["ball_xy"] != window["ball_xy"]
+    with pytest.raises(ValueError, match="push_mode"):
+        replay.rollout(model, [(ref, push)], 30, nsub, 1.0, push_mode="pybullet")

@@ -49,12 +49,25 @@ pub fn reference_targets(reference: &ReferenceTrajectory, t: f64) -> [f64; N_LEG
 /// Open-loop replay of the demonstration: control step n commands the reference at (n + 1) / control_hz.
 pub struct Demonstration<'a> {
     reference: &'a ReferenceTrajectory,
+    stand: bool,
 }
 
 impl<'a> Demonstration<'a> {
     /// The demonstration of `reference`.
     pub fn new(reference: &'a ReferenceTrajectory) -> Self {
-        Demonstration { reference }
+        Demonstration {
+            reference,
+            stand: false,
+        }
+    }
+
+    /// No kick: the reference's first sample (the start pose, both feet down) held throughout. The
+    /// push test of a robot that just stands: how much of a push any kick could be asked to survive.
+    pub fn standing(reference: &'a ReferenceTrajectory) -> Self {
+        Demonstration {
+            reference,
+            stand: true,
+        }
     }
 }
 
@@ -73,6 +86,9 @@ impl Controller for Demonstration<'_> {
         _t: f64,
         t_next: f64,
     ) -> Result<[f64; N_LEG], SimError> {
+        if self.stand {
+            return Ok(self.reference.joint_pos[0]);
+        }
         Ok(reference_targets(self.reference, t_next))
     }
 

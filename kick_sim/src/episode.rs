@@ -17,9 +17,9 @@ use crate::scene::{Scene, Sensors};
 /// STABLE_THRESHOLD, thesis: time to stability).
 pub const STABLE_THRESHOLD: f64 = 0.1;
 
-/// A horizontal push on the trunk's centre of mass (the evaluation's sustained push): `force`
-/// newtons towards `direction` on every physics step of the control steps that start in
-/// [start, start + window).
+/// A horizontal push on the trunk's centre of mass (the evaluation's push test): `force` newtons
+/// towards `direction` on every physics step of the control steps that start in
+/// [start, start + window), or only on the first physics step of each of them (`thesis`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Push {
     /// Force [N].
@@ -30,6 +30,9 @@ pub struct Push {
     pub direction: f64,
     /// Duration [s] (the thesis's push test: 1/3 s).
     pub window: f64,
+    /// The thesis code's push: the force acts on the first physics step of each control step only
+    /// (1/8 of the impulse at 240/30 Hz; `eval --thesis-push`).
+    pub thesis: bool,
 }
 
 /// How an episode is run.
@@ -251,7 +254,10 @@ pub fn run_episode(
         };
         scene.set_trunk_force(force);
         let mut cleats = Vec::new();
-        for _ in 0..substeps {
+        for sub in 0..substeps {
+            if sub == 1 && options.push.is_some_and(|p| p.thesis) {
+                scene.set_trunk_force([0.0; 3]);
+            }
             while pending.front().is_some_and(|(at, _)| *at <= physics) {
                 let (_, q) = pending.pop_front().expect("front exists");
                 scene.set_leg_targets(&q);

@@ -62,6 +62,10 @@ pub struct Args {
     /// for one episode, drawn uniformly per episode with --episodes > 1).
     #[arg(long, value_name = "DEG", requires = "push")]
     pub push_direction: Option<f64>,
+    /// Apply the push on the first physics step of each control step only, as the thesis code did
+    /// (`eval --thesis-push`: 1/8 of the impulse; 30 N -> 1.25 N s).
+    #[arg(long, requires = "push")]
+    pub thesis_push: bool,
     /// Play this many kicks (the push test of `eval`: each its own push time and direction unless
     /// given, and its own noise seed, seed + i); prints the fall rate and ball distance over them.
     /// --csv, --states and --video record the first.
@@ -74,6 +78,11 @@ pub struct Args {
     /// --pid-x / --pid-y). Only with --demonstration.
     #[arg(long, requires = "demonstration")]
     pub stabilize: bool,
+    /// Do not kick: hold the kick's start pose (both feet down) for the whole episode. With --push
+    /// and --episodes it is the push test of a robot that just stands: the most any kick could be
+    /// asked to survive. Only with --demonstration.
+    #[arg(long, requires = "demonstration", conflicts_with = "stabilize")]
+    pub stand: bool,
     /// Stabiliser gains on the trunk x error: P,I,D (e.g. 0.2,0,0).
     #[arg(long, value_name = "P,I,D", value_parser = parse_pid, requires = "stabilize")]
     pub pid_x: Option<[f64; 3]>,
@@ -250,6 +259,7 @@ mod imp {
                 start: args.push_time.unwrap_or(1.0),
                 direction: args.push_direction.unwrap_or(0.0).to_radians(),
                 window: 1.0 / 3.0,
+                thesis: args.thesis_push,
             }),
             record_states: args.states.is_some() || args.video.is_some(),
         };
@@ -312,6 +322,10 @@ mod imp {
                     )?;
                     (label, Box::new(c))
                 }
+                None if args.stand => (
+                    "no kick: the kick's start pose held (both feet down)".into(),
+                    Box::new(Demonstration::standing(&src.traj)),
+                ),
                 None => (
                     "the demonstration (reference joint targets, open loop)".into(),
                     Box::new(Demonstration::new(&src.traj)),
@@ -410,11 +424,16 @@ mod imp {
         println!("  {label}");
         if let Some(p) = o.push {
             println!(
-                "  push {} N at {:.2} s towards {:.0} deg for {:.3} s",
+                "  push {} N at {:.2} s towards {:.0} deg for {:.3} s{}",
                 p.force,
                 p.start,
                 p.direction.to_degrees(),
-                p.window
+                p.window,
+                if p.thesis {
+                    " (thesis push: first physics step of each control step)"
+                } else {
+                    ""
+                }
             );
         }
         println!("  ball distance       {:.3} m", m.ball_distance);
@@ -453,7 +472,7 @@ mod imp {
         json!({
             "format": "deepkick.play",
             "version": 1,
-            "source": if src.policy.is_some() { "policy" } else { "demonstration" },
+            "source": if src.policy.is_some() { "policy" } else if args.stand { "stand" } else { "demonstration" },
             "stabilize": args.stabilize,
             "policy": src.policy.as_ref().map(|p| p.display().to_string()),
             "config_digest": src.cfg.digest(),
@@ -468,7 +487,8 @@ mod imp {
                           "joints": o.noise.joints, "cleats": o.noise.cleats},
                 "seed": args.seed,
                 "push": o.push.map(|p| json!({"force": p.force, "start": p.start,
-                                              "direction_rad": p.direction, "window_s": p.window})),
+                                              "direction_rad": p.direction, "window_s": p.window,
+                                              "mode": if p.thesis { "thesis" } else { "window" }})),
             },
             "ball_distance": m.ball_distance,
             "fell": m.fell,

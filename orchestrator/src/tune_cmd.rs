@@ -55,6 +55,11 @@ pub struct Args {
     /// so every trial fell in its pushes and they told the study nothing.
     #[arg(long, default_value_t = 10.0)]
     pub push_force: f64,
+    /// Apply those pushes on the first physics substep of each control step only, as the thesis
+    /// code did (its push test: 1/8 of the impulse, 30 N -> 1.25 N s). A robot that just stands falls
+    /// under 20 of 20 sustained 30 N pushes, but under none of these (BENCHMARKS.md).
+    #[arg(long)]
+    pub thesis_push: bool,
     /// How far each pushed replay also moves the ball from its place (uniform in a disc) [m]: the
     /// ball distance objective is the least over the replays, so a kick whose distance hangs on the
     /// exact contact (as it does between MuJoCo C and the float32 MJX env) scores low.
@@ -82,6 +87,12 @@ pub struct Args {
     /// Pushed episodes of the chosen kick's final check in MuJoCo C (push test, --push-force).
     #[arg(long, default_value_t = 20)]
     pub verify_pushes: usize,
+    /// Screen this many of the leading candidates (in the order of the choice) with
+    /// --verify-pushes pushed replays each (own push draws, not those of the final check) and
+    /// prefer the ones that fell least: a study's few pushes per trial rank standing kicks mostly
+    /// by luck. 0 = no screening.
+    #[arg(long, default_value_t = 0)]
+    pub push_candidates: usize,
     /// Replay this many of the leading candidates (in the order of the choice) in the MJX env that
     /// training uses, and choose among them by their MJX replays (each costs an XLA compile, about a
     /// minute on a CPU): float32 MJX and MuJoCo C part ways where a kick is marginal.
@@ -303,6 +314,36 @@ fn ranked(trials: &[Trial], max_dir: f64, min_ball: f64) -> Vec<(u64, String)> {
         .collect()
 }
 
+/// `order` with its first `screened.len()` entries sorted by their falls in the push screening
+/// (fewest first) within each of [`ranked`]'s groups (a kick that stood in the study's draws stays
+/// ahead of one that did not; ties keep the ranked order); the rest follow unchanged. `screened`
+/// holds (trial number, falls) for a prefix of `order`.
+fn rerank_by_screening(
+    order: &[(u64, String)],
+    screened: &[(u64, usize)],
+    pushes: usize,
+) -> Vec<(u64, String)> {
+    let k = screened.len().min(order.len());
+    let falls = |n: u64| {
+        screened
+            .iter()
+            .find(|s| s.0 == n)
+            .map_or(usize::MAX, |s| s.1)
+    };
+    // A group is the run of entries with the same rule; its key is where it starts.
+    let group = |r: &String| order.iter().position(|o| &o.1 == r).unwrap_or(0);
+    let mut head: Vec<(u64, String)> = order[..k].to_vec();
+    head.sort_by_key(|(n, r)| (group(r), falls(*n))); // stable: ties stay in ranked order
+    for (n, r) in head.iter_mut() {
+        *r = format!(
+            "{r}; of the {k} best so ranked, the one that fell least in {pushes} screening pushes ({} fell)",
+            falls(*n)
+        );
+    }
+    head.extend(order[k..].iter().cloned());
+    head
+}
+
 /// The trial the choice prefers (the first of [`ranked`]).
 #[cfg(test)]
 fn choose(trials: &[Trial], max_dir: f64, min_ball: f64) -> Option<(u64, String)> {
@@ -434,7 +475,20 @@ fn digest(space_text: &str, cfg: &Resolved, args: &Args) -> String {
         )
         .as_bytes(),
     );
+    // Only a thesis push changes the digest, so studies made before the option resume as before.
+    if args.thesis_push {
+        h.update(b" thesis-push");
+    }
     format!("{:x}", h.finalize())
+}
+
+/// The push mode name of jax_env.replay.
+fn push_mode(args: &Args) -> &'static str {
+    if args.thesis_push {
+        "thesis"
+    } else {
+        "window"
+    }
 }
 
 fn check_args(a: &Args) -> Result<()> {
@@ -578,6 +632,7 @@ fn study(
         kw.set_item("seed", args.seed).map_err(pyerr)?;
         kw.set_item("pushes", args.pushes).map_err(pyerr)?;
         kw.set_item("push_force", args.push_force).map_err(pyerr)?;
+        kw.set_item("push_mode", push_mode(args)).map_err(pyerr)?;
         kw.set_item("threads", args.threads).map_err(pyerr)?;
         kw.set_item("ball_jitter", args.ball_jitter)
             .map_err(pyerr)?;
@@ -724,7 +779,42 @@ fn finish(
         );
     }
     let front = pareto_front(trials);
-    let order = ranked(trials, args.max_direction_error, args.min_ball);
+    let mut order = ranked(trials, args.max_direction_error, args.min_ball);
+    // The push screening of the leading candidates: its draws come from another seed than the final
+    // check's, so the check stays an independent measure of the kick chosen.
+    let mut screening: Vec<Value> = Vec::new();
+    let k = args.push_candidates.min(order.len());
+    if k > 0 {
+        eprintln!(
+            "screening the {k} leading candidates with {} pushes each (MuJoCo C)",
+            args.verify_pushes
+        );
+        let mut screened = Vec::new();
+        for (n, _) in order.iter().take(k) {
+            let t = trials
+                .iter()
+                .find(|t| t.number == *n)
+                .expect("ranked trial exists");
+            let reference = reference_to_py(py, &planner.plan(&t.params)?).map_err(pyerr)?;
+            let v = study
+                .call_method1(
+                    "verify",
+                    (
+                        reference,
+                        args.verify_pushes,
+                        args.push_force,
+                        args.seed.wrapping_add(1),
+                    ),
+                )
+                .map_err(pyerr)?;
+            let v: Value = serde_json::from_str(&py_to_json(py, &v).map_err(pyerr)?)?;
+            let falls = v["push"]["falls"].as_u64().unwrap_or(u64::MAX) as usize
+                + usize::from(v["nominal"]["fell"] == Value::Bool(true));
+            screened.push((*n, falls));
+            screening.push(json!({"number": n, "falls": falls, "ball_distance": v["nominal"]["ball_distance"]}));
+        }
+        order = rerank_by_screening(&order, &screened, args.verify_pushes);
+    }
     // The leading candidates in the MJX env of training: float32 MJX and float64 MuJoCo C part ways
     // where a kick is marginal, and training sees MJX.
     let mut mjx_checks: Vec<Value> = Vec::new();
@@ -791,6 +881,7 @@ fn finish(
         "seconds": timing,
         "pushes_per_trial": args.pushes,
         "push_force": args.push_force,
+        "push_mode": push_mode(args),
         "base": trials.iter().find(|t| t.base).map(|t| json!({"number": t.number, "measures": t.measures})),
     });
     let (number, rule) = chosen.clone().expect("a complete trial exists");
@@ -834,6 +925,7 @@ fn finish(
     let verify: Value = serde_json::from_str(&py_to_json(py, &verify).map_err(pyerr)?)?;
     let mjx = mjx_checks.get(pick).cloned().unwrap_or(Value::Null);
     summary["mjx_candidates"] = json!(mjx_checks);
+    summary["push_screening"] = json!(screening);
     summary["chosen"] = json!({
         "number": number, "rule": rule, "params": t.params, "measures": t.measures,
         "on_front": front.contains(&number),
@@ -892,10 +984,15 @@ fn print_summary(
     );
     let v = &c["mujoco_check"];
     println!(
-        "check (MuJoCo C)  nominal: fell {}, ball {} m; {} N pushes: {} of {} fell",
+        "check (MuJoCo C)  nominal: fell {}, ball {} m; {} N {}pushes: {} of {} fell",
         v["nominal"]["fell"],
         f(&v["nominal"]["ball_distance"]),
         v["push"]["force"],
+        if v["push"]["mode"] == "thesis" {
+            "thesis "
+        } else {
+            ""
+        },
         v["push"]["falls"],
         v["push"]["episodes"]
     );
@@ -982,6 +1079,28 @@ mod tests {
         // No launch at all (direction null) does not count either.
         let none = json!({"fell": false, "ball_distance": 0.0, "direction_error": null});
         assert_eq!(pick_by_mjx(&[c(true, 0.5, 1.0), none], 5.0, 1.0).0, 0);
+    }
+
+    #[test]
+    fn the_push_screening_reorders_only_the_screened_candidates() {
+        let order: Vec<(u64, String)> = [7, 3, 9, 1, 5].iter().map(|n| (*n, "r".into())).collect();
+        // 7 fell 4 times, 3 once, 9 once (ties keep the ranked order: 3 before 9); 1 and 5 unscreened.
+        let out = rerank_by_screening(&order, &[(7, 4), (3, 1), (9, 1)], 20);
+        let numbers: Vec<u64> = out.iter().map(|o| o.0).collect();
+        assert_eq!(numbers, vec![3, 9, 7, 1, 5]);
+        assert!(
+            out[0].1.contains("of the 3 best") && out[0].1.contains("(1 fell)"),
+            "{}",
+            out[0].1
+        );
+        assert_eq!(out[3].1, "r");
+        // No screening: the order as it was.
+        assert_eq!(rerank_by_screening(&order, &[], 20), order);
+        // A kick of a later group (it fell in the study's draws) stays behind, however few screening
+        // falls it has.
+        let mixed: Vec<(u64, String)> = vec![(1, "a".into()), (2, "a".into()), (3, "b".into())];
+        let out = rerank_by_screening(&mixed, &[(1, 5), (2, 3), (3, 0)], 20);
+        assert_eq!(out.iter().map(|o| o.0).collect::<Vec<_>>(), vec![2, 1, 3]);
     }
 
     #[test]

@@ -423,6 +423,83 @@ fn play_options_change_the_loop_and_bad_input_is_refused_before_any_work() {
         &["--demonstration", "--push", "40", "--push-time", "0.5"],
     );
     assert_ne!(pushed["trunk_pos"], base["trunk_pos"]);
+    // The thesis push acts on one physics step of eight: it moves the trunk, by less.
+    let thesis = play_json(
+        tmp.path(),
+        "thesis-push",
+        &[
+            "--demonstration",
+            "--push",
+            "40",
+            "--push-time",
+            "0.5",
+            "--thesis-push",
+        ],
+    );
+    assert_eq!(thesis["settings"]["push"]["mode"], "thesis");
+    assert_eq!(pushed["settings"]["push"]["mode"], "window");
+    // How far the trunk is from the unpushed kick's in the horizontal plane, over the first n
+    // control steps (to the push's end: later a fall dominates).
+    let off = |v: &serde_json::Value, n: usize| {
+        points(&v["trunk_pos"])
+            .iter()
+            .zip(points(&base["trunk_pos"]))
+            .take(n)
+            .map(|(p, q)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt())
+            .fold(0.0, f64::max)
+    };
+    // The push spans control steps 15..25 (0.5 s + 1/3 s at 30 Hz).
+    let (d_thesis, d_window) = (off(&thesis, 26), off(&pushed, 26));
+    assert!(
+        d_thesis > 1e-4 && d_thesis < 0.5 * d_window,
+        "by the push's end: thesis push {d_thesis} m, sustained {d_window} m"
+    );
+    // --stand: no kick, the start pose held; the ball stays, the trunk does not travel. A sustained
+    // 30 N push backwards knows it over, the thesis push of the same force does not.
+    let still = play_json(
+        tmp.path(),
+        "stand",
+        &["--demonstration", "--stand", "--horizon", "2"],
+    );
+    assert_eq!(still["source"], "stand");
+    assert!(
+        still["ball_distance"].as_f64().unwrap() < 1e-3,
+        "{}",
+        still["ball_distance"]
+    );
+    let travel = off(&still, usize::MAX);
+    let p = points(&still["trunk_pos"]);
+    // (It settles by about 1 cm in its first control steps, then stays.)
+    let drift =
+        ((p[p.len() - 1][0] - p[5][0]).powi(2) + (p[p.len() - 1][1] - p[5][1]).powi(2)).sqrt();
+    assert!(drift < 2e-3, "the standing robot's trunk drifted {drift} m");
+    assert!(
+        travel > 0.01,
+        "standing looks like the kick ({travel} m apart)"
+    );
+    assert_eq!(still["fell"], false);
+    let stand_push = |mode: &[&str]| {
+        let mut a = vec![
+            "--demonstration",
+            "--stand",
+            "--horizon",
+            "2",
+            "--push",
+            "30",
+            "--push-time",
+            "0.5",
+            "--push-direction",
+            "180",
+        ];
+        a.extend_from_slice(mode);
+        play_json(tmp.path(), &format!("stand-push{}", mode.len()), &a)
+    };
+    assert_eq!(stand_push(&[])["fell"], true, "a sustained 30 N push");
+    assert_eq!(
+        stand_push(&["--thesis-push"])["fell"],
+        false,
+        "the thesis's 30 N push"
+    );
 
     // --episodes: the push test in MuJoCo C, each episode its own seeded push draw.
     let runs: Vec<serde_json::Value> = (0..2)
