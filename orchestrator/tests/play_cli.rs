@@ -612,3 +612,38 @@ fn play_options_change_the_loop_and_bad_input_is_refused_before_any_work() {
     }
     assert!(!csv.exists());
 }
+
+/// configs/kick_params/push_robust.toml does what its header says: with a converged solve it stands,
+/// kicks >= 1 m, and under the thesis's 30 N push test (20 kicks, the same draws for both) it falls
+/// less often than the default demonstration.
+#[test]
+fn the_push_robust_kick_stands_kicks_a_metre_and_falls_less_under_thesis_pushes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let robust = [
+        "--set",
+        "kick.params=configs/kick_params/push_robust.toml",
+        "--set",
+        "kick.speed=0.6724",
+    ];
+    let run = |name: &str, kick: &[&str], push: bool| {
+        let mut a = vec!["--demonstration", "--full-solver"];
+        a.extend_from_slice(kick);
+        if push {
+            a.extend_from_slice(&["--push", "30", "--thesis-push", "--episodes", "20"]);
+        }
+        play_json(tmp.path(), name, &a)
+    };
+    let nominal = run("robust", &robust, false);
+    assert_eq!(nominal["fell"], false);
+    let ball = nominal["ball_distance"].as_f64().unwrap();
+    assert!(ball >= 1.0, "ball {ball} m");
+    let falls = |v: &serde_json::Value| v["episodes"]["falls"].as_u64().unwrap();
+    let (r, d) = (
+        falls(&run("robust-push", &robust, true)),
+        falls(&run("default-push", &[], true)),
+    );
+    assert!(
+        r < d,
+        "thesis 30 N pushes: push_robust fell {r} of 20, the default {d}"
+    );
+}
