@@ -10,8 +10,9 @@ PUBLIC INTERFACE (binding for jax_env.train / evaluate / export; written first, 
     env = KickEnv(ref, config)      # config: the full resolved config dict (sections "sim", "env", "reward", ...)
 
 KickEnv(reference: Reference, config: dict)  -- a brax.envs.base.Env (not PipelineEnv)
-    env.reset(rng) -> brax State          RSI per config["env"]["rsi"]; pure, jit/vmap-able
-    env.eval_reset(rng) -> brax State     always starts at kick time 0, no RSI (thesis evaluation)
+    env.reset(rng) -> brax State          RSI per config["env"]["rsi"], and a training push per
+                                          config["env"]["push_force"] (see "Pushes"); pure, jit/vmap-able
+    env.eval_reset(rng) -> brax State     always starts at kick time 0, no RSI, no push (thesis evaluation)
     env.reset_at(rng, t) -> brax State    starts at kick time t (as RSI would at that sample); tests, evaluation
     env.precompute_resets()               computes the reset states of kick time 0 and of every RSI sample
                                           once; reset / eval_reset then gather from them (same states, no
@@ -40,6 +41,8 @@ KickEnv(reference: Reference, config: dict)  -- a brax.envs.base.Env (not Pipeli
     env.reference_action(t) -> (12,)      same for an explicit kick time t [s] (jnp scalar ok)
     env.observation_spec -> dict          {"name", "components": [{"name","size"}], "size"} for the policy file
     env.demo_replay -> dict | None        the constructor's MuJoCo C replay of the demonstration (see below)
+    env.with_push(state, time, force, every_substep=True) -> brax State
+                                          the state with a push scheduled (see "Pushes"); vmap-able
     env.n_substeps, env.horizon_s, env.rsi, env.early_termination, env.thesis_rsi_clock   resolved settings
 
     replay_demonstration(mj_model, reference, n_substeps, control_hz, horizon_s=None) -> dict
@@ -88,6 +91,10 @@ State (brax.envs.base.State):
         ball_prev_xy       (2,) ball position at the previous policy step [m]
         fallen             1.0 once the robot has fallen in this episode (sticky)
         unstable_time      the last env-clock time at which the trunk was not stable (STABLE_THRESHOLD)
+        push_time          kick time at which the scheduled push starts [s] (see "Pushes")
+        push_force         (3,) its force on the trunk's centre of mass, world frame [N] (zeros: no push)
+        push_every_substep 1.0: the force acts on every physics substep of the pushed policy steps; 0.0:
+                           on the first substep of each only (the thesis code's push, 1/8 of the impulse)
       only when the observation has foot_velocity:
         foot_pos_prev      (2, 3) left, right sole positions in the trunk frame at the previous policy step [m]
         foot_rot_prev      (2, 3, 3) their orientations (the foot velocities are finite differences of these)
@@ -110,6 +117,14 @@ scene (`replay_demonstration`, MuJoCo C, run once in the constructor; `env.demo_
 "thesis" places it at rest RSI_BALL_OFFSET = 0.25 m further in x, as the thesis code did. The replay is
 preferred because the foot reaches the ball only at about 1.17 s, after t_k = 1.09 s: the thesis rule moved
 the ball away before the kick for RSI starts in between, and the replayed ball is still rolling later.
+
+Pushes: the env owns its external force, as MuJoCo Playground's envs do: a push is a schedule in the
+state's info (push_time, push_force, push_every_substep; reset schedules none, `with_push` sets one) that
+`step` applies inside its substeps (data.xfrc_applied of the trunk) on the policy steps whose start kick time
+lies in [push_time, push_time + PUSH_WINDOW_S). Evaluation's push test uses it, and so does training: with
+config env.push_force = F > 0, `reset` schedules one push per episode (force U(0, F), time U(0, kick
+duration), direction U(-pi, pi); env.push_mode "window" or "thesis"). With a zero force the step is the
+unpushed step.
 
 Note for training: brax's AutoResetWrapper restarts every env at the state of its *first* reset, so RSI start
 times would never be redrawn; re-randomise by resetting (e.g. a wrapper that calls env.reset with a fresh key
@@ -178,6 +193,9 @@ def unstable(w, rule: str = "abs"):
         return jnp.any(w > STABLE_THRESHOLD, axis=-1)
     raise ValueError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {rule!r}")
 
+# A push lasts this long [s] (1/3 s = 10 policy steps; the thesis push test).
+PUSH_WINDOW_S = 1.0 / 3.0
+
 # Thesis: with RSI after t_k the ball starts this far ahead in x ("the ball distance of the reference kick").
 RSI_BALL_OFFSET = 0.25
 
@@ -220,6 +238,14 @@ class KickEnv(Env):
         self.rsi = bool(_need(envc, "env", "rsi"))
         self.early_termination = bool(_need(envc, "env", "early_termination"))
         self.thesis_rsi_clock = bool(_need(envc, "env", "thesis_rsi_clock"))
+        # Training pushes (reset draws one per episode; eval_reset none). Absent in configs written before
+        # they existed: off.
+        self.train_push_force = float(envc.get("push_force", 0.0))
+        self.train_push_mode = str(envc.get("push_mode", "window"))
+        if not (math.isfinite(self.train_push_force) and self.train_push_force >= 0.0):
+            raise ConfigError(f"env.push_force must be a force >= 0 [N], got {self.train_push_force}")
+        if self.train_push_mode not in ("window", "thesis"):
+            raise ConfigError(f"env.push_mode must be window or thesis, got {self.train_push_mode!r}")
         self.action_type = str(_need(envc, "env", "action"))
         if self.action_type not in ("joint", "cartesian", "residual"):
             raise ConfigError(f"env.action '{self.action_type}' is not supported (joint | cartesian | residual)")
@@ -257,6 +283,7 @@ class KickEnv(Env):
         self._site_l = m.site("l_sole").id
         self._site_r = m.site("r_sole").id
         self._site_head = m.site(scene.HEAD_SITE).id
+        self._trunk_body = m.body(scene.ROOT_BODY).id
         if self.action_type == "cartesian":
             try:
                 self.action = CartesianAction.from_config(names, config)
@@ -347,6 +374,9 @@ class KickEnv(Env):
 
     # ----- reset -----
     def reset(self, rng: jax.Array) -> State:
+        return self._draw_push(self._reset(rng), rng)
+
+    def _reset(self, rng: jax.Array) -> State:
         rng, key = jax.random.split(rng)
         if self.rsi:
             idx = jax.random.randint(key, (), 0, self._rsi_times.shape[0])
@@ -358,6 +388,19 @@ class KickEnv(Env):
                 return self._reset_from_table(0, rng)
             start = jnp.float32(0.0)
         return self._reset_at(rng, start)
+
+    def _draw_push(self, state: State, rng: jax.Array) -> State:
+        """The training push of a new episode (env.push_force > 0): force U(0, push_force) at a kick time
+        U(0, kick duration) in a direction U(-pi, pi), from its own stream of `rng` (so the reset itself
+        draws what it drew without pushes)."""
+        if self.train_push_force <= 0.0:
+            return state
+        k_f, k_t, k_d = jax.random.split(jax.random.fold_in(rng, 0x9E57), 3)
+        f = jax.random.uniform(k_f, (), minval=0.0, maxval=self.train_push_force)
+        t = jax.random.uniform(k_t, (), minval=0.0, maxval=float(self.reference.duration))
+        th = jax.random.uniform(k_d, (), minval=-math.pi, maxval=math.pi)
+        force = f * jnp.stack([jnp.cos(th), jnp.sin(th), jnp.zeros_like(th)])
+        return self.with_push(state, t, force, self.train_push_mode == "window")
 
     def eval_reset(self, rng: jax.Array) -> State:
         if self._reset_table is not None:
@@ -440,6 +483,9 @@ class KickEnv(Env):
             "ball_prev_xy": ball[:2],
             "fallen": jnp.float32(0.0),
             "unstable_time": clock,
+            "push_time": jnp.float32(0.0),
+            "push_force": jnp.zeros(3, jnp.float32),
+            "push_every_substep": jnp.float32(1.0),
         }
         obs, info = self._observe(data, ref["progress"], info, prev=None)
         metrics = {k: jnp.float32(0.0) for k in METRIC_NAMES}
@@ -447,13 +493,33 @@ class KickEnv(Env):
         return State(pipeline_state=data, obs=obs, reward=jnp.float32(0.0), done=jnp.float32(0.0),
                      metrics=metrics, info=info)
 
+    # ----- pushes -----
+    def with_push(self, state: State, time, force, every_substep=True) -> State:
+        """`state` with a push scheduled: `force` (3,) [N, world frame] on the trunk's centre of mass during
+        the PUSH_WINDOW_S from kick time `time` [s], on every physics substep (every_substep true) or on the
+        first substep of each policy step only (the thesis code's push)."""
+        info = dict(state.info)
+        info["push_time"] = jnp.asarray(time, jnp.float32)
+        info["push_force"] = jnp.asarray(force, jnp.float32).reshape(3)
+        info["push_every_substep"] = jnp.asarray(every_substep, jnp.float32)
+        return state.replace(info=info)
+
+    def push_active(self, state: State):
+        """Whether the scheduled push acts on the policy step that starts at `state` (its start kick time
+        inside [push_time, push_time + PUSH_WINDOW_S))."""
+        t0 = state.info["time"] + state.info["ref_offset"]
+        p = state.info["push_time"]
+        return (t0 >= p - 1e-5) & (t0 < p + PUSH_WINDOW_S - 1e-5)
+
     # ----- step -----
     def step(self, state: State, action: jax.Array) -> State:
         data0 = state.pipeline_state
         targets = self.targets(state, action)
         data = data0.replace(ctrl=data0.ctrl.at[self._leg_act].set(targets))
 
-        data, obs_state = self._substeps(data, state.info)
+        force = state.info["push_force"] * self.push_active(state).astype(jnp.float32)
+        data, obs_state = self._substeps(data, state.info, force)
+        data = data.replace(xfrc_applied=jnp.zeros_like(data.xfrc_applied))
         # mjx.step leaves positions-derived fields at the pre-integration state; refresh for the reward.
         data = mjx.kinematics(self.mjx_model, data)
 
@@ -578,26 +644,36 @@ class KickEnv(Env):
         inp = ObsInputs(progress=progress, trunk_quat=data.qpos[3:7], gyro=data.qvel[3:6], **extra)
         return obs(inp), info
 
-    def _substeps(self, data, info: dict):
-        """The physics substeps of one policy step; with pressure the filter runs after every substep."""
-        if not self.observation.uses_pressure:
-            def substep(d, _):
-                return mjx.step(self.mjx_model, d), None
+    def _substeps(self, data, info: dict, force):
+        """The physics substeps of one policy step, with `force` (3,) on the trunk (on the first substep
+        only unless info's push_every_substep); with pressure the filter runs after every substep."""
+        every = info["push_every_substep"]
+        zero = jnp.zeros_like(data.xfrc_applied)
+        trunk = self._trunk_body
 
-            data, _ = jax.lax.scan(substep, data, None, length=self.n_substeps)
+        def pushed(d, i):
+            on = jnp.where(i == 0, 1.0, every).astype(jnp.float32)
+            return d.replace(xfrc_applied=zero.at[trunk, :3].set(force * on))
+
+        substeps = jnp.arange(self.n_substeps)
+        if not self.observation.uses_pressure:
+            def substep(d, i):
+                return mjx.step(self.mjx_model, pushed(d, i)), None
+
+            data, _ = jax.lax.scan(substep, data, substeps)
             return data, {}
 
         coeffs = self._pressure_coeffs
 
-        def substep_filtered(carry, _):
+        def substep_filtered(carry, i):
             d, z, _y = carry
-            d = mjx.step(self.mjx_model, d)  # its contact forces: this substep's solve (pre-integration state)
+            d = mjx.step(self.mjx_model, pushed(d, i))  # its contact forces: this substep's solve
             x = self._raw_pressure(d)
             z, y = observations.filter_step(coeffs, z, x)
             return (d, z, y), x
 
         (data, z, y), raw = jax.lax.scan(substep_filtered, (data, info["pressure_state"], info["pressure"]),
-                                         None, length=self.n_substeps)
+                                         substeps)
         return data, {"pressure_state": z, "pressure": y, "cleat_forces": raw}
 
 

@@ -19,7 +19,8 @@ policy: the baseline the policy is compared with.
 
 Push test (thesis sec. 5.2): push=F [N] draws per episode a push time in [0, kick duration] and a
 horizontal direction; during the PUSH_WINDOW_S (1/3 s, 10 policy steps) starting at that time a horizontal
-force of F newtons acts on the trunk's centre of mass (data.xfrc_applied, world frame).
+force of F newtons acts on the trunk's centre of mass (data.xfrc_applied, world frame): the env's own push
+schedule (KickEnv.with_push), so the pushed episodes run the env's step.
 push_mode="window" applies it on every physics substep of the window (impulse F / 3 N s), as the thesis
 describes the test; "thesis" applies it on the first substep of each policy step only (impulse F / 24 N s
 at 240 Hz / 8 substeps), which is what the thesis code did because PyBullet clears external forces after
@@ -37,7 +38,6 @@ thesis's "timesteps until the episode reward reached 35" from a run's metrics.cs
 
 from __future__ import annotations
 
-import copy
 import csv
 import json
 import math
@@ -52,9 +52,10 @@ from jax_env import export
 # Thesis: the robot is stable once no trunk angular velocity component exceeds STABLE_THRESHOLD [rad/s];
 # one rule for the training curves (the env's metrics) and the evaluation.
 from jax_env.env import STABLE_RULES, STABLE_THRESHOLD, unstable  # noqa: F401  (re-exported)
+# Thesis: "a force is exerted to the robot from a random direction for a third of a second" (the env
+# applies it: KickEnv.with_push).
+from jax_env.env import PUSH_WINDOW_S  # noqa: F401  (re-exported)
 
-# Thesis: "a force is exerted to the robot from a random direction for a third of a second".
-PUSH_WINDOW_S = 1.0 / 3.0
 PUSH_MODES = ("window", "thesis")
 # Thesis: the first training step at which the episode reward reached this "corresponds to a solid kick".
 REWARD_THRESHOLD = 35.0
@@ -166,35 +167,6 @@ def _compiled_cache(env) -> dict:
     return cache
 
 
-def _pushed_step_fn(env):
-    """env.step with a force on the trunk: `f_first` on the first physics substep, `f_rest` on the others.
-
-    The env itself has no hook for forces; the first substep is taken here (the env's action mapping
-    and MJX step), the remaining n_substeps - 1 by a shallow copy of the env (same model, same reward and
-    termination code). With both forces zero this equals env.step (a test checks it)."""
-    from mujoco import mjx
-
-    from jax_env import scene
-
-    m = env.mj_model
-    trunk = m.body(scene.ROOT_BODY).id
-    leg_act = jnp.asarray([m.actuator(n).id for n in env.joint_order])
-    rest = copy.copy(env)
-    rest.n_substeps = env.n_substeps - 1
-
-    def step(state, action, f_first, f_rest):
-        d = state.pipeline_state
-        zero = jnp.zeros_like(d.xfrc_applied)
-        d = d.replace(ctrl=d.ctrl.at[leg_act].set(env.targets(state, action)),
-                      xfrc_applied=zero.at[trunk, :3].set(f_first))
-        d = mjx.step(env.mjx_model, d)
-        d = d.replace(xfrc_applied=zero.at[trunk, :3].set(f_rest))
-        ns = rest.step(state.replace(pipeline_state=d), action)
-        return ns.replace(pipeline_state=ns.pipeline_state.replace(xfrc_applied=zero))
-
-    return step
-
-
 def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = None):
     """The jitted rollout run(params, key, force, full): `force` [N] and `full` (1: push on every
     substep, 0: the thesis's first substep only) are scalars or one value per episode. `draws` distinct
@@ -203,7 +175,6 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
     steps = int(env.episode_length)
     dt = float(env.dt)
     duration = float(env.reference.duration)
-    pushed_step = _pushed_step_fn(env) if pushed else None
     draws = episodes if draws is None else int(draws)
     pick = np.arange(episodes) % draws
 
@@ -216,6 +187,10 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
         full = jnp.reshape(jnp.asarray(full, jnp.float32), (-1, 1))
         direction = jnp.stack([jnp.cos(theta), jnp.sin(theta), jnp.zeros_like(theta)], axis=-1)
         state = jax.vmap(env.eval_reset)(reset_keys)
+        if pushed:
+            # The env applies the push inside its substeps (its schedule in the state's info).
+            f = jnp.broadcast_to(force * direction, (episodes, 3))
+            state = jax.vmap(env.with_push)(state, push_time, f, jnp.broadcast_to(full[:, 0], (episodes,)))
         zeros = jnp.zeros((episodes,), jnp.float32)
         carry = dict(state=state, active=jnp.ones((episodes,), jnp.float32), ret=zeros, length=zeros,
                      dist=zeros, fallen=zeros, nan=zeros, fall_time=zeros - 1.0, stable_abs=zeros,
@@ -225,15 +200,10 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
             s = c["state"]
             a = act(params, s)
             on = c["active"] > 0
+            ns = jax.vmap(env.step)(s, a)
+            push_steps = c["push_steps"]
             if pushed:
-                t0 = s.info["time"] + s.info["ref_offset"]  # kick time at the start of this step
-                hit = (t0 >= push_time - 1e-5) & (t0 < push_time + PUSH_WINDOW_S - 1e-5)
-                f = force * hit[:, None].astype(jnp.float32) * direction  # force: (1 or episodes, 1)
-                ns = jax.vmap(pushed_step)(s, a, f, f * full)
-                push_steps = c["push_steps"] + (hit & on).astype(jnp.float32)
-            else:
-                ns = jax.vmap(env.step)(s, a)
-                push_steps = c["push_steps"]
+                push_steps = push_steps + (jax.vmap(env.push_active)(s) & on).astype(jnp.float32)
             fell = ns.info["fallen"] if "fallen" in ns.info else jnp.maximum(c["fallen"], ns.metrics["fallen"])
             t = ns.info["time"]
             w = ns.pipeline_state.qvel[:, 3:6]  # free-joint angular velocity, trunk frame (= the gyro)

@@ -341,3 +341,77 @@ def test_reset_table_gives_the_same_states(ref, config):
     np.testing.assert_allclose(np.asarray(b.pipeline_state.qpos), np.asarray(a.pipeline_state.qpos), atol=1e-6)
     np.testing.assert_array_equal(np.asarray(b.info["rng"]), np.asarray(a.info["rng"]))
     np.testing.assert_allclose(np.asarray(b.obs), np.asarray(a.obs), atol=1e-6)
+
+
+# ---------------------------------------------------------------- pushes (the env's own schedule)
+
+def test_a_scheduled_push_acts_in_its_window_only_and_the_thesis_push_is_weaker(env, fns):
+    step = fns["step"]
+    with_push = jax.jit(env.with_push)
+    s0 = fns["reset_at"](jax.random.PRNGKey(0), 0.0)
+    assert float(jnp.abs(s0.info["push_force"]).sum()) == 0.0  # reset schedules none
+    start = 4 * env.dt  # the push starts at the 5th policy step and lasts 10 of them
+    runs = {}
+    for name, force, every in (("none", 0.0, 1.0), ("window", 40.0, 1.0), ("thesis", 40.0, 0.0)):
+        s = with_push(s0, start, jnp.asarray([0.0, force, 0.0]), every)
+        qs, active = [], []
+        for n in range(16):
+            active.append(bool(env.push_active(s)))
+            a = env.demo_action(s)
+            s = step(s, a)
+            qs.append(np.asarray(s.pipeline_state.qpos))
+            # The force is not left in the state for whoever steps it next.
+            assert float(jnp.abs(s.pipeline_state.xfrc_applied).sum()) == 0.0
+        runs[name] = np.stack(qs)
+        assert active == [False] * 4 + [True] * 10 + [False] * 2, active
+    plain = s0
+    for n in range(16):
+        plain = step(plain, env.demo_action(plain))
+    # A zero force is no push; before the window the pushed kick is the unpushed one.
+    np.testing.assert_array_equal(runs["none"][-1], np.asarray(plain.pipeline_state.qpos))
+    np.testing.assert_array_equal(runs["window"][:4], runs["none"][:4])
+    # The push moves the trunk sideways (+y), the thesis push (one substep in eight) by less.
+    dy = {k: float(runs[k][13, 1] - runs["none"][13, 1]) for k in ("window", "thesis")}
+    assert dy["window"] > 5e-3 and 0.0 < dy["thesis"] < 0.5 * dy["window"], dy
+
+
+def test_a_pushed_step_keeps_every_observation_state_and_shape(ref, config):
+    """ComprehensiveState holds every component (feet, foot velocities, pressure): the pushed step returns
+    the unpushed step's state layout (the cleat forces of all 8 substeps), finite, and moved."""
+    cfg = dict(config)
+    cfg["env"] = dict(config["env"], observation="ComprehensiveState")
+    e = KickEnv(ref, cfg)
+    step, reset_at = jax.jit(e.step), jax.jit(e.reset_at)
+    s0 = reset_at(jax.random.PRNGKey(0), 0.5)
+    a = e.demo_action(s0)
+    plain = step(s0, a)
+    pushed = step(e.with_push(s0, 0.5, jnp.asarray([60.0, 0.0, 0.0])), a)
+    assert jax.tree_util.tree_structure(plain) == jax.tree_util.tree_structure(pushed)
+    for x, y in zip(jax.tree_util.tree_leaves(plain), jax.tree_util.tree_leaves(pushed)):
+        assert np.shape(x) == np.shape(y)
+    assert pushed.info["cleat_forces"].shape == (e.n_substeps, 8)
+    assert np.all(np.isfinite(np.asarray(pushed.obs))) and pushed.obs.shape == (38,)
+    assert float(pushed.pipeline_state.qvel[0]) > float(plain.pipeline_state.qvel[0]) + 1e-3
+
+
+def test_training_pushes_are_drawn_per_episode_and_evaluation_is_never_pushed(ref, config):
+    cfg = dict(config)
+    cfg["env"] = dict(config["env"], observation="GyroState", push_force=30.0, push_mode="thesis")
+    e = KickEnv(ref, cfg)
+    plain = KickEnv(ref, dict(config, env=dict(config["env"], observation="GyroState")))
+    keys = jax.random.split(jax.random.PRNGKey(1), 64)
+    s = jax.vmap(e.reset)(keys)
+    f = np.linalg.norm(np.asarray(s.info["push_force"]), axis=1)
+    t = np.asarray(s.info["push_time"])
+    assert np.all((f >= 0) & (f <= 30.0)) and np.ptp(f) > 10.0, f
+    assert np.all((t >= 0) & (t <= ref.duration)) and np.ptp(t) > 0.5, t
+    assert np.all(np.asarray(s.info["push_force"])[:, 2] == 0.0)  # horizontal
+    assert np.all(np.asarray(s.info["push_every_substep"]) == 0.0)  # the thesis push
+    # The reset itself is the unpushed env's (same RSI draw, same state); only the schedule differs.
+    p = jax.vmap(plain.reset)(keys)
+    np.testing.assert_array_equal(np.asarray(s.pipeline_state.qpos), np.asarray(p.pipeline_state.qpos))
+    assert float(np.abs(np.asarray(p.info["push_force"])).sum()) == 0.0
+    ev = jax.vmap(e.eval_reset)(keys)
+    assert float(np.abs(np.asarray(ev.info["push_force"])).sum()) == 0.0
+    with pytest.raises(Exception, match="push_mode"):
+        KickEnv(ref, dict(config, env=dict(config["env"], push_mode="sideways")))

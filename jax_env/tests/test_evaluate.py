@@ -262,7 +262,10 @@ def test_push_sweep_is_the_single_push_tests_side_by_side(env, hold_policy, demo
     for mode, cur in (("window", demo_w), ("thesis", demo_t)):
         r = E.evaluate(env, None, episodes=PUSH_EPISODES, seed=3, demonstration=True, push=30.0, push_mode=mode)
         assert cur["fall_rate"][1] == r["fall_rate"], mode
-        assert cur["ball_distance_mean"][1] == pytest.approx(r["ball_distance"]["mean"], abs=0.03), mode
+        # Loose: these episodes fall, and where a falling robot's foot sends the ball hangs on float32
+        # differences between a batch of 4 and one of 48 (measured: a sweep of these 4 episodes alone gives
+        # the single evaluation's 1.274 m exactly, the 48-episode sweep 1.095 m for the thesis push).
+        assert cur["ball_distance_mean"][1] == pytest.approx(r["ball_distance"]["mean"], abs=0.25), mode
         assert cur["impulse_mean"][1] == pytest.approx(r["push"]["impulse"]["mean"], rel=1e-5), mode
     # 150 N for 1/3 s (50 N s on a 7 kg robot) knocks the demonstration over; the thesis's one substep
     # per policy step is an eighth of that impulse.

@@ -82,6 +82,19 @@ pub struct EnvSection {
     pub obs_clip: f64,
     /// Residual action: joint offset per unit action [rad], one value or one per leg joint.
     pub residual_scale: ResidualScale,
+    /// Training pushes: every training episode is pushed once, with a force drawn uniformly from
+    /// [0, push_force] N, at a random kick time and direction (0 = off). Absent in older run
+    /// directories: 0.
+    #[serde(default)]
+    pub push_force: f64,
+    /// How the training pushes act: "window" (every physics substep for 1/3 s, as `eval --push`) or
+    /// "thesis" (the first substep of each policy step, as `eval --thesis-push`).
+    #[serde(default = "default_push_mode")]
+    pub push_mode: String,
+}
+
+fn default_push_mode() -> String {
+    "window".into()
 }
 
 /// `env.residual_scale`: one scale for every joint, or one per leg joint (reference joint order).
@@ -224,6 +237,7 @@ pub const STD_MODES: &[&str] = &["fixed", "learned"];
 const ADDED_LATER: &[&str] = &[
     ",\"learning_rate_schedule\":\"constant\"",
     ",\"desired_kl\":0.01",
+    ",\"push_force\":0.0,\"push_mode\":\"window\"",
 ];
 
 /// Values of `ppo.learning_rate_schedule`.
@@ -520,6 +534,8 @@ pub fn validate(c: &Config) -> Check {
     one_of("env.action", &e.action, ACTIONS)?;
     one_of("env.rsi_ball", &e.rsi_ball, &["replay", "thesis"])?;
     range("env.obs_clip", e.obs_clip, 0.0, 1e6)?;
+    range("env.push_force", e.push_force, 0.0, 500.0)?;
+    one_of("env.push_mode", &e.push_mode, &["window", "thesis"])?;
     match &e.residual_scale {
         ResidualScale::All(v) => range("env.residual_scale", *v, 1e-3, 3.2)?,
         ResidualScale::PerJoint(v) => {
@@ -718,6 +734,24 @@ mod tests {
     }
 
     #[test]
+    fn training_pushes_are_checked() {
+        let build = |toml: &str| {
+            let mut b = ConfigBuilder::new();
+            b.layer_str(toml, "s.toml").unwrap();
+            b.build()
+        };
+        let c = build("[env]\npush_force = 30.0\npush_mode = \"thesis\"\n").unwrap();
+        assert_eq!(
+            (c.config.env.push_force, c.config.env.push_mode.as_str()),
+            (30.0, "thesis")
+        );
+        let e = build("[env]\npush_force = -1.0\n").unwrap_err();
+        assert!(e.message.contains("`env.push_force`"), "{e}");
+        let e = build("[env]\npush_mode = \"once\"\n").unwrap_err();
+        assert!(e.message.contains("`env.push_mode`"), "{e}");
+    }
+
+    #[test]
     fn learning_rate_schedule_is_checked() {
         let build = |toml: &str| {
             let mut b = ConfigBuilder::new();
@@ -761,5 +795,10 @@ mod tests {
         assert_ne!(kl.digest(), c.digest());
         assert_ne!(target.digest(), c.digest());
         assert_ne!(kl.digest(), target.digest());
+        let push = build("[env]\npush_force = 30.0\n");
+        let thesis = build("[env]\npush_mode = \"thesis\"\n");
+        assert_ne!(push.digest(), c.digest());
+        assert_ne!(thesis.digest(), c.digest());
+        assert_ne!(push.digest(), thesis.digest());
     }
 }
