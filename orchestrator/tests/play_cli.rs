@@ -647,3 +647,35 @@ fn the_push_robust_kick_stands_kicks_a_metre_and_falls_less_under_thesis_pushes(
         "thesis 30 N pushes: push_robust fell {r} of 20, the default {d}"
     );
 }
+
+/// policies/residual-kick-gpu (trained on the GPU machine at 5 solver iterations, its README says
+/// how) in MuJoCo C: at training's physics it kicks clearly farther than its demonstration, with the
+/// converged solver still farther, and it stands in both.
+#[test]
+fn the_gpu_policy_kicks_farther_than_its_demonstration_in_mujoco_c_and_stands() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = "policies/residual-kick-gpu/policy.safetensors";
+    for (solver, margin) in [(&[][..], 0.05), (&["--full-solver"][..], 0.005)] {
+        let run = |name: &str, demo: bool| {
+            let mut a = vec!["--policy", p];
+            if demo {
+                a.push("--demonstration");
+            }
+            a.extend_from_slice(solver);
+            play_json(tmp.path(), &format!("{name}{}", solver.len()), &a)
+        };
+        let (pol, demo) = (run("gpu", false), run("gpu-demo", true));
+        assert_eq!(
+            (pol["fell"].clone(), demo["fell"].clone()),
+            (false.into(), false.into())
+        );
+        let (b, d) = (
+            pol["ball_distance"].as_f64().unwrap(),
+            demo["ball_distance"].as_f64().unwrap(),
+        );
+        assert!(
+            b > d + margin,
+            "{solver:?}: policy {b} m, demonstration {d} m"
+        );
+    }
+}
