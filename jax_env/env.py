@@ -43,6 +43,7 @@ KickEnv(reference: Reference, config: dict)  -- a brax.envs.base.Env (not Pipeli
     env.demo_replay -> dict | None        the constructor's MuJoCo C replay of the demonstration (see below)
     env.with_push(state, time, force, every_substep=True) -> brax State
                                           the state with a push scheduled (see "Pushes"); vmap-able
+    env.push_active(state) -> bool        whether the scheduled push acts on the step that starts at state
     env.n_substeps, env.horizon_s, env.rsi, env.early_termination, env.thesis_rsi_clock   resolved settings
 
     replay_demonstration(mj_model, reference, n_substeps, control_hz, horizon_s=None) -> dict
@@ -119,12 +120,12 @@ preferred because the foot reaches the ball only at about 1.17 s, after t_k = 1.
 the ball away before the kick for RSI starts in between, and the replayed ball is still rolling later.
 
 Pushes: the env owns its external force, as MuJoCo Playground's envs do: a push is a schedule in the
-state's info (push_time, push_force, push_every_substep; reset schedules none, `with_push` sets one) that
+state's info (push_time, push_force, push_every_substep; eval_reset schedules none, `with_push` sets one) that
 `step` applies inside its substeps (data.xfrc_applied of the trunk) on the policy steps whose start kick time
 lies in [push_time, push_time + PUSH_WINDOW_S). Evaluation's push test uses it, and so does training: with
-config env.push_force = F > 0, `reset` schedules one push per episode (force U(0, F), time U(0, kick
-duration), direction U(-pi, pi); env.push_mode "window" or "thesis"). With a zero force the step is the
-unpushed step.
+config env.push_force = F > 0, `reset` schedules one push per episode (force U(0, F), start time
+U(episode start, kick end) in kick time, direction U(-pi, pi); env.push_mode "window" or "thesis").
+With a zero force the step is the unpushed step.
 
 Note for training: brax's AutoResetWrapper restarts every env at the state of its *first* reset, so RSI start
 times would never be redrawn; re-randomise by resetting (e.g. a wrapper that calls env.reset with a fresh key
@@ -390,14 +391,17 @@ class KickEnv(Env):
         return self._reset_at(rng, start)
 
     def _draw_push(self, state: State, rng: jax.Array) -> State:
-        """The training push of a new episode (env.push_force > 0): force U(0, push_force) at a kick time
-        U(0, kick duration) in a direction U(-pi, pi), from its own stream of `rng` (so the reset itself
-        draws what it drew without pushes)."""
+        """The training push of a new episode (env.push_force > 0): force U(0, push_force) in a direction
+        U(-pi, pi), starting at a kick time drawn uniformly between the episode's start (RSI) and the
+        kick's end (an episode that starts after the kick is pushed at once), from its own stream of
+        `rng` (so the reset itself draws what it drew without pushes). Every episode is pushed."""
         if self.train_push_force <= 0.0:
             return state
         k_f, k_t, k_d = jax.random.split(jax.random.fold_in(rng, 0x9E57), 3)
         f = jax.random.uniform(k_f, (), minval=0.0, maxval=self.train_push_force)
-        t = jax.random.uniform(k_t, (), minval=0.0, maxval=float(self.reference.duration))
+        start = state.info["time"] + state.info["ref_offset"]
+        end = jnp.maximum(jnp.float32(self.reference.duration), start)
+        t = start + jax.random.uniform(k_t, (), minval=0.0, maxval=1.0) * (end - start)
         th = jax.random.uniform(k_d, (), minval=-math.pi, maxval=math.pi)
         force = f * jnp.stack([jnp.cos(th), jnp.sin(th), jnp.zeros_like(th)])
         return self.with_push(state, t, force, self.train_push_mode == "window")

@@ -375,6 +375,29 @@ def test_a_scheduled_push_acts_in_its_window_only_and_the_thesis_push_is_weaker(
     assert dy["window"] > 5e-3 and 0.0 < dy["thesis"] < 0.5 * dy["window"], dy
 
 
+def test_a_pushed_step_is_mjx_steps_with_the_force_on_the_expected_substeps(env, fns):
+    """One pushed env step equals 8 plain mjx.step calls with the trunk force set by hand: on every
+    substep (window push) or on the first only (thesis push)."""
+    from mujoco import mjx
+
+    s0 = fns["reset_at"](jax.random.PRNGKey(0), 0.2)
+    a = env.demo_action(s0)
+    force = jnp.asarray([0.0, 40.0, 0.0])
+    mjx_step = jax.jit(lambda d: mjx.step(env.mjx_model, d))
+    zero = jnp.zeros_like(s0.pipeline_state.xfrc_applied)
+    by_hand = {}
+    for every in (1.0, 0.0):
+        got = fns["step"](jax.jit(env.with_push)(s0, 0.2, force, every), a).pipeline_state.qpos
+        d = s0.pipeline_state
+        d = d.replace(ctrl=d.ctrl.at[env._leg_act].set(env.targets(s0, a)))
+        for i in range(env.n_substeps):
+            on = 1.0 if (i == 0 or every) else 0.0
+            d = mjx_step(d.replace(xfrc_applied=zero.at[env._trunk_body, :3].set(force * on)))
+        by_hand[every] = np.asarray(d.qpos)
+        np.testing.assert_allclose(np.asarray(got), by_hand[every], atol=1e-5, err_msg=f"every={every}")
+    assert np.abs(by_hand[1.0] - by_hand[0.0]).max() > 1e-4  # the two pushes are told apart
+
+
 def test_a_pushed_step_keeps_every_observation_state_and_shape(ref, config):
     """ComprehensiveState holds every component (feet, foot velocities, pressure): the pushed step returns
     the unpushed step's state layout (the cleat forces of all 8 substeps), finite, and moved."""
@@ -404,9 +427,14 @@ def test_training_pushes_are_drawn_per_episode_and_evaluation_is_never_pushed(re
     f = np.linalg.norm(np.asarray(s.info["push_force"]), axis=1)
     t = np.asarray(s.info["push_time"])
     assert np.all((f >= 0) & (f <= 30.0)) and np.ptp(f) > 10.0, f
-    assert np.all((t >= 0) & (t <= ref.duration)) and np.ptp(t) > 0.5, t
+    assert np.ptp(t) > 0.5, t
     assert np.all(np.asarray(s.info["push_force"])[:, 2] == 0.0)  # horizontal
     assert np.all(np.asarray(s.info["push_every_substep"]) == 0.0)  # the thesis push
+    # RSI starts episodes anywhere in the reference: the push starts within the episode (not before
+    # its start), by the kick's end or at once when the episode starts after it.
+    start = np.asarray(s.info["start_time"])
+    assert np.ptp(start) > 0.5, start
+    assert np.all(t >= start - 1e-5) and np.all(t <= np.maximum(ref.duration, start) + 1e-5), (t, start)
     # The reset itself is the unpushed env's (same RSI draw, same state); only the schedule differs.
     p = jax.vmap(plain.reset)(keys)
     np.testing.assert_array_equal(np.asarray(s.pipeline_state.qpos), np.asarray(p.pipeline_state.qpos))

@@ -83,7 +83,8 @@ pub struct EnvSection {
     /// Residual action: joint offset per unit action [rad], one value or one per leg joint.
     pub residual_scale: ResidualScale,
     /// Training pushes: every training episode is pushed once, with a force drawn uniformly from
-    /// [0, push_force] N, at a random kick time and direction (0 = off). Absent in older run
+    /// [0, push_force] N, in a random direction, starting at a random kick time between the
+    /// episode's start and the kick's end (0 = off). Absent in older run
     /// directories: 0.
     #[serde(default)]
     pub push_force: f64,

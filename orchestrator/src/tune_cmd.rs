@@ -336,7 +336,7 @@ fn rerank_by_screening(
     head.sort_by_key(|(n, r)| (group(r), falls(*n))); // stable: ties stay in ranked order
     for (n, r) in head.iter_mut() {
         *r = format!(
-            "{r}; of the {k} best so ranked, the one that fell least in {pushes} screening pushes ({} fell)",
+            "{r}; the {k} best so ranked screened with {pushes} pushes each, fewest falls first (this one: {} fell)",
             falls(*n)
         );
     }
@@ -808,8 +808,10 @@ fn finish(
                 )
                 .map_err(pyerr)?;
             let v: Value = serde_json::from_str(&py_to_json(py, &v).map_err(pyerr)?)?;
-            let falls = v["push"]["falls"].as_u64().unwrap_or(u64::MAX) as usize
-                + usize::from(v["nominal"]["fell"] == Value::Bool(true));
+            let pushed = v["push"]["falls"]
+                .as_u64()
+                .context("the screening replay returned no fall count")?;
+            let falls = pushed as usize + usize::from(v["nominal"]["fell"] == Value::Bool(true));
             screened.push((*n, falls));
             screening.push(json!({"number": n, "falls": falls, "ball_distance": v["nominal"]["ball_distance"]}));
         }
@@ -1089,10 +1091,11 @@ mod tests {
         let numbers: Vec<u64> = out.iter().map(|o| o.0).collect();
         assert_eq!(numbers, vec![3, 9, 7, 1, 5]);
         assert!(
-            out[0].1.contains("of the 3 best") && out[0].1.contains("(1 fell)"),
+            out[0].1.contains("the 3 best") && out[0].1.contains("this one: 1 fell"),
             "{}",
             out[0].1
         );
+        assert!(out[2].1.contains("this one: 4 fell"), "{}", out[2].1);
         assert_eq!(out[3].1, "r");
         // No screening: the order as it was.
         assert_eq!(rerank_by_screening(&order, &[], 20), order);
