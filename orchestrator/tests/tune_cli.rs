@@ -288,3 +288,55 @@ fn a_study_is_interrupted_resumed_and_chooses_a_kick_that_the_engine_plans() {
         String::from_utf8_lossy(&o.stdout).contains(&format!("duration        {duration:.3} s"))
     );
 }
+
+/// The thesis push and the push screening through the binary: the study and its checks run with
+/// the thesis push, the leading kicks are screened with their own pushes and the choice is one of
+/// them, and the push mode is part of the study (resuming with another mode is refused).
+#[test]
+fn a_thesis_push_study_screens_its_leading_kicks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("tune");
+    let space = tmp.path().join("space.toml");
+    std::fs::write(&space, SPACE).unwrap();
+    let args = [
+        "--space",
+        space.to_str().unwrap(),
+        "--batch",
+        "8",
+        "--pushes",
+        "1",
+        "--push-force",
+        "30",
+        "--verify-pushes",
+        "4",
+        "--no-mjx-check",
+    ];
+    let mut c = tune(&out, &args);
+    c.args(["--trials", "16", "--thesis-push", "--push-candidates", "3"]);
+    let (ok, stdout, err) = run(c);
+    assert!(ok, "{stdout}\n{err}");
+    assert!(stdout.contains("thesis pushes"), "{stdout}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["push_mode"], "thesis");
+    assert_eq!(s["chosen"]["mujoco_check"]["push"]["mode"], "thesis");
+    let screened = s["push_screening"].as_array().unwrap();
+    assert_eq!(screened.len(), 3, "{s}");
+    for e in screened {
+        // 4 pushed replays and the nominal one.
+        assert!(e["falls"].as_u64().unwrap() <= 5, "{e}");
+    }
+    let chosen = &s["chosen"];
+    assert!(
+        screened.iter().any(|e| e["number"] == chosen["number"]),
+        "the choice is one of the screened kicks: {s}"
+    );
+    let rule = chosen["rule"].as_str().unwrap();
+    assert!(rule.contains("screened with 4 pushes each"), "{rule}");
+    // The push mode belongs to the study: resuming it with the sustained push is refused.
+    let mut c = tune(&out, &args);
+    c.args(["--trials", "24", "--resume"]);
+    let (ok, _, err) = run(c);
+    assert!(!ok, "a resume with another push mode went through");
+    assert!(err.contains("the configuration differs"), "{err}");
+}
