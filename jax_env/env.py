@@ -196,6 +196,8 @@ def unstable(w, rule: str = "abs"):
 
 # A push lasts this long [s] (1/3 s = 10 policy steps; the thesis push test).
 PUSH_WINDOW_S = 1.0 / 3.0
+# How a push acts: "window" on every physics substep of its policy steps, "thesis" on the first only.
+PUSH_MODES = ("window", "thesis")
 
 # Thesis: with RSI after t_k the ball starts this far ahead in x ("the ball distance of the reference kick").
 RSI_BALL_OFFSET = 0.25
@@ -245,7 +247,7 @@ class KickEnv(Env):
         self.train_push_mode = str(envc.get("push_mode", "window"))
         if not (math.isfinite(self.train_push_force) and self.train_push_force >= 0.0):
             raise ConfigError(f"env.push_force must be a force >= 0 [N], got {self.train_push_force}")
-        if self.train_push_mode not in ("window", "thesis"):
+        if self.train_push_mode not in PUSH_MODES:
             raise ConfigError(f"env.push_mode must be window or thesis, got {self.train_push_mode!r}")
         self.action_type = str(_need(envc, "env", "action"))
         if self.action_type not in ("joint", "cartesian", "residual"):

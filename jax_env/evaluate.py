@@ -54,9 +54,8 @@ from jax_env import export
 from jax_env.env import STABLE_RULES, STABLE_THRESHOLD, unstable  # noqa: F401  (re-exported)
 # Thesis: "a force is exerted to the robot from a random direction for a third of a second" (the env
 # applies it: KickEnv.with_push).
-from jax_env.env import PUSH_WINDOW_S  # noqa: F401  (re-exported)
+from jax_env.env import PUSH_MODES, PUSH_WINDOW_S  # noqa: F401  (re-exported)
 
-PUSH_MODES = ("window", "thesis")
 # Thesis: the first training step at which the episode reward reached this "corresponds to a solid kick".
 REWARD_THRESHOLD = 35.0
 

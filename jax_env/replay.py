@@ -33,6 +33,7 @@ from jax_env import scene
 # Push window [s] (1/3 s = 10 policy steps; the thesis push test).
 PUSH_WINDOW_S = 1.0 / 3.0
 # "window": the force on every substep of the window; "thesis": on the first substep of each control step.
+# The env's definitions (jax_env.env), repeated so that the MuJoCo C tools need not import jax.
 PUSH_MODES = ("window", "thesis")
 # The ball has left when it is this far from its start [m]; its launch direction is measured there.
 LAUNCH_DISTANCE = 0.10
