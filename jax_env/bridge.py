@@ -1,17 +1,48 @@
-"""The one entry point the Rust orchestrator calls (through pyo3): train, then evaluate.
+"""The one module the Rust orchestrator calls (through pyo3): one function per command.
 
-Rust hands over the reference trajectory (numpy arrays + metadata, already validated) and the resolved
-config as a plain dict; nothing here reads TOML or re-plans the kick.
+Rust hands over the reference trajectory (numpy arrays + metadata, already validated; `reference` wraps
+them) and the resolved config as a plain dict; nothing here reads TOML or re-plans the kick. Each
+command function runs with Python's stdout sent to stderr (libraries print notes on import and
+compile, and a command's stdout is for its result), and raises `UserError` for what the user caused:
+the project's own errors derive from it, and a ValueError or a missing file met on the way is turned
+into one here, the single place that decides it (orchestrator/src/python.rs then shows the message
+alone and exits non-zero; any other exception is a bug, shown with its traceback).
+
+Heavy modules (jax, mujoco) are imported inside the functions: `doctor` must run where they are
+broken.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import json
 import os
+import sys
 import tempfile
 from typing import Any, Callable
 
 from jax_env import files
+from jax_env.errors import UserError
+
+__all__ = ["UserError", "reference", "train", "evaluate", "push_sweep", "render", "render_states", "bench",
+           "tune_study", "tune_mjx_check", "versions", "doctor"]
+
+
+def command(fn: Callable) -> Callable:
+    """A command's entry point: stdout to stderr during the call; bad input as UserError."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with contextlib.redirect_stdout(sys.stderr):
+            try:
+                return fn(*args, **kwargs)
+            except UserError:
+                raise
+            except (ValueError, FileNotFoundError, IsADirectoryError, NotADirectoryError) as e:
+                raise UserError(str(e)) from e
+
+    return wrapper
 
 
 def _write_json(path: str, obj: Any) -> None:
@@ -22,11 +53,38 @@ def _write_json(path: str, obj: Any) -> None:
     os.replace(tmp, path)
 
 
+def _reference(ref):
+    from jax_env.reference import Reference, load_reference
+
+    return ref if isinstance(ref, Reference) else load_reference(ref)
+
+
+def _describe(loaded) -> dict:
+    meta = loaded.metadata
+    return {"state": meta.get("observation", {}).get("name", "?"),
+            "action": str(meta.get("action", {}).get("type", "?")).capitalize()}
+
+
+# ------------------------------------------------------------------------------------------ reference
+
+
+@command
+def reference(arrays: dict, metadata: dict | str):
+    """The Rust kick engine's reference (numpy arrays + metadata) as a validated jax_env Reference."""
+    from jax_env.reference import reference_from_arrays
+
+    return reference_from_arrays(arrays, metadata)
+
+
+# ------------------------------------------------------------------------------------------ train
+
+
 def evaluate_policy_file(reference, config: dict, policy_path: str, episodes: int, seed: int = 0,
                          env=None) -> dict:
     """Evaluate an exported policy and the demonstration replay through the same env and code
     (`env`: a KickEnv of this reference and config to reuse, with its compiled rollouts)."""
-    from jax_env import evaluate, export
+    from jax_env import evaluate as ev
+    from jax_env import export
     from jax_env.env import KickEnv
 
     if env is None:
@@ -34,37 +92,39 @@ def evaluate_policy_file(reference, config: dict, policy_path: str, episodes: in
     if not env.has_reset_table:
         env.precompute_resets()  # as in training: resets gather, no mjx.forward in the rollout
     loaded = export.load_policy(policy_path)
-    learned, demo = evaluate.evaluate_with_demonstration(env, loaded, episodes=episodes, seed=seed, config=config)
+    learned, demo = ev.evaluate_with_demonstration(env, loaded, episodes=episodes, seed=seed, config=config)
     for r in (learned, demo):
         r.pop("per_episode", None)
         r.pop("trajectory", None)
     return {"policy": learned, "demonstration": demo}
 
 
-def train_and_evaluate(reference, config: dict, run_dir: str, progress: Callable | None = None,
-                       stop: Callable | None = None, resume: bool = False, eval_episodes: int = 16,
-                       devices: int | None = None) -> dict:
-    """Train (jax_env.train), then evaluate the exported policy next to the demonstration (eval.json).
+@command
+def train(reference, config: dict, run_dir: str, progress: Callable | None = None,
+          stop: Callable | None = None, resume: bool = False, eval_episodes: int = 16,
+          devices: int | None = None, config_digest: str = "") -> dict:
+    """`orchestrator train`: train (jax_env.train), then evaluate the exported policy next to the
+    demonstration (eval.json). config_digest: Rust's digest of the config (run_dir/config.digest), which
+    the checkpoints and the policy file record.
 
     Training and the evaluation share one env (one reset table), and the evaluation's program compiles
     in a background thread while training runs, so that it only runs at the end."""
-    import sys
-
-    from jax_env import evaluate, export, train
+    from jax_env import evaluate as ev
+    from jax_env import export
+    from jax_env import train as tr
     from jax_env.compat import install
     from jax_env.env import KickEnv
 
     install()
-    reference = train.as_reference(reference)
+    reference = tr.as_reference(reference)
     env = KickEnv(reference, config)
     env.precompute_resets()
     blank = export.loaded_from_params(
-        train.params_template(int(env.observation_size), int(env.action_size), config,
-                              env.walkready_bias()), config)
-    compiling = train.Background(evaluate.lower_with_demonstration(env, blank, eval_episodes).compile,
-                                 "compile-final-evaluation")
-    summary = train.train(reference, config, run_dir, progress=progress, stop=stop, resume=resume,
-                          devices=devices, env=env)
+        tr.params_template(int(env.observation_size), int(env.action_size), config, env.walkready_bias()), config)
+    compiling = tr.Background(ev.lower_with_demonstration(env, blank, eval_episodes).compile,
+                              "compile-final-evaluation")
+    summary = tr.train(reference, config, run_dir, progress=progress, stop=stop, resume=resume, devices=devices,
+                       env=env, config_digest=config_digest)
     if summary.get("interrupted") or not summary.get("policy"):
         return summary
     if progress is not None:
@@ -78,3 +138,154 @@ def train_and_evaluate(reference, config: dict, run_dir: str, progress: Callable
     _write_json(os.path.join(run_dir, "eval.json"), results)
     summary["eval"] = results
     return summary
+
+
+# ------------------------------------------------------------------------------------------ eval
+
+
+@command
+def evaluate(reference, config: dict, policy_path: str | None, episodes: int, seed: int = 0,
+             push: float | None = None, push_mode: str = "window", stable_rule: str = "abs",
+             metrics_csv: str | None = None, reward_threshold: float | None = None) -> dict:
+    """`orchestrator eval`: the policy file (or, with policy_path None, the demonstration replay)
+    through evaluate.evaluate(), plus the row of the thesis Table 5.1 (state, action, timesteps to the
+    reward)."""
+    from jax_env import evaluate as ev
+    from jax_env.env import KickEnv
+
+    demonstration = policy_path is None
+    loaded = None if demonstration else ev.load_policy(policy_path)  # a broken file fails before the env is built
+    env = KickEnv(_reference(reference), config)
+    res = ev.evaluate(env, loaded, episodes=episodes, seed=seed, demonstration=demonstration, config=config,
+                      push=push, push_mode=push_mode, stable_rule=stable_rule)
+    if demonstration:
+        res["state"], res["action"] = "Demonstration", ""
+        res["timesteps_to_reward"] = None
+        return res
+    res.update(_describe(loaded))
+    res["policy"] = os.fspath(policy_path)
+    run_dir = os.path.dirname(os.path.abspath(policy_path))
+    csv_path = metrics_csv or os.path.join(run_dir, "metrics.csv")
+    threshold = ev.REWARD_THRESHOLD if reward_threshold is None else reward_threshold
+    res["timesteps_to_reward"] = ev.first_step_reaching(csv_path, threshold)
+    res["steps_to_kick"] = ev.first_kick(csv_path, ev.run_demo_ball(run_dir))
+    return res
+
+
+@command
+def push_sweep(reference, config: dict, policy_path: str | None, forces, episodes: int, seed: int = 0,
+               stable_rule: str = "abs") -> dict:
+    """`orchestrator eval --push-sweep`: evaluate.push_sweep of the policy file (None: the demonstration
+    only) with the demonstration beside it."""
+    from jax_env import evaluate as ev
+    from jax_env.env import KickEnv
+
+    loaded = None if policy_path is None else ev.load_policy(policy_path)
+    env = KickEnv(_reference(reference), config)
+    res = ev.push_sweep(env, loaded, forces, episodes=episodes, seed=seed, config=config, stable_rule=stable_rule)
+    if loaded is not None:
+        res["policy"] = os.fspath(policy_path)
+        res.update(_describe(loaded))
+    return res
+
+
+# ------------------------------------------------------------------------------------------ render
+
+
+@command
+def render(reference, config: dict, policy_path: str | None, out: str, **kwargs) -> dict:
+    """`orchestrator render`: film the policy file (or, with policy_path None, the demonstration);
+    kwargs as render.render_episode takes them (width, height, fps, duration, ghost, push, push_mode,
+    seed, camera)."""
+    from jax_env import evaluate as ev
+    from jax_env import render as rd
+    from jax_env.env import KickEnv
+
+    rd.check_output(out, kwargs.get("width", rd.DEFAULT_WIDTH), kwargs.get("height", rd.DEFAULT_HEIGHT),
+                    kwargs.get("fps", rd.DEFAULT_FPS))
+    rd.gl_backend()
+    loaded = None if policy_path is None else ev.load_policy(policy_path)
+    env = KickEnv(_reference(reference), config)
+    label = "demonstration" if loaded is None else "policy " + _describe(loaded)["state"]
+    return rd.render_episode(env, loaded, out=out, demonstration=loaded is None, config=config, label=label,
+                             **kwargs)
+
+
+@command
+def render_states(reference, config: dict, policy_path: str | None, qpos, time, out: str, **kwargs) -> dict:
+    """`orchestrator play --video`: film given states (qpos (S, nq) at kick times `time` (S,), e.g. a kick
+    played in MuJoCo C by the Rust loop) with the reference ghost; nothing is simulated."""
+    from jax_env import render as rd
+    from jax_env.env import KickEnv
+
+    return rd.render_states(KickEnv(_reference(reference), config), qpos, time, out, **kwargs)
+
+
+# ------------------------------------------------------------------------------------------ bench
+
+
+@command
+def bench(reference, config: dict, num_envs: int, steps: int, seed: int = 0, repeats: int = 5) -> dict:
+    """`orchestrator bench`: physics, env and training-env throughput (jax_env.bench)."""
+    from jax_env import bench as bn
+
+    return bn.throughput(_reference(reference), config, num_envs, steps, seed=seed, repeats=repeats)
+
+
+# ------------------------------------------------------------------------------------------ tune-kick
+
+
+@command
+def tune_study(config: dict, space: dict, log_path: str, **kwargs):
+    """`orchestrator tune-kick`: the study object Rust drives (ask, fail, measure, verify, trials; see
+    jax_env.tuning.KickStudy). Its methods are called on the object, outside this wrapper."""
+    from jax_env import tuning
+
+    return tuning.KickStudy(config, space, log_path, **kwargs)
+
+
+@command
+def tune_mjx_check(reference, config: dict) -> dict:
+    """`orchestrator tune-kick`'s check of a chosen kick in the MJX env that training uses."""
+    from jax_env import tuning
+
+    return tuning.mjx_check(_reference(reference), config)
+
+
+# ------------------------------------------------------------------------------------------ setup, doctor
+
+
+@command
+def versions() -> dict:
+    """`orchestrator setup`: the versions of what the pipeline runs on, and the path of the MuJoCo
+    library the Rust simulator (`play`) links."""
+    import brax
+    import flax  # noqa: F401
+    import jax
+    import mujoco
+    import optax  # noqa: F401
+
+    lib = os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}")
+    return {"versions": f"jax {jax.__version__}, mujoco {mujoco.__version__}, brax {brax.__version__}, "
+                        f"devices {jax.devices()}", "mujoco_lib": lib}
+
+
+@command
+def doctor(names: list[str]) -> dict:
+    """`orchestrator doctor`: the Python version, the installed version of each named package (None when
+    missing) and the JAX devices (or why they cannot be listed)."""
+    import importlib.metadata as md
+
+    packages = {}
+    for name in names:
+        try:
+            packages[name] = md.version(name)
+        except md.PackageNotFoundError:
+            packages[name] = None
+    try:
+        import jax
+
+        devices = [str(d) for d in jax.devices()]
+    except Exception as e:  # noqa: BLE001  (what is broken is the diagnosis)
+        devices = [f"error: {e}"]
+    return {"python": sys.version.split()[0], "packages": packages, "devices": devices}

@@ -138,24 +138,8 @@ The pressure component reads the normal forces of the cleat-floor contacts from 
 every substep (equal to MuJoCo C's `<cleat>_force` sensors, see jax_env/tests/test_observations.py); only
 observations with pressure pay for it. env.mj_model keeps the sensors (rendering, MuJoCo C tools).
 
-Measured (2-core CPU unless noted; until 2026-12-16 the thesis reference and the ball-floor friction 1.0)
------------------------------------------------------------------------------------------------------------
-* Thesis demonstration replay (reference joint targets as actions, from t = 0): the flying foot first
-  touches the ball at 1.167 s; the robot stays up through the whole kick (1.64 s) and falls at about
-  2.67-2.7 s, after the kick (MJX and MuJoCo C agree). Mean r_I 0.99 over the first 0.6 s, 0.90 over the
-  80 steps until the fall. The ball ended 1.04-1.05 m from its start at 3 s, leaving 22 degrees to the left
-  of straight ahead; with the ball's own friction (scene.py, ball priority) 1.22 m and 18 degrees, falling
-  at 2.63 s.
-* The default (tuned) demonstration, configs/kick_params/tuned.toml at 0.653 m/s (2026-12-16): stands
-  through the 3 s; ball 0.905 m in MuJoCo C, 1.3 degrees off the commanded direction.
-* At physics_hz 120 or 60 (4 or 2 substeps) the replay falls before the kick (1.57 s / 1.33 s): a lower
-  physics rate is not a faithful quick preset. It is not needed: 8 substeps at 240 Hz compile on CPU.
-* jax.jit(jax.vmap(env.step)), 16 envs, 8 substeps (lax.scan), CPU: compile about 51-57 s, peak RSS
-  1.33 GB for the whole process, 340-500 env-steps/s (2.7-4.0 k physics steps/s, noisy: shared machine).
-  jax.jit(jax.vmap(env.reset)): 32-53 s compile.
-* env.action = "cartesian": the demonstration replayed through the Cartesian action (reference sole poses in
-  the trunk frame -> action -> float32 leg IK) commands the reference joints within 1e-6 rad; the ball ends
-  1.044 m away and the robot falls at 2.67 s, as with the joint action (jax_env/tests/test_actions.py).
+Measured figures of this env (demonstration replays, compile times, the Cartesian replay): BENCHMARKS.md,
+"Figures of the env and the trainer".
 """
 
 from __future__ import annotations
@@ -173,6 +157,7 @@ from mujoco.mjx._src import support as mjx_support  # contact forces (MJX 3.17 h
 
 from jax_env import observations, replay, rewards, scene
 from jax_env.actions import CartesianAction, JointAction, ResidualAction
+from jax_env.errors import UserError
 from jax_env.observations import ObsInputs, roll_pitch
 from jax_env.reference import Reference
 
@@ -203,7 +188,7 @@ PUSH_MODES = ("window", "thesis")
 RSI_BALL_OFFSET = 0.25
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError, ValueError):
     """The config handed to the env is missing or contradicts something."""
 
 

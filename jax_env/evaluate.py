@@ -32,7 +32,7 @@ LoadedPolicy from export.load_policy; or a path to a policy.safetensors file. Ex
 to the compiled rollout as arguments, so every policy of the same shapes reuses one compilation.
 
 The rollout also returns the qpos of every episode after every policy step (`rollout`), which
-jax_env.render films. `evaluate_for_cli` is what `orchestrator eval` calls; `first_step_reaching` reads the
+jax_env.render films. `orchestrator eval` calls it through jax_env.bridge; `first_step_reaching` reads the
 thesis's "timesteps until the episode reward reached 35" from a run's metrics.csv.
 """
 
@@ -417,31 +417,13 @@ def push_sweep(env, policy, forces, episodes: int = 100, seed: int = 0, config: 
             "nan_episodes": int(np.sum(c["nan"] > 0)), "curves": curves}
 
 
-def push_sweep_for_cli(reference, config: dict, policy_path: str | None, forces, episodes: int, seed: int = 0,
-                       stable_rule: str = "abs") -> dict:
-    """What `orchestrator eval --push-sweep` runs: push_sweep of the policy file (None: the
-    demonstration only) with the demonstration beside it."""
-    from jax_env.env import KickEnv
-    from jax_env.reference import Reference, load_reference
-
-    loaded = None if policy_path is None else load_policy(policy_path)
-    if not isinstance(reference, Reference):
-        reference = load_reference(reference)
-    env = KickEnv(reference, config)
-    res = push_sweep(env, loaded, forces, episodes=episodes, seed=seed, config=config, stable_rule=stable_rule)
-    if loaded is not None:
-        res["policy"] = os.fspath(policy_path)
-        res["state"] = loaded.metadata.get("observation", {}).get("name", "?")
-        res["action"] = str(loaded.metadata.get("action", {}).get("type", "?")).capitalize()
-    return res
-
-
 def lower_with_demonstration(env, policy: export.LoadedPolicy, episodes: int):
     """evaluate_with_demonstration's program for policies of `policy`'s shapes (its values are not
     used), traced and lowered (jax's Lowered): `.compile()` compiles it, after which a
     evaluate_with_demonstration in the same env (same activation, clip and episodes) only runs. Training
     lowers it first and compiles it in a background thread while the trainer's own programs compile and
-    run, instead of after training (22 s on an H100). Lower in the main thread: a trace interleaved
+    run, instead of after training (BENCHMARKS.md, "Figures of the env and the trainer"). Lower in the main
+    thread: a trace interleaved
     with another thread's can lower to another module (and miss the persistent cache)."""
     fn, args = _with_demonstration_call(env, policy, int(episodes), 0, None)
     return fn.lower(*args)
@@ -555,7 +537,8 @@ def first_kick(metrics_csv: str | os.PathLike, demo_ball: float | None, fraction
     return res
 
 
-def _run_demo_ball(run_dir: str) -> float | None:
+def run_demo_ball(run_dir: str) -> float | None:
+    """The demonstration's ball distance in a run's eval.json (None when there is none)."""
     try:
         with open(os.path.join(run_dir, "eval.json")) as f:
             return float(json.load(f)["demonstration"]["ball_distance"]["mean"])
@@ -577,33 +560,3 @@ def write_constant_policy(env, config: Mapping[str, Any], path: str | os.PathLik
     }}
     norm = SimpleNamespace(mean=np.zeros(n_obs, np.float32), std=np.ones(n_obs, np.float32))
     return export.export_policy((norm, params, None), config, env.observation_spec, env.action.spec(), path)
-
-
-def evaluate_for_cli(reference, config: dict, policy_path: str | None, episodes: int, seed: int = 0,
-                     push: float | None = None, push_mode: str = "window", stable_rule: str = "abs",
-                     metrics_csv: str | None = None, reward_threshold: float = REWARD_THRESHOLD) -> dict:
-    """What `orchestrator eval` runs: the policy file (or, with policy_path None, the demonstration replay)
-    through evaluate(), plus the row of the thesis Table 5.1 (state, action, timesteps to the reward)."""
-    from jax_env.env import KickEnv
-    from jax_env.reference import Reference, load_reference
-
-    demonstration = policy_path is None
-    loaded = None if demonstration else load_policy(policy_path)  # a broken file fails before the env is built
-    if not isinstance(reference, Reference):
-        reference = load_reference(reference)
-    env = KickEnv(reference, config)
-    res = evaluate(env, loaded, episodes=episodes, seed=seed, demonstration=demonstration, config=config,
-                   push=push, push_mode=push_mode, stable_rule=stable_rule)
-    if demonstration:
-        res["state"], res["action"] = "Demonstration", ""
-        res["timesteps_to_reward"] = None
-    else:
-        meta = loaded.metadata
-        res["state"] = meta.get("observation", {}).get("name", "?")
-        res["action"] = str(meta.get("action", {}).get("type", "?")).capitalize()
-        res["policy"] = os.fspath(policy_path)
-        run_dir = os.path.dirname(os.path.abspath(policy_path))
-        csv_path = metrics_csv or os.path.join(run_dir, "metrics.csv")
-        res["timesteps_to_reward"] = first_step_reaching(csv_path, reward_threshold)
-        res["steps_to_kick"] = first_kick(csv_path, _run_demo_ball(run_dir))
-    return res

@@ -26,12 +26,6 @@ VERSION = 1
 CREATED_BY = "jax_env.export"
 
 
-def config_digest(config: Mapping[str, Any]) -> str:
-    """sha256 of the resolved config as canonical JSON (sorted keys, no whitespace)."""
-    text = json.dumps(config, sort_keys=True, separators=(",", ":"), default=_json_default)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
 def _json_default(o):
     if isinstance(o, np.generic):
         return o.item()
@@ -132,8 +126,13 @@ def export_policy(
     action_meta: Mapping[str, Any],
     path: str | os.PathLike,
     reference_digest: str = "",
+    config_digest: str = "",
 ) -> str:
     """Write `params` = (normalizer_params, policy_params, value_params) from brax PPO to `path`.
+
+    config_digest: the run's config digest, which the orchestrator computes (Rust's `Resolved::digest`,
+    also in the run's config.digest and the eval JSON) and hands over; Python computes none ("" where a
+    Python caller has none to give).
 
     Written to a temporary file in the same folder and renamed, so the file is either complete or absent.
     Returns the path.
@@ -171,7 +170,7 @@ def export_policy(
         "layers": [n_obs] + [int(k.shape[1]) for k, _ in layers],
         "action": _check_action_meta(action_meta, n_act),
         "rates": {"physics_hz": sim.get("physics_hz"), "control_hz": sim.get("control_hz")},
-        "config_digest": config_digest(config),
+        "config_digest": str(config_digest),
         "reference_digest": str(reference_digest),
         "created_by": CREATED_BY,
     }

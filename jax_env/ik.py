@@ -33,6 +33,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jax_env.errors import UserError
+
 URDF_PATH = Path(__file__).resolve().parent.parent / "assets" / "wolfgang" / "wolfgang.urdf"
 
 SIDES = ("left", "right")
@@ -54,7 +56,7 @@ LIMIT_SLACK_F64 = 1e-9
 LIMIT_SLACK_F32 = 1e-6
 
 
-class IkModelError(ValueError):
+class IkModelError(UserError, ValueError):
     """The URDF does not have the leg chains the IK needs."""
 
 

@@ -18,6 +18,8 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
+from jax_env.errors import UserError
+
 FORMAT = "deepkick.reference"
 VERSION = 1
 NUM_JOINTS = 12
@@ -42,7 +44,7 @@ _META_KEYS = ("format", "version", "rate_hz", "duration", "t_kick", "phase_ends"
               "joint_order", "walkready")
 
 
-class ReferenceError(ValueError):
+class ReferenceError(UserError, ValueError):
     """The reference trajectory is malformed."""
 
 

@@ -32,6 +32,7 @@ import warnings
 from typing import Any, Iterable, Iterator, Mapping
 
 from jax_env import files
+from jax_env.errors import UserError
 
 GHOST_RGBA = (0.35, 0.65, 1.0, 0.35)
 FORMATS = (".mp4", ".gif")
@@ -54,7 +55,7 @@ APT_EGL = "libegl1 libegl-mesa0 libgl1-mesa-dri libgl1"
 APT_OSMESA = "libosmesa6"
 
 
-class RenderError(RuntimeError):
+class RenderError(UserError, RuntimeError):
     """Rendering cannot be done here (no OpenGL backend, no video encoder, bad arguments)."""
 
 
@@ -415,46 +416,15 @@ def render_episode(env, policy=None, out: str | os.PathLike = "kick.mp4", demons
             "fallen": ep["fallen"], "fall_time": ep["fall_time"], "push_time": ep["push_time"]}
 
 
-def render_for_cli(reference, config: dict, policy_path: str | None, out: str, width: int = DEFAULT_WIDTH,
-                   height: int = DEFAULT_HEIGHT, fps: float = DEFAULT_FPS, duration: float | None = None,
-                   ghost: bool = True, push: float | None = None, push_mode: str = "window", seed: int = 0,
-                   camera: str = "kick") -> dict:
-    """What `orchestrator render` runs: the policy file (or, with policy_path None, the demonstration)."""
-    from jax_env import evaluate
-    from jax_env.env import KickEnv
-    from jax_env.reference import Reference, load_reference
-
-    check_output(out, width, height, fps)
-    gl_backend()
-    loaded = None if policy_path is None else evaluate.load_policy(policy_path)
-    if not isinstance(reference, Reference):
-        reference = load_reference(reference)
-    env = KickEnv(reference, config)
-    if loaded is None:
-        label = "demonstration"
-    else:
-        label = "policy " + str(loaded.metadata.get("observation", {}).get("name", ""))
-    return render_episode(env, loaded, out=out, demonstration=loaded is None, width=width, height=height, fps=fps,
-                          duration=duration, ghost=ghost, config=config, push=push, push_mode=push_mode, seed=seed,
-                          label=label, camera=camera)
-
-
-def render_states_for_cli(reference, config: dict, policy_path: str | None, qpos, time, out: str,
-                          label: str = "MuJoCo C", width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
-                          fps: float = DEFAULT_FPS, camera: str = "kick") -> dict:
-    """What `orchestrator play --video` runs: films given states (qpos (S, nq) at kick times `time` (S,),
-    e.g. a kick played in MuJoCo C by the Rust loop) with the reference ghost; nothing is simulated."""
+def render_states(env, qpos, time, out: str, label: str = "MuJoCo C", width: int = DEFAULT_WIDTH,
+                  height: int = DEFAULT_HEIGHT, fps: float = DEFAULT_FPS, camera: str = "kick") -> dict:
+    """Film given states (qpos (S, nq) at kick times `time` (S,), e.g. a kick played in MuJoCo C by the
+    Rust loop) with the reference ghost of `env`; nothing is simulated."""
     import numpy as np
-
-    from jax_env.env import KickEnv
-    from jax_env.reference import Reference, load_reference
 
     check_camera(camera)
     check_output(out, width, height, fps)
     backend = gl_backend()
-    if not isinstance(reference, Reference):
-        reference = load_reference(reference)
-    env = KickEnv(reference, config)
     ep = {"qpos": np.asarray(qpos, np.float64), "time": np.asarray(time, np.float64)}
     if ep["qpos"].ndim != 2 or ep["qpos"].shape[1] != env.mj_model.nq or len(ep["time"]) != len(ep["qpos"]):
         raise RenderError(f"states of shape {ep['qpos'].shape} / {len(ep['time'])} times do not fit the scene "

@@ -65,6 +65,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from jax_env.errors import UserError
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 URDF_PATH = REPO_ROOT / "assets" / "wolfgang" / "wolfgang.urdf"
 SCENE_PATH = REPO_ROOT / "assets" / "wolfgang" / "scene.xml"
@@ -113,7 +115,7 @@ GROUP_VISUAL = 2
 _FLOOR_BIT, _BALL_BIT = 1, 2
 
 
-class SceneError(ValueError):
+class SceneError(UserError, ValueError):
     """The URDF does not have what the scene needs."""
 
 

@@ -98,6 +98,7 @@ from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 from safetensors.numpy import load_file, save_file  # noqa: E402
 
 from jax_env import export, files, networks  # noqa: E402
+from jax_env.errors import UserError
 
 CHECKPOINT_FORMAT = "deepkick.checkpoint"
 CHECKPOINT_VERSION = 1
@@ -108,7 +109,7 @@ KEEP_CHECKPOINTS = 3
 _WRAPPER_INFO_KEYS = ("steps", "truncation", "episode_done", "episode_metrics", "reset_rng")
 
 
-class TrainingDiverged(RuntimeError):
+class TrainingDiverged(UserError, RuntimeError):
     """Training produced non-finite values. `step` is where it was seen, `checkpoint` the last good one."""
 
     def __init__(self, message: str, step: int, checkpoint: str | None):
@@ -140,8 +141,8 @@ class FreshResetWrapper(Wrapper):
 
     skip_when_none_done: wrap the reset in a lax.cond on "any env done" (skips it on steps where none
     finished). With the env's reset table the reset is only a gather, and XLA on a GPU reads a cond's
-    predicate on the host; measured on an H100 (4096 envs, 2026-12-16) both ways run at the same speed
-    (106.1k and 106.5k steps/s), so the cond stays (it saves the gather on a CPU).
+    predicate on the host; measured on a GPU both ways run at the same speed (BENCHMARKS.md, "Figures of
+    the env and the trainer"), so the cond stays (it saves the gather on a CPU).
     """
 
     def __init__(self, env, skip_when_none_done: bool = True):
@@ -246,9 +247,9 @@ class CommittedEvaluator(acting.Evaluator):
     runs the whole env step). Committing the inputs makes every call hit the first compile.
 
     Background first evaluation: brax evaluates the initial parameters before its first training epoch,
-    so the evaluation program (a whole env step: 31 s of XLA compile on an H100) and the training epoch
-    (41 s) would compile one after the other. The first call traces and lowers the evaluation, returns a
-    PendingMetrics, and compiles and runs it in a thread while brax compiles the epoch (XLA compiles
+    so the evaluation program (a whole env step) and the training epoch would compile one after the other
+    (GPU compile times: BENCHMARKS.md, "Figures of the env and the trainer"). The first call traces and
+    lowers the evaluation, returns a PendingMetrics, and compiles and runs it in a thread while brax compiles the epoch (XLA compiles
     without holding the GIL); the next call waits for it first (they share the key and the donated
     eval state).
     """
@@ -294,8 +295,8 @@ class _BraxPatches:
 
     The second: brax places the initial training state with `jax.device_put_replicated`, whose mesh axis
     is not the pmap's; the shard_map-based pmap (jax >= 0.9) then compiles the training epoch a second
-    time for the first epoch's outputs (same program: 8 s on an H100 to lower it again and load it from
-    the persistent cache). Both patches are undone on exit.
+    time for the first epoch's outputs (the same program, lowered again and loaded from the persistent
+    cache). Both patches are undone on exit.
     """
 
     def __init__(self, background_first_eval: bool = False):
@@ -736,6 +737,7 @@ def train(
     devices: int | None = None,
     background_first_eval: bool = True,
     env=None,
+    config_digest: str = "",
 ) -> dict:
     """Train a kick policy with Brax PPO; see the module docstring for the mapping and the run folder.
 
@@ -748,6 +750,8 @@ def train(
     the first training epoch (CommittedEvaluator); its metrics are reported with the first epoch's.
     env: a KickEnv of this reference and config to train in (default: a new one); one whose reset table is
     computed is used as it is, so a caller can evaluate afterwards in the same env (same compiled code).
+    config_digest: the orchestrator's digest of `config` (run_dir/config.digest), recorded in the
+    checkpoints and the policy file as it is.
     """
     from jax_env.env import KickEnv
 
@@ -777,7 +781,7 @@ def train(
     action_meta = _action_meta(env, reference, config)
     obs_layout = dict(env.observation_spec)
     ref_digest = _reference_digest(reference)
-    cfg_digest = export.config_digest(config)
+    cfg_digest = str(config_digest)
 
     start_step, restore, resumed_from, skipped, wall_before = 0, None, None, [], 0.0
     if resume:
@@ -1018,7 +1022,7 @@ def train(
             summary["exported_score"] = list(run["best"][0])
         summary["policy"] = export.export_policy(
             final_params, config, obs_layout, action_meta, os.path.join(run_dir, "policy.safetensors"),
-            reference_digest=ref_digest,
+            reference_digest=ref_digest, config_digest=cfg_digest,
         )
     log.close()
     _call_progress(progress, {"phase": "interrupted" if interrupted else "done", "step": summary["step"],

@@ -248,7 +248,8 @@ def _random_params(cfg, seed=0):
 def test_export_round_trip_and_numpy_parity(tmp_path, activation):
     cfg = _small_net_config(activation, obs_clip=2.0)
     params = _random_params(cfg)
-    path = export.export_policy(params, cfg, LAYOUT, ACTION, tmp_path / "policy.safetensors", reference_digest="abc")
+    path = export.export_policy(params, cfg, LAYOUT, ACTION, tmp_path / "policy.safetensors", reference_digest="abc",
+                                config_digest="d" * 64)
     assert sorted(os.listdir(tmp_path)) == ["policy.safetensors"]  # no temp file left behind
     with safe_open(path, framework="numpy") as f:
         names = sorted(f.keys())
@@ -259,7 +260,7 @@ def test_export_round_trip_and_numpy_parity(tmp_path, activation):
     assert meta["layers"] == [3, 16, 16, 12] and meta["activation"] == activation and meta["obs_clip"] == 2.0
     assert meta["observation"] == LAYOUT and meta["action"]["low"] == ACTION["low"]
     assert meta["rates"] == {"physics_hz": 240, "control_hz": 30} and meta["reference_digest"] == "abc"
-    assert meta["config_digest"] == export.config_digest(cfg) and len(meta["config_digest"]) == 64
+    assert meta["config_digest"] == "d" * 64  # recorded as handed over (the orchestrator computes it)
 
     pol = export.load_policy(path)
     np.testing.assert_array_equal(pol.obs_mean, np.asarray(params[0].mean, np.float32))

@@ -1,8 +1,8 @@
 //! `orchestrator bench`: physics-only and env-step throughput of the training scene (MJX), so that
 //! training throughput can be compared with what the physics alone allows.
 
-use crate::python::{self, format_py_err, json_to_py, py_to_json, reference_to_py};
-use crate::train_cmd::{reference_for, ConfigArgs};
+use crate::inputs::{reference_for, ConfigArgs};
+use crate::python::{self, json_to_py, reference_to_py};
 use anyhow::{Context, Result};
 use pyo3::prelude::*;
 
@@ -41,21 +41,16 @@ pub fn run(args: &Args) -> Result<()> {
         "measuring {envs} envs x {} policy steps, {} timed runs each (compiling first) ...",
         args.steps, args.repeats
     );
-    let json = Python::attach(|py| -> PyResult<String> {
+    let v = Python::attach(|py| -> Result<serde_json::Value, python::PythonError> {
         let reference = reference_to_py(py, &traj)?;
         let config = json_to_py(py, &cfg.to_json())?;
-        let out = py.import("jax_env.bench")?.getattr("throughput")?.call1((
-            reference,
-            config,
-            envs,
-            args.steps,
-            0,
-            args.repeats,
-        ))?;
-        py_to_json(py, &out)
-    })
-    .map_err(|e| anyhow::anyhow!("bench failed in Python:\n{}", format_py_err(&e)))?;
-    let v: serde_json::Value = serde_json::from_str(&json)?;
+        python::call_json(
+            py,
+            "bench",
+            (reference, config, envs, args.steps, 0, args.repeats),
+            None,
+        )
+    })?;
     let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
     // "min-max" of the timed runs, in policy steps/s.
     let range = |k: &str| {

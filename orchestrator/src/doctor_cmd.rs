@@ -3,24 +3,6 @@
 use crate::python;
 use anyhow::Result;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
-
-const PROBE: &std::ffi::CStr = c"
-import importlib.metadata as md, json, os, sys
-pkgs = {}
-for name in names:
-    try:
-        pkgs[name] = md.version(name)
-    except md.PackageNotFoundError:
-        pkgs[name] = None
-devices = None
-try:
-    import jax
-    devices = [str(d) for d in jax.devices()]
-except Exception as e:
-    devices = ['error: ' + str(e)]
-result = json.dumps({'python': sys.version.split()[0], 'packages': pkgs, 'devices': devices})
-";
 
 fn pins(root: &std::path::Path) -> Vec<(String, String)> {
     std::fs::read_to_string(root.join("jax_env/requirements.txt"))
@@ -89,20 +71,8 @@ pub fn run() -> Result<()> {
     );
     if state == "ready" || env.venv.is_none() {
         python::start(&env, &root)?;
-        let probe = Python::attach(|py| -> PyResult<String> {
-            let d = PyDict::new(py);
-            d.set_item(
-                "names",
-                pins(&root).into_iter().map(|(n, _)| n).collect::<Vec<_>>(),
-            )?;
-            py.run(PROBE, None, Some(&d))?;
-            d.get_item("result")?
-                .map(|v| v.extract::<String>())
-                .transpose()
-                .map(|v| v.unwrap_or_default())
-        })
-        .map_err(|e| anyhow::anyhow!(python::format_py_err(&e)))?;
-        let v: serde_json::Value = serde_json::from_str(&probe)?;
+        let names: Vec<String> = pins(&root).into_iter().map(|(n, _)| n).collect();
+        let v = Python::attach(|py| python::call_json(py, "doctor", (names,), None))?;
         println!(
             "interpreter       Python {}",
             v["python"].as_str().unwrap_or("?")

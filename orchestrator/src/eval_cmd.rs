@@ -2,15 +2,10 @@
 //! (Table 5.1: time to stability, ball distance, falls, timesteps until the reward reached 35), with the
 //! optional push test of its section 5.2. The episodes run in `jax_env.evaluate` (batched MJX).
 
-use crate::config::{ConfigBuilder, Resolved};
-use crate::python::{self, format_py_err, json_to_py, py_to_json, reference_to_py, short_py_err};
-use crate::train_cmd::{reference_for, ConfigArgs};
-use anyhow::{bail, Context, Result};
-use kick_engine::reference::ReferenceTrajectory;
-use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use crate::inputs::{call_python, parse_force, PushArgs, Source, SourceArgs};
+use anyhow::{Context, Result};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// How "time to stability" decides that the robot still moves.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -30,59 +25,6 @@ impl StableRule {
             StableRule::Thesis => "thesis",
         }
     }
-}
-
-/// Push-test options shared by `eval` and `render`.
-#[derive(clap::Args, Debug, Clone)]
-pub struct PushArgs {
-    /// Push test: per episode, at a random time during the kick, push the trunk horizontally in a
-    /// random direction with this force [N] for 1/3 s (10 policy steps, every physics substep).
-    #[arg(long, value_name = "NEWTONS", value_parser = parse_force)]
-    pub push: Option<f64>,
-    /// Apply the push force on one physics substep per policy step only, as the thesis code did
-    /// (PyBullet clears external forces after each step): 1/8 of the impulse.
-    #[arg(long, requires = "push")]
-    pub thesis_push: bool,
-    /// Seed of the push times and directions.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-}
-
-impl PushArgs {
-    /// The push mode name `jax_env.evaluate` uses.
-    pub fn mode(&self) -> &'static str {
-        if self.thesis_push {
-            "thesis"
-        } else {
-            "window"
-        }
-    }
-}
-
-fn parse_force(s: &str) -> std::result::Result<f64, String> {
-    let v: f64 = s
-        .trim()
-        .parse()
-        .map_err(|_| format!("{s:?} is not a number"))?;
-    if !v.is_finite() || v < 0.0 {
-        return Err(format!("the push force must be >= 0 newtons, got {s}"));
-    }
-    Ok(v)
-}
-
-/// What to evaluate: a policy file with its run directory, or the demonstration.
-#[derive(clap::Args, Debug, Clone)]
-pub struct SourceArgs {
-    /// Policy file (runs/X/policy.safetensors); its run directory provides config.toml (or config.json)
-    /// and reference/reference.safetensors.
-    #[arg(long, value_name = "FILE")]
-    pub policy: Option<PathBuf>,
-    /// Use the demonstration replay (the reference joint targets) instead of the policy. Without
-    /// --policy the reference is planned from --config/--preset/--set, as `train` does.
-    #[arg(long)]
-    pub demonstration: bool,
-    #[command(flatten)]
-    pub config: ConfigArgs,
 }
 
 /// Arguments of `orchestrator eval`.
@@ -150,157 +92,6 @@ fn parse_sweep(s: &str) -> std::result::Result<ForceSweep, String> {
     Ok(ForceSweep(
         (0..n).map(|i| start + step * i as f64).collect(),
     ))
-}
-
-/// The resolved source: config and reference, and the policy file unless the demonstration is run.
-pub struct Source {
-    /// The policy to run; None runs the demonstration replay.
-    pub policy: Option<PathBuf>,
-    /// The policy's run directory, when --policy was given.
-    pub run_dir: Option<PathBuf>,
-    /// The configuration the env is built from.
-    pub cfg: Resolved,
-    /// The demonstration (reference trajectory).
-    pub traj: ReferenceTrajectory,
-}
-
-fn layer_run_config(b: &mut ConfigBuilder, run_dir: &Path) -> Result<PathBuf> {
-    let toml_path = run_dir.join("config.toml");
-    if toml_path.is_file() {
-        b.layer_file(&toml_path)?;
-        return Ok(toml_path);
-    }
-    let json_path = run_dir.join("config.json");
-    if json_path.is_file() {
-        let text = std::fs::read_to_string(&json_path)
-            .with_context(|| format!("cannot read {}", json_path.display()))?;
-        let v: toml::Value = serde_json::from_str(&text)
-            .with_context(|| format!("{} is not valid JSON", json_path.display()))?;
-        let as_toml = toml::to_string(&v)
-            .with_context(|| format!("{} is not a config", json_path.display()))?;
-        b.layer_str(&as_toml, &json_path.display().to_string())?;
-        return Ok(json_path);
-    }
-    bail!(
-        "the policy's run directory {} has no config.toml or config.json (written by `orchestrator \
-         train`): evaluation needs the configuration the policy was trained with",
-        run_dir.display()
-    )
-}
-
-impl SourceArgs {
-    /// Resolve config and reference (no Python involved).
-    pub fn resolve(&self) -> Result<Source> {
-        let Some(policy) = &self.policy else {
-            if !self.demonstration {
-                bail!("nothing to run: give --policy runs/X/policy.safetensors, or --demonstration for the demonstration replay");
-            }
-            let cfg = self.config.resolve(None)?;
-            let traj = reference_for(&cfg)?;
-            return Ok(Source {
-                policy: None,
-                run_dir: None,
-                cfg,
-                traj,
-            });
-        };
-        if !policy.is_file() {
-            bail!("policy file not found: {}", policy.display());
-        }
-        if self.config.config.is_some() || self.config.preset.is_some() {
-            bail!(
-                "--config/--preset cannot be combined with --policy: the run's own config is used \
-                 (--set still applies on top of it)"
-            );
-        }
-        let run_dir = match policy.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        let mut b = ConfigBuilder::new();
-        layer_run_config(&mut b, &run_dir)?;
-        for s in &self.config.set {
-            b.set_arg(s)?;
-        }
-        let cfg = b.build()?;
-        let ref_path = run_dir.join("reference").join("reference.safetensors");
-        if !ref_path.is_file() {
-            bail!(
-                "the policy's run directory {} has no reference/reference.safetensors (the demonstration \
-                 the policy was trained on, written by `orchestrator train`)",
-                run_dir.display()
-            );
-        }
-        let traj = ReferenceTrajectory::read_safetensors(&ref_path)?;
-        Ok(Source {
-            policy: (!self.demonstration).then(|| policy.clone()),
-            run_dir: Some(run_dir),
-            cfg,
-            traj,
-        })
-    }
-}
-
-/// Start Python and call `jax_env.<module>.<function>(reference, config, policy, *args, **kw)`; returns
-/// the result as JSON. Expected failures (ValueError, missing files, rendering set-up) come back as
-/// their message, anything else with the traceback.
-pub fn call_python(
-    src: &Source,
-    module: &str,
-    function: &str,
-    args: &[Value],
-    kwargs: &serde_json::Map<String, Value>,
-) -> Result<Value> {
-    let root = crate::project_root();
-    let env = python::ensure_env(&root)?;
-    python::start(&env, &root)?;
-    let json = Python::attach(|py| -> Result<String> {
-        let run = || -> PyResult<String> {
-            let reference = reference_to_py(py, &src.traj)?;
-            let config = json_to_py(py, &src.cfg.to_json())?;
-            let policy = src
-                .policy
-                .as_ref()
-                .map(|p| p.to_string_lossy().into_owned());
-            let mut call_args: Vec<Bound<'_, PyAny>> =
-                vec![reference, config, policy.into_pyobject(py)?.into_any()];
-            for a in args {
-                call_args.push(json_to_py(py, &a.to_string())?);
-            }
-            let kw = PyDict::new(py);
-            for (k, v) in kwargs {
-                kw.set_item(k, json_to_py(py, &v.to_string())?)?;
-            }
-            let tuple = pyo3::types::PyTuple::new(py, call_args)?;
-            // Libraries print notes on import (mujoco.mjx: "Failed to import warp"); the command's
-            // stdout is for its result, so Python's goes to stderr during the call.
-            let sys = py.import("sys")?;
-            let redirect = py
-                .import("contextlib")?
-                .call_method1("redirect_stdout", (sys.getattr("stderr")?,))?;
-            redirect.call_method0("__enter__")?;
-            let out = py
-                .import(format!("jax_env.{module}"))
-                .and_then(|m| m.getattr(function))
-                .and_then(|f| f.call(tuple, Some(&kw)));
-            redirect.call_method1("__exit__", (py.None(), py.None(), py.None()))?;
-            py_to_json(py, &out?)
-        };
-        run().map_err(|e| {
-            let expected = e.is_instance_of::<pyo3::exceptions::PyValueError>(py)
-                || e.is_instance_of::<pyo3::exceptions::PyFileNotFoundError>(py)
-                || e.get_type(py)
-                    .name()
-                    .map(|n| n == "RenderError")
-                    .unwrap_or(false);
-            if expected {
-                anyhow::anyhow!("{}", short_py_err(py, &e))
-            } else {
-                anyhow::anyhow!("{function} failed in Python:\n{}", format_py_err(&e))
-            }
-        })
-    })?;
-    serde_json::from_str(&json).context("result from Python")
 }
 
 fn num(v: &Value, digits: usize) -> String {
@@ -472,13 +263,7 @@ pub fn run(args: &Args) -> Result<()> {
     kw.insert("push_mode".into(), args.push.mode().into());
     kw.insert("stable_rule".into(), args.stable_rule.as_str().into());
     kw.insert("reward_threshold".into(), args.reward_threshold.into());
-    let mut result = call_python(
-        &src,
-        "evaluate",
-        "evaluate_for_cli",
-        &[args.episodes.into()],
-        &kw,
-    )?;
+    let mut result = call_python(&src, "evaluate", &[args.episodes.into()], &kw)?;
     if let Some(obj) = result.as_object_mut() {
         obj.insert(
             "run_dir".into(),
@@ -594,8 +379,7 @@ fn run_sweep(args: &Args, src: &Source, forces: &[f64]) -> Result<()> {
     let forces_json: Vec<Value> = forces.iter().map(|&f| Value::from(f)).collect();
     let mut result = call_python(
         src,
-        "evaluate",
-        "push_sweep_for_cli",
+        "push_sweep",
         &[Value::Array(forces_json), args.episodes.into()],
         &kw,
     )?;

@@ -10,6 +10,7 @@ mod bench_cmd;
 mod config;
 mod doctor_cmd;
 mod eval_cmd;
+mod inputs;
 mod interrupt;
 mod play_cmd;
 mod plot;
@@ -81,22 +82,9 @@ fn setup() -> anyhow::Result<()> {
     let root = project_root();
     let env = python::ensure_env(&root)?;
     python::start(&env, &root)?;
-    let versions = pyo3::Python::attach(|py| -> pyo3::PyResult<(String, String)> {
-        let code = c"import os, jax, mujoco, brax, flax, optax; v = f'jax {jax.__version__}, mujoco {mujoco.__version__}, brax {brax.__version__}, devices {jax.devices()}'; lib = os.path.join(os.path.dirname(mujoco.__file__), f'libmujoco.so.{mujoco.__version__}')";
-        let d = pyo3::types::PyDict::new(py);
-        py.run(code, None, Some(&d))?;
-        use pyo3::prelude::*;
-        use pyo3::types::PyDictMethods;
-        let get = |k: &str| -> pyo3::PyResult<String> {
-            match d.get_item(k)? {
-                Some(v) => v.extract::<String>(),
-                None => Ok(String::new()),
-            }
-        };
-        Ok((get("v")?, get("lib")?))
-    })
-    .map_err(|e| anyhow::anyhow!(python::format_py_err(&e)))?;
-    let (versions, mujoco_lib) = versions;
+    let v = pyo3::Python::attach(|py| python::call_json(py, "versions", (), None))?;
+    let text = |k: &str| v[k].as_str().unwrap_or_default().to_string();
+    let (versions, mujoco_lib) = (text("versions"), text("mujoco_lib"));
     let linked = if mujoco_lib.ends_with(&format!("libmujoco.so.{PINNED_MUJOCO}")) {
         Some(link_mujoco(std::path::Path::new(&mujoco_lib))?)
     } else {

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 
-use crate::eval_cmd::SourceArgs;
+use crate::inputs::SourceArgs;
 
 /// Arguments of `orchestrator play`.
 #[derive(clap::Args, Debug)]
@@ -396,10 +396,9 @@ mod imp {
             };
             let mut kw = serde_json::Map::new();
             kw.insert("label".into(), label.into());
-            let r = crate::eval_cmd::call_python(
+            let r = crate::inputs::call_python(
                 &src,
-                "render",
-                "render_states_for_cli",
+                "render_states",
                 &[json!(qpos), json!(time), json!(p.to_string_lossy())],
                 &kw,
             )?;
@@ -461,7 +460,7 @@ mod imp {
 
     fn result_json(
         args: &Args,
-        src: &crate::eval_cmd::Source,
+        src: &crate::inputs::Source,
         scene: &std::path::Path,
         s: &SimSettings,
         o: &EpisodeOptions,

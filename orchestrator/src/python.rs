@@ -1,5 +1,5 @@
 //! The Python side: find or create the environment with jax_env's pinned dependencies, start the
-//! embedded interpreter on it, and call into `jax_env`.
+//! embedded interpreter on it, and call into `jax_env.bridge` (the only Python module it calls).
 //!
 //! Where the packages come from, in order:
 //! 1. `DEEPKICK_NO_VENV=1`: the interpreter's own `sys.path` (plus `PYTHONPATH`), e.g. on the GPU machine;
@@ -282,25 +282,97 @@ pub fn format_py_err(e: &PyErr) -> String {
     })
 }
 
-/// Short form of a Python exception: its type and message only (for expected failures).
-pub fn short_py_err(py: Python<'_>, e: &PyErr) -> String {
-    // The message only: the Python class name (RenderError, ValueError) means nothing to a user.
-    let msg = e.value(py).to_string();
-    if msg.is_empty() {
-        e.get_type(py)
-            .name()
-            .map(|n| n.to_string())
-            .unwrap_or_else(|_| "error".into())
-    } else {
-        msg
+/// What went wrong in a call into Python.
+#[derive(Debug)]
+pub enum PythonError {
+    /// Something the user caused (`jax_env.errors.UserError`, the base of the project's own errors):
+    /// its message, shown as is.
+    User(String),
+    /// Anything else is a bug: what was called, and the traceback.
+    Failed {
+        /// The bridge function (or method) that failed.
+        what: String,
+        /// The Python traceback.
+        traceback: String,
+    },
+}
+
+impl std::fmt::Display for PythonError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PythonError::User(message) => f.write_str(message),
+            PythonError::Failed { what, traceback } => {
+                write!(f, "{what} failed in Python:\n{traceback}")
+            }
+        }
     }
 }
 
-/// numpy arrays and metadata of a reference, as `jax_env.reference.reference_from_arrays` takes them.
+impl std::error::Error for PythonError {}
+
+impl From<PyErr> for PythonError {
+    /// An error of the glue around a bridge call (building its arguments, reading its result).
+    fn from(e: PyErr) -> Self {
+        Python::attach(|py| python_error(py, "a call into Python", &e))
+    }
+}
+
+/// A Python exception as a [`PythonError`]: the message alone for a `UserError`, else the traceback.
+pub fn python_error(py: Python<'_>, what: &str, e: &PyErr) -> PythonError {
+    let user = py
+        .import("jax_env.bridge")
+        .and_then(|m| m.getattr("UserError"))
+        .is_ok_and(|cls| e.is_instance(py, &cls));
+    if user {
+        // The message only: the Python class name (RenderError, ValueError) means nothing to a user.
+        let msg = e.value(py).to_string();
+        PythonError::User(if msg.is_empty() {
+            "error in the Python side (no message)".into()
+        } else {
+            msg
+        })
+    } else {
+        PythonError::Failed {
+            what: what.to_string(),
+            traceback: format_py_err(e),
+        }
+    }
+}
+
+/// Call `jax_env.bridge.<function>(*args, **kwargs)`: the one way the orchestrator runs Python code
+/// (one bridge function per command; the interpreter must be started, see [`start`]).
+pub fn call<'py, A: pyo3::call::PyCallArgs<'py>>(
+    py: Python<'py>,
+    function: &str,
+    args: A,
+    kwargs: Option<&Bound<'py, PyDict>>,
+) -> Result<Bound<'py, PyAny>, PythonError> {
+    py.import("jax_env.bridge")
+        .and_then(|m| m.getattr(function))
+        .and_then(|f| f.call(args, kwargs))
+        .map_err(|e| python_error(py, function, &e))
+}
+
+/// [`call`], with the result as JSON.
+pub fn call_json<'py, A: pyo3::call::PyCallArgs<'py>>(
+    py: Python<'py>,
+    function: &str,
+    args: A,
+    kwargs: Option<&Bound<'py, PyDict>>,
+) -> Result<serde_json::Value, PythonError> {
+    let out = call(py, function, args, kwargs)?;
+    let text = py_to_json(py, &out).map_err(|e| python_error(py, function, &e))?;
+    serde_json::from_str(&text).map_err(|e| PythonError::Failed {
+        what: function.to_string(),
+        traceback: format!("its result is not JSON: {e}"),
+    })
+}
+
+/// A reference as the bridge's `Reference` (validated numpy arrays and metadata).
 pub fn reference_to_py<'py>(
     py: Python<'py>,
     traj: &kick_engine::reference::ReferenceTrajectory,
-) -> PyResult<Bound<'py, PyAny>> {
+) -> Result<Bound<'py, PyAny>, PythonError> {
     use numpy::{PyArray1, PyArrayMethods};
     let arrays = PyDict::new(py);
     for (name, shape, values) in traj.arrays() {
@@ -311,8 +383,7 @@ pub fn reference_to_py<'py>(
     let meta = py
         .import("json")?
         .call_method1("loads", (traj.meta_json(),))?;
-    py.import("jax_env.reference")?
-        .call_method1("reference_from_arrays", (arrays, meta))
+    call(py, "reference", (arrays, meta), None)
 }
 
 /// A JSON string as a Python object.
@@ -328,4 +399,58 @@ pub fn py_to_json(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<String> {
         .getattr("dumps")?
         .call((obj,), Some(&kw))?
         .extract()
+}
+
+#[cfg(test)]
+mod tests {
+    /// The orchestrator's sources, to check how they reach Python.
+    fn sources() -> Vec<(String, String)> {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+        let mut out = Vec::new();
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "rs") {
+                let name = p.file_name().unwrap().to_string_lossy().into_owned();
+                let text = std::fs::read_to_string(&p).unwrap();
+                // The code only: tests (this one included) name what they look for.
+                let code = text.split("#[cfg(test)]").next().unwrap().to_string();
+                out.push((name, code));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_bridge_is_the_only_project_module_rust_imports_and_no_python_is_inlined() {
+        let mut seen_bridge = false;
+        for (name, text) in sources() {
+            for (i, _) in text.match_indices("import(\"jax_env") {
+                let rest = &text[i + "import(\"".len()..];
+                let module = &rest[..rest.find('"').unwrap()];
+                assert_eq!(module, "jax_env.bridge", "{name} imports {module}");
+                seen_bridge = true;
+            }
+            for inline in ["py.run(", "py.eval(c\"import", "run_code("] {
+                assert!(
+                    !text.contains(inline),
+                    "{name} runs inline Python ({inline})"
+                );
+            }
+        }
+        assert!(seen_bridge);
+    }
+
+    #[test]
+    fn a_user_error_is_its_message_and_a_bug_keeps_its_traceback() {
+        let user = super::PythonError::User("bad episodes".into());
+        assert_eq!(user.to_string(), "bad episodes");
+        let bug = super::PythonError::Failed {
+            what: "evaluate".into(),
+            traceback: "Traceback ...\nKeyError: 'x'".into(),
+        };
+        assert_eq!(
+            bug.to_string(),
+            "evaluate failed in Python:\nTraceback ...\nKeyError: 'x'"
+        );
+    }
 }

@@ -1,7 +1,7 @@
 //! `orchestrator render`: film one kick (policy or demonstration) with MuJoCo's renderer, headless, with
 //! the reference motion drawn as a transparent ghost robot; writes an mp4 or gif (`jax_env.render`).
 
-use crate::eval_cmd::{call_python, PushArgs, SourceArgs};
+use crate::inputs::{call_python, PushArgs, SourceArgs};
 use anyhow::{bail, Context, Result};
 use serde_json::Value;
 use std::path::PathBuf;
@@ -108,7 +108,7 @@ pub fn run(args: &Args) -> Result<()> {
     kw.insert("push_mode".into(), args.push.mode().into());
     kw.insert("seed".into(), args.push.seed.into());
     let out = args.out.to_string_lossy().into_owned();
-    let r = call_python(&src, "render", "render_for_cli", &[out.into()], &kw)?;
+    let r = call_python(&src, "render", &[out.into()], &kw)?;
     let fall = match r["fall_time"].as_f64() {
         Some(t) => format!("fell at {t:.2} s"),
         None => "did not fall".into(),

@@ -96,7 +96,7 @@ pub fn load_spec(path: &Path) -> Result<Spec> {
                 v.name
             );
         }
-        let args = crate::train_cmd::ConfigArgs {
+        let args = crate::inputs::ConfigArgs {
             config: None,
             preset: spec.preset.clone(),
             set: spec.set.iter().chain(&v.set).cloned().collect(),

@@ -2,12 +2,12 @@
 //! directory, and drive `jax_env` (Brax PPO on MJX) through pyo3 with a progress bar; Ctrl-C saves a
 //! checkpoint and exits cleanly.
 
-use crate::config::{ConfigBuilder, Resolved};
-use crate::python::{self, format_py_err, json_to_py, py_to_json, reference_to_py, short_py_err};
+use crate::config::Resolved;
+use crate::inputs::{reference_for, ConfigArgs};
+use crate::python::{self, json_to_py, reference_to_py};
 use crate::run_dir::{self, Mode};
-use anyhow::{bail, Context, Result};
+use anyhow::Result;
 use kick_engine::atomic::write_atomic;
-use kick_engine::engine::KickGoal;
 use pyo3::prelude::*;
 use pyo3::types::{PyCFunction, PyDict, PyTuple};
 use std::path::{Path, PathBuf};
@@ -40,77 +40,6 @@ pub struct Args {
     /// that JAX sees). ppo.num_envs and ppo.batch_size must be multiples of it.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     pub devices: Option<u32>,
-}
-
-/// Config selection shared by the commands that run the env.
-#[derive(clap::Args, Debug, Clone)]
-pub struct ConfigArgs {
-    /// Config file (TOML) layered over the built-in defaults (configs/default.toml).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Preset layered over the config: quick (a few CPU minutes, checks the pipeline), kick_cpu (learns
-    /// a kick on a 2-core CPU in about half an hour), thesis (thesis hyperparameters), gpu (thousands
-    /// of envs for one GPU). Files in configs/presets/.
-    #[arg(long)]
-    pub preset: Option<String>,
-    /// Override one key, e.g. --set ppo.num_envs=64 --set env.observation=GyroState (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
-}
-
-impl ConfigArgs {
-    /// Layer defaults <- --config <- --preset <- --set and validate.
-    pub fn resolve(&self, seed: Option<u64>) -> Result<Resolved> {
-        let mut b = ConfigBuilder::new();
-        if let Some(c) = &self.config {
-            b.layer_file(c)?;
-        }
-        if let Some(p) = &self.preset {
-            let path = crate::project_root()
-                .join("configs/presets")
-                .join(format!("{p}.toml"));
-            if !path.exists() {
-                let known: Vec<String> =
-                    std::fs::read_dir(crate::project_root().join("configs/presets"))
-                        .map(|d| {
-                            d.filter_map(|e| e.ok())
-                                .filter_map(|e| {
-                                    e.path()
-                                        .file_stem()
-                                        .map(|s| s.to_string_lossy().into_owned())
-                                })
-                                .collect()
-                        })
-                        .unwrap_or_default();
-                bail!("unknown preset {p:?}; presets are {}", known.join(", "));
-            }
-            b.layer_file(&path)?;
-        }
-        for s in &self.set {
-            b.set_arg(s)?;
-        }
-        if let Some(seed) = seed {
-            b.set_arg(&format!("train.seed={seed}"))?;
-        }
-        Ok(b.build()?)
-    }
-}
-
-/// Build the reference trajectory a config asks for.
-pub fn reference_for(cfg: &Resolved) -> Result<kick_engine::reference::ReferenceTrajectory> {
-    let k = &cfg.config.kick;
-    let goal = KickGoal {
-        ball: k.ball,
-        direction: k.direction,
-        speed: k.speed,
-    };
-    // `build` resolves the project-relative parameter path itself.
-    crate::reference_cmd::build(
-        &k.params,
-        &goal,
-        cfg.config.sim.control_hz as f64,
-        &k.walkready,
-    )
 }
 
 fn progress_bar(total: u64) -> indicatif::ProgressBar {
@@ -250,8 +179,8 @@ fn train_in(
     let total = cfg.config.ppo.num_timesteps;
     let bar = progress_bar(total);
     bar.set_message("starting (XLA compile can take minutes on CPU)");
-    let summary_json = Python::attach(|py| -> Result<String> {
-        let run = || -> PyResult<String> {
+    let summary = Python::attach(|py| -> Result<serde_json::Value> {
+        let run = || -> Result<serde_json::Value, python::PythonError> {
             let reference = reference_to_py(py, traj)?;
             let config = json_to_py(py, &cfg.to_json())?;
             let b = Arc::new(bar.clone());
@@ -335,37 +264,28 @@ fn train_in(
                     Ok(crate::interrupt::requested())
                 },
             )?;
-            let bridge = py.import("jax_env.bridge")?;
             let kw = PyDict::new(py);
             kw.set_item("progress", progress)?;
             kw.set_item("stop", stop)?;
             kw.set_item("resume", resumed)?;
             kw.set_item("eval_episodes", args.eval_episodes)?;
             kw.set_item("devices", args.devices)?;
-            let out = bridge.getattr("train_and_evaluate")?.call(
+            kw.set_item("config_digest", cfg.digest())?;
+            python::call_json(
+                py,
+                "train",
                 (reference, config, dir.to_string_lossy().to_string()),
                 Some(&kw),
-            )?;
-            py_to_json(py, &out)
+            )
         };
-        run().map_err(|e| {
-            // Expected failures (bad input, divergence) get their message; anything else the traceback.
-            let expected = e.is_instance_of::<pyo3::exceptions::PyValueError>(py)
-                || e.get_type(py)
-                    .name()
-                    .map(|n| n.to_string() == "TrainingDiverged")
-                    .unwrap_or(false);
-            if expected {
-                anyhow::anyhow!("training stopped: {}", short_py_err(py, &e))
-            } else {
-                anyhow::anyhow!("training failed in Python:\n{}", format_py_err(&e))
-            }
+        // Expected failures (bad input, divergence) get their message; anything else the traceback.
+        run().map_err(|e| match e {
+            python::PythonError::User(msg) => anyhow::anyhow!("training stopped: {msg}"),
+            failed => failed.into(),
         })
     });
     bar.finish_and_clear();
-    let summary_json = summary_json?;
-    let summary: serde_json::Value =
-        serde_json::from_str(&summary_json).context("training summary")?;
+    let summary = summary?;
     write_atomic(
         &dir.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),

@@ -9,9 +9,9 @@
 //! writes it as a kick-parameter file that `reference` and `train` read.
 
 use crate::config::{project_path, Resolved};
+use crate::inputs::ConfigArgs;
 use crate::plot::{front_png, TrialPoint};
 use crate::python::{self, json_to_py, py_to_json, reference_to_py};
-use crate::train_cmd::ConfigArgs;
 use anyhow::{bail, Context, Result};
 use kick_engine::engine::KickGoal;
 use kick_engine::model::RobotModel;
@@ -626,8 +626,7 @@ fn study(
         "startup_trials": space.startup_trials.unwrap_or(32),
     });
     Python::attach(|py| -> Result<()> {
-        let pyerr = |e: PyErr| anyhow::anyhow!("{}", python::format_py_err(&e));
-        let tuning = py.import("jax_env.tuning").map_err(pyerr)?;
+        let pyerr = |e: PyErr| anyhow::Error::from(python::python_error(py, "tune-kick", &e));
         let kw = pyo3::types::PyDict::new(py);
         kw.set_item("seed", args.seed).map_err(pyerr)?;
         kw.set_item("pushes", args.pushes).map_err(pyerr)?;
@@ -638,19 +637,16 @@ fn study(
             .map_err(pyerr)?;
         kw.set_item("sampler", &args.sampler).map_err(pyerr)?;
         kw.set_item("population", args.batch).map_err(pyerr)?;
-        let study = tuning
-            .getattr("KickStudy")
-            .and_then(|c| {
-                c.call(
-                    (
-                        json_to_py(py, &cfg.to_json())?,
-                        json_to_py(py, &space_json.to_string())?,
-                        out.join("trials.jsonl").to_string_lossy().into_owned(),
-                    ),
-                    Some(&kw),
-                )
-            })
-            .map_err(pyerr)?;
+        let study = python::call(
+            py,
+            "tune_study",
+            (
+                json_to_py(py, &cfg.to_json()).map_err(pyerr)?,
+                json_to_py(py, &space_json.to_string()).map_err(pyerr)?,
+                out.join("trials.jsonl").to_string_lossy().into_owned(),
+            ),
+            Some(&kw),
+        )?;
         let all_trials = |py: Python<'_>| -> Result<Vec<Trial>> {
             let v = study.call_method0("trials").map_err(pyerr)?;
             let v: Value = serde_json::from_str(&py_to_json(py, &v).map_err(pyerr)?)?;
@@ -679,8 +675,7 @@ fn study(
                 let values = float_map(&a["params"]);
                 match planner.plan(&values) {
                     Ok(traj) => {
-                        refs.append(reference_to_py(py, &traj).map_err(pyerr)?)
-                            .map_err(pyerr)?;
+                        refs.append(reference_to_py(py, &traj)?).map_err(pyerr)?;
                         numbers.push(number);
                     }
                     Err(e) => {
@@ -765,7 +760,7 @@ fn finish(
     timing: Value,
 ) -> Result<()> {
     let study_s = timing["total"].as_f64().unwrap_or(0.0);
-    let pyerr = |e: PyErr| anyhow::anyhow!("{}", python::format_py_err(&e));
+    let pyerr = |e: PyErr| anyhow::Error::from(python::python_error(py, "tune-kick", &e));
     let out = &args.out;
     if !trials.iter().any(|t| t.state == "complete") {
         let first = trials
@@ -795,7 +790,7 @@ fn finish(
                 .iter()
                 .find(|t| t.number == *n)
                 .expect("ranked trial exists");
-            let reference = reference_to_py(py, &planner.plan(&t.params)?).map_err(pyerr)?;
+            let reference = reference_to_py(py, &planner.plan(&t.params)?)?;
             let v = study
                 .call_method1(
                     "verify",
@@ -834,13 +829,9 @@ fn finish(
             "checking candidate {}/{k} (trial {n}) in the MJX env (XLA compile; about a minute on a CPU)",
             i + 1
         );
-        let reference = reference_to_py(py, &planner.plan(&t.params)?).map_err(pyerr)?;
-        let r = py
-            .import("jax_env.tuning")
-            .and_then(|m| m.getattr("mjx_check"))
-            .and_then(|f| f.call1((reference, json_to_py(py, &cfg.to_json())?)))
-            .map_err(pyerr)?;
-        let mut v: Value = serde_json::from_str(&py_to_json(py, &r).map_err(pyerr)?)?;
+        let reference = reference_to_py(py, &planner.plan(&t.params)?)?;
+        let config = json_to_py(py, &cfg.to_json()).map_err(pyerr)?;
+        let mut v = python::call_json(py, "tune_mjx_check", (reference, config), None)?;
         v["number"] = json!(n);
         mjx_checks.push(v);
     }
@@ -917,7 +908,7 @@ fn finish(
     kick_engine::atomic::write_atomic(&out.join("kick.toml"), overlay.as_bytes())?;
 
     // The chosen kick again: more pushed replays (MuJoCo C), then the MJX env of training.
-    let reference = reference_to_py(py, &traj).map_err(pyerr)?;
+    let reference = reference_to_py(py, &traj)?;
     let verify = study
         .call_method1(
             "verify",

@@ -243,6 +243,16 @@ fn quick_training_end_to_end() {
         .unwrap();
     assert_eq!(policy.metadata().observation.name, "GyroState");
     assert_eq!(policy.obs_size(), 6);
+    // One config digest: the run directory's, the policy file's and the checkpoints' are the same.
+    let digest = std::fs::read_to_string(dir.join("config.digest")).unwrap();
+    assert_eq!(digest.len(), 64, "{digest}");
+    assert_eq!(policy.metadata().config_digest, digest);
+    let last = checkpoints(&dir).into_iter().max().unwrap();
+    let state: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join(format!("checkpoints/{last}/state.json"))).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(state["config_digest"], digest.as_str());
     let cases = dir.join("parity.safetensors");
     let code = format!(
         "from jax_env.parity import write_cases; print(write_cases({:?}, {:?}))",

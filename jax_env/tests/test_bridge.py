@@ -1,0 +1,110 @@
+"""The bridge (jax_env.bridge), the one module Rust calls: every command function is there, errors the
+user caused reach Rust as UserError (the project's own error classes derive from it, a ValueError or a
+missing file is turned into one), and library output goes to stderr, never to the command's stdout.
+Nothing here compiles an XLA program: fast."""
+
+from __future__ import annotations
+
+import inspect
+import os
+
+import numpy as np
+import pytest
+
+from jax_env import bridge, errors
+from jax_env.env import ConfigError
+from jax_env.ik import IkModelError
+from jax_env.reference import ReferenceError
+from jax_env.render import RenderError
+from jax_env.scene import SceneError
+from jax_env.train import TrainingDiverged
+
+# The functions orchestrator/src calls by name (python::call / call_json / eval_cmd::call_python).
+RUST_CALLS = {"reference", "train", "evaluate", "push_sweep", "render", "render_states", "bench", "tune_study",
+              "tune_mjx_check", "versions", "doctor"}
+
+
+def test_every_function_rust_calls_is_a_bridge_command():
+    here = os.path.dirname(__file__)
+    src = os.path.join(here, "..", "..", "orchestrator", "src")
+    text = "".join(open(os.path.join(src, f)).read() for f in os.listdir(src) if f.endswith(".rs"))
+    for name in RUST_CALLS:
+        assert f'"{name}"' in text, f"Rust no longer calls bridge.{name}: update RUST_CALLS"
+        fn = getattr(bridge, name)
+        assert callable(fn) and hasattr(fn, "__wrapped__"), f"bridge.{name} is not wrapped by @command"
+    assert RUST_CALLS | {"UserError"} == set(bridge.__all__)
+
+
+@pytest.mark.parametrize("cls", [ConfigError, IkModelError, ReferenceError, RenderError, SceneError, TrainingDiverged])
+def test_the_project_errors_are_user_errors(cls):
+    assert issubclass(cls, errors.UserError)
+    assert bridge.UserError is errors.UserError
+
+
+def test_a_value_error_or_a_missing_file_becomes_a_user_error_with_its_message():
+    @bridge.command
+    def bad_value():
+        raise ValueError("episodes must be >= 1, got 0")
+
+    @bridge.command
+    def missing(path):
+        open(path)
+
+    @bridge.command
+    def bug():
+        raise KeyError("a bug")
+
+    with pytest.raises(errors.UserError, match=r"^episodes must be >= 1, got 0$"):
+        bad_value()
+    with pytest.raises(errors.UserError, match="nowhere.safetensors"):
+        missing("/nonexistent/nowhere.safetensors")
+    with pytest.raises(KeyError):  # a bug stays what it is (Rust shows its traceback)
+        bug()
+
+
+def test_library_output_goes_to_stderr(capfd):
+    @bridge.command
+    def noisy():
+        print("Failed to import warp: No module named 'warp'")
+        return 7
+
+    assert noisy() == 7
+    out, err = capfd.readouterr()
+    assert out == "" and "Failed to import warp" in err
+
+
+def test_a_policy_file_that_is_not_there_is_a_user_error_before_any_work(ref, config, tmp_path):
+    with pytest.raises(errors.UserError, match="policy file not found"):
+        bridge.evaluate(ref, config, str(tmp_path / "none.safetensors"), 4)
+    with pytest.raises(errors.UserError):
+        bridge.push_sweep(ref, config, str(tmp_path), [0.0, 10.0], 4)
+
+
+def test_the_reference_rust_hands_over_is_validated():
+    from safetensors import safe_open
+    from safetensors.numpy import load_file
+
+    from _common import real_reference_path
+
+    path = str(real_reference_path())
+    with safe_open(path, framework="numpy") as f:
+        meta = f.metadata()["deepkick"]
+    arrays = load_file(path)
+    ref = bridge.reference(arrays, meta)
+    assert ref.num_samples == len(arrays["time"])
+    del arrays["joint_pos"]
+    with pytest.raises(errors.UserError, match="joint_pos"):
+        bridge.reference(arrays, meta)
+
+
+def test_doctor_lists_versions_and_missing_packages():
+    out = bridge.doctor(["numpy", "no-such-package-deepkick"])
+    assert out["packages"]["numpy"] == np.__version__
+    assert out["packages"]["no-such-package-deepkick"] is None
+    assert out["devices"] and out["python"].count(".") == 2
+
+
+def test_command_signatures_take_reference_and_config_first():
+    for name in ("evaluate", "push_sweep", "render", "render_states"):
+        params = list(inspect.signature(getattr(bridge, name)).parameters)
+        assert params[:3] == ["reference", "config", "policy_path"], name
