@@ -7,7 +7,7 @@ the same standing robot: `physics_*`) and from RSI draws, the states training st
 batch has converged, which identical standing robots do sooner than a batch of different kick phases.
 Env step = KickEnv.step (physics + observation + reward + termination) with a constant action, from the
 same RSI draws; training env step = the same inside the wrappers the trainer uses
-(jax_env.train.wrap_for_training: episode bookkeeping and a fresh RSI reset of every finished env,
+(jax_env.wrappers.wrap_for_training: episode bookkeeping and a fresh RSI reset of every finished env,
 gathered from the env's precomputed reset states as in training), i.e. what a PPO rollout costs without
 the policy network. All loop `steps` policy steps inside one jit, so Python dispatch is not measured.
 Compile time is reported separately. Each figure is timed `repeats` times after a warm-up run: the
@@ -75,7 +75,7 @@ def throughput(reference, config: dict, num_envs: int, steps: int, seed: int = 0
         s, _ = jax.lax.scan(lambda s, _: (jax.vmap(env.step)(s, action), None), s, None, length=steps)
         return s.reward
 
-    from jax_env.train import wrap_for_training
+    from jax_env.wrappers import wrap_for_training
 
     wrapped = wrap_for_training(env, episode_length=int(env.episode_length))
 

@@ -112,6 +112,8 @@ def train(reference, config: dict, run_dir: str, progress: Callable | None = Non
     from jax_env import evaluate as ev
     from jax_env import export
     from jax_env import train as tr
+    from jax_env.brax_patches import Background
+    from jax_env.checkpoints import params_template
     from jax_env.compat import install
     from jax_env.env import KickEnv
 
@@ -120,8 +122,8 @@ def train(reference, config: dict, run_dir: str, progress: Callable | None = Non
     env = KickEnv(reference, config)
     env.precompute_resets()
     blank = export.loaded_from_params(
-        tr.params_template(int(env.observation_size), int(env.action_size), config, env.walkready_bias()), config)
-    compiling = tr.Background(ev.lower_with_demonstration(env, blank, eval_episodes).compile,
+        params_template(int(env.observation_size), int(env.action_size), config, env.walkready_bias()), config)
+    compiling = Background(ev.lower_with_demonstration(env, blank, eval_episodes).compile,
                               "compile-final-evaluation")
     summary = tr.train(reference, config, run_dir, progress=progress, stop=stop, resume=resume, devices=devices,
                        env=env, config_digest=config_digest)

@@ -51,8 +51,8 @@ KickEnv(reference: Reference, config: dict)  -- a brax.envs.base.Env (not Pipeli
                                           trunk_pos at the reference samples; time, ball_xy, fallen per control
                                           step; first_ball_contact_time)
 
-config["env"]["observation"]: one of the nine thesis states (observations.STATES), or component names
-joined by '+' (e.g. "phase+angular_velocity"; jax_env.observations.compose). config["env"]["thesis_foot_frame"]
+config["env"]["observation"]: one of the nine thesis states (observations.STATES, docs/observations.toml).
+config["env"]["thesis_foot_frame"]
 (optional, default false): foot_pose reports the ankle (foot link origin) position instead of the sole, the
 thesis quirk (the component is then named foot_pose_ankle). config["env"]["rsi_ball"] (optional):
 "replay" (default) | "thesis", see "Ball under RSI".

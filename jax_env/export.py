@@ -9,7 +9,6 @@ deterministic action is that mean clipped to [-1, 1].
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import os
 import tempfile

@@ -1,4 +1,5 @@
-"""Observation components and the named states built from them (docs/contracts.md, "Observation components").
+"""Observation components and the named states built from them (docs/contracts.md, "Observation components";
+the table of components, sizes, scales, cleat order and states is docs/observations.toml).
 
 Each component maps an `ObsInputs` to a fixed-size vector; a state is an ordered tuple of component names
 (the thesis's key order). The env (jax_env/env.py) fills `ObsInputs` from the simulation; the helpers below
@@ -270,17 +271,14 @@ def compose(components, name: str | None = None) -> Observation:
 
 
 def build(name: str, thesis_foot_frame: bool = False) -> Observation:
-    """The named state (STATES), or components joined by '+'.
+    """The named state (STATES; docs/observations.toml is the contract both languages test against).
 
     thesis_foot_frame (config env.thesis_foot_frame) reproduces the thesis quirk: foot_pose is replaced by
-    foot_pose_ankle (ankle position, sole orientation); the state keeps its name."""
-    if name in STATES:
-        comps = STATES[name]
-    elif "+" in name or name in COMPONENTS:
-        comps = tuple(name.split("+"))
-    else:
-        raise ValueError(f"unknown observation state '{name}'; known: {sorted(STATES)} or components "
-                         f"{sorted(COMPONENTS)} joined by '+'")
+    foot_pose_ankle (ankle position, sole orientation); the state keeps its name. Only the nine states:
+    the Rust runtime builds no other observation, so a policy trained on another could not run there."""
+    if name not in STATES:
+        raise ValueError(f"unknown observation state '{name}'; known: {sorted(STATES)}")
+    comps = STATES[name]
     if thesis_foot_frame:
         comps = tuple("foot_pose_ankle" if c == "foot_pose" else c for c in comps)
-    return compose(comps, name if name in STATES else None)
+    return compose(comps, name)

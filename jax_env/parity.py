@@ -25,7 +25,7 @@ from safetensors.numpy import save_file
 
 
 def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16, n_steps: int = 6, seed: int = 0) -> dict:
-    from jax_env import export, train
+    from jax_env import checkpoints, export
     from jax_env.env import KickEnv
     from jax_env.reference import load_reference
 
@@ -33,9 +33,9 @@ def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16
         config = json.load(f)
     ref = load_reference(os.path.join(run_dir, "reference", "reference.safetensors"))
     env = KickEnv(ref, config)
-    template = train.params_template(int(env.observation_size), int(env.action_size), config,
-                                     np.asarray(env.walkready_bias(), np.float32))
-    found = train.newest_valid_checkpoint(os.path.join(run_dir, "checkpoints"), template)
+    template = checkpoints.params_template(int(env.observation_size), int(env.action_size), config,
+                                           np.asarray(env.walkready_bias(), np.float32))
+    found = checkpoints.newest_valid_checkpoint(os.path.join(run_dir, "checkpoints"), template)
     if found is None:
         raise ValueError(f"{run_dir} has no checkpoint")
     _, params, _ = found

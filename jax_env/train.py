@@ -1,4 +1,6 @@
 """Brax PPO training of the kick policy on the MJX KickEnv, with progress, metrics, checkpoints, stop/resume.
+The parts it drives live beside it: the training wrappers (jax_env.wrappers), the changes to brax while it
+runs (jax_env.brax_patches), checkpoints (jax_env.checkpoints) and the metrics log (jax_env.metrics_log).
 
     summary = train(reference, config, run_dir, progress=None, stop=None, resume=False)
 
@@ -33,13 +35,13 @@ scaled by a constant (reward_scaling) instead of SB3's running return normalisat
 1e-8 instead of SB3's 1e-5.
 
 Auto-reset: brax's default AutoResetWrapper restarts a finished env from the state of its first reset,
-which would freeze each env's RSI start time; training here uses `FreshResetWrapper`, which calls
+which would freeze each env's RSI start time; training here uses `FreshResetWrapper` (jax_env.wrappers), which calls
 env.reset with a new key whenever an env is done, so RSI start times are redrawn for every episode.
 train() first calls env.precompute_resets() (unless the env it is given has its table), so such a reset
 is a gather from the precomputed states of the reference samples (the same states, see
 KickEnv.precompute_resets), not an mjx.forward per env.
 
-Compile time: brax's PPO is run inside `_BraxPatches`, which (1) swaps its Evaluator for
+Compile time: brax's PPO is run inside `BraxPatches` (jax_env.brax_patches), which (1) swaps its Evaluator for
 CommittedEvaluator (one compile of the evaluation program; the first evaluation in a background thread,
 so that it compiles while brax compiles the training epoch) and (2) replicates the initial training state
 onto a mesh named like brax's pmap axis (one compile of the training epoch). Both are undone on exit.
@@ -72,13 +74,11 @@ step that diverged).
 
 from __future__ import annotations
 
-import csv
+import dataclasses
 import json
 import math
 import os
-import shutil
 import sys
-import tempfile
 import time
 from typing import Any, Callable, Mapping
 
@@ -89,25 +89,15 @@ from jax_env import compat
 compat.install()
 
 import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-from brax.envs.base import Env, State, Wrapper  # noqa: E402
-from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper  # noqa: E402
-from brax.training import acting  # noqa: E402
-from brax.training.acme import running_statistics, specs  # noqa: E402
 from brax.training.agents.ppo import train as ppo_train  # noqa: E402
-from safetensors.numpy import load_file, save_file  # noqa: E402
 
-from jax_env import export, files, networks  # noqa: E402
-from jax_env.errors import UserError
-
-CHECKPOINT_FORMAT = "deepkick.checkpoint"
-CHECKPOINT_VERSION = 1
-KEEP_CHECKPOINTS = 3
-
-# Info keys owned by EpisodeWrapper / FreshResetWrapper: they must survive an auto-reset so that brax
-# sees the finished episode's metrics on the step it ends.
-_WRAPPER_INFO_KEYS = ("steps", "truncation", "episode_done", "episode_metrics", "reset_rng")
-
+from jax_env import export, networks  # noqa: E402
+from jax_env.brax_patches import BraxPatches, PendingMetrics  # noqa: E402
+from jax_env.checkpoints import (BEST_CHECKPOINT, kick_score, load_checkpoint, newest_valid_checkpoint,  # noqa: E402
+                                 params_template, save_checkpoint)
+from jax_env.errors import UserError  # noqa: E402
+from jax_env.metrics_log import MetricsLog, bad_metrics, num, params_finite, scalars  # noqa: E402
+from jax_env.wrappers import EvalStartWrapper, wrap_for_training  # noqa: E402
 
 class TrainingDiverged(UserError, RuntimeError):
     """Training produced non-finite values. `step` is where it was seen, `checkpoint` the last good one."""
@@ -120,218 +110,6 @@ class TrainingDiverged(UserError, RuntimeError):
 
 class _StopRequested(Exception):
     """Raised from a brax callback to leave ppo.train after a stop request (checkpoint already written)."""
-
-
-# --------------------------------------------------------------------------------------------- wrappers
-
-
-class EvalStartWrapper(Wrapper):
-    """Makes `reset` start at kick time 0 (env.eval_reset): the thesis evaluation, no RSI."""
-
-    def reset(self, rng: jax.Array) -> State:
-        return self.env.eval_reset(rng)
-
-
-class FreshResetWrapper(Wrapper):
-    """Auto-reset that draws a new initial state (new RSI time) with a fresh key for every finished env.
-
-    Expects a batched env (VmapWrapper inside EpisodeWrapper). Only the env's own parts of the state
-    (pipeline_state, obs, the env's info keys) are replaced; reward, done, metrics and the episode
-    bookkeeping of the finished episode stay, as brax reads them from the step that ends the episode.
-
-    skip_when_none_done: wrap the reset in a lax.cond on "any env done" (skips it on steps where none
-    finished). With the env's reset table the reset is only a gather, and XLA on a GPU reads a cond's
-    predicate on the host; measured on a GPU both ways run at the same speed (BENCHMARKS.md, "Figures of
-    the env and the trainer"), so the cond stays (it saves the gather on a CPU).
-    """
-
-    def __init__(self, env, skip_when_none_done: bool = True):
-        super().__init__(env)
-        self.skip_when_none_done = bool(skip_when_none_done)
-
-    def reset(self, rng: jax.Array) -> State:
-        state = self.env.reset(rng)
-        state.info["reset_rng"] = jax.vmap(lambda k: jax.random.split(k)[1])(rng)
-        return state
-
-    def step(self, state: State, action: jax.Array) -> State:
-        steps = jnp.where(state.done > 0, jnp.zeros_like(state.info["steps"]), state.info["steps"])
-        state.info.update(steps=steps)
-        state = state.replace(done=jnp.zeros_like(state.done))
-        state = self.env.step(state, action)
-        keys = jax.vmap(jax.random.split)(state.info["reset_rng"])
-        reset_keys, carry_keys = keys[:, 0], keys[:, 1]
-        done = state.done > 0
-
-        def with_resets(s: State) -> State:
-            fresh = self.env.reset(reset_keys)
-
-            def pick(new, old):
-                d = jnp.reshape(done, done.shape + (1,) * (old.ndim - done.ndim))
-                return jnp.where(d, new, old)
-
-            info = dict(s.info)
-            for k, v in fresh.info.items():
-                if k not in _WRAPPER_INFO_KEYS and k in info:
-                    info[k] = jax.tree_util.tree_map(pick, v, info[k])
-            return s.replace(
-                pipeline_state=jax.tree_util.tree_map(pick, fresh.pipeline_state, s.pipeline_state),
-                obs=jax.tree_util.tree_map(pick, fresh.obs, s.obs),
-                info=info,
-            )
-
-        if self.skip_when_none_done:
-            # Skip the (vmapped) reset entirely on steps where no env finished.
-            state = jax.lax.cond(jnp.any(done), with_resets, lambda s: s, state)
-        else:
-            state = with_resets(state)
-        state.info["reset_rng"] = carry_keys
-        return state
-
-
-class KeepMetricKeysWrapper(Wrapper):
-    """Carries metric keys that outer wrappers add (brax's EvalWrapper adds 'reward') through env.step,
-    which builds a fresh metrics dict; the scan in EpisodeWrapper needs the same keys in and out."""
-
-    def step(self, state: State, action: jax.Array) -> State:
-        out = self.env.step(state, action)
-        if set(out.metrics) == set(state.metrics):
-            return out
-        return out.replace(metrics={**state.metrics, **out.metrics})
-
-
-class PendingMetrics(dict):
-    """What CommittedEvaluator returns for an evaluation that still runs in the background: an empty
-    dict to brax (which only logs it and hands it to progress_fn), `result()` to the trainer."""
-
-    def __init__(self, thread: "Background"):
-        super().__init__()
-        self._thread = thread
-
-    def result(self) -> dict:
-        return self._thread.result()
-
-
-class Background:
-    """fn() in a daemon thread (one that does not keep the process alive, e.g. after Ctrl-C); result()
-    joins it and returns its value or raises its exception."""
-
-    def __init__(self, fn: Callable[[], Any], name: str):
-        import threading
-
-        self._value, self._error = None, None
-
-        def run():
-            try:
-                self._value = fn()
-            except BaseException as e:  # noqa: BLE001  (re-raised in the caller's thread)
-                self._error = e
-
-        self._thread = threading.Thread(target=run, name=name, daemon=True)
-        self._thread.start()
-
-    def result(self):
-        self._thread.join()
-        if self._error is not None:
-            raise self._error
-        return self._value
-
-
-class CommittedEvaluator(acting.Evaluator):
-    """brax's Evaluator with its inputs placed on the first local device every time, and (with
-    `background_first=True`) its first evaluation run in a background thread.
-
-    Placement: brax hands the first evaluation uncommitted arrays (the initial parameters, the eval state
-    from a plain jit) and later ones committed arrays (epoch outputs), and jax compiles the evaluation
-    program once for each placement: measured on CPU, a second full compile of 65 s (every evaluation
-    runs the whole env step). Committing the inputs makes every call hit the first compile.
-
-    Background first evaluation: brax evaluates the initial parameters before its first training epoch,
-    so the evaluation program (a whole env step) and the training epoch would compile one after the other
-    (GPU compile times: BENCHMARKS.md, "Figures of the env and the trainer"). The first call traces and
-    lowers the evaluation, returns a PendingMetrics, and compiles and runs it in a thread while brax compiles the epoch (XLA compiles
-    without holding the GIL); the next call waits for it first (they share the key and the donated
-    eval state).
-    """
-
-    background_first = False
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._device = jax.local_devices()[0]
-        self._eval_state_to_donate = jax.device_put(self._eval_state_to_donate, self._device)
-        self._pending: PendingMetrics | None = None
-        self._calls = 0
-
-    def run_evaluation(self, policy_params, training_metrics, aggregate_episodes: bool = True):
-        self.wait()
-        params = jax.device_put(policy_params, self._device)
-        self._calls += 1
-        if self.background_first and self._calls == 1:
-            # Trace and lower here, compile and run in the thread. Traced in the thread, interleaved
-            # with the main thread's tracing (it holds the GIL anyway), the program was lowered to a
-            # module that differed between a first and a later process: a persistent-cache miss.
-            lowered = self._generate_eval_unroll.lower(self._eval_state_to_donate, params, self._key)
-            run = super().run_evaluation
-
-            def compile_and_run():
-                lowered.compile()  # the jitted function keeps the executable
-                return run(params, training_metrics, aggregate_episodes)
-
-            self._pending = PendingMetrics(Background(compile_and_run, "first-evaluation"))
-            return self._pending
-        return super().run_evaluation(params, training_metrics, aggregate_episodes)
-
-    def wait(self) -> None:
-        """Finish a background evaluation (its result stays with its PendingMetrics)."""
-        if self._pending is not None:
-            pending, self._pending = self._pending, None
-            pending.result()
-
-
-class _BraxPatches:
-    """While active, brax's PPO builds a CommittedEvaluator (ppo.train creates it internally) and
-    replicates its training state onto a mesh named like its pmap axis.
-
-    The second: brax places the initial training state with `jax.device_put_replicated`, whose mesh axis
-    is not the pmap's; the shard_map-based pmap (jax >= 0.9) then compiles the training epoch a second
-    time for the first epoch's outputs (the same program, lowered again and loaded from the persistent
-    cache). Both patches are undone on exit.
-    """
-
-    def __init__(self, background_first_eval: bool = False):
-        self._background = bool(background_first_eval)
-
-    def __enter__(self):
-        import functools
-
-        self._saved = (ppo_train.acting.Evaluator, getattr(jax, "device_put_replicated", None),
-                       CommittedEvaluator.background_first)
-        ppo_train.acting.Evaluator = CommittedEvaluator
-        CommittedEvaluator.background_first = self._background
-        jax.device_put_replicated = functools.partial(compat.device_put_replicated,
-                                                      axis_name=ppo_train._PMAP_AXIS_NAME)
-        return self
-
-    def __exit__(self, *exc):
-        ppo_train.acting.Evaluator, dpr, CommittedEvaluator.background_first = self._saved
-        if dpr is None:
-            try:
-                del jax.device_put_replicated
-            except AttributeError:
-                pass
-        else:
-            jax.device_put_replicated = dpr
-        return False
-
-
-def wrap_for_training(env: Env, episode_length: int = 90, action_repeat: int = 1, randomization_fn=None,
-                      skip_when_none_done: bool = True) -> Wrapper:
-    """brax `wrap_env_fn`: vmap, episode bookkeeping, fresh-key auto-reset."""
-    if randomization_fn is not None:
-        raise ValueError("domain randomisation through brax's randomization_fn is not supported here")
-    return FreshResetWrapper(EpisodeWrapper(VmapWrapper(KeepMetricKeysWrapper(env)), episode_length, action_repeat),
-                             skip_when_none_done=skip_when_none_done)
 
 
 # ----------------------------------------------------------------------------------------- config map
@@ -430,218 +208,22 @@ def plan(config: Mapping[str, Any]) -> dict:
     return {"epochs": epochs, "epoch_steps": epoch_steps, "total": epochs * epoch_steps, "per_training_step": per_step}
 
 
-# ---------------------------------------------------------------------------------------- checkpoints
+@dataclasses.dataclass
+class _RunState:
+    """What train()'s brax callbacks share while brax runs (they are called from inside ppo.train)."""
 
-
-def _flatten(tree) -> dict[str, np.ndarray]:
-    leaves, _ = jax.tree_util.tree_flatten_with_path(tree)
-    return {jax.tree_util.keystr(p): np.asarray(v) for p, v in leaves}
-
-
-def params_template(env_obs_size: int, action_size: int, config, action_bias) -> tuple:
-    """A params tuple (normaliser, policy, value) of the right structure, shapes and dtypes: to restore
-    checkpoints into, or to compile code for a policy before one is trained."""
-    factory = networks.network_factory(config, action_bias)
-    net = factory(env_obs_size, action_size, preprocess_observations_fn=running_statistics.normalize)
-    key = jax.random.PRNGKey(0)
-    norm = running_statistics.init_state(specs.Array((env_obs_size,), jnp.dtype("float32")), std_eps=np.float32(0.0))
-    return (norm, net.policy_network.init(key), net.value_network.init(key))
-
-
-BEST_CHECKPOINT = "best"
-
-
-def kick_score(metrics: Mapping[str, float]) -> tuple | None:
-    """How good an evaluation's kick is, for keeping the best policy (train.export = "best"): fewer
-    falls first, then a farther ball, then a higher reward; None when the metrics lack the kick."""
-    try:
-        fell = float(metrics["eval/episode_fell"])
-        ball = float(metrics["eval/episode_final_ball_distance"])
-        reward = float(metrics["eval/episode_reward"])
-    except KeyError:
-        return None
-    if not all(math.isfinite(v) for v in (fell, ball, reward)):
-        return None
-    return (-round(fell, 4), round(ball, 4), reward)
-
-
-def save_checkpoint(ckpt_root: str, step: int, params, meta: dict, name: str | None = None) -> str:
-    """Write checkpoints/<step>/ (or checkpoints/<name>/) atomically (temp folder + rename) and keep the
-    newest KEEP_CHECKPOINTS numbered ones."""
-    os.makedirs(ckpt_root, exist_ok=True)
-    final = os.path.join(ckpt_root, str(int(step)) if name is None else name)
-    tmp = tempfile.mkdtemp(prefix=f".tmp-{step}-", dir=ckpt_root)
-    try:
-        save_file({k: np.ascontiguousarray(v) for k, v in _flatten(params).items()}, os.path.join(tmp, "params.safetensors"))
-        files.as_plain_file(os.path.join(tmp, "params.safetensors"))  # safetensors writes 0600
-        state = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "step": int(step), **meta}
-        with open(os.path.join(tmp, "state.json"), "w") as f:
-            json.dump(state, f, indent=1, default=export._json_default)
-        files.as_plain_dir(tmp)
-        if os.path.exists(final):
-            # Same step written twice (stop right after a periodic checkpoint): replace it whole.
-            old = tempfile.mkdtemp(prefix=f".old-{step}-", dir=ckpt_root)
-            os.rename(final, os.path.join(old, "c"))
-            os.rename(tmp, final)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(tmp, final)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    for s in list_checkpoints(ckpt_root)[:-KEEP_CHECKPOINTS]:
-        shutil.rmtree(os.path.join(ckpt_root, str(s)), ignore_errors=True)
-    return final
-
-
-def list_checkpoints(ckpt_root: str) -> list[int]:
-    """Steps of the complete checkpoint folders, ascending."""
-    if not os.path.isdir(ckpt_root):
-        return []
-    steps = []
-    for name in os.listdir(ckpt_root):
-        if name.isdigit() and os.path.isfile(os.path.join(ckpt_root, name, "state.json")):
-            steps.append(int(name))
-    return sorted(steps)
-
-
-def load_checkpoint(path: str, template) -> tuple[tuple, dict]:
-    """Load checkpoints/<step>/ into the structure of `template`; raises ValueError if it does not fit."""
-    with open(os.path.join(path, "state.json")) as f:
-        state = json.load(f)
-    if state.get("format") != CHECKPOINT_FORMAT or state.get("version") != CHECKPOINT_VERSION:
-        raise ValueError(f"{path}: not a {CHECKPOINT_FORMAT} v{CHECKPOINT_VERSION} checkpoint")
-    arrays = load_file(os.path.join(path, "params.safetensors"))
-    leaves, treedef = jax.tree_util.tree_flatten_with_path(template)
-    out = []
-    for p, t in leaves:
-        k = jax.tree_util.keystr(p)
-        if k not in arrays:
-            raise ValueError(f"{path}: missing parameter {k}")
-        a = arrays[k]
-        t_np = np.asarray(t)
-        # brax keeps the normaliser count as (1,) after its first update but () at init: accept either.
-        if a.shape != t_np.shape and not (a.size == t_np.size == 1):
-            raise ValueError(f"{path}: parameter {k} has shape {a.shape}, the network needs {t_np.shape}")
-        if np.issubdtype(a.dtype, np.floating) and not np.all(np.isfinite(a)):
-            raise ValueError(f"{path}: parameter {k} is not finite")
-        out.append(type(t)(a.item()) if isinstance(t, (float, int)) else a.astype(t_np.dtype))
-        if a.shape != t_np.shape and not any(k.endswith(s) for s in (".count.hi", ".count.lo")):
-            out[-1] = out[-1].reshape(t_np.shape)
-    return jax.tree_util.tree_unflatten(treedef, out), state
-
-
-def newest_valid_checkpoint(ckpt_root: str, template, skipped: list | None = None) -> tuple[str, tuple, dict] | None:
-    """(path, params, state) of the newest checkpoint that loads; None when there is none at all.
-
-    Newer checkpoints that do not load (damaged, truncated, another network) are passed over; a
-    description of each is appended to `skipped` when given.
-    Raises ValueError when checkpoints exist but none of them loads (rather than silently starting over).
-    """
-    errors = []
-    for step in reversed(list_checkpoints(ckpt_root)):
-        path = os.path.join(ckpt_root, str(step))
-        try:
-            params, state = load_checkpoint(path, template)
-        except Exception as e:  # noqa: BLE001  (safetensors raises its own error types for garbage)
-            errors.append(f"{path}: {e}")
-            continue
-        if skipped is not None:
-            skipped.extend(errors)
-        return path, params, state
-    if errors:
-        raise ValueError("cannot resume: no checkpoint fits this configuration:\n  " + "\n  ".join(errors))
-    return None
-
-
-# -------------------------------------------------------------------------------------------- logging
-
-
-class _MetricsLog:
-    """metrics.csv (rewritten whole, atomically, as columns appear) and TensorBoard scalars."""
-
-    def __init__(self, run_dir: str, keep_until_step: int | None):
-        self.path = os.path.join(run_dir, "metrics.csv")
-        self.rows: list[dict] = []
-        if keep_until_step is not None and os.path.isfile(self.path):
-            with open(self.path, newline="") as f:
-                self.rows = [r for r in csv.DictReader(f) if _num(r.get("step")) <= keep_until_step]
-        self.tb_dir = os.path.join(run_dir, "tb")
-        self.tb = None
-        try:
-            from tensorboardX import SummaryWriter
-        except ImportError:
-            try:
-                from torch.utils.tensorboard import SummaryWriter  # type: ignore
-            except ImportError:
-                SummaryWriter = None
-        if SummaryWriter is not None:
-            self.tb = SummaryWriter(logdir=self.tb_dir) if "tensorboardX" in SummaryWriter.__module__ else SummaryWriter(self.tb_dir)
-        else:
-            self.tb_dir = None
-
-    def add(self, row: dict):
-        self.rows.append(row)
-        cols: list[str] = []
-        for r in self.rows:
-            for k in r:
-                if k not in cols:
-                    cols.append(k)
-        fd, tmp = tempfile.mkstemp(prefix=".metrics-", suffix=".tmp", dir=os.path.dirname(self.path))
-        try:
-            with os.fdopen(fd, "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=cols, restval="")
-                w.writeheader()
-                w.writerows(self.rows)
-            files.as_plain_file(tmp)
-            os.replace(tmp, self.path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-        if self.tb is not None:
-            step = int(row["step"])
-            for k, v in row.items():
-                if k not in ("step", "kind") and isinstance(v, float) and math.isfinite(v):
-                    self.tb.add_scalar(k, v, step)
-            self.tb.flush()
-
-    def close(self):
-        if self.tb is not None:
-            self.tb.close()
-
-
-def _num(v) -> float:
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return float("nan")
-
-
-def _scalars(metrics: Mapping[str, Any]) -> dict[str, float]:
-    out = {}
-    for k, v in metrics.items():
-        try:
-            a = np.asarray(v)
-        except Exception:
-            continue
-        if a.shape == () and np.issubdtype(a.dtype, np.number):
-            out[k] = float(a)
-    return out
-
-
-def _params_finite(params) -> bool:
-    return all(
-        bool(np.all(np.isfinite(np.asarray(x))))
-        for x in jax.tree_util.tree_leaves(params)
-        if np.issubdtype(np.asarray(x).dtype, np.floating)
-    )
-
-
-def _bad_metrics(m: Mapping[str, float]) -> list[str]:
-    bad = [k for k, v in m.items() if not math.isfinite(v)]
-    bad += [k for k, v in m.items() if k.split("/")[-1] in ("episode_nan", "nan") and v > 0]
-    return bad
+    best: tuple | None = None  # (score, step) of the best evaluated policy, saved in checkpoints/best
+    stash: Any = None  # host copy of the parameters of the newest epoch (brax donates its buffers)
+    stash_step: int | None = None  # the step of `stash`
+    last_ckpt: str | None = None  # the newest checkpoint written (or resumed from)
+    epoch_index: int = 0  # epochs finished in this process
+    stop: bool = False  # a stop was requested: leave brax at the next epoch boundary
+    diverged: "TrainingDiverged | None" = None  # raised between epochs (callbacks inside jit cannot)
+    last_eval: dict = dataclasses.field(default_factory=dict)  # the newest evaluation's metrics
+    first_epoch_at: float | None = None  # wall time when the first epoch ended (compile-time estimate)
+    epoch_sps: list = dataclasses.field(default_factory=list)  # steps/s of each epoch
+    eval_times: list = dataclasses.field(default_factory=list)  # seconds of each evaluation
+    pending_first_eval: PendingMetrics | None = None  # the first evaluation, still in its thread
 
 
 # --------------------------------------------------------------------------------------------- helpers
@@ -797,7 +379,7 @@ def train(
         if skipped and resumed_from is not None:
             print(f"warning: resuming from the older checkpoint {resumed_from}", file=sys.stderr, flush=True)
     remaining = layout["total"] - start_step
-    log = _MetricsLog(run_dir, keep_until_step=start_step if resume else None)
+    log = MetricsLog(run_dir, keep_until_step=start_step if resume else None)
 
     export_choice = str(config["train"].get("export", "last"))
     if export_choice not in ("last", "best"):
@@ -811,14 +393,9 @@ def train(
                 best = (tuple(bstate["score"]), int(bstate["step"]))
             except Exception as e:  # noqa: BLE001  (a damaged best checkpoint: start the selection over)
                 print(f"warning: ignoring {best_dir}: {e}", file=sys.stderr, flush=True)
-    run = {
-        "best": best,
-        "stash": None, "stash_step": None, "last_ckpt": resumed_from, "epoch_index": 0, "stop": False,
-        "diverged": None, "last_eval": {}, "first_epoch_at": None, "epoch_sps": [], "eval_times": [],
-        "pending_first_eval": None,
-    }
+    run = _RunState(best=best, last_ckpt=resumed_from)
     if resumed_from is not None:
-        run["stash"], run["stash_step"] = restore, start_step
+        run.stash, run.stash_step = restore, start_step
 
     def ckpt_meta():
         return {"total": layout["total"], "epoch_steps": layout["epoch_steps"], "config_digest": cfg_digest,
@@ -826,87 +403,87 @@ def train(
                 "devices": n_devices}
 
     def write_ckpt(step):
-        path = save_checkpoint(ckpt_root, step, run["stash"], ckpt_meta())
-        run["last_ckpt"] = path
+        path = save_checkpoint(ckpt_root, step, run.stash, ckpt_meta())
+        run.last_ckpt = path
         return path
 
     def diverged(step, what):
         msg = (f"training diverged at step {step}: {what}; "
-               f"last good checkpoint: {run['last_ckpt'] or 'none'}")
-        run["diverged"] = TrainingDiverged(msg, step, run["last_ckpt"])
-        return run["diverged"]
+               f"last good checkpoint: {run.last_ckpt or 'none'}")
+        run.diverged = TrainingDiverged(msg, step, run.last_ckpt)
+        return run.diverged
 
     def policy_params_fn(step, make_policy, params):
         del make_policy
         abs_step = start_step + int(step)
-        if run["diverged"] is not None:
-            raise run["diverged"]
-        if not _params_finite(params):
+        if run.diverged is not None:
+            raise run.diverged
+        if not params_finite(params):
             raise diverged(abs_step, "non-finite network or normaliser parameters")
         params = jax.tree_util.tree_map(np.asarray, params)  # host copy: brax donates its buffers
-        run["stash"], run["stash_step"] = params, abs_step
+        run.stash, run.stash_step = params, abs_step
         if step > 0:
-            run["epoch_index"] += 1
-            if run["first_epoch_at"] is None:
-                run["first_epoch_at"] = time.time()
-        if step > 0 and (run["stop"] or stop()):
-            run["stop"] = True
+            run.epoch_index += 1
+            if run.first_epoch_at is None:
+                run.first_epoch_at = time.time()
+        if step > 0 and (run.stop or stop()):
+            run.stop = True
             write_ckpt(abs_step)
             raise _StopRequested()
 
     def progress_fn(step, metrics):
         abs_step = start_step + int(step)
-        m = _scalars(metrics)
+        m = scalars(metrics)
         elapsed = wall_before + time.time() - t0
         if any(k.startswith("episode/") for k in m):
             # Training-log point, called from inside the jitted epoch (jax.debug.callback): never raise here.
             try:
-                bad = _bad_metrics(m)
-                if bad and run["diverged"] is None:
+                bad = bad_metrics(m)
+                if bad and run.diverged is None:
                     diverged(abs_step, "non-finite or NaN-physics training metrics " + ", ".join(bad))
                 row = {"step": abs_step, "kind": "train", "elapsed_s": elapsed, **m}
                 log.add(row)
                 _call_progress(progress, {
                     "phase": "train", "step": abs_step, "total": layout["total"],
-                    "steps_per_sec": m.get("episode/sps"), "episode_reward": run["last_eval"].get("eval/episode_reward"),
+                    "steps_per_sec": m.get("episode/sps"), "episode_reward": run.last_eval.get("eval/episode_reward"),
                     "train_episode_reward": m.get("episode/sum_reward"), "elapsed": elapsed,
                     "metrics": {k[len("episode/"):]: v for k, v in m.items()},
                 })
-                if not run["stop"] and stop():
-                    run["stop"] = True
+                if not run.stop and stop():
+                    run.stop = True
             except Exception as e:  # noqa: BLE001  (surface it between epochs instead)
-                if run["diverged"] is None:
-                    run["diverged"] = TrainingDiverged(f"progress callback failed at step {abs_step}: {e!r}",
-                                                       abs_step, run["last_ckpt"])
+                if run.diverged is None:
+                    run.diverged = TrainingDiverged(f"progress callback failed at step {abs_step}: {e!r}",
+                                                       abs_step, run.last_ckpt)
             return
         if isinstance(metrics, PendingMetrics):
-            run["pending_first_eval"] = metrics  # still running (CommittedEvaluator): reported later
+            run.pending_first_eval = metrics  # still running (CommittedEvaluator): reported later
             return
-        if run["pending_first_eval"] is not None:
-            pending, run["pending_first_eval"] = run["pending_first_eval"], None
+        if run.pending_first_eval is not None:
+            pending, run.pending_first_eval = run.pending_first_eval, None
             progress_fn(0, pending.result())
         if resumed_from is not None and step == 0 and any(
-                r.get("kind") == "eval" and _num(r.get("step")) == start_step for r in log.rows):
+                r.get("kind") == "eval" and num(r.get("step")) == start_step for r in log.rows):
             return  # the initial evaluation of a resumed run repeats the checkpoint's last one
-        bad = _bad_metrics(m)
+        bad = bad_metrics(m)
         if bad:
             raise diverged(abs_step, "non-finite or NaN-physics metrics " + ", ".join(bad))
-        run["last_eval"] = m
+        run.last_eval = m
         if "training/sps" in m:
-            run["epoch_sps"].append(m["training/sps"])
+            run.epoch_sps.append(m["training/sps"])
         if "eval/epoch_eval_time" in m:
-            run["eval_times"].append(m["eval/epoch_eval_time"])
+            run.eval_times.append(m["eval/epoch_eval_time"])
         row = {"step": abs_step, "kind": "eval", "elapsed_s": elapsed, **m}
         log.add(row)
         score = kick_score(m)
-        if export_choice == "best" and score is not None and run["stash_step"] == abs_step and (
-                run["best"] is None or score > run["best"][0]):
+        if export_choice == "best" and score is not None and run.stash_step == abs_step and (
+                run.best is None or score > run.best[0]):
             # The parameters this evaluation ran (policy_params_fn stashed them just before it).
-            save_checkpoint(ckpt_root, abs_step, run["stash"], {**ckpt_meta(), "score": list(score)},
+            save_checkpoint(ckpt_root, abs_step, run.stash, {**ckpt_meta(), "score": list(score)},
                             name=BEST_CHECKPOINT)
-            run["best"] = (score, abs_step)
-        if step > 0 and run["stash_step"] == abs_step and (
-            run["epoch_index"] % checkpoint_every == 0 or abs_step >= layout["total"]
+            run.best = (score, abs_step)
+        if step > 0 and run.stash_step == abs_step and (
+            run.epoch_index % checkpoint_every == 0 or abs_step >= layout["total"]
         ):
             write_ckpt(abs_step)
         rewards = {k[len("eval/episode_"):]: v for k, v in m.items()
@@ -916,11 +493,11 @@ def train(
             "steps_per_sec": m.get("training/sps"), "episode_reward": m.get("eval/episode_reward"),
             "eval": {k[len("eval/"):]: v for k, v in m.items() if k.startswith("eval/")},
             "reward_components": rewards, "elapsed": elapsed,
-            "checkpoint": run["last_ckpt"],
+            "checkpoint": run.last_ckpt,
         })
-        if step > 0 and (run["stop"] or stop()):
-            run["stop"] = True
-            if run["last_ckpt"] is None or not run["last_ckpt"].endswith(os.sep + str(abs_step)):
+        if step > 0 and (run.stop or stop()):
+            run.stop = True
+            if run.last_ckpt is None or not run.last_ckpt.endswith(os.sep + str(abs_step)):
                 write_ckpt(abs_step)
             raise _StopRequested()
 
@@ -929,12 +506,12 @@ def train(
     epochs_left = math.ceil(remaining / layout["epoch_steps"]) if remaining > 0 else 0
     interrupted = False
     result = None
-    final_params = run["stash"]
+    final_params = run.stash
     if epochs_left > 0:
         _call_progress(progress, {"phase": "compile", "step": start_step, "total": layout["total"],
                                   "elapsed": time.time() - t0})
         try:
-            with _BraxPatches(background_first_eval=background_first_eval):
+            with BraxPatches(background_first_eval=background_first_eval):
                 result = ppo_train.train(
                     environment=env,
                     num_timesteps=remaining,
@@ -961,7 +538,7 @@ def train(
         except _StopRequested:
             interrupted = True
             # A stop after the first epoch, before brax's next evaluation: report the first one.
-            pending, run["pending_first_eval"] = run["pending_first_eval"], None
+            pending, run.pending_first_eval = run.pending_first_eval, None
             if pending is not None:
                 try:
                     progress_fn(0, pending.result())
@@ -969,30 +546,30 @@ def train(
                     print(f"warning: the initial evaluation failed: {e}", file=sys.stderr, flush=True)
         except KeyboardInterrupt:
             interrupted = True
-            if run["stash"] is not None and run["stash_step"] and run["diverged"] is None:
-                write_ckpt(run["stash_step"])
+            if run.stash is not None and run.stash_step and run.diverged is None:
+                write_ckpt(run.stash_step)
         except TrainingDiverged:
             log.close()
             raise
-        if run["diverged"] is not None:
+        if run.diverged is not None:
             log.close()
-            raise run["diverged"]
-        final_params = run["stash"] if interrupted else jax.tree_util.tree_map(np.asarray, result[1])
+            raise run.diverged
+        final_params = run.stash if interrupted else jax.tree_util.tree_map(np.asarray, result[1])
 
     wall = time.time() - t0
-    steady = float(np.median(run["epoch_sps"][1:])) if len(run["epoch_sps"]) > 1 else None
+    steady = float(np.median(run.epoch_sps[1:])) if len(run.epoch_sps) > 1 else None
     compile_s = None
-    if run["first_epoch_at"] is not None:
-        first = run["first_epoch_at"] - t0
+    if run.first_epoch_at is not None:
+        first = run.first_epoch_at - t0
         compile_s = first - (layout["epoch_steps"] / steady if steady else 0.0) - (
-            float(np.median(run["eval_times"][1:])) if len(run["eval_times"]) > 1 else 0.0)
+            float(np.median(run.eval_times[1:])) if len(run.eval_times) > 1 else 0.0)
         compile_s = max(compile_s, 0.0)
     summary = {
         "interrupted": interrupted,
-        "step": int(run["stash_step"] or 0) if interrupted else layout["total"],
+        "step": int(run.stash_step or 0) if interrupted else layout["total"],
         "total_steps": layout["total"],
         "requested_steps": int(config["ppo"]["num_timesteps"]),
-        "final_reward": run["last_eval"].get("eval/episode_reward"),
+        "final_reward": run.last_eval.get("eval/episode_reward"),
         "wall_time_s": wall,
         "compile_s": compile_s,
         "steady_steps_per_sec": steady,
@@ -1001,7 +578,7 @@ def train(
         "devices": n_devices,
         "device_kind": jax.local_devices()[0].device_kind,
         "resumed_optimizer_state": False if resumed_from else None,
-        "checkpoint": run["last_ckpt"],
+        "checkpoint": run.last_ckpt,
         "metrics_csv": log.path,
         "tensorboard_dir": log.tb_dir,
         "policy": None,
@@ -1011,15 +588,15 @@ def train(
         if final_params is None:
             log.close()
             raise RuntimeError("training finished without parameters to export")
-        if run["last_ckpt"] is None or not run["last_ckpt"].endswith(os.sep + str(layout["total"])):
-            run["stash"], run["stash_step"] = final_params, layout["total"]
+        if run.last_ckpt is None or not run.last_ckpt.endswith(os.sep + str(layout["total"])):
+            run.stash, run.stash_step = final_params, layout["total"]
             summary["checkpoint"] = write_ckpt(layout["total"])
         summary["exported_step"] = layout["total"]
-        if export_choice == "best" and run["best"] is not None:
+        if export_choice == "best" and run.best is not None:
             # The last evaluation scored the final parameters: they are in checkpoints/best if they won.
             final_params, _ = load_checkpoint(os.path.join(ckpt_root, BEST_CHECKPOINT), template)
-            summary["exported_step"] = run["best"][1]
-            summary["exported_score"] = list(run["best"][0])
+            summary["exported_step"] = run.best[1]
+            summary["exported_score"] = list(run.best[0])
         summary["policy"] = export.export_policy(
             final_params, config, obs_layout, action_meta, os.path.join(run_dir, "policy.safetensors"),
             reference_digest=ref_digest, config_digest=cfg_digest,

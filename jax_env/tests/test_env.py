@@ -183,10 +183,10 @@ def test_observation_components_and_sizes():
     np.testing.assert_allclose(observations.build("GyroState")(inp),
                                [0.25, roll / math.pi, pitch / math.pi, 0.1, -0.2, 0.3], atol=1e-6)
     np.testing.assert_allclose(observations.build("PhaseState")(inp), [0.25])
-    np.testing.assert_allclose(observations.build("phase+angular_velocity")(inp), [0.25, 0.1, -0.2, 0.3],
-                               atol=1e-6)
-    with pytest.raises(ValueError, match="unknown observation"):
-        observations.build("NoSuchState")
+    for name in ("NoSuchState", "phase+angular_velocity", "phase"):
+        # Only the nine states: the Rust runtime builds no composed observation.
+        with pytest.raises(ValueError, match="unknown observation"):
+            observations.build(name)
 
 
 def test_reward_components_hand_computed(config):

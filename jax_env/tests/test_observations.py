@@ -108,6 +108,29 @@ def test_every_state_has_its_size_and_component_layout():
         observations.compose(["foot_pose", "foot_pose_ankle"])
 
 
+def test_the_python_observations_are_the_contract_table():
+    """docs/observations.toml: the one table the Python env, the Rust runtime and the config check
+    test against (kick_policy/tests/contract_table.rs, orchestrator config tests)."""
+    import tomllib
+
+    from _common import REPO
+
+    with open(REPO / "docs" / "observations.toml", "rb") as f:
+        table = tomllib.load(f)
+    assert table["version"] == 1
+    assert [(c["name"], c["size"]) for c in table["component"]] == [
+        (name, size) for name, (size, _fn) in observations.COMPONENTS.items()]
+    assert {k: tuple(v) for k, v in table["states"].items()} == observations.STATES
+    assert list(table["states"]) == list(observations.STATES)  # the same order everywhere
+    sc = table["scales"]
+    assert (sc["angular_velocity"], sc["foot_linear_velocity"], sc["pressure"], sc["pressure_cutoff_hz"]) == (
+        observations.ANGULAR_VELOCITY_SCALE, observations.FOOT_LINEAR_VELOCITY_SCALE, observations.PRESSURE_SCALE,
+        observations.PRESSURE_CUTOFF_HZ)
+    assert sc["foot_angular_velocity"] == pytest.approx(observations.FOOT_ANGULAR_VELOCITY_SCALE, rel=1e-15)
+    assert [c.lower() for c in table["cleats"]["order"]] == list(scene.CLEATS)
+    assert dict(table["component"][-1])["size"] == len(scene.CLEATS)
+
+
 def test_components_scale_their_inputs():
     rot = np.stack([Rotation.from_euler("xyz", [0.1, -0.2, 0.3]).as_matrix(),
                     Rotation.from_euler("xyz", [-0.4, 0.05, -1.0]).as_matrix()])

@@ -25,7 +25,7 @@ import pytest  # noqa: E402
 from brax.training.acme import running_statistics, specs  # noqa: E402
 from safetensors import safe_open  # noqa: E402
 
-from jax_env import compat, export, networks  # noqa: E402
+from jax_env import brax_patches, checkpoints, compat, export, metrics_log, networks, wrappers  # noqa: E402
 
 
 def _default_config() -> dict:
@@ -338,13 +338,11 @@ def test_plan_and_settings_follow_brax_batch_semantics():
 
 
 def test_divergence_detection_helpers():
-    from jax_env import train as T
-
-    assert T._bad_metrics({"eval/episode_reward": 3.0, "eval/episode_nan": 0.0}) == []
-    assert T._bad_metrics({"eval/episode_reward": float("nan")}) == ["eval/episode_reward"]
-    assert T._bad_metrics({"episode/nan": 1.0}) == ["episode/nan"]
-    assert T._params_finite(({"a": np.ones(3)}, np.zeros(2)))
-    assert not T._params_finite(({"a": np.array([1.0, np.inf])},))
+    assert metrics_log.bad_metrics({"eval/episode_reward": 3.0, "eval/episode_nan": 0.0}) == []
+    assert metrics_log.bad_metrics({"eval/episode_reward": float("nan")}) == ["eval/episode_reward"]
+    assert metrics_log.bad_metrics({"episode/nan": 1.0}) == ["episode/nan"]
+    assert metrics_log.params_finite(({"a": np.ones(3)}, np.zeros(2)))
+    assert not metrics_log.params_finite(({"a": np.array([1.0, np.inf])},))
 
 
 @pytest.fixture(scope="module")
@@ -403,8 +401,6 @@ def test_stop_saves_checkpoint_and_returns_cleanly(stopped_then_resumed):
 
 
 def test_resume_continues_from_checkpoint_to_the_same_total(stopped_then_resumed, kick):
-    from jax_env import train as T
-
     r = stopped_then_resumed
     s2, run_dir = r["s2"], r["run_dir"]
     assert s2["interrupted"] is False and s2["step"] == 256 and s2["total_steps"] == 256
@@ -413,7 +409,7 @@ def test_resume_continues_from_checkpoint_to_the_same_total(stopped_then_resumed
     # The resumed run starts reporting at the checkpoint's step, not at 0.
     steps2 = [e["step"] for e in r["events2"] if e["phase"] not in ("setup",)]
     assert min(steps2) == TINY_EPOCH and max(steps2) == 256
-    assert T.list_checkpoints(os.path.join(run_dir, "checkpoints")) == [TINY_EPOCH, 256]
+    assert checkpoints.list_checkpoints(os.path.join(run_dir, "checkpoints")) == [TINY_EPOCH, 256]
     # The checkpoint it resumed from is untouched.
     with open(os.path.join(run_dir, "checkpoints", str(TINY_EPOCH), "params.safetensors"), "rb") as f:
         assert f.read() == r["ckpt_after_stop"]["params.safetensors"]
@@ -432,12 +428,10 @@ def test_resume_continues_from_checkpoint_to_the_same_total(stopped_then_resumed
 
 
 def test_trained_policy_file_matches_jax(stopped_then_resumed, kick):
-    from jax_env import train as T
-
     ref, cfg, env = kick
     run_dir = stopped_then_resumed["run_dir"]
-    template = T.params_template(env.observation_size, env.action_size, cfg, env.walkready_bias())
-    params, state = T.load_checkpoint(os.path.join(run_dir, "checkpoints", "256"), template)
+    template = checkpoints.params_template(env.observation_size, env.action_size, cfg, env.walkready_bias())
+    params, state = checkpoints.load_checkpoint(os.path.join(run_dir, "checkpoints", "256"), template)
     assert state["step"] == 256 and state["total"] == 256
     pol = export.load_policy(os.path.join(run_dir, "policy.safetensors"))
     assert pol.metadata["observation"] == env.observation_spec
@@ -481,7 +475,7 @@ def test_divergence_stops_naming_the_step_and_keeps_last_good_checkpoint(stopped
     src = os.path.join(stopped_then_resumed["run_dir"], "checkpoints", str(TINY_EPOCH))
     shutil.copytree(src, tmp_path / "checkpoints" / str(TINY_EPOCH))
     calls = {"n": 0, "params": None}
-    real = T._params_finite
+    real = T.params_finite
 
     def fail_on_second_call(params):
         calls["n"] += 1  # call 1: the restored params at step 128, call 2: after the epoch, step 256
@@ -489,19 +483,19 @@ def test_divergence_stops_naming_the_step_and_keeps_last_good_checkpoint(stopped
             calls["params"] = jax.tree_util.tree_map(np.asarray, params)
         return real(params) and calls["n"] < 2
 
-    monkeypatch.setattr(T, "_params_finite", fail_on_second_call)
+    monkeypatch.setattr(T, "params_finite", fail_on_second_call)  # the name train() calls
     with pytest.raises(T.TrainingDiverged, match="step 256") as e:
         T.train(ref, cfg, str(tmp_path), stop=lambda: False, resume=True)
     assert e.value.step == 256
     assert e.value.checkpoint.endswith(os.path.join("checkpoints", str(TINY_EPOCH)))
     assert str(TINY_EPOCH) in str(e.value)
-    assert T.list_checkpoints(str(tmp_path / "checkpoints")) == [TINY_EPOCH]
+    assert checkpoints.list_checkpoints(str(tmp_path / "checkpoints")) == [TINY_EPOCH]
     assert not (tmp_path / "policy.safetensors").exists()
     # Determinism: this epoch started from the same checkpoint with the same seed as the fixture's resumed
     # run, so it produced exactly that run's step-256 parameters.
     _, _, env = kick
-    template = T.params_template(env.observation_size, env.action_size, cfg, env.walkready_bias())
-    ref256, _ = T.load_checkpoint(os.path.join(stopped_then_resumed["run_dir"], "checkpoints", "256"), template)
+    template = checkpoints.params_template(env.observation_size, env.action_size, cfg, env.walkready_bias())
+    ref256, _ = checkpoints.load_checkpoint(os.path.join(stopped_then_resumed["run_dir"], "checkpoints", "256"), template)
     for a, b in zip(jax.tree_util.tree_leaves(ref256[1]), jax.tree_util.tree_leaves(calls["params"][1])):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
@@ -509,21 +503,19 @@ def test_divergence_stops_naming_the_step_and_keeps_last_good_checkpoint(stopped
 def test_resume_refuses_checkpoints_that_do_not_fit(stopped_then_resumed, kick, tmp_path):
     import shutil
 
-    from jax_env import train as T
-
     ref, cfg, env = kick
     shutil.copytree(os.path.join(stopped_then_resumed["run_dir"], "checkpoints", str(TINY_EPOCH)),
                     tmp_path / "checkpoints" / str(TINY_EPOCH))
     other = copy.deepcopy(cfg)
     other["ppo"]["policy_hidden"] = [16, 16]
-    template = T.params_template(env.observation_size, env.action_size, other, env.walkready_bias())
+    template = checkpoints.params_template(env.observation_size, env.action_size, other, env.walkready_bias())
     with pytest.raises(ValueError, match="no checkpoint fits"):
-        T.newest_valid_checkpoint(str(tmp_path / "checkpoints"), template)
+        checkpoints.newest_valid_checkpoint(str(tmp_path / "checkpoints"), template)
     # A newer but broken checkpoint is skipped in favour of the older valid one.
     (tmp_path / "checkpoints" / "999").mkdir()
     (tmp_path / "checkpoints" / "999" / "state.json").write_text("{}")
-    template = T.params_template(env.observation_size, env.action_size, cfg, env.walkready_bias())
-    path, params, state = T.newest_valid_checkpoint(str(tmp_path / "checkpoints"), template)
+    template = checkpoints.params_template(env.observation_size, env.action_size, cfg, env.walkready_bias())
+    path, params, state = checkpoints.newest_valid_checkpoint(str(tmp_path / "checkpoints"), template)
     assert path.endswith(str(TINY_EPOCH)) and state["step"] == TINY_EPOCH
 
 
@@ -618,7 +610,6 @@ def test_evaluator_compiles_once_whatever_the_parameter_placement(kick):
     # acting.Evaluator compiles its whole rollout again for the second kind (65 s on CPU, measured).
     from brax.training.agents.ppo import networks as ppo_networks
 
-    from jax_env import train as T
     from jax_env.env import KickEnv
 
     ref, cfg, _ = kick
@@ -627,10 +618,10 @@ def test_evaluator_compiles_once_whatever_the_parameter_placement(kick):
     bias = np.asarray(env.walkready_bias(), np.float32)
     net = networks.network_factory(cfg, bias)(int(env.observation_size), int(env.action_size),
                                                preprocess_observations_fn=running_statistics.normalize)
-    params = T.params_template(int(env.observation_size), int(env.action_size), cfg, bias)
-    eval_env = T.wrap_for_training(T.EvalStartWrapper(env), episode_length=int(env.episode_length))
+    params = checkpoints.params_template(int(env.observation_size), int(env.action_size), cfg, bias)
+    eval_env = wrappers.wrap_for_training(wrappers.EvalStartWrapper(env), episode_length=int(env.episode_length))
     make_policy = ppo_networks.make_inference_fn(net)
-    evaluator = T.CommittedEvaluator(eval_env, lambda p: make_policy(p, deterministic=True), num_eval_envs=2,
+    evaluator = brax_patches.CommittedEvaluator(eval_env, lambda p: make_policy(p, deterministic=True), num_eval_envs=2,
                                      episode_length=int(env.episode_length), action_repeat=1,
                                      key=jax.random.PRNGKey(0))
     uncommitted = jax.tree_util.tree_map(jnp.asarray, params)
@@ -645,16 +636,16 @@ def test_evaluator_compiles_once_whatever_the_parameter_placement(kick):
 
     # In training the first evaluation runs in a background thread: brax gets an empty PendingMetrics,
     # the trainer its result; the next evaluation waits for it, and compiles nothing new either.
-    T.CommittedEvaluator.background_first = True
+    brax_patches.CommittedEvaluator.background_first = True
     try:
-        background = T.CommittedEvaluator(eval_env, lambda p: make_policy(p, deterministic=True), num_eval_envs=2,
+        background = brax_patches.CommittedEvaluator(eval_env, lambda p: make_policy(p, deterministic=True), num_eval_envs=2,
                                           episode_length=int(env.episode_length), action_repeat=1,
                                           key=jax.random.PRNGKey(0))
         pending = background.run_evaluation(uncommitted, {})
-        assert isinstance(pending, T.PendingMetrics) and dict(pending) == {}
+        assert isinstance(pending, brax_patches.PendingMetrics) and dict(pending) == {}
         later = background.run_evaluation(committed, {})
     finally:
-        T.CommittedEvaluator.background_first = False
+        brax_patches.CommittedEvaluator.background_first = False
     assert pending.result()["eval/episode_reward"] == pytest.approx(first["eval/episode_reward"], rel=1e-6)
     assert later["eval/episode_reward"] == pytest.approx(first["eval/episode_reward"], rel=1e-6)
     assert background._generate_eval_unroll._cache_size() == 1
@@ -666,14 +657,12 @@ def test_training_state_is_replicated_onto_the_pmap_mesh_so_the_epoch_compiles_o
     # outputs) reuses the first compilation (with jax's own mesh name it compiled again).
     from brax.training.agents.ppo import train as ppo_train
 
-    from jax_env import train as T
-
     before = getattr(jax, "device_put_replicated", None)
     epoch = jax.pmap(lambda t: jax.tree_util.tree_map(lambda x: x * 2, t), axis_name=ppo_train._PMAP_AXIS_NAME)
     state = {"w": np.ones((3, 2), np.float32), "n": np.int32(1)}
     caplog.set_level("WARNING", logger="jax._src.interpreters.pxla")
-    with T._BraxPatches(), jax.log_compiles():
-        assert ppo_train.acting.Evaluator is T.CommittedEvaluator
+    with brax_patches.BraxPatches(), jax.log_compiles():
+        assert ppo_train.acting.Evaluator is brax_patches.CommittedEvaluator
         out = epoch(jax.device_put_replicated(state, jax.local_devices()[:1]))
         first = caplog.text.count("Compiling jit(")
         caplog.clear()
@@ -682,11 +671,10 @@ def test_training_state_is_replicated_onto_the_pmap_mesh_so_the_epoch_compiles_o
     np.testing.assert_array_equal(np.asarray(out["w"])[0], 4 * state["w"])
     # Undone on exit.
     assert getattr(jax, "device_put_replicated", None) is before
-    assert ppo_train.acting.Evaluator is not T.CommittedEvaluator
+    assert ppo_train.acting.Evaluator is not brax_patches.CommittedEvaluator
 
 
 def test_finished_envs_restart_from_a_fresh_rsi_draw_with_or_without_the_cond(kick):
-    from jax_env import train as T
     from jax_env.env import KickEnv
 
     ref, cfg, _ = kick
@@ -695,7 +683,7 @@ def test_finished_envs_restart_from_a_fresh_rsi_draw_with_or_without_the_cond(ki
     n, a = 4, jnp.zeros((4, env.action_size))
     runs = []
     for skip in (True, False):
-        w = T.wrap_for_training(env, episode_length=int(env.episode_length), skip_when_none_done=skip)
+        w = wrappers.wrap_for_training(env, episode_length=int(env.episode_length), skip_when_none_done=skip)
         s = jax.jit(w.reset)(jax.random.split(jax.random.PRNGKey(0), n))
         # Env 0 is one policy step from the horizon; the others are not.
         info = dict(s.info, time=s.info["time"].at[0].set(env.horizon_s - env.dt))
@@ -751,17 +739,17 @@ def test_training_exports_the_best_evaluated_kick(kick, tmp_path):
         assert float(r["eval/episode_fell"]) in (0.0, 1.0)  # one deterministic episode shape: all or none
         assert float(r["eval/episode_final_ball_distance"]) >= 0.0
         assert float(r["eval/episode_stable_time_standing"]) >= 0.0
-    scored = [(T.kick_score({k: float(v) for k, v in r.items() if k.startswith("eval/")}), int(r["step"]))
+    scored = [(checkpoints.kick_score({k: float(v) for k, v in r.items() if k.startswith("eval/")}), int(r["step"]))
               for r in evals if int(r["step"]) > 0]
     best_score = max(sc for sc, _ in scored)
     best_step = min(st for sc, st in scored if sc == best_score)  # the first evaluation reaching it is kept
     assert s["exported_step"] == best_step and tuple(s["exported_score"]) == best_score
-    template = T.params_template(int(env.observation_size), 12, cfg, env.walkready_bias())
-    best_params, state = T.load_checkpoint(os.path.join(run_dir, "checkpoints", T.BEST_CHECKPOINT), template)
+    template = checkpoints.params_template(int(env.observation_size), 12, cfg, env.walkready_bias())
+    best_params, state = checkpoints.load_checkpoint(os.path.join(run_dir, "checkpoints", checkpoints.BEST_CHECKPOINT), template)
     assert state["step"] == best_step
     loaded = export.load_policy(os.path.join(run_dir, "policy.safetensors"))
     np.testing.assert_array_equal(loaded.layers[-1][0], np.asarray(best_params[1]["params"]["hidden_2"]["kernel"]))
     # The last evaluation's policy differs from the exported one unless it is the best.
-    last, _ = T.load_checkpoint(os.path.join(run_dir, "checkpoints", str(int(evals[-1]["step"]))), template)
+    last, _ = checkpoints.load_checkpoint(os.path.join(run_dir, "checkpoints", str(int(evals[-1]["step"]))), template)
     same = np.array_equal(np.asarray(last[1]["params"]["hidden_2"]["kernel"]), loaded.layers[-1][0])
     assert same == (best_step == int(evals[-1]["step"]))

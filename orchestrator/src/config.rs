@@ -691,6 +691,28 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_observations_accepted_are_the_states_of_the_contract_table() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/observations.toml");
+        let table: toml::Table = std::fs::read_to_string(path).unwrap().parse().unwrap();
+        let mut states: Vec<&str> = table["states"]
+            .as_table()
+            .unwrap()
+            .keys()
+            .map(|k| k.as_str())
+            .collect();
+        let mut ours = OBSERVATIONS.to_vec();
+        states.sort();
+        ours.sort();
+        assert_eq!(ours, states);
+        for name in ["phase+angular_velocity", "phase"] {
+            let mut b = ConfigBuilder::new();
+            b.set_arg(&format!("env.observation={name}")).unwrap();
+            let e = b.build().unwrap_err();
+            assert!(e.to_string().contains("env.observation"), "{e}");
+        }
+    }
+
+    #[test]
     fn defaults_are_valid() {
         let r = ConfigBuilder::new().build().unwrap();
         assert_eq!(r.config.sim.physics_hz, 240);

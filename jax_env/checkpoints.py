@@ -1,0 +1,151 @@
+"""Training checkpoints: checkpoints/<step>/ (params.safetensors with the normaliser, policy and value
+trees, and state.json), written atomically (temporary folder + rename), the newest KEEP_CHECKPOINTS
+numbered ones kept, plus checkpoints/best (train.export = "best"); loading checks every parameter
+against the network's template, and resuming passes over damaged newer checkpoints."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from typing import Mapping
+
+import numpy as np
+
+from jax_env import compat
+
+compat.install()
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+from brax.training.acme import running_statistics, specs  # noqa: E402
+from safetensors.numpy import load_file, save_file  # noqa: E402
+
+from jax_env import export, files, networks  # noqa: E402
+
+CHECKPOINT_FORMAT = "deepkick.checkpoint"
+CHECKPOINT_VERSION = 1
+KEEP_CHECKPOINTS = 3
+
+
+def _flatten(tree) -> dict[str, np.ndarray]:
+    leaves, _ = jax.tree_util.tree_flatten_with_path(tree)
+    return {jax.tree_util.keystr(p): np.asarray(v) for p, v in leaves}
+
+
+def params_template(env_obs_size: int, action_size: int, config, action_bias) -> tuple:
+    """A params tuple (normaliser, policy, value) of the right structure, shapes and dtypes: to restore
+    checkpoints into, or to compile code for a policy before one is trained."""
+    factory = networks.network_factory(config, action_bias)
+    net = factory(env_obs_size, action_size, preprocess_observations_fn=running_statistics.normalize)
+    key = jax.random.PRNGKey(0)
+    norm = running_statistics.init_state(specs.Array((env_obs_size,), jnp.dtype("float32")), std_eps=np.float32(0.0))
+    return (norm, net.policy_network.init(key), net.value_network.init(key))
+
+
+BEST_CHECKPOINT = "best"
+
+
+def kick_score(metrics: Mapping[str, float]) -> tuple | None:
+    """How good an evaluation's kick is, for keeping the best policy (train.export = "best"): fewer
+    falls first, then a farther ball, then a higher reward; None when the metrics lack the kick."""
+    try:
+        fell = float(metrics["eval/episode_fell"])
+        ball = float(metrics["eval/episode_final_ball_distance"])
+        reward = float(metrics["eval/episode_reward"])
+    except KeyError:
+        return None
+    if not all(math.isfinite(v) for v in (fell, ball, reward)):
+        return None
+    return (-round(fell, 4), round(ball, 4), reward)
+
+
+def save_checkpoint(ckpt_root: str, step: int, params, meta: dict, name: str | None = None) -> str:
+    """Write checkpoints/<step>/ (or checkpoints/<name>/) atomically (temp folder + rename) and keep the
+    newest KEEP_CHECKPOINTS numbered ones."""
+    os.makedirs(ckpt_root, exist_ok=True)
+    final = os.path.join(ckpt_root, str(int(step)) if name is None else name)
+    tmp = tempfile.mkdtemp(prefix=f".tmp-{step}-", dir=ckpt_root)
+    try:
+        save_file({k: np.ascontiguousarray(v) for k, v in _flatten(params).items()}, os.path.join(tmp, "params.safetensors"))
+        files.as_plain_file(os.path.join(tmp, "params.safetensors"))  # safetensors writes 0600
+        state = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "step": int(step), **meta}
+        with open(os.path.join(tmp, "state.json"), "w") as f:
+            json.dump(state, f, indent=1, default=export._json_default)
+        files.as_plain_dir(tmp)
+        if os.path.exists(final):
+            # Same step written twice (stop right after a periodic checkpoint): replace it whole.
+            old = tempfile.mkdtemp(prefix=f".old-{step}-", dir=ckpt_root)
+            os.rename(final, os.path.join(old, "c"))
+            os.rename(tmp, final)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    for s in list_checkpoints(ckpt_root)[:-KEEP_CHECKPOINTS]:
+        shutil.rmtree(os.path.join(ckpt_root, str(s)), ignore_errors=True)
+    return final
+
+
+def list_checkpoints(ckpt_root: str) -> list[int]:
+    """Steps of the complete checkpoint folders, ascending."""
+    if not os.path.isdir(ckpt_root):
+        return []
+    steps = []
+    for name in os.listdir(ckpt_root):
+        if name.isdigit() and os.path.isfile(os.path.join(ckpt_root, name, "state.json")):
+            steps.append(int(name))
+    return sorted(steps)
+
+
+def load_checkpoint(path: str, template) -> tuple[tuple, dict]:
+    """Load checkpoints/<step>/ into the structure of `template`; raises ValueError if it does not fit."""
+    with open(os.path.join(path, "state.json")) as f:
+        state = json.load(f)
+    if state.get("format") != CHECKPOINT_FORMAT or state.get("version") != CHECKPOINT_VERSION:
+        raise ValueError(f"{path}: not a {CHECKPOINT_FORMAT} v{CHECKPOINT_VERSION} checkpoint")
+    arrays = load_file(os.path.join(path, "params.safetensors"))
+    leaves, treedef = jax.tree_util.tree_flatten_with_path(template)
+    out = []
+    for p, t in leaves:
+        k = jax.tree_util.keystr(p)
+        if k not in arrays:
+            raise ValueError(f"{path}: missing parameter {k}")
+        a = arrays[k]
+        t_np = np.asarray(t)
+        # brax keeps the normaliser count as (1,) after its first update but () at init: accept either.
+        if a.shape != t_np.shape and not (a.size == t_np.size == 1):
+            raise ValueError(f"{path}: parameter {k} has shape {a.shape}, the network needs {t_np.shape}")
+        if np.issubdtype(a.dtype, np.floating) and not np.all(np.isfinite(a)):
+            raise ValueError(f"{path}: parameter {k} is not finite")
+        out.append(type(t)(a.item()) if isinstance(t, (float, int)) else a.astype(t_np.dtype))
+        if a.shape != t_np.shape and not any(k.endswith(s) for s in (".count.hi", ".count.lo")):
+            out[-1] = out[-1].reshape(t_np.shape)
+    return jax.tree_util.tree_unflatten(treedef, out), state
+
+
+def newest_valid_checkpoint(ckpt_root: str, template, skipped: list | None = None) -> tuple[str, tuple, dict] | None:
+    """(path, params, state) of the newest checkpoint that loads; None when there is none at all.
+
+    Newer checkpoints that do not load (damaged, truncated, another network) are passed over; a
+    description of each is appended to `skipped` when given.
+    Raises ValueError when checkpoints exist but none of them loads (rather than silently starting over).
+    """
+    errors = []
+    for step in reversed(list_checkpoints(ckpt_root)):
+        path = os.path.join(ckpt_root, str(step))
+        try:
+            params, state = load_checkpoint(path, template)
+        except Exception as e:  # noqa: BLE001  (safetensors raises its own error types for garbage)
+            errors.append(f"{path}: {e}")
+            continue
+        if skipped is not None:
+            skipped.extend(errors)
+        return path, params, state
+    if errors:
+        raise ValueError("cannot resume: no checkpoint fits this configuration:\n  " + "\n  ".join(errors))
+    return None
