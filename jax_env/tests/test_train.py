@@ -674,11 +674,12 @@ def test_training_state_is_replicated_onto_the_pmap_mesh_so_the_epoch_compiles_o
     assert ppo_train.acting.Evaluator is not brax_patches.CommittedEvaluator
 
 
-def test_finished_envs_restart_from_a_fresh_rsi_draw_with_or_without_the_cond(kick):
+def test_finished_envs_restart_from_a_fresh_rsi_draw_and_push_with_or_without_the_cond(kick):
     from jax_env.env import KickEnv
 
     ref, cfg, _ = kick
-    env = KickEnv(ref, cfg)
+    # With training pushes, so that the auto-reset is seen to redraw the push of a finished env too.
+    env = KickEnv(ref, dict(cfg, env=dict(cfg["env"], push_force=30.0, push_mode="thesis")))
     env.precompute_resets()
     n, a = 4, jnp.zeros((4, env.action_size))
     runs = []
@@ -704,6 +705,13 @@ def test_finished_envs_restart_from_a_fresh_rsi_draw_with_or_without_the_cond(ki
     # The next step counts the new episode from 1; the other envs simply went on.
     assert float(s2.info["steps"][0]) == 1.0 and not np.asarray(s2.done).any()
     np.testing.assert_allclose(np.asarray(s1.info["time"][1:]), np.asarray(s.info["time"][1:]) + env.dt, atol=1e-5)
+    # The finished env got a new push (drawn in its fresh reset, starting inside its new episode); the
+    # others keep theirs.
+    for k in ("push_time", "push_force"):
+        assert not np.allclose(np.asarray(s1.info[k][0]), np.asarray(s.info[k][0])), k
+        np.testing.assert_array_equal(np.asarray(s1.info[k][1:]), np.asarray(s.info[k][1:]), err_msg=k)
+    assert float(s1.info["push_time"][0]) >= t0 - 1e-6
+    assert 0.0 < float(np.linalg.norm(np.asarray(s1.info["push_force"][0]))) <= 30.0 + 1e-4
     # Skipping the reset with a cond or selecting on every step: the same states.
     for x, y in ((s1, u1), (s2, u2)):
         for (path, p), q in zip(jax.tree_util.tree_flatten_with_path(x)[0], jax.tree_util.tree_leaves(y)):
