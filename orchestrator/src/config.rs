@@ -253,8 +253,8 @@ fn default_desired_kl() -> f64 {
 }
 /// Activations the network factory knows.
 pub const ACTIVATIONS: &[&str] = &["relu", "tanh", "swish", "elu"];
-/// Start poses.
-pub const WALKREADY: &[&str] = &["stance", "thesis"];
+/// Start poses (`kick.walkready`); not the walkready joint values, which are kick_engine::joints::WALKREADY.
+pub const START_POSES: &[&str] = &["stance", "thesis"];
 
 /// Where each leaf key's value came from (for error messages).
 type Provenance = BTreeMap<String, String>;
@@ -502,7 +502,7 @@ pub fn validate(c: &Config) -> Check {
     let k = &c.kick;
     range("kick.ball", k.ball[0], -1.0, 1.0)?;
     range("kick.ball", k.ball[1], -1.0, 1.0)?;
-    one_of("kick.walkready", &k.walkready, WALKREADY)?;
+    one_of("kick.walkready", &k.walkready, START_POSES)?;
     range(
         "kick.direction",
         k.direction,
