@@ -224,6 +224,7 @@ class _RunState:
     epoch_sps: list = dataclasses.field(default_factory=list)  # steps/s of each epoch
     eval_times: list = dataclasses.field(default_factory=list)  # seconds of each evaluation
     pending_first_eval: PendingMetrics | None = None  # the first evaluation, still in its thread
+    initial: tuple | None = None  # (params, step) of the first evaluation (export = "best" may pick it)
 
 
 # --------------------------------------------------------------------------------------------- helpers
@@ -422,6 +423,8 @@ def train(
             raise diverged(abs_step, "non-finite network or normaliser parameters")
         params = jax.tree_util.tree_map(np.asarray, params)  # host copy: brax donates its buffers
         run.stash, run.stash_step = params, abs_step
+        if step == 0:
+            run.initial = (params, abs_step)
         if step > 0:
             run.epoch_index += 1
             if run.first_epoch_at is None:
@@ -476,10 +479,19 @@ def train(
         row = {"step": abs_step, "kind": "eval", "elapsed_s": elapsed, **m}
         log.add(row)
         score = kick_score(m)
-        if export_choice == "best" and score is not None and run.stash_step == abs_step and (
+        # The parameters this evaluation ran: policy_params_fn stashed them just before it, except for
+        # the first evaluation, whose metrics come from its background thread after the first epoch; its
+        # parameters (the initial ones: for the residual action, the demonstration) are kept aside, so a
+        # run whose updates all lose the kick still exports the demonstration.
+        if run.stash_step == abs_step:
+            evaluated = run.stash
+        elif run.initial is not None and run.initial[1] == abs_step:
+            evaluated = run.initial[0]
+        else:
+            evaluated = None
+        if export_choice == "best" and score is not None and evaluated is not None and (
                 run.best is None or score > run.best[0]):
-            # The parameters this evaluation ran (policy_params_fn stashed them just before it).
-            save_checkpoint(ckpt_root, abs_step, run.stash, {**ckpt_meta(), "score": list(score)},
+            save_checkpoint(ckpt_root, abs_step, evaluated, {**ckpt_meta(), "score": list(score)},
                             name=BEST_CHECKPOINT)
             run.best = (score, abs_step)
         if step > 0 and run.stash_step == abs_step and (

@@ -747,8 +747,10 @@ def test_training_exports_the_best_evaluated_kick(kick, tmp_path):
         assert float(r["eval/episode_fell"]) in (0.0, 1.0)  # one deterministic episode shape: all or none
         assert float(r["eval/episode_final_ball_distance"]) >= 0.0
         assert float(r["eval/episode_stable_time_standing"]) >= 0.0
+    # Every evaluation competes, the first (the initial parameters, evaluated in a background thread)
+    # included.
     scored = [(checkpoints.kick_score({k: float(v) for k, v in r.items() if k.startswith("eval/")}), int(r["step"]))
-              for r in evals if int(r["step"]) > 0]
+              for r in evals]
     best_score = max(sc for sc, _ in scored)
     best_step = min(st for sc, st in scored if sc == best_score)  # the first evaluation reaching it is kept
     assert s["exported_step"] == best_step and tuple(s["exported_score"]) == best_score
