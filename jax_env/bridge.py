@@ -54,9 +54,9 @@ def _write_json(path: str, obj: Any) -> None:
 
 
 def _reference(ref):
-    from jax_env.reference import Reference, load_reference
+    from jax_env.reference import as_reference
 
-    return ref if isinstance(ref, Reference) else load_reference(ref)
+    return as_reference(ref)
 
 
 def _describe(loaded) -> dict:
@@ -118,7 +118,7 @@ def train(reference, config: dict, run_dir: str, progress: Callable | None = Non
     from jax_env.env import KickEnv
 
     install()
-    reference = tr.as_reference(reference)
+    reference = _reference(reference)
     env = KickEnv(reference, config)
     env.precompute_resets()
     blank = export.loaded_from_params(

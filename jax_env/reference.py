@@ -12,8 +12,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import jax.numpy as jnp
 import numpy as np
@@ -232,6 +233,19 @@ def load_reference(path: str | Path) -> Reference:
         return reference_from_arrays(arrays, header["deepkick"])
     except ReferenceError as e:
         raise ReferenceError(f"{path}: {e}") from e
+
+
+def as_reference(reference):
+    """Accept a Reference, a path to reference.safetensors, or (arrays, metadata) as Rust hands them over."""
+    if isinstance(reference, Reference):
+        return reference
+    if isinstance(reference, (str, os.PathLike)):
+        return load_reference(reference)
+    if isinstance(reference, (tuple, list)) and len(reference) == 2:
+        return reference_from_arrays(reference[0], reference[1])
+    if isinstance(reference, Mapping) and "arrays" in reference and "metadata" in reference:
+        return reference_from_arrays(reference["arrays"], reference["metadata"])
+    raise TypeError(f"reference must be a Reference, a path or (arrays, metadata), not {type(reference).__name__}")
 
 
 def synthetic_reference(mj_model, duration: float = 1.64, rate_hz: float = 30.0,

@@ -97,6 +97,7 @@ from jax_env.checkpoints import (BEST_CHECKPOINT, kick_score, load_checkpoint, n
                                  params_template, save_checkpoint)
 from jax_env.errors import UserError  # noqa: E402
 from jax_env.metrics_log import MetricsLog, bad_metrics, num, params_finite, scalars  # noqa: E402
+from jax_env.reference import as_reference  # noqa: E402,F401  (train() accepts what it accepts)
 from jax_env.wrappers import EvalStartWrapper, wrap_for_training  # noqa: E402
 
 class TrainingDiverged(UserError, RuntimeError):
@@ -264,21 +265,6 @@ def _reference_digest(reference) -> str:
     if isinstance(meta, Mapping):
         h.update(json.dumps(meta, sort_keys=True, default=export._json_default).encode())
     return h.hexdigest()
-
-
-def as_reference(reference):
-    """Accept a Reference, a path to reference.safetensors, or (arrays, metadata) as Rust hands them over."""
-    from jax_env import reference as ref_mod
-
-    if isinstance(reference, ref_mod.Reference):
-        return reference
-    if isinstance(reference, (str, os.PathLike)):
-        return ref_mod.load_reference(reference)
-    if isinstance(reference, (tuple, list)) and len(reference) == 2:
-        return ref_mod.reference_from_arrays(reference[0], reference[1])
-    if isinstance(reference, Mapping) and "arrays" in reference and "metadata" in reference:
-        return ref_mod.reference_from_arrays(reference["arrays"], reference["metadata"])
-    raise TypeError(f"reference must be a Reference, a path or (arrays, metadata), not {type(reference).__name__}")
 
 
 def ensure_compilation_cache() -> str | None:

@@ -19,7 +19,7 @@ from jax_env.render import RenderError
 from jax_env.scene import SceneError
 from jax_env.train import TrainingDiverged
 
-# The functions orchestrator/src calls by name (python::call / call_json / eval_cmd::call_python).
+# The functions orchestrator/src calls by name (python::call / call_json / inputs::call_python).
 RUST_CALLS = {"reference", "train", "evaluate", "push_sweep", "render", "render_states", "bench", "tune_study",
               "tune_mjx_check", "versions", "doctor"}
 
