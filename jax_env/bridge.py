@@ -29,12 +29,19 @@ __all__ = ["UserError", "reference", "train", "evaluate", "push_sweep", "render"
            "tune_study", "tune_mjx_check", "versions", "doctor"]
 
 
-def command(fn: Callable) -> Callable:
-    """A command's entry point: stdout to stderr during the call; bad input as UserError."""
+def command(fn: Callable | None = None, *, compiles: bool = True) -> Callable:
+    """A command's entry point: stdout to stderr during the call; bad input as UserError; for a command
+    that `compiles`, the shared compile cache set up first (jax_env.compile_cache)."""
+    if fn is None:
+        return functools.partial(command, compiles=compiles)
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         with contextlib.redirect_stdout(sys.stderr):
+            if compiles:
+                from jax_env import compile_cache
+
+                compile_cache.configure()
             try:
                 return fn(*args, **kwargs)
             except UserError:
@@ -68,7 +75,7 @@ def _describe(loaded) -> dict:
 # ------------------------------------------------------------------------------------------ reference
 
 
-@command
+@command(compiles=False)
 def reference(arrays: dict, metadata: dict | str):
     """The Rust kick engine's reference (numpy arrays + metadata) as a validated jax_env Reference."""
     from jax_env.reference import reference_from_arrays
@@ -257,7 +264,7 @@ def tune_mjx_check(reference, config: dict) -> dict:
 # ------------------------------------------------------------------------------------------ setup, doctor
 
 
-@command
+@command(compiles=False)
 def versions() -> dict:
     """`orchestrator setup`: the versions of what the pipeline runs on, and the path of the MuJoCo
     library the Rust simulator (`play`) links."""
@@ -272,7 +279,7 @@ def versions() -> dict:
                         f"devices {jax.devices()}", "mujoco_lib": lib}
 
 
-@command
+@command(compiles=False)
 def doctor(names: list[str]) -> dict:
     """`orchestrator doctor`: the Python version, the installed version of each named package (None when
     missing) and the JAX devices (or why they cannot be listed)."""

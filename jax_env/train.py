@@ -84,7 +84,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from jax_env import compat
+from jax_env import compat, compile_cache
 
 compat.install()
 
@@ -267,26 +267,6 @@ def _reference_digest(reference) -> str:
     return h.hexdigest()
 
 
-def ensure_compilation_cache() -> str | None:
-    """Turn on JAX's persistent compilation cache if nobody configured one.
-
-    Besides saving compile time across runs, this matters inside one run: brax's pmapped training epoch
-    is compiled again on its second call (different input placement), and only the persistent cache turns
-    that second compile into a load. Location: $JAX_COMPILATION_CACHE_DIR, else ~/.cache/deepkick/jax.
-    """
-    if jax.config.jax_compilation_cache_dir:
-        return jax.config.jax_compilation_cache_dir
-    path = os.path.join(os.path.expanduser("~"), ".cache", "deepkick", "jax")
-    try:
-        os.makedirs(path, exist_ok=True)
-    except OSError:
-        return None
-    jax.config.update("jax_compilation_cache_dir", path)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
-    return path
-
-
 def _call_progress(progress, info: dict):
     if progress is not None:
         progress(info)
@@ -325,7 +305,7 @@ def train(
     from jax_env.env import KickEnv
 
     t0 = time.time()
-    ensure_compilation_cache()
+    compile_cache.configure()
     settings = ppo_settings(config, devices)
     n_devices = resolve_devices(devices)
     layout = plan(config)

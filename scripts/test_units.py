@@ -5,8 +5,9 @@ The suite is mostly XLA compiles, and XLA compiles on one core: two units side b
 of the CI machine busy. A unit is one Rust test executable (as `cargo test --workspace` would run it,
 from its package folder), the doc tests, or one Python test file (its own interpreter: jaxlib 0.9.2 on
 CPU was seen to segfault in its compile-cache (de)serialisation after many compilations in one
-process). The longest units start first. Each worker has its own JAX compile cache, because JAX writes
-its cache files in place and a reader in another process could see half a file.
+process). The longest units start first. All units share one JAX compile cache, so a program compiled
+by one unit is loaded by the others; JAX reads and writes its entries under a file lock (the size limit
+that jax_env.compile_cache and the tests' conftest set turns the lock on; the runner sets it too).
 
 Standard library only (it runs before anything else is known to work).
 """
@@ -25,11 +26,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# Seconds each unit took on the 2-core CPU machine (2026-12-16, two units at a time, empty compile
+# Seconds each unit took on the 2-core CPU machine (2026-12-16/17, two units at a time, empty compile
 # cache), for the order only: the longest first, so that no long unit starts last. Units not listed
 # count as short.
 EXPECTED_S = {
-    "test_train.py": 2500, "multi_device": 1140, "study_cli": 965, "train_e2e": 900, "test_evaluate.py": 680,
+    "multi_device": 1140, "study_cli": 965, "train_e2e": 1000, "test_train.py": 800, "test_evaluate.py": 680,
     "test_env.py": 470, "eval_render_cli": 400, "bench_cli": 320, "obs_parity": 300, "test_actions.py": 250,
     "test_observations.py": 170, "ik_parity": 80, "test_render.py": 160,
     "tune_cli": 150, "shipped_policy": 150, "test_replay.py": 20,
@@ -74,7 +75,8 @@ def python_units(python: str) -> list[dict]:
 
 
 def run_unit(unit: dict, worker: int, cache: str, timeout: float) -> tuple[bool, float]:
-    env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=os.path.join(cache, f"worker{worker}"))
+    env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=cache)
+    env.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(16 * 2**30))  # = locked (compile_cache.MAX_BYTES)
     tag = f"[{unit['name']}] "
     t0 = time.monotonic()
     say(f"{tag}start (worker {worker})\n")
@@ -107,7 +109,7 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2, help="units run at a time (default 2: one per core "
                     "of the CI machine; each XLA-heavy unit needs up to about 4 GB of memory)")
     ap.add_argument("--python", required=True, help="the project venv's python, for the Python tests")
-    ap.add_argument("--cache", required=True, help="folder of the workers' JAX compile caches")
+    ap.add_argument("--cache", required=True, help="the JAX compile cache folder all units share")
     ap.add_argument("--timeout", type=float, default=3600, help="seconds after which a unit is killed "
                     "and counts as failed (default 3600: a guard against hangs; the longest unit, "
                     "test_train.py, needs 30-47 min on a 2-core machine)")

@@ -108,3 +108,42 @@ def test_command_signatures_take_reference_and_config_first():
     for name in ("evaluate", "push_sweep", "render", "render_states"):
         params = list(inspect.signature(getattr(bridge, name)).parameters)
         assert params[:3] == ["reference", "config", "policy_path"], name
+
+
+def test_a_command_that_compiles_shares_a_locked_cache_and_the_others_do_not_touch_jax(tmp_path):
+    """In a fresh process without JAX settings (HOME in tmp_path): a compiling command turns the cache on in
+    ~/.cache/deepkick/jax with the size limit under which jax's own cache locks every read and write;
+    the commands that compile nothing (`doctor` here) leave jax's settings alone."""
+    import subprocess
+    import sys
+
+    script = """
+import json, sys
+from jax_env import bridge, compile_cache
+import jax
+seen = {"before": jax.config.jax_compilation_cache_dir}
+bridge.doctor([])
+seen["after_doctor"] = jax.config.jax_compilation_cache_dir
+
+@bridge.command
+def compiles():
+    return {"dir": jax.config.jax_compilation_cache_dir, "max": jax.config.jax_compilation_cache_max_size,
+            "locked": compile_cache.is_locked()}
+
+seen.update(compiles())
+from jax._src.lru_cache import LRUCache
+c = LRUCache(seen["dir"], max_size=seen["max"])
+seen["jax_locks"] = bool(c.eviction_enabled) and hasattr(c, "lock")
+print(json.dumps(seen))
+"""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_", "XLA_"))}
+    env["HOME"] = str(tmp_path)
+    root = os.path.join(os.path.dirname(__file__), "..", "..")
+    p = subprocess.run([sys.executable, "-c", script], cwd=root, env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    import json
+
+    seen = json.loads(p.stdout.strip().splitlines()[-1])
+    assert seen["before"] is None and seen["after_doctor"] is None
+    assert seen["dir"] == str(tmp_path / ".cache" / "deepkick" / "jax") and os.path.isdir(seen["dir"])
+    assert seen["max"] > 0 and seen["locked"] and seen["jax_locks"]

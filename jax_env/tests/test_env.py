@@ -31,6 +31,16 @@ def env(ref, config):
     return KickEnv(ref, cfg)
 
 
+@pytest.fixture(scope="module")
+def comprehensive(ref, config):
+    """An env of the observation state with every component (feet, foot velocities, pressure) and its
+    jitted reset_at."""
+    cfg = dict(config)
+    cfg["env"] = dict(config["env"], observation="ComprehensiveState")
+    e = KickEnv(ref, cfg)
+    return e, jax.jit(e.reset_at)
+
+
 @pytest.fixture(scope="session")
 def fns(env):
     return {"reset_at": jax.jit(env.reset_at), "reset": jax.jit(env.reset), "step": jax.jit(env.step)}
@@ -317,12 +327,11 @@ def test_state_layout(env, fns):
     np.testing.assert_allclose(s.obs[3:], 0.0, atol=1e-7)
 
 
-def test_reset_table_gives_the_same_states(ref, config):
+def test_reset_table_gives_the_same_states(ref, comprehensive):
     # Training gathers resets from precomputed states (KickEnv.precompute_resets): they must be the
     # states the env's own reset computes, for every key (RSI draw) and for the evaluation start.
-    cfg = dict(config)
-    cfg["env"] = dict(config["env"], observation="ComprehensiveState")  # every info key the env has
-    plain, tabled = KickEnv(ref, cfg), KickEnv(ref, cfg)
+    plain, reset_at = comprehensive  # every info key the env has
+    tabled = KickEnv(ref, plain.config)
     tabled.precompute_resets()
     reset_plain, reset_tabled = jax.jit(plain.reset), jax.jit(tabled.reset)
     starts = set()
@@ -336,7 +345,9 @@ def test_reset_table_gives_the_same_states(ref, config):
                                        err_msg=jax.tree_util.keystr(path))
         starts.add(float(b.info["start_time"]))
     assert len(starts) > 1  # the draws reached different table rows
-    a, b = jax.jit(plain.eval_reset)(jax.random.PRNGKey(9)), jax.jit(tabled.eval_reset)(jax.random.PRNGKey(9))
+    # Without a table eval_reset is reset_at kick time 0 (compiled once for this env, shared with the push
+    # test below).
+    a, b = reset_at(jax.random.PRNGKey(9), 0.0), jax.jit(tabled.eval_reset)(jax.random.PRNGKey(9))
     assert float(b.info["start_time"]) == 0.0
     np.testing.assert_allclose(np.asarray(b.pipeline_state.qpos), np.asarray(a.pipeline_state.qpos), atol=1e-6)
     np.testing.assert_array_equal(np.asarray(b.info["rng"]), np.asarray(a.info["rng"]))
@@ -398,13 +409,11 @@ def test_a_pushed_step_is_mjx_steps_with_the_force_on_the_expected_substeps(env,
     assert np.abs(by_hand[1.0] - by_hand[0.0]).max() > 1e-4  # the two pushes are told apart
 
 
-def test_a_pushed_step_keeps_every_observation_state_and_shape(ref, config):
+def test_a_pushed_step_keeps_every_observation_state_and_shape(comprehensive):
     """ComprehensiveState holds every component (feet, foot velocities, pressure): the pushed step returns
     the unpushed step's state layout (the cleat forces of all 8 substeps), finite, and moved."""
-    cfg = dict(config)
-    cfg["env"] = dict(config["env"], observation="ComprehensiveState")
-    e = KickEnv(ref, cfg)
-    step, reset_at = jax.jit(e.step), jax.jit(e.reset_at)
+    e, reset_at = comprehensive
+    step = jax.jit(e.step)
     s0 = reset_at(jax.random.PRNGKey(0), 0.5)
     a = e.demo_action(s0)
     plain = step(s0, a)
@@ -422,6 +431,10 @@ def test_training_pushes_are_drawn_per_episode_and_evaluation_is_never_pushed(re
     cfg["env"] = dict(config["env"], observation="GyroState", push_force=30.0, push_mode="thesis")
     e = KickEnv(ref, cfg)
     plain = KickEnv(ref, dict(config, env=dict(config["env"], observation="GyroState")))
+    # As in training, resets gather from the reset table (the same program for both envs: one compile;
+    # the table's states are the env's own, test_reset_table_gives_the_same_states).
+    e.precompute_resets()
+    plain.precompute_resets()
     keys = jax.random.split(jax.random.PRNGKey(1), 64)
     s = jax.vmap(e.reset)(keys)
     f = np.linalg.norm(np.asarray(s.info["push_force"]), axis=1)

@@ -33,10 +33,12 @@ def _default_config() -> dict:
         return tomllib.load(f)
 
 
-# The one small training setup every training test uses (shapes fixed => compiled once).
+# The one small training setup every training test uses (shapes fixed => compiled once). With brax's
+# KL-adaptive learning rate, a program of its own: the CLI tests train with the default constant rate.
 TINY = {
     "ppo": dict(num_timesteps=256, num_envs=4, unroll_length=8, batch_size=4, num_minibatches=2,
-                num_updates_per_batch=2, policy_hidden=[32, 32], value_hidden=[32, 32]),
+                num_updates_per_batch=2, policy_hidden=[32, 32], value_hidden=[32, 32],
+                learning_rate_schedule="adaptive_kl", desired_kl=0.01),
     "train": dict(num_evals=3, num_eval_envs=2, checkpoint_every=1, seed=0),
 }
 TINY_EPOCH = 128  # 256 steps over num_evals - 1 = 2 epochs of 2 training steps of 4*8*2 = 64 env steps
@@ -324,7 +326,10 @@ def test_plan_and_settings_follow_brax_batch_semantics():
     with pytest.raises(ValueError, match="ppo.learning_rate"):
         T.ppo_settings(bad)
     assert T.ppo_settings(tiny_config())["max_grad_norm"] == 0.5
-    assert T.ppo_settings(tiny_config())["learning_rate_schedule"] == "NONE"
+    assert T.ppo_settings(tiny_config())["learning_rate_schedule"] == "ADAPTIVE_KL"
+    constant = tiny_config()
+    constant["ppo"] = dict(constant["ppo"], learning_rate_schedule="constant")
+    assert T.ppo_settings(constant)["learning_rate_schedule"] == "NONE"
     with pytest.raises(ValueError, match="learning_rate_schedule"):
         bad = tiny_config()
         bad["ppo"] = dict(bad["ppo"], learning_rate_schedule="cosine")
@@ -520,12 +525,14 @@ def test_resume_refuses_checkpoints_that_do_not_fit(stopped_then_resumed, kick, 
 
 
 def test_evaluate_policy_and_demonstration(stopped_then_resumed, kick):
-    from jax_env.evaluate import evaluate
+    from jax_env.evaluate import evaluate, evaluate_with_demonstration
 
     ref, cfg, env = kick
     path = os.path.join(stopped_then_resumed["run_dir"], "policy.safetensors")
-    res = evaluate(env, path, episodes=2, seed=0)
-    demo = evaluate(env, None, episodes=2, seed=0, demonstration=True)
+    # Side by side in one rollout, as training's final evaluation (one program; test_evaluate.py checks it
+    # equals the two separate evaluations).
+    res, demo = evaluate_with_demonstration(env, path, episodes=2, seed=0)
+    assert res["demonstration"] is False and demo["demonstration"] is True
     for r in (res, demo):
         assert r["episodes"] == 2 and len(r["per_episode"]["ball_distance"]) == 2
         assert 0.0 <= r["fall_rate"] <= 1.0
@@ -582,17 +589,15 @@ def _metric_rows(run_dir) -> list[dict]:
              if k not in timing and not k.endswith(("sps", "walltime", "eval_time"))} for r in rows]
 
 
-def test_same_seed_same_device_gives_identical_metrics(kick, tmp_path):
-    _, cfg, _ = kick
-    runs = []
-    for name in ("a", "b"):
-        _train_in_subprocess(cfg, tmp_path / name)
-        runs.append(_metric_rows(tmp_path / name))
-    a, b = runs
+def test_same_seed_same_device_gives_identical_metrics(best_run, tmp_path):
+    """The best-export run again, in a fresh interpreter (as the CLI trains): the same metrics and policy."""
+    cfg, run_dir = best_run["cfg"], best_run["run_dir"]
+    _train_in_subprocess(cfg, tmp_path / "again")
+    a, b = _metric_rows(run_dir), _metric_rows(tmp_path / "again")
     assert len(a) >= 3 and a == b
     assert any(float(r.get("eval/episode_reward") or "nan") > 0 for r in a)
-    pa = export.load_policy(str(tmp_path / "a" / "policy.safetensors"))
-    pb = export.load_policy(str(tmp_path / "b" / "policy.safetensors"))
+    pa = export.load_policy(os.path.join(run_dir, "policy.safetensors"))
+    pb = export.load_policy(str(tmp_path / "again" / "policy.safetensors"))
     np.testing.assert_array_equal(pa.obs_mean, pb.obs_mean)
     for la, lb in zip(pa.layers, pb.layers):
         np.testing.assert_array_equal(la[0], lb[0])
@@ -718,27 +723,32 @@ def test_finished_envs_restart_from_a_fresh_rsi_draw_and_push_with_or_without_th
             np.testing.assert_array_equal(np.asarray(p), np.asarray(q), err_msg=jax.tree_util.keystr(path))
 
 
-def test_training_exports_the_best_evaluated_kick(kick, tmp_path):
-    """A run with train.export = best: metrics.csv carries the kick curves, checkpoints/best holds the
-    evaluation with the best kick score, and policy.safetensors is that policy. The TINY shapes of the
-    other tests (their programs are in the compile cache); the residual action's policy file and its
-    training through the CLI: test_actions.py, ik_parity.rs and study_cli.rs."""
+@pytest.fixture(scope="module")
+def best_run(kick, tmp_path_factory):
+    """A TINY run with train.export = best (the export changes no program: they all come from the compile
+    cache)."""
     from jax_env import train as T
     from jax_env.env import KickEnv
 
     ref, _, _ = kick
     cfg = tiny_config()
     cfg["train"] = dict(cfg["train"], export="best")
-    # Also the KL-adaptive learning rate: brax logs the rate each update used, and with the TINY
-    # steps' small KL it must have been raised from the configured start (constant: logged as is).
-    cfg["ppo"] = dict(cfg["ppo"], learning_rate_schedule="adaptive_kl", desired_kl=0.01)
     env = KickEnv(ref, cfg)
-    run_dir = str(tmp_path / "best")
-    s = T.train(ref, cfg, run_dir, env=env)
+    run_dir = str(tmp_path_factory.mktemp("best"))
+    return dict(cfg=cfg, env=env, run_dir=run_dir, summary=T.train(ref, cfg, run_dir, env=env))
+
+
+def test_training_exports_the_best_evaluated_kick(best_run):
+    """A run with train.export = best: metrics.csv carries the kick curves, checkpoints/best holds the
+    evaluation with the best kick score, and policy.safetensors is that policy. The residual action's
+    policy file and its training through the CLI: test_actions.py, ik_parity.rs and study_cli.rs."""
+    cfg, env, run_dir, s = best_run["cfg"], best_run["env"], best_run["run_dir"], best_run["summary"]
     with open(os.path.join(run_dir, "metrics.csv"), newline="") as f:
         rows = list(csv.DictReader(f))
     evals = [r for r in rows if r["kind"] == "eval"]
     assert len(evals) == 3
+    # The KL-adaptive learning rate: brax logs the rate each update used, and with the TINY steps' small
+    # KL it must have been raised from the configured start (constant: logged as is).
     lrs = [float(r["training/learning_rate"]) for r in rows if r.get("training/learning_rate")]
     start = float(cfg["ppo"]["learning_rate"])
     assert lrs and all(1e-5 <= lr <= 1e-2 for lr in lrs), lrs

@@ -1,0 +1,57 @@
+"""JAX's persistent compilation cache, set up once per process before its first compile.
+
+One folder serves every process that compiles: a user's runs side by side, the variants of a study, the
+workers of the test suite. JAX writes an entry in place, so a process reading an entry another one is
+still writing can get half of it (jaxlib was seen to crash deserialising). With a size limit set, JAX
+reads and writes every entry under a file lock (the `filelock` package, pinned in requirements.txt) and
+drops the least recently used entries beyond the limit; without the package the cache stays unlocked.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+
+# Beyond this the least recently used programs go (a training's programs take a few hundred MB on CPU).
+MAX_BYTES = 16 * 2**30
+
+
+def default_dir() -> str:
+    return os.path.join(os.path.expanduser("~"), ".cache", "deepkick", "jax")
+
+
+def configure() -> str | None:
+    """Turn the cache on (in $JAX_COMPILATION_CACHE_DIR or else default_dir()), keep every program in it,
+    and make it safe to share (the lock, with a size limit, unless the user set a limit). Returns the
+    folder, or None when none can be made. Settings made by the user (JAX's own environment variables
+    or jax.config) win. Idempotent; it changes nothing once this process has compiled.
+
+    Besides saving compile time across runs the cache matters inside one run: brax's pmapped training
+    epoch is compiled again on its second call (different input placement), and only the cache turns
+    that second compile into a load."""
+    import jax
+
+    path = jax.config.jax_compilation_cache_dir
+    if not path:
+        path = default_dir()
+        try:
+            os.makedirs(path, exist_ok=True)
+        except OSError:
+            return None
+        jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+    if jax.config.jax_compilation_cache_max_size == -1 and locking_available():
+        jax.config.update("jax_compilation_cache_max_size", MAX_BYTES)
+    return path
+
+
+def locking_available() -> bool:
+    return importlib.util.find_spec("filelock") is not None
+
+
+def is_locked() -> bool:
+    """Whether this process's cache reads and writes under the file lock (a size limit and filelock)."""
+    import jax
+
+    return jax.config.jax_compilation_cache_max_size > 0 and locking_available()
