@@ -73,8 +73,12 @@ def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16
 
 def write_observation_cases(reference_path: str, observation: str, out_path: str, n_envs: int = 6,
                             n_steps: int = 10, seed: int = 0, config: dict | None = None,
-                            thesis_foot_frame: bool = False) -> dict:
+                            thesis_foot_frame: bool = False, derived: dict[str, str] | None = None) -> dict:
     """Simulated states of `observation` with their raw readings, for the Rust observation builder.
+
+    `derived` ({state: path}, only with ComprehensiveState, which carries every component's inputs):
+    the same simulated states observed by an env of each named state as well, each file with the same
+    readings and that state's observation and spec (one simulation for all nine states).
 
     `config` is the resolved config (default: configs/default.toml, read here because this is a test
     helper); env.observation and env.thesis_foot_frame are overridden. Tensors, first two axes (step, env),
@@ -101,8 +105,26 @@ def write_observation_cases(reference_path: str, observation: str, out_path: str
     bias = jnp.asarray(env.walkready_bias())[None, :]
     rows = {k: [] for k in ("quat", "gyro", "time", "joints", "cleat_forces", "obs")}
     zeros = np.zeros((n_envs, env.n_substeps, 8))
+    derived = dict(derived or {})
+    if derived and observation != "ComprehensiveState":
+        raise ValueError("derived observation cases need the ComprehensiveState simulation")
+    others = {name: KickEnv(ref, dict(config, env=dict(config["env"], observation=name))) for name in derived}
+    other_rows = {name: [] for name in derived}
+    observe_first = {n: jax.jit(jax.vmap(lambda d, p, i, e=e: e._observe(d, p, i, prev=None)[0]))
+                     for n, e in others.items()}
+    observe_next = {n: jax.jit(jax.vmap(lambda d, p, i, q, e=e: e._observe(d, p, i, prev=q)[0]))
+                    for n, e in others.items()}
+    progress_at = jax.jit(jax.vmap(lambda t: ref.at(t)["progress"]))
+    prev_info = None
     for k in range(n_steps):
         d = state.pipeline_state
+        # The env observed this state at the kick time of its step, with the previous step's info.
+        progress = progress_at(state.info["time"] + state.info["ref_offset"])
+        for name in derived:
+            o = (observe_first[name](d, progress, state.info) if prev_info is None
+                 else observe_next[name](d, progress, state.info, prev_info))
+            other_rows[name].append(np.asarray(o))
+        prev_info = state.info
         rows["quat"].append(np.asarray(d.qpos[:, 3:7]))
         rows["gyro"].append(np.asarray(d.qvel[:, 3:6]))
         rows["time"].append(np.asarray(state.info["time"] + state.info["ref_offset"]))
@@ -122,6 +144,9 @@ def write_observation_cases(reference_path: str, observation: str, out_path: str
         "duration": str(float(ref.duration)),
     }
     save_file(cases, out_path, metadata=meta)
+    for name, path in derived.items():
+        mine = dict(cases, obs=np.stack(other_rows[name]).astype(np.float32))
+        save_file(mine, path, metadata=dict(meta, observation=json.dumps(others[name].observation_spec)))
     return {k: list(v.shape) for k, v in cases.items()}
 
 

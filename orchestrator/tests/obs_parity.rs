@@ -1,9 +1,9 @@
 //! Rust vs JAX observation parity: kick_policy's ObservationBuilder, fed the raw readings of simulated
 //! env states (IMU, kick time, leg joint positions, the raw cleat force of every physics substep),
-//! reproduces the env's observation for ComprehensiveState (every component, sole frames) and for
-//! OrientationFootState with the thesis foot frame (ankle positions). The states come from
-//! `jax_env.parity.write_observation_cases` (RSI resets, then random actions), run with the project's
-//! venv on a fresh reference from `orchestrator reference`.
+//! reproduces the env's observation for all nine states (sole frames: one ComprehensiveState
+//! simulation, observed by an env of each state) and for OrientationFootState with the thesis foot
+//! frame (ankle positions). The states come from `jax_env.parity.write_observation_cases` (RSI resets,
+//! then random actions), run with the project's venv on a fresh reference from `orchestrator reference`.
 mod common;
 
 use common::{python, root};
@@ -12,7 +12,19 @@ use safetensors::SafeTensors;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// (observation, thesis_foot_frame, file name)
+/// The states observed from the ComprehensiveState simulation (docs/observations.toml's other eight).
+const DERIVED: [&str; 8] = [
+    "PhaseState",
+    "OrientationState",
+    "GyroState",
+    "FootState",
+    "FootVelocityState",
+    "OrientationFootState",
+    "PressureState",
+    "PressureFootState",
+];
+
+/// (observation, thesis_foot_frame, file name) of the two simulations.
 const CASES: [(&str, bool, &str); 2] = [
     ("ComprehensiveState", false, "comprehensive.safetensors"),
     (
@@ -140,13 +152,23 @@ fn rust_observations_equal_the_env_s() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let derived_file = |state: &str| tmp.path().join(format!("{state}.safetensors"));
+    let derived: Vec<String> = DERIVED
+        .iter()
+        .map(|st| format!("{st:?}: {:?}", derived_file(st).to_string_lossy()))
+        .collect();
     let mut script = String::from("from jax_env import parity\nimport sys\n");
     for (k, (state, ankle, _)) in CASES.iter().enumerate() {
         script.push_str(&format!(
             "print(parity.write_observation_cases(sys.argv[1], {state:?}, sys.argv[{}], \
-             thesis_foot_frame={}))\n",
+             thesis_foot_frame={}, derived={}))\n",
             k + 2,
-            if *ankle { "True" } else { "False" }
+            if *ankle { "True" } else { "False" },
+            if k == 0 {
+                format!("{{{}}}", derived.join(", "))
+            } else {
+                "None".to_string()
+            }
         ));
     }
     let files: Vec<PathBuf> = CASES.iter().map(|c| tmp.path().join(c.2)).collect();
@@ -167,15 +189,37 @@ fn rust_observations_equal_the_env_s() {
         .expect("the project venv (scripts/test creates it)");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
-    for ((state, ankle, _), file) in CASES.iter().zip(&files) {
+    let mut all: Vec<(&str, bool, PathBuf)> = CASES
+        .iter()
+        .zip(&files)
+        .map(|((state, ankle, _), f)| (*state, *ankle, f.clone()))
+        .collect();
+    all.extend(DERIVED.iter().map(|st| (*st, false, derived_file(st))));
+    // The simulated state and the derived ones are the contract's nine (docs/observations.toml).
+    let table: toml::Table =
+        toml::from_str(&std::fs::read_to_string(root().join("docs/observations.toml")).unwrap())
+            .unwrap();
+    let mut contract: Vec<&str> = table["states"]
+        .as_table()
+        .unwrap()
+        .keys()
+        .map(|k| k.as_str())
+        .collect();
+    let mut ours: Vec<&str> = DERIVED.to_vec();
+    ours.push(CASES[0].0);
+    contract.sort();
+    ours.sort();
+    assert_eq!(ours, contract);
+    for (state, ankle, file) in &all {
+        let (state, ankle) = (*state, *ankle);
         let c = load(file);
-        let foot = if *ankle {
-            "foot_pose_ankle"
-        } else {
-            "foot_pose"
-        };
-        assert!(
-            c.spec.components.iter().any(|s| s.name == foot),
+        assert_eq!(c.spec.name, state, "{:?}", c.spec);
+        assert_eq!(
+            c.spec
+                .components
+                .iter()
+                .any(|s| s.name == "foot_pose_ankle"),
+            ankle,
             "{state}: {:?}",
             c.spec
         );
