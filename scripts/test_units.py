@@ -26,14 +26,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# Seconds each unit took on the 2-core CPU machine (2026-12-16/17, two units at a time, empty compile
-# cache), for the order only: the longest first, so that no long unit starts last. Units not listed
-# count as short.
+# Seconds each unit took on the 2-core CPU machine (clean clone of d1cd026, 2026-12-17, two units at a
+# time, one shared compile cache), for the order only: the longest first, so that no long unit starts
+# last. Units not listed count as short.
 EXPECTED_S = {
-    "multi_device": 1140, "study_cli": 965, "train_e2e": 1000, "test_train.py": 800, "test_evaluate.py": 680,
-    "test_env.py": 470, "eval_render_cli": 400, "bench_cli": 320, "obs_parity": 300, "test_actions.py": 250,
-    "test_observations.py": 170, "ik_parity": 80, "test_render.py": 160,
-    "tune_cli": 150, "shipped_policy": 150, "test_replay.py": 20,
+    "test_train.py": 1312, "train_e2e": 816, "test_evaluate.py": 665, "study_cli": 625, "test_env.py": 518,
+    "multi_device": 424, "obs_parity": 265, "bench_cli": 208, "eval_render_cli": 201, "test_actions.py": 190,
+    "tune_cli": 110, "play_cli": 80, "test_observations.py": 80, "shipped_policy": 75, "ik_parity": 65,
+    "test_render.py": 45, "test_replay.py": 6,
 }
 
 print_lock = threading.Lock()
@@ -76,7 +76,9 @@ def python_units(python: str) -> list[dict]:
 
 def run_unit(unit: dict, worker: int, cache: str, timeout: float) -> tuple[bool, float]:
     env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=cache)
-    env.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(16 * 2**30))  # = locked (compile_cache.MAX_BYTES)
+    # = jax_env.compile_cache.MAX_BYTES: the limit turns jax's lock on (importing jax_env here would
+    # import jax, and this runner uses the standard library only).
+    env.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(16 * 2**30))
     tag = f"[{unit['name']}] "
     t0 = time.monotonic()
     say(f"{tag}start (worker {worker})\n")
