@@ -24,6 +24,7 @@ from_targets(targets, reference=None), walkready_bias(walkready), spec() (the po
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 
@@ -31,6 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jax_env import ik as ik_mod
+from jax_env.config import CartesianConfig
 
 
 class JointAction:
@@ -154,10 +156,9 @@ class CartesianAction:
         self.high = self.ik.upper[self._perm]
 
     @classmethod
-    def from_config(cls, joint_names, config: dict, robot_ik=None) -> "CartesianAction":
-        if "cartesian" not in config or not isinstance(config["cartesian"], dict):
-            raise ValueError("env.action = 'cartesian' needs the config's [cartesian] section")
-        return cls(joint_names, config["cartesian"], robot_ik)
+    def from_config(cls, joint_names, cartesian: CartesianConfig, robot_ik=None) -> "CartesianAction":
+        """The action of the config's [cartesian] section."""
+        return cls(joint_names, dataclasses.asdict(cartesian), robot_ik)
 
     @property
     def size(self) -> int:

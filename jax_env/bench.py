@@ -24,6 +24,8 @@ import jax
 import jax.numpy as jnp
 from mujoco import mjx
 
+from jax_env.config import Config
+
 
 def _timed(fn, *args, repeats: int = 1):
     """(compile s, [[run s] * repeats for each argument]) of one compiled fn: every input has the same
@@ -48,7 +50,7 @@ def _rate(n: float, times: list[float]) -> tuple[float, list[float]]:
     return n / statistics.median(times), [n / max(times), n / min(times)]
 
 
-def throughput(reference, config: dict, num_envs: int, steps: int, seed: int = 0, repeats: int = 5) -> dict:
+def throughput(reference, config: Config, num_envs: int, steps: int, seed: int = 0, repeats: int = 5) -> dict:
     from jax_env.env import KickEnv
 
     if num_envs < 1 or steps < 1 or repeats < 1:
@@ -56,7 +58,7 @@ def throughput(reference, config: dict, num_envs: int, steps: int, seed: int = 0
     env = KickEnv(reference, config)
     env.precompute_resets()
     model = env.mjx_model
-    substeps = int(config["sim"]["physics_hz"]) // int(config["sim"]["control_hz"])
+    substeps = config.sim.n_substeps
     keys = jax.random.split(jax.random.PRNGKey(seed), num_envs)
     kick_start = jax.jit(jax.vmap(env.eval_reset))(keys)
     rsi = jax.jit(jax.vmap(env.reset))(keys)

@@ -1,7 +1,8 @@
 """The one module the Rust orchestrator calls (through pyo3): one function per command.
 
 Rust hands over the reference trajectory (numpy arrays + metadata, already validated; `reference` wraps
-them) and the resolved config as a plain dict; nothing here reads TOML or re-plans the kick. Each
+them) and the resolved config as a plain dict, which each command parses once into the typed, frozen
+jax_env.config.Config that the modules read; nothing here reads TOML or re-plans the kick. Each
 command function runs with Python's stdout sent to stderr (libraries print notes on import and
 compile, and a command's stdout is for its result), and raises `UserError` for what the user caused:
 the project's own errors derive from it, and a ValueError or a missing file met on the way is turned
@@ -20,9 +21,10 @@ import json
 import os
 import sys
 import tempfile
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 from jax_env import files
+from jax_env.config import Config
 from jax_env.errors import UserError
 
 __all__ = ["UserError", "reference", "train", "evaluate", "push_sweep", "render", "render_states", "bench",
@@ -86,7 +88,7 @@ def reference(arrays: dict, metadata: dict | str):
 # ------------------------------------------------------------------------------------------ train
 
 
-def evaluate_policy_file(reference, config: dict, policy_path: str, episodes: int, seed: int = 0,
+def evaluate_policy_file(reference, config: Config, policy_path: str, episodes: int, seed: int = 0,
                          env=None) -> dict:
     """Evaluate an exported policy and the demonstration replay through the same env and code
     (`env`: a KickEnv of this reference and config to reuse, with its compiled rollouts)."""
@@ -99,7 +101,7 @@ def evaluate_policy_file(reference, config: dict, policy_path: str, episodes: in
     if not env.has_reset_table:
         env.precompute_resets()  # as in training: resets gather, no mjx.forward in the rollout
     loaded = export.load_policy(policy_path)
-    learned, demo = ev.evaluate_with_demonstration(env, loaded, episodes=episodes, seed=seed, config=config)
+    learned, demo = ev.evaluate_with_demonstration(env, loaded, episodes=episodes, seed=seed)
     for r in (learned, demo):
         r.pop("per_episode", None)
         r.pop("trajectory", None)
@@ -107,7 +109,7 @@ def evaluate_policy_file(reference, config: dict, policy_path: str, episodes: in
 
 
 @command
-def train(reference, config: dict, run_dir: str, progress: Callable | None = None,
+def train(reference, config: Mapping[str, Any], run_dir: str, progress: Callable | None = None,
           stop: Callable | None = None, resume: bool = False, eval_episodes: int = 16,
           devices: int | None = None, config_digest: str = "") -> dict:
     """`orchestrator train`: train (jax_env.train), then evaluate the exported policy next to the
@@ -116,6 +118,7 @@ def train(reference, config: dict, run_dir: str, progress: Callable | None = Non
 
     Training and the evaluation share one env (one reset table), and the evaluation's program compiles
     in a background thread while training runs, so that it only runs at the end."""
+    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import evaluate as ev
     from jax_env import export
     from jax_env import train as tr
@@ -129,7 +132,7 @@ def train(reference, config: dict, run_dir: str, progress: Callable | None = Non
     env = KickEnv(reference, config)
     env.precompute_resets()
     blank = export.loaded_from_params(
-        params_template(int(env.observation_size), int(env.action_size), config, env.walkready_bias()), config)
+        params_template(int(env.observation_size), int(env.action_size), config.ppo, env.walkready_bias()), config)
     compiling = Background(ev.lower_with_demonstration(env, blank, eval_episodes).compile,
                               "compile-final-evaluation")
     summary = tr.train(reference, config, run_dir, progress=progress, stop=stop, resume=resume, devices=devices,
@@ -143,7 +146,7 @@ def train(reference, config: dict, run_dir: str, progress: Callable | None = Non
     except Exception as e:  # noqa: BLE001  (the evaluation below then compiles it itself)
         print(f"warning: compiling the final evaluation ahead failed: {e}", file=sys.stderr, flush=True)
     results = evaluate_policy_file(reference, config, os.path.join(run_dir, "policy.safetensors"), eval_episodes,
-                                   seed=int(config["train"]["seed"]), env=env)
+                                   seed=config.train.seed, env=env)
     _write_json(os.path.join(run_dir, "eval.json"), results)
     summary["eval"] = results
     return summary
@@ -153,19 +156,20 @@ def train(reference, config: dict, run_dir: str, progress: Callable | None = Non
 
 
 @command
-def evaluate(reference, config: dict, policy_path: str | None, episodes: int, seed: int = 0,
+def evaluate(reference, config: Mapping[str, Any], policy_path: str | None, episodes: int, seed: int = 0,
              push: float | None = None, push_mode: str = "window", stable_rule: str = "abs",
              metrics_csv: str | None = None, reward_threshold: float | None = None) -> dict:
     """`orchestrator eval`: the policy file (or, with policy_path None, the demonstration replay)
     through evaluate.evaluate(), plus the row of the thesis Table 5.1 (state, action, timesteps to the
     reward)."""
+    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import evaluate as ev
     from jax_env.env import KickEnv
 
     demonstration = policy_path is None
     loaded = None if demonstration else ev.load_policy(policy_path)  # a broken file fails before the env is built
     env = KickEnv(_reference(reference), config)
-    res = ev.evaluate(env, loaded, episodes=episodes, seed=seed, demonstration=demonstration, config=config,
+    res = ev.evaluate(env, loaded, episodes=episodes, seed=seed, demonstration=demonstration,
                       push=push, push_mode=push_mode, stable_rule=stable_rule)
     if demonstration:
         res["state"], res["action"] = "Demonstration", ""
@@ -182,16 +186,17 @@ def evaluate(reference, config: dict, policy_path: str | None, episodes: int, se
 
 
 @command
-def push_sweep(reference, config: dict, policy_path: str | None, forces, episodes: int, seed: int = 0,
+def push_sweep(reference, config: Mapping[str, Any], policy_path: str | None, forces, episodes: int, seed: int = 0,
                stable_rule: str = "abs") -> dict:
     """`orchestrator eval --push-sweep`: evaluate.push_sweep of the policy file (None: the demonstration
     only) with the demonstration beside it."""
+    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import evaluate as ev
     from jax_env.env import KickEnv
 
     loaded = None if policy_path is None else ev.load_policy(policy_path)
     env = KickEnv(_reference(reference), config)
-    res = ev.push_sweep(env, loaded, forces, episodes=episodes, seed=seed, config=config, stable_rule=stable_rule)
+    res = ev.push_sweep(env, loaded, forces, episodes=episodes, seed=seed, stable_rule=stable_rule)
     if loaded is not None:
         res["policy"] = os.fspath(policy_path)
         res.update(_describe(loaded))
@@ -202,10 +207,11 @@ def push_sweep(reference, config: dict, policy_path: str | None, forces, episode
 
 
 @command
-def render(reference, config: dict, policy_path: str | None, out: str, **kwargs) -> dict:
+def render(reference, config: Mapping[str, Any], policy_path: str | None, out: str, **kwargs) -> dict:
     """`orchestrator render`: film the policy file (or, with policy_path None, the demonstration);
     kwargs as render.render_episode takes them (width, height, fps, duration, ghost, push, push_mode,
     seed, camera)."""
+    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import evaluate as ev
     from jax_env import render as rd
     from jax_env.env import KickEnv
@@ -216,14 +222,16 @@ def render(reference, config: dict, policy_path: str | None, out: str, **kwargs)
     loaded = None if policy_path is None else ev.load_policy(policy_path)
     env = KickEnv(_reference(reference), config)
     label = "demonstration" if loaded is None else "policy " + _describe(loaded)["state"]
-    return rd.render_episode(env, loaded, out=out, demonstration=loaded is None, config=config, label=label,
+    return rd.render_episode(env, loaded, out=out, demonstration=loaded is None, label=label,
                              **kwargs)
 
 
 @command
-def render_states(reference, config: dict, policy_path: str | None, qpos, time, out: str, **kwargs) -> dict:
+def render_states(reference, config: Mapping[str, Any], policy_path: str | None, qpos, time, out: str,
+                  **kwargs) -> dict:
     """`orchestrator play --video`: film given states (qpos (S, nq) at kick times `time` (S,), e.g. a kick
     played in MuJoCo C by the Rust loop) with the reference ghost; nothing is simulated."""
+    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import render as rd
     from jax_env.env import KickEnv
 
@@ -234,8 +242,10 @@ def render_states(reference, config: dict, policy_path: str | None, qpos, time, 
 
 
 @command
-def bench(reference, config: dict, num_envs: int, steps: int, seed: int = 0, repeats: int = 5) -> dict:
+def bench(reference, config: Mapping[str, Any], num_envs: int, steps: int, seed: int = 0,
+          repeats: int = 5) -> dict:
     """`orchestrator bench`: physics, env and training-env throughput (jax_env.bench)."""
+    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import bench as bn
 
     return bn.throughput(_reference(reference), config, num_envs, steps, seed=seed, repeats=repeats)
@@ -245,17 +255,19 @@ def bench(reference, config: dict, num_envs: int, steps: int, seed: int = 0, rep
 
 
 @command
-def tune_study(config: dict, space: dict, log_path: str, **kwargs):
+def tune_study(config: Mapping[str, Any], space: dict, log_path: str, **kwargs):
     """`orchestrator tune-kick`: the study object Rust drives (ask, fail, measure, verify, trials; see
     jax_env.tuning.KickStudy). Its methods are called on the object, outside this wrapper."""
+    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import tuning
 
     return tuning.KickStudy(config, space, log_path, **kwargs)
 
 
 @command
-def tune_mjx_check(reference, config: dict) -> dict:
+def tune_mjx_check(reference, config: Mapping[str, Any]) -> dict:
     """`orchestrator tune-kick`'s check of a chosen kick in the MJX env that training uses."""
+    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import tuning
 
     return tuning.mjx_check(_reference(reference), config)

@@ -24,6 +24,7 @@ from brax.training.acme import running_statistics, specs  # noqa: E402
 from safetensors.numpy import load_file, save_file  # noqa: E402
 
 from jax_env import export, files, networks  # noqa: E402
+from jax_env.config import PpoConfig  # noqa: E402
 
 CHECKPOINT_FORMAT = "deepkick.checkpoint"
 CHECKPOINT_VERSION = 1
@@ -35,10 +36,10 @@ def _flatten(tree) -> dict[str, np.ndarray]:
     return {jax.tree_util.keystr(p): np.asarray(v) for p, v in leaves}
 
 
-def params_template(env_obs_size: int, action_size: int, config, action_bias) -> tuple:
+def params_template(env_obs_size: int, action_size: int, ppo: PpoConfig, action_bias) -> tuple:
     """A params tuple (normaliser, policy, value) of the right structure, shapes and dtypes: to restore
     checkpoints into, or to compile code for a policy before one is trained."""
-    factory = networks.network_factory(config, action_bias)
+    factory = networks.network_factory(ppo, 0.0, action_bias)  # the observation clip shapes no parameter
     net = factory(env_obs_size, action_size, preprocess_observations_fn=running_statistics.normalize)
     key = jax.random.PRNGKey(0)
     norm = running_statistics.init_state(specs.Array((env_obs_size,), jnp.dtype("float32")), std_eps=np.float32(0.0))

@@ -7,11 +7,11 @@ PUBLIC INTERFACE (binding for jax_env.train / evaluate / export; written first, 
     from jax_env.env import KickEnv
 
     ref = load_reference("runs/ref/reference.safetensors")     # or reference_from_arrays(arrays, metadata)
-    env = KickEnv(ref, config)      # config: the full resolved config dict (sections "sim", "env", "reward", ...)
+    env = KickEnv(ref, config)      # config: jax_env.config.Config (or the full config mapping, parsed)
 
-KickEnv(reference: Reference, config: dict)  -- a brax.envs.base.Env (not PipelineEnv)
-    env.reset(rng) -> brax State          RSI per config["env"]["rsi"], and a training push per
-                                          config["env"]["push_force"] (see "Pushes"); pure, jit/vmap-able
+KickEnv(reference: Reference, config: Config | Mapping)  -- a brax.envs.base.Env (not PipelineEnv)
+    env.reset(rng) -> brax State          RSI per config.env.rsi, and a training push per
+                                          config.env.push_force (see "Pushes"); pure, jit/vmap-able
     env.eval_reset(rng) -> brax State     always starts at kick time 0, no RSI, no push (thesis evaluation)
     env.reset_at(rng, t) -> brax State    starts at kick time t (as RSI would at that sample); tests, evaluation
     env.precompute_resets()               computes the reset states of kick time 0 and of every RSI sample
@@ -51,11 +51,10 @@ KickEnv(reference: Reference, config: dict)  -- a brax.envs.base.Env (not Pipeli
                                           trunk_pos at the reference samples; time, ball_xy, fallen per control
                                           step; first_ball_contact_time)
 
-config["env"]["observation"]: one of the nine thesis states (observations.STATES, docs/observations.toml).
-config["env"]["thesis_foot_frame"]
-(optional, default false): foot_pose reports the ankle (foot link origin) position instead of the sole, the
-thesis quirk (the component is then named foot_pose_ankle). config["env"]["rsi_ball"] (optional):
-"replay" (default) | "thesis", see "Ball under RSI".
+config.env.observation: one of the nine thesis states (observations.STATES, docs/observations.toml).
+config.env.thesis_foot_frame: foot_pose reports the ankle (foot link origin) position instead of the sole, the
+thesis quirk (the component is then named foot_pose_ankle). config.env.rsi_ball: "replay" | "thesis", see
+"Ball under RSI".
 
 State (brax.envs.base.State):
     pipeline_state : mjx.Data
@@ -64,7 +63,7 @@ State (brax.envs.base.State):
     done           : ()  1.0 when fallen (early termination on), NaN physics, or clock >= horizon_s
     metrics        : per-step values (brax's EpisodeWrapper sums them per episode):
         reward_joint_pos, reward_joint_vel, reward_end_effector, reward_root   each in [0, 1]
-        reward_imitation   r_I = sum of the weighted four above (weights from config["reward"])
+        reward_imitation   r_I = sum of the weighted four above (weights from config.reward)
         reward_task        r_T (ball velocity reward, 0 outside [t_k, t_k + ball_window_s])
         ball_velocity      |planar ball displacement| / dt [m/s]
         ball_distance      planar distance of the ball from the reference's ball start [m] (with
@@ -112,7 +111,7 @@ and the episode ends when it reaches horizon_s (so RSI episodes are shorter than
 thesis_rsi_clock = true the env clock restarts at 0 under RSI (as the thesis code), the reference is looked up
 at clock + start_time, the reward window and the 90-step horizon use the env clock.
 
-Ball under RSI: config env.rsi_ball (optional, default "replay"): when the RSI sample lies after t_k the ball
+Ball under RSI: config env.rsi_ball ("replay" in configs/default.toml): when the RSI sample lies after t_k the ball
 gets the position and velocity it had at that time when the demonstration was replayed through this very
 scene (`replay_demonstration`, MuJoCo C, run once in the constructor; `env.demo_replay` keeps the result).
 "thesis" places it at rest RSI_BALL_OFFSET = 0.25 m further in x, as the thesis code did. The replay is
@@ -146,6 +145,8 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Mapping
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -157,7 +158,7 @@ from mujoco.mjx._src import support as mjx_support  # contact forces (MJX 3.17 h
 
 from jax_env import observations, replay, rewards, scene
 from jax_env.actions import CartesianAction, JointAction, ResidualAction
-from jax_env.errors import UserError
+from jax_env.config import Config, ConfigError  # noqa: F401  (ConfigError re-exported)
 from jax_env.observations import ObsInputs, roll_pitch
 from jax_env.reference import Reference
 
@@ -188,60 +189,37 @@ PUSH_MODES = ("window", "thesis")
 RSI_BALL_OFFSET = 0.25
 
 
-class ConfigError(UserError, ValueError):
-    """The config handed to the env is missing or contradicts something."""
-
-
-def _section(config: dict, name: str) -> dict:
-    if name not in config or not isinstance(config[name], dict):
-        raise ConfigError(f"config has no [{name}] section")
-    return config[name]
-
-
-def _need(section: dict, name: str, key: str):
-    if key not in section:
-        raise ConfigError(f"config [{name}] lacks '{key}'")
-    return section[key]
-
-
 class KickEnv(Env):
     """See the module docstring for the interface."""
 
-    def __init__(self, reference: Reference, config: dict):
-        sim = _section(config, "sim")
-        envc = _section(config, "env")
-        self._reward_cfg = rewards.check_config(_section(config, "reward"))
+    def __init__(self, reference: Reference, config: Config | Mapping[str, Any]):
+        config = Config.of(config)
+        sim, envc = config.sim, config.env
+        self._reward_cfg = config.reward
         self.reference = reference
         self.config = config
 
-        physics_hz = int(_need(sim, "sim", "physics_hz"))
-        control_hz = int(_need(sim, "sim", "control_hz"))
+        physics_hz, control_hz = sim.physics_hz, sim.control_hz
         if physics_hz <= 0 or control_hz <= 0 or physics_hz % control_hz:
             raise ConfigError(f"sim.physics_hz ({physics_hz}) must be a positive multiple of "
                               f"sim.control_hz ({control_hz})")
-        self.n_substeps = physics_hz // control_hz
+        self.n_substeps = sim.n_substeps
         self._dt = 1.0 / control_hz
-        self.horizon_s = float(_need(sim, "sim", "horizon_s"))
+        self.horizon_s = sim.horizon_s
         self._episode_length = int(round(self.horizon_s * control_hz))
-        self.rsi = bool(_need(envc, "env", "rsi"))
-        self.early_termination = bool(_need(envc, "env", "early_termination"))
-        self.thesis_rsi_clock = bool(_need(envc, "env", "thesis_rsi_clock"))
-        # Training pushes (reset draws one per episode; eval_reset none). Absent in configs written before
-        # they existed: off.
-        self.train_push_force = float(envc.get("push_force", 0.0))
-        self.train_push_mode = str(envc.get("push_mode", "window"))
+        self.rsi = envc.rsi
+        self.early_termination = envc.early_termination
+        self.thesis_rsi_clock = envc.thesis_rsi_clock
+        # Training pushes (reset draws one per episode; eval_reset none).
+        self.train_push_force = envc.push_force
+        self.train_push_mode = envc.push_mode
         if not (math.isfinite(self.train_push_force) and self.train_push_force >= 0.0):
             raise ConfigError(f"env.push_force must be a force >= 0 [N], got {self.train_push_force}")
-        if self.train_push_mode not in PUSH_MODES:
-            raise ConfigError(f"env.push_mode must be window or thesis, got {self.train_push_mode!r}")
-        self.action_type = str(_need(envc, "env", "action"))
-        if self.action_type not in ("joint", "cartesian", "residual"):
-            raise ConfigError(f"env.action '{self.action_type}' is not supported (joint | cartesian | residual)")
-        self.thesis_foot_frame = bool(envc.get("thesis_foot_frame", False))
-        self.observation = observations.build(_need(envc, "env", "observation"),
-                                              thesis_foot_frame=self.thesis_foot_frame)
+        self.action_type = envc.action
+        self.thesis_foot_frame = envc.thesis_foot_frame
+        self.observation = observations.build(envc.observation, thesis_foot_frame=self.thesis_foot_frame)
 
-        self.mj_model = scene.build_model(config)
+        self.mj_model = scene.build_model(sim)
         m = self.mj_model
         # The env reads trunk pose and gyro from qpos/qvel (identical to the IMU sensors, which sit at a
         # frame fixed to the trunk without rotation); skipping MJX's sensor stage saves work per substep.
@@ -274,12 +252,12 @@ class KickEnv(Env):
         self._trunk_body = m.body(scene.ROOT_BODY).id
         if self.action_type == "cartesian":
             try:
-                self.action = CartesianAction.from_config(names, config)
+                self.action = CartesianAction.from_config(names, config.cartesian)
             except ValueError as e:
                 raise ConfigError(str(e)) from None
         elif self.action_type == "residual":
             try:
-                self.action = ResidualAction.from_model(m, names, _need(envc, "env", "residual_scale"), reference)
+                self.action = ResidualAction.from_model(m, names, envc.residual_scale, reference)
             except ValueError as e:
                 raise ConfigError(str(e)) from None
         else:
@@ -292,9 +270,7 @@ class KickEnv(Env):
         self._ball_start = jnp.asarray(reference.ball_start, jnp.float32)
         # Where RSI after t_k puts the ball: "replay" (default) = the ball state of the demonstration
         # replayed through this scene (MuJoCo C, once here), "thesis" = at rest RSI_BALL_OFFSET ahead.
-        self.rsi_ball = str(envc.get("rsi_ball", "replay"))
-        if self.rsi_ball not in ("replay", "thesis"):
-            raise ConfigError(f"env.rsi_ball must be 'replay' or 'thesis', got '{self.rsi_ball}'")
+        self.rsi_ball = envc.rsi_ball
         T = reference.num_samples
         ball_qpos = np.tile(np.r_[np.asarray(reference.ball_start), 1.0, 0, 0, 0], (T, 1))
         ball_qvel = np.zeros((T, 6))

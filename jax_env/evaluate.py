@@ -27,7 +27,7 @@ at 240 Hz / 8 substeps), which is what the thesis code did because PyBullet clea
 each stepSimulation (reference/deepkick.md sec. 7). Without a push all episodes of a batch are the same.
 
 `policy` may be: a callable mapping a batch of observations (B, n_obs) to actions (B, n_act); brax PPO
-params (normalizer, policy, value) (then `config` or env.config gives the network structure); a
+params (normalizer, policy, value) (then env.config gives the network structure); a
 LoadedPolicy from export.load_policy; or a path to a policy.safetensors file. Exported policies are passed
 to the compiled rollout as arguments, so every policy of the same shapes reuses one compilation.
 
@@ -42,13 +42,14 @@ import csv
 import json
 import math
 import os
-from typing import Any, Callable, Mapping
+from typing import Callable
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jax_env import export
+from jax_env.config import Config
 # Thesis: the robot is stable once no trunk angular velocity component exceeds STABLE_THRESHOLD [rad/s];
 # one rule for the training curves (the env's metrics) and the evaluation.
 from jax_env.env import STABLE_RULES, STABLE_THRESHOLD, unstable  # noqa: F401  (re-exported)
@@ -60,7 +61,7 @@ from jax_env.env import PUSH_MODES, PUSH_WINDOW_S  # noqa: F401  (re-exported)
 REWARD_THRESHOLD = 35.0
 
 
-def policy_from_params(params, config: Mapping[str, Any]) -> Callable[[jax.Array], jax.Array]:
+def policy_from_params(params, config: Config) -> Callable[[jax.Array], jax.Array]:
     """obs batch -> deterministic action (the mean, as brax's make_inference_fn computes it)."""
     return lambda obs: export.deterministic_action_fn(params, config)(obs)
 
@@ -119,23 +120,20 @@ def load_policy(path: str | os.PathLike) -> export.LoadedPolicy:
         raise ValueError(f"{os.fspath(path)}: not a readable policy file ({type(e).__name__}: {e})") from None
 
 
-def _resolve_policy(env, policy, config) -> Callable[[jax.Array], jax.Array]:
+def _resolve_policy(env, policy) -> Callable[[jax.Array], jax.Array]:
     if isinstance(policy, (str, os.PathLike)):
         policy = load_policy(policy)
     if isinstance(policy, export.LoadedPolicy):
         _check_loaded(env, policy)
         return policy_from_loaded(policy)
     if isinstance(policy, (tuple, list)):
-        cfg = config if config is not None else getattr(env, "config", None)
-        if cfg is None:
-            raise ValueError("evaluating brax params needs the config (network structure); pass config=")
-        return policy_from_params(policy, cfg)
+        return policy_from_params(policy, env.config)
     if callable(policy):
         return policy
     raise TypeError(f"cannot evaluate a policy of type {type(policy).__name__}")
 
 
-def _actor(env, policy, demonstration, config):
+def _actor(env, policy, demonstration):
     """(cache key or None, act(params, states) -> actions, params) for the rollout."""
     if demonstration:
         return ("demo",), (lambda _p, s: jax.vmap(env.demo_action)(s)), ()
@@ -149,7 +147,7 @@ def _actor(env, policy, demonstration, config):
         # The weights are an argument: one compilation per (activation, clip), whatever the values.
         return ("loaded", policy.activation, float(policy.obs_clip)), (lambda p, s: apply(p, s.obs)), \
             _loaded_arrays(policy)
-    fn = _resolve_policy(env, policy, config)
+    fn = _resolve_policy(env, policy)
     return None, (lambda _p, s: fn(s.obs)), ()
 
 
@@ -257,7 +255,7 @@ def _check_push(push, push_mode):
 
 
 def rollout(env, policy=None, episodes: int = 1, seed: int = 0, demonstration: bool = False,
-            config: Mapping[str, Any] | None = None, push: float | None = None,
+            push: float | None = None,
             push_mode: str = "window") -> dict:
     """Run the episodes; numpy arrays: per-episode values (`episode`), qpos per step (`qpos`, shape
     (steps + 1, episodes, nq), the reset state first), kick time per step (`time`, (steps + 1, episodes))
@@ -266,7 +264,7 @@ def rollout(env, policy=None, episodes: int = 1, seed: int = 0, demonstration: b
     if episodes <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
     _check_push(push, push_mode)
-    key, act, params = _actor(env, policy, demonstration, config)
+    key, act, params = _actor(env, policy, demonstration)
     pushed = push is not None
     fn = _cached_rollout(env, None if key is None else key + (episodes, pushed), act, episodes, pushed)
     force = jnp.float32(0.0 if push is None else push)
@@ -290,14 +288,13 @@ def evaluate(
     episodes: int = 100,
     seed: int = 0,
     demonstration: bool = False,
-    config: Mapping[str, Any] | None = None,
     push: float | None = None,
     push_mode: str = "window",
     stable_rule: str = "abs",
 ) -> dict:
     """Run `episodes` deterministic episodes in parallel; returns summary statistics and per-episode values."""
     _check_stable_rule(stable_rule)
-    r = rollout(env, policy, episodes=episodes, seed=seed, demonstration=demonstration, config=config,
+    r = rollout(env, policy, episodes=episodes, seed=seed, demonstration=demonstration,
                 push=push, push_mode=push_mode)
     res = _summarise(env, r["episode"], int(episodes), seed, demonstration, push, push_mode, stable_rule)
     res["trajectory"] = _trajectory(r, 0)
@@ -311,9 +308,9 @@ def _trajectory(r: dict, i: int) -> dict:
     return {"time": r["time"][on, i].tolist(), "trunk_pos": r["qpos"][on, i, 0:3].tolist()}
 
 
-def _with_demonstration_call(env, policy, episodes: int, seed: int, config):
+def _with_demonstration_call(env, policy, episodes: int, seed: int):
     """(jitted rollout, its arguments) of evaluate_with_demonstration."""
-    key, act, params = _actor(env, policy, False, config)
+    key, act, params = _actor(env, policy, False)
     demo = jnp.arange(2 * episodes) >= episodes
 
     def both(p, s):
@@ -326,7 +323,7 @@ def _with_demonstration_call(env, policy, episodes: int, seed: int, config):
 
 
 def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
-                                config: Mapping[str, Any] | None = None, stable_rule: str = "abs") -> tuple[dict, dict]:
+                                stable_rule: str = "abs") -> tuple[dict, dict]:
     """(policy results, demonstration results) as `evaluate` gives them, from one compiled rollout.
 
     The policy and the demonstration replay run side by side in one batch (`episodes` each); every
@@ -336,7 +333,7 @@ def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
     episodes = int(episodes)
     if episodes <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
-    fn, args = _with_demonstration_call(env, policy, episodes, seed, config)
+    fn, args = _with_demonstration_call(env, policy, episodes, seed)
     c, traj, first = jax.tree_util.tree_map(np.asarray, fn(*args))
     halves = [{k: v[:episodes] for k, v in c.items()}, {k: v[episodes:] for k, v in c.items()}]
     r = {"qpos": np.concatenate([first["qpos"][None], traj["qpos"]], axis=0),
@@ -351,7 +348,7 @@ def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
 SWEEP_SOURCES = ("policy", "demonstration")
 
 
-def push_sweep(env, policy, forces, episodes: int = 100, seed: int = 0, config: Mapping[str, Any] | None = None,
+def push_sweep(env, policy, forces, episodes: int = 100, seed: int = 0,
                modes=PUSH_MODES, stable_rule: str = "abs") -> dict:
     """The push-robustness curve: fall rate and ball distance against push force, for the policy (None:
     only the demonstration) and the demonstration, in every push mode, from one batched rollout.
@@ -381,10 +378,10 @@ def push_sweep(env, policy, forces, episodes: int = 100, seed: int = 0, config: 
     full = np.repeat(np.asarray([1.0 if g[1] == "window" else 0.0 for g in grid], np.float32), episodes)
     is_demo = jnp.asarray(np.repeat([g[0] == "demonstration" for g in grid], episodes))
     if policy is None:
-        key, act, params = _actor(env, None, True, config)
+        key, act, params = _actor(env, None, True)
         name = "sweep_demonstration"
     else:
-        key, inner, arrays = _actor(env, policy, False, config)
+        key, inner, arrays = _actor(env, policy, False)
 
         def act(p, s):
             a, demo = p
@@ -546,7 +543,7 @@ def run_demo_ball(run_dir: str) -> float | None:
         return None
 
 
-def write_constant_policy(env, config: Mapping[str, Any], path: str | os.PathLike, action=None,
+def write_constant_policy(env, path: str | os.PathLike, action=None,
                           hidden: int = 8) -> str:
     """A policy.safetensors whose action is constant (zero weights, the output bias = `action`, by default
     the walkready pose in action scale): the do-nothing baseline that only holds its stance."""
@@ -559,4 +556,4 @@ def write_constant_policy(env, config: Mapping[str, Any], path: str | os.PathLik
         "hidden_1": {"kernel": np.zeros((hidden, n_act), np.float32), "bias": bias},
     }}
     norm = SimpleNamespace(mean=np.zeros(n_obs, np.float32), std=np.ones(n_obs, np.float32))
-    return export.export_policy((norm, params, None), config, env.observation_spec, env.action.spec(), path)
+    return export.export_policy((norm, params, None), env.config, env.observation_spec, env.action.spec(), path)

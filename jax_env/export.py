@@ -19,6 +19,7 @@ from safetensors import safe_open
 from safetensors.numpy import save_file
 
 from jax_env import files, networks
+from jax_env.config import Config
 
 FORMAT = "deepkick.policy"
 VERSION = 1
@@ -120,7 +121,7 @@ def _check_cartesian_meta(cart: Any, n_act: int, n_joints: int) -> dict:
 
 def export_policy(
     params: Sequence[Any],
-    config: Mapping[str, Any],
+    config: Config,
     obs_layout: Mapping[str, Any],
     action_meta: Mapping[str, Any],
     path: str | os.PathLike,
@@ -147,8 +148,8 @@ def export_policy(
             raise ValueError(f"policy layer {i} input {k.shape[0]} != previous output {layers[i - 1][0].shape[1]}")
         if not (np.all(np.isfinite(k)) and np.all(np.isfinite(b))):
             raise ValueError(f"policy layer {i} contains non-finite values; refusing to export")
-    ppo = config["ppo"]
-    mean, std = normalizer_arrays(normalizer_params, n_obs, bool(ppo.get("normalize_observations", True)))
+    ppo = config.ppo
+    mean, std = normalizer_arrays(normalizer_params, n_obs, ppo.normalize_observations)
     if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(std)) and np.all(std > 0)):
         raise ValueError("observation normaliser has non-finite or non-positive std; refusing to export")
 
@@ -157,18 +158,16 @@ def export_policy(
         tensors[f"policy.layer{i}.kernel"] = np.ascontiguousarray(k, np.float32)
         tensors[f"policy.layer{i}.bias"] = np.ascontiguousarray(b, np.float32)
 
-    activation = str(ppo["activation"])
-    networks.activation_fn(activation)  # validates the name
-    sim = config.get("sim", {})
+    activation = ppo.activation
     meta = {
         "format": FORMAT,
         "version": VERSION,
         "observation": _check_obs_layout(obs_layout, n_obs),
-        "obs_clip": float(config.get("env", {}).get("obs_clip", 0.0)),
+        "obs_clip": config.env.obs_clip,
         "activation": activation,
         "layers": [n_obs] + [int(k.shape[1]) for k, _ in layers],
         "action": _check_action_meta(action_meta, n_act),
-        "rates": {"physics_hz": sim.get("physics_hz"), "control_hz": sim.get("control_hz")},
+        "rates": {"physics_hz": config.sim.physics_hz, "control_hz": config.sim.control_hz},
         "config_digest": str(config_digest),
         "reference_digest": str(reference_digest),
         "created_by": CREATED_BY,
@@ -199,14 +198,12 @@ class LoadedPolicy:
     metadata: dict
 
 
-def loaded_from_params(params: Sequence[Any], config: Mapping[str, Any]) -> LoadedPolicy:
+def loaded_from_params(params: Sequence[Any], config: Config) -> LoadedPolicy:
     """The arrays export_policy would write for `params`, as a LoadedPolicy (no file, no metadata, no
     checks): for code that needs a policy of the exported shapes before one is trained."""
     layers = networks.policy_layers(params[1])
-    mean, std = normalizer_arrays(params[0], layers[0][0].shape[0],
-                                  bool(config["ppo"].get("normalize_observations", True)))
-    return LoadedPolicy(mean, std, layers, str(config["ppo"]["activation"]),
-                        float(config.get("env", {}).get("obs_clip", 0.0)), {})
+    mean, std = normalizer_arrays(params[0], layers[0][0].shape[0], config.ppo.normalize_observations)
+    return LoadedPolicy(mean, std, layers, config.ppo.activation, config.env.obs_clip, {})
 
 
 def load_policy(path: str | os.PathLike) -> LoadedPolicy:
@@ -269,7 +266,7 @@ def act(policy: LoadedPolicy, obs: np.ndarray, clip: bool = True) -> np.ndarray:
     return np.clip(x, -1.0, 1.0) if clip else x
 
 
-def deterministic_action_fn(params: Sequence[Any], config: Mapping[str, Any]):
+def deterministic_action_fn(params: Sequence[Any], config: Config):
     """obs -> unclipped action mean, through brax's make_inference_fn (jit-able, traceable)."""
     import jax
     from brax.training import types
@@ -278,8 +275,8 @@ def deterministic_action_fn(params: Sequence[Any], config: Mapping[str, Any]):
 
     layers = networks.policy_layers(params[1])
     n_obs, n_act = layers[0][0].shape[0], layers[-1][0].shape[1]
-    normalize = bool(config["ppo"].get("normalize_observations", True))
-    factory = networks.network_factory(config, action_bias=None)
+    normalize = config.ppo.normalize_observations
+    factory = networks.network_factory(config.ppo, config.env.obs_clip, action_bias=None)
     ppo_net = factory(
         n_obs,
         n_act,
@@ -290,10 +287,10 @@ def deterministic_action_fn(params: Sequence[Any], config: Mapping[str, Any]):
     return lambda obs: policy(obs, key)[0]
 
 
-def deterministic_action(params: Sequence[Any], obs, config: Mapping[str, Any]):
+def deterministic_action(params: Sequence[Any], obs, config: Config):
     """The JAX deterministic action (unclipped mean) for `obs`, for parity tests.
 
-    The network structure comes from config["ppo"] / config["env"]["obs_clip"] and the parameter shapes.
+    The network structure comes from config.ppo / config.env.obs_clip and the parameter shapes.
     """
     import jax
     import jax.numpy as jnp

@@ -29,6 +29,8 @@ from brax.training import distribution, networks, types
 from brax.training.agents.ppo import networks as ppo_networks
 from flax import linen
 
+from jax_env.config import PpoConfig
+
 ACTIVATIONS: dict[str, Callable[[jax.Array], jax.Array]] = {
     "relu": linen.relu,
     "tanh": linen.tanh,
@@ -264,18 +266,18 @@ def make_kick_networks(
     )
 
 
-def network_factory(config: dict, action_bias: Sequence[float] | None) -> Callable[..., ppo_networks.PPONetworks]:
-    """The factory brax.ppo.train receives, bound to config["ppo"] and config["env"]["obs_clip"]."""
-    ppo = config["ppo"]
+def network_factory(ppo: PpoConfig, obs_clip: float,
+                    action_bias: Sequence[float] | None) -> Callable[..., ppo_networks.PPONetworks]:
+    """The factory brax.ppo.train receives, bound to the config's [ppo] and env.obs_clip."""
     return functools.partial(
         make_kick_networks,
         action_bias=None if action_bias is None else tuple(float(b) for b in action_bias),
-        action_std=float(ppo["action_std"]),
-        std=str(ppo.get("std", "fixed")),
-        policy_hidden=tuple(int(s) for s in ppo["policy_hidden"]),
-        value_hidden=tuple(int(s) for s in ppo["value_hidden"]),
-        activation=str(ppo["activation"]),
-        obs_clip=float(config.get("env", {}).get("obs_clip", 0.0)),
+        action_std=ppo.action_std,
+        std=ppo.std,
+        policy_hidden=ppo.policy_hidden,
+        value_hidden=ppo.value_hidden,
+        activation=ppo.activation,
+        obs_clip=float(obs_clip),
     )
 
 

@@ -23,6 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 from safetensors.numpy import save_file
 
+from jax_env.config import Config, load_default
+
 
 def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16, n_steps: int = 6, seed: int = 0) -> dict:
     from jax_env import checkpoints, export
@@ -30,10 +32,10 @@ def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16
     from jax_env.reference import load_reference
 
     with open(os.path.join(run_dir, "config.json")) as f:
-        config = json.load(f)
+        config = Config.from_dict(json.load(f))
     ref = load_reference(os.path.join(run_dir, "reference", "reference.safetensors"))
     env = KickEnv(ref, config)
-    template = checkpoints.params_template(int(env.observation_size), int(env.action_size), config,
+    template = checkpoints.params_template(int(env.observation_size), int(env.action_size), config.ppo,
                                            np.asarray(env.walkready_bias(), np.float32))
     found = checkpoints.newest_valid_checkpoint(os.path.join(run_dir, "checkpoints"), template)
     if found is None:
@@ -66,13 +68,13 @@ def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16
         "state_time": np.concatenate(times).astype(np.float64),
         "state_obs": np.concatenate(obs_env).astype(np.float32),
     }
-    meta = {"duration": str(float(ref.duration)), "observation": str(config["env"]["observation"])}
+    meta = {"duration": str(float(ref.duration)), "observation": config.env.observation}
     save_file(cases, out_path, metadata=meta)
     return {k: list(v.shape) for k, v in cases.items()}
 
 
 def write_observation_cases(reference_path: str, observation: str, out_path: str, n_envs: int = 6,
-                            n_steps: int = 10, seed: int = 0, config: dict | None = None,
+                            n_steps: int = 10, seed: int = 0, config: Config | None = None,
                             thesis_foot_frame: bool = False, derived: dict[str, str] | None = None) -> dict:
     """Simulated states of `observation` with their raw readings, for the Rust observation builder.
 
@@ -86,17 +88,11 @@ def write_observation_cases(reference_path: str, observation: str, out_path: str
     `cleat_forces` (n_substeps, 8: the raw forces filtered during the step; at reset the reset sample
     repeated, which leaves the filter at rest), all F64 from the env's float32; `obs` (n_obs) F32.
     Metadata: observation spec JSON, joint order, rates, duration. Returns the tensor shapes."""
-    import tomllib
-
     from jax_env.env import KickEnv
     from jax_env.reference import load_reference
 
-    if config is None:
-        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        with open(os.path.join(root, "configs", "default.toml"), "rb") as f:
-            config = tomllib.load(f)
-    config = dict(config)
-    config["env"] = dict(config["env"], observation=observation, thesis_foot_frame=bool(thesis_foot_frame))
+    config = (load_default() if config is None else Config.of(config)).replace(
+        env={"observation": observation, "thesis_foot_frame": bool(thesis_foot_frame)})
     ref = load_reference(reference_path)
     env = KickEnv(ref, config)
     reset = jax.jit(jax.vmap(env.reset))
@@ -108,7 +104,7 @@ def write_observation_cases(reference_path: str, observation: str, out_path: str
     derived = dict(derived or {})
     if derived and observation != "ComprehensiveState":
         raise ValueError("derived observation cases need the ComprehensiveState simulation")
-    others = {name: KickEnv(ref, dict(config, env=dict(config["env"], observation=name))) for name in derived}
+    others = {name: KickEnv(ref, config.replace(env={"observation": name})) for name in derived}
     other_rows = {name: [] for name in derived}
     observe_first = {n: jax.jit(jax.vmap(lambda d, p, i, e=e: e._observe(d, p, i, prev=None)[0]))
                      for n, e in others.items()}
@@ -135,12 +131,12 @@ def write_observation_cases(reference_path: str, observation: str, out_path: str
         a = jax.random.uniform(jax.random.PRNGKey(1000 + k), (n_envs, env.action_size), minval=-0.3, maxval=0.3)
         state = step(state, bias + a)
     cases = {k: np.stack(v).astype(np.float32 if k == "obs" else np.float64) for k, v in rows.items()}
-    sim = config["sim"]
+    sim = config.sim
     meta = {
         "observation": json.dumps(env.observation_spec),
         "joint_order": json.dumps(list(env.joint_names)),
-        "physics_hz": str(float(sim["physics_hz"])),
-        "control_hz": str(float(sim["control_hz"])),
+        "physics_hz": str(float(sim.physics_hz)),
+        "control_hz": str(float(sim.control_hz)),
         "duration": str(float(ref.duration)),
     }
     save_file(cases, out_path, metadata=meta)
@@ -151,7 +147,7 @@ def write_observation_cases(reference_path: str, observation: str, out_path: str
 
 
 def play_observation_cases(states_path: str, reference_path: str, observation: str, out_path: str,
-                           config: dict | None = None, thesis_foot_frame: bool = False) -> dict:
+                           config: Config | None = None, thesis_foot_frame: bool = False) -> dict:
     """The env's observation of every control-step state that `orchestrator play --states` recorded
     (MuJoCo C in Rust), for the per-step parity test of the observations play builds.
 
@@ -162,8 +158,6 @@ def play_observation_cases(states_path: str, reference_path: str, observation: s
     recorded state does not have; test_observations checks them against MuJoCo C's sensors).
     Tensors: `obs` (steps, n_obs) F32, the observation at the start of control step k. Metadata: the
     observation spec JSON, rates, duration. Returns the shapes."""
-    import tomllib
-
     from mujoco import mjx
     from safetensors.numpy import load_file
 
@@ -171,12 +165,8 @@ def play_observation_cases(states_path: str, reference_path: str, observation: s
     from jax_env.env import KickEnv
     from jax_env.reference import load_reference
 
-    if config is None:
-        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        with open(os.path.join(root, "configs", "default.toml"), "rb") as f:
-            config = tomllib.load(f)
-    config = dict(config)
-    config["env"] = dict(config["env"], observation=observation, thesis_foot_frame=bool(thesis_foot_frame))
+    config = (load_default() if config is None else Config.of(config)).replace(
+        env={"observation": observation, "thesis_foot_frame": bool(thesis_foot_frame)})
     ref = load_reference(reference_path)
     env = KickEnv(ref, config)
     st = load_file(states_path)
@@ -206,11 +196,11 @@ def play_observation_cases(states_path: str, reference_path: str, observation: s
         for x in cleats[k]:
             z, y = observations.filter_step(coeffs, z, jnp.asarray(x, jnp.float32))
     cases = {"obs": np.stack(rows).astype(np.float32)}
-    sim = config["sim"]
+    sim = config.sim
     meta = {
         "observation": json.dumps(env.observation_spec),
-        "physics_hz": str(float(sim["physics_hz"])),
-        "control_hz": str(float(sim["control_hz"])),
+        "physics_hz": str(float(sim.physics_hz)),
+        "control_hz": str(float(sim.control_hz)),
         "duration": str(float(ref.duration)),
     }
     save_file(cases, out_path, metadata=meta)

@@ -228,7 +228,7 @@ def write_video(frames: Iterable, out: str | os.PathLike, fps: float) -> int:
 # ------------------------------------------------------------------------------------------ episode
 
 
-def simulate(env, policy=None, demonstration: bool = False, config: Mapping[str, Any] | None = None,
+def simulate(env, policy=None, demonstration: bool = False,
              push: float | None = None, push_mode: str = "window", seed: int = 0) -> dict:
     """One evaluation episode (jax_env.evaluate.rollout); qpos (S, nq) and kick time (S,) of its states
     (the reset state, then one per policy step until the episode ended), plus its evaluation values."""
@@ -236,7 +236,7 @@ def simulate(env, policy=None, demonstration: bool = False, config: Mapping[str,
 
     from jax_env import evaluate
 
-    r = evaluate.rollout(env, policy, episodes=1, seed=seed, demonstration=demonstration, config=config,
+    r = evaluate.rollout(env, policy, episodes=1, seed=seed, demonstration=demonstration,
                          push=push, push_mode=push_mode)
     valid = np.nonzero(r["active"][:, 0])[0]
     last = int(valid[-1]) if valid.size else 0
@@ -397,7 +397,7 @@ def frames(env, episode: Mapping[str, Any], filmer: Filmer, fps: float = DEFAULT
 
 def render_episode(env, policy=None, out: str | os.PathLike = "kick.mp4", demonstration: bool = False,
                    width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, fps: float = DEFAULT_FPS,
-                   duration: float | None = None, ghost: bool = True, config: Mapping[str, Any] | None = None,
+                   duration: float | None = None, ghost: bool = True,
                    push: float | None = None, push_mode: str = "window", seed: int = 0, label: str = "",
                    camera: str = "kick") -> dict:
     """Simulate one episode and write its video to `out`; returns what was written and the episode's values."""
@@ -406,7 +406,7 @@ def render_episode(env, policy=None, out: str | os.PathLike = "kick.mp4", demons
     if duration is not None and not duration > 0:
         raise RenderError(f"duration must be positive, got {duration}")
     backend = gl_backend()  # fail before the (slow) simulation when there is no OpenGL
-    ep = simulate(env, policy, demonstration=demonstration, config=config, push=push, push_mode=push_mode,
+    ep = simulate(env, policy, demonstration=demonstration, push=push, push_mode=push_mode,
                   seed=seed)
     with Filmer(env.mj_model, width, height, camera=camera) as f:
         n = write_video(frames(env, ep, f, fps=fps, duration=duration, ghost=ghost, label=label), out, fps)

@@ -1,4 +1,5 @@
-"""The thesis reward (DeepMimic-style imitation plus ball velocity), weights and factors from config.
+"""The thesis reward (DeepMimic-style imitation plus ball velocity), weights and factors from the config's
+[reward] (jax_env.config.RewardConfig).
 
 r = task_weight r_T + imitation_weight r_I,
 r_I = root_weight r_root + end_effector_weight r_ee + joint_pos_weight r_q + joint_vel_weight r_qd,
@@ -10,35 +11,26 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-REWARD_KEYS = ("imitation_weight", "task_weight", "root_weight", "end_effector_weight", "joint_pos_weight",
-               "joint_vel_weight", "root_factor", "end_effector_factor", "joint_pos_factor",
-               "joint_vel_factor", "ball_velocity_factor", "ball_window_s")
+from jax_env.config import RewardConfig
 
 
-def check_config(cfg: dict) -> dict:
-    missing = [k for k in REWARD_KEYS if k not in cfg]
-    if missing:
-        raise ValueError(f"config [reward] lacks {missing}")
-    return {k: float(cfg[k]) for k in REWARD_KEYS}
-
-
-def imitation(cfg: dict, q, q_ref, qd, qd_ref, feet, feet_ref, root, root_ref) -> dict:
+def imitation(cfg: RewardConfig, q, q_ref, qd, qd_ref, feet, feet_ref, root, root_ref) -> dict:
     """The four imitation terms and their weighted sum r_I. feet: (2, 3) sole positions in the world."""
-    r_q = jnp.exp(-cfg["joint_pos_factor"] * jnp.sum(jnp.square(q - q_ref)))
-    r_qd = jnp.exp(-cfg["joint_vel_factor"] * jnp.sum(jnp.square(qd - qd_ref)))
-    r_ee = jnp.exp(-cfg["end_effector_factor"] * jnp.sum(jnp.square(feet - feet_ref)))
-    r_root = jnp.exp(-cfg["root_factor"] * jnp.sum(jnp.square(root - root_ref)))
-    r_i = (cfg["root_weight"] * r_root + cfg["end_effector_weight"] * r_ee
-           + cfg["joint_pos_weight"] * r_q + cfg["joint_vel_weight"] * r_qd)
+    r_q = jnp.exp(-cfg.joint_pos_factor * jnp.sum(jnp.square(q - q_ref)))
+    r_qd = jnp.exp(-cfg.joint_vel_factor * jnp.sum(jnp.square(qd - qd_ref)))
+    r_ee = jnp.exp(-cfg.end_effector_factor * jnp.sum(jnp.square(feet - feet_ref)))
+    r_root = jnp.exp(-cfg.root_factor * jnp.sum(jnp.square(root - root_ref)))
+    r_i = (cfg.root_weight * r_root + cfg.end_effector_weight * r_ee
+           + cfg.joint_pos_weight * r_q + cfg.joint_vel_weight * r_qd)
     return {"reward_joint_pos": r_q, "reward_joint_vel": r_qd, "reward_end_effector": r_ee,
             "reward_root": r_root, "reward_imitation": r_i}
 
 
-def ball_velocity(cfg: dict, speed, t, t_kick: float):
+def ball_velocity(cfg: RewardConfig, speed, t, t_kick: float):
     """r_T for planar ball speed `speed` [m/s] at env time t [s]."""
-    inside = (t >= t_kick - 1e-6) & (t <= t_kick + cfg["ball_window_s"] + 1e-6)
-    return jnp.where(inside, 1.0 - jnp.exp(-cfg["ball_velocity_factor"] * speed), 0.0)
+    inside = (t >= t_kick - 1e-6) & (t <= t_kick + cfg.ball_window_s + 1e-6)
+    return jnp.where(inside, 1.0 - jnp.exp(-cfg.ball_velocity_factor * speed), 0.0)
 
 
-def total(cfg: dict, r_imitation, r_task):
-    return cfg["imitation_weight"] * r_imitation + cfg["task_weight"] * r_task
+def total(cfg: RewardConfig, r_imitation, r_task):
+    return cfg.imitation_weight * r_imitation + cfg.task_weight * r_task

@@ -1,7 +1,8 @@
 """The MuJoCo/MJX kick scene: Wolfgang-OP from the project's URDF, a floor and the ball.
 
-`build_model(config)` returns a compiled `mujoco.MjModel`; `build_spec(config)` the `mujoco.MjSpec` behind
-it. `python -m jax_env.scene --write assets/wolfgang/scene.xml [--config resolved.json]` writes the scene as
+`build_model(sim)` returns a compiled `mujoco.MjModel` for the config's [sim] (a jax_env.config.SimConfig);
+`build_spec(sim)` the `mujoco.MjSpec` behind it.
+`python -m jax_env.scene --write assets/wolfgang/scene.xml [--config resolved.json]` writes the scene as
 MJCF for inspection (a test checks that the committed file matches the generator).
 
 What the generator does, and why
@@ -65,15 +66,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from jax_env.config import Config, SimConfig, load_default
 from jax_env.errors import UserError
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 URDF_PATH = REPO_ROOT / "assets" / "wolfgang" / "wolfgang.urdf"
 SCENE_PATH = REPO_ROOT / "assets" / "wolfgang" / "scene.xml"
 
-# The [sim] values of configs/default.toml, used only by the CLI writer when no resolved config is given
-# (the committed scene.xml is the thesis setup).
-DEFAULT_SIM = {"physics_hz": 240, "solver_iterations": 3, "ls_iterations": 5}
 
 BALL_RADIUS = 0.07
 BALL_MASS = 0.25
@@ -125,17 +124,13 @@ def _servo_of(joint_name: str) -> str:
     return "xh540" if joint_name.endswith("Knee") else "mx106"
 
 
-def _sim_section(config: dict | None) -> dict:
-    sim = dict(DEFAULT_SIM)
-    if config is not None:
-        if "sim" not in config:
-            raise SceneError("config has no [sim] section")
-        for key in DEFAULT_SIM:
-            if key not in config["sim"]:
-                raise SceneError(f"config [sim] lacks '{key}'")
-            sim[key] = config["sim"][key]
-    if sim["physics_hz"] <= 0:
-        raise SceneError(f"sim.physics_hz must be positive, got {sim['physics_hz']}")
+def _sim_section(sim: SimConfig | None) -> SimConfig:
+    # No [sim] given: configs/default.toml's (the committed scene.xml is the thesis setup).
+    sim = load_default().sim if sim is None else sim
+    if not isinstance(sim, SimConfig):
+        raise TypeError(f"the scene takes a jax_env.config.SimConfig, got {type(sim).__name__}")
+    if sim.physics_hz <= 0:
+        raise SceneError(f"sim.physics_hz must be positive, got {sim.physics_hz}")
     return sim
 
 
@@ -163,9 +158,9 @@ def _is_pure_frame(body) -> bool:
     return len(body.joints) == 0 and len(body.geoms) == 0 and body.mass == 0.0 and len(body.bodies) == 0
 
 
-def build_spec(config: dict | None = None, urdf_path: str | os.PathLike = URDF_PATH) -> mujoco.MjSpec:
-    """The scene as an MjSpec (compile it with `.compile()`); `config` is the resolved config dict."""
-    sim = _sim_section(config)
+def build_spec(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF_PATH) -> mujoco.MjSpec:
+    """The scene as an MjSpec (compile it with `.compile()`) with the config's [sim] (rates, solver)."""
+    sim = _sim_section(sim)
     urdf_path = Path(urdf_path)
     if not urdf_path.is_file():
         raise SceneError(f"robot URDF not found: {urdf_path}")
@@ -281,28 +276,28 @@ def build_spec(config: dict | None = None, urdf_path: str | os.PathLike = URDF_P
                         intprm=[1 << 1, 0, 1])
 
     opt = spec.option
-    opt.timestep = 1.0 / float(sim["physics_hz"])
+    opt.timestep = 1.0 / float(sim.physics_hz)
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
-    opt.iterations = int(sim["solver_iterations"])
-    opt.ls_iterations = int(sim["ls_iterations"])
+    opt.iterations = sim.solver_iterations
+    opt.ls_iterations = sim.ls_iterations
     opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
     spec.compiler.fusestatic = True
     return spec
 
 
-def build_model(config: dict | None = None, urdf_path: str | os.PathLike = URDF_PATH) -> mujoco.MjModel:
-    """The compiled scene. `config` is the resolved config dict (its [sim] section is used)."""
-    return build_spec(config, urdf_path).compile()
+def build_model(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF_PATH) -> mujoco.MjModel:
+    """The compiled scene with the config's [sim] (None: configs/default.toml's)."""
+    return build_spec(sim, urdf_path).compile()
 
 
-def scene_xml(config: dict | None = None, urdf_path: str | os.PathLike = URDF_PATH) -> str:
-    spec = build_spec(config, urdf_path)
+def scene_xml(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF_PATH) -> str:
+    spec = build_spec(sim, urdf_path)
     spec.compile()
     return spec.to_xml()
 
 
-def write_scene(path: str | os.PathLike, config: dict | None = None) -> None:
-    text = scene_xml(config)
+def write_scene(path: str | os.PathLike, sim: SimConfig | None = None) -> None:
+    text = scene_xml(sim)
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     try:
@@ -319,13 +314,13 @@ def write_scene(path: str | os.PathLike, config: dict | None = None) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Write the MJX kick scene as MJCF.")
     parser.add_argument("--write", required=True, help="output path, e.g. assets/wolfgang/scene.xml")
-    parser.add_argument("--config", help="resolved config JSON (default: the thesis [sim] values)")
+    parser.add_argument("--config", help="resolved config JSON (default: the [sim] of configs/default.toml)")
     args = parser.parse_args(argv)
-    config = None
+    sim = None
     if args.config:
         with open(args.config) as f:
-            config = json.load(f)
-    write_scene(args.write, config)
+            sim = Config.from_dict(json.load(f)).sim
+    write_scene(args.write, sim)
     m = mujoco.MjModel.from_xml_path(args.write)
     print(f"wrote {args.write}: nq {m.nq} nv {m.nv} nu {m.nu} nbody {m.nbody} ngeom {m.ngeom} "
           f"nsensor {m.nsensor} mass {float(np.sum(m.body_mass)):.4f} kg")

@@ -4,8 +4,8 @@ runs (jax_env.brax_patches), checkpoints (jax_env.checkpoints) and the metrics l
 
     summary = train(reference, config, run_dir, progress=None, stop=None, resume=False)
 
-Config mapping (config["ppo"], config["train"] -> brax.training.agents.ppo.train.train)
--------------------------------------------------------------------------------------
+Config mapping (config.ppo, config.train of jax_env.config.Config -> brax.training.agents.ppo.train.train)
+----------------------------------------------------------------------------------------------------------
 ppo.num_timesteps -> num_timesteps (total env/policy steps over the whole run, resumes included)
 ppo.num_envs, unroll_length, batch_size, num_minibatches, num_updates_per_batch -> same names
 ppo.learning_rate, discounting, gae_lambda, clipping_epsilon, entropy_cost, vf_loss_coefficient,
@@ -95,6 +95,7 @@ from jax_env import export, networks  # noqa: E402
 from jax_env.brax_patches import BraxPatches, PendingMetrics  # noqa: E402
 from jax_env.checkpoints import (BEST_CHECKPOINT, kick_score, load_checkpoint, newest_valid_checkpoint,  # noqa: E402
                                  params_template, save_checkpoint)
+from jax_env.config import Config, PpoConfig  # noqa: E402
 from jax_env.errors import UserError  # noqa: E402
 from jax_env.metrics_log import MetricsLog, bad_metrics, num, params_finite, scalars  # noqa: E402
 from jax_env.reference import as_reference  # noqa: E402,F401  (train() accepts what it accepts)
@@ -116,13 +117,6 @@ class _StopRequested(Exception):
 # ----------------------------------------------------------------------------------------- config map
 
 
-def _get(config: Mapping[str, Any], section: str, key: str):
-    try:
-        return config[section][key]
-    except (KeyError, TypeError):
-        raise ValueError(f"config lacks {section}.{key}") from None
-
-
 def resolve_devices(devices: int | None) -> int:
     """The number of local accelerators to train on: all of them by default, else `devices` (checked)."""
     available = jax.local_device_count()
@@ -135,44 +129,36 @@ def resolve_devices(devices: int | None) -> int:
     return devices
 
 
+# ppo.learning_rate_schedule -> brax's LRSchedule name.
 LR_SCHEDULES = {"constant": "NONE", "adaptive_kl": "ADAPTIVE_KL"}
 
 
-def _lr_schedule(config: Mapping[str, Any]) -> str:
-    """ppo.learning_rate_schedule as brax's LRSchedule name."""
-    name = str(_get(config, "ppo", "learning_rate_schedule"))
-    try:
-        return LR_SCHEDULES[name]
-    except KeyError:
-        raise ValueError(f"ppo.learning_rate_schedule = {name!r} is not one of {sorted(LR_SCHEDULES)}") from None
-
-
-def ppo_settings(config: Mapping[str, Any], devices: int | None = None) -> dict:
+def ppo_settings(config: Config, devices: int | None = None) -> dict:
     """The brax ppo.train keyword arguments that come straight from the config (see module docstring).
 
     `devices`: how many local devices share the envs (default all); brax's pmap gives each device
     num_envs / devices envs and batch_size / devices segments of every minibatch."""
-    g = lambda k: _get(config, "ppo", k)  # noqa: E731
-    max_grad_norm = float(g("max_grad_norm"))
+    p = config.ppo
     s = dict(
-        num_envs=int(g("num_envs")),
-        unroll_length=int(g("unroll_length")),
-        batch_size=int(g("batch_size")),
-        num_minibatches=int(g("num_minibatches")),
-        num_updates_per_batch=int(g("num_updates_per_batch")),
-        learning_rate=float(g("learning_rate")),
-        learning_rate_schedule=_lr_schedule(config),
-        desired_kl=float(g("desired_kl")),
-        discounting=float(g("discounting")),
-        gae_lambda=float(g("gae_lambda")),
-        clipping_epsilon=float(g("clipping_epsilon")),
-        entropy_cost=float(g("entropy_cost")),
-        vf_loss_coefficient=float(g("vf_loss_coefficient")),
-        max_grad_norm=max_grad_norm if max_grad_norm > 0 else None,
-        normalize_observations=bool(g("normalize_observations")),
-        reward_scaling=float(g("reward_scaling")),
-        num_eval_envs=int(_get(config, "train", "num_eval_envs")),
+        num_envs=p.num_envs,
+        unroll_length=p.unroll_length,
+        batch_size=p.batch_size,
+        num_minibatches=p.num_minibatches,
+        num_updates_per_batch=p.num_updates_per_batch,
+        learning_rate=p.learning_rate,
+        learning_rate_schedule=LR_SCHEDULES[p.learning_rate_schedule],
+        desired_kl=p.desired_kl,
+        discounting=p.discounting,
+        gae_lambda=p.gae_lambda,
+        clipping_epsilon=p.clipping_epsilon,
+        entropy_cost=p.entropy_cost,
+        vf_loss_coefficient=p.vf_loss_coefficient,
+        max_grad_norm=p.max_grad_norm if p.max_grad_norm > 0 else None,
+        normalize_observations=p.normalize_observations,
+        reward_scaling=p.reward_scaling,
+        num_eval_envs=config.train.num_eval_envs,
     )
+    # brax's own preconditions (Rust checks the same; a library caller gets the reason, not brax's assert).
     for k in ("num_envs", "unroll_length", "batch_size", "num_minibatches", "num_updates_per_batch", "num_eval_envs"):
         if s[k] <= 0:
             raise ValueError(f"ppo/train setting {k} must be positive, got {s[k]}")
@@ -189,21 +175,20 @@ def ppo_settings(config: Mapping[str, Any], devices: int | None = None) -> dict:
     return s
 
 
-def steps_per_training_step(config: Mapping[str, Any]) -> int:
+def steps_per_training_step(ppo: PpoConfig) -> int:
     """Env steps of one brax training step, whatever the device count (the devices split them)."""
-    return int(_get(config, "ppo", "batch_size")) * int(_get(config, "ppo", "unroll_length")) * int(
-        _get(config, "ppo", "num_minibatches"))
+    return ppo.batch_size * ppo.unroll_length * ppo.num_minibatches
 
 
-def plan(config: Mapping[str, Any]) -> dict:
+def plan(config: Config) -> dict:
     """Epoch layout brax will use: epochs, env steps per epoch and the total it actually trains (>= asked)."""
-    total = int(_get(config, "ppo", "num_timesteps"))
-    num_evals = int(_get(config, "train", "num_evals"))
+    total = config.ppo.num_timesteps
+    num_evals = config.train.num_evals
     if total <= 0:
         raise ValueError(f"ppo.num_timesteps must be positive, got {total}")
     if num_evals < 1:
         raise ValueError(f"train.num_evals must be >= 1, got {num_evals}")
-    per_step = steps_per_training_step(config)
+    per_step = steps_per_training_step(config.ppo)
     epochs = max(num_evals - 1, 1)
     epoch_steps = math.ceil(total / (epochs * per_step)) * per_step
     return {"epochs": epochs, "epoch_steps": epoch_steps, "total": epochs * epoch_steps, "per_training_step": per_step}
@@ -244,7 +229,7 @@ def _action_meta(env, reference, config) -> dict:
         raise ValueError("cannot find the joint order (env.joint_order or reference metadata 'joint_order')")
     low = np.asarray(env.action_space_low, np.float64)
     high = np.asarray(env.action_space_high, np.float64)
-    return {"type": str(config["env"].get("action", "joint")), "size": int(env.action_size),
+    return {"type": config.env.action, "size": int(env.action_size),
             "joint_order": list(order), "low": low.tolist(), "high": high.tolist()}
 
 
@@ -277,7 +262,7 @@ def _call_progress(progress, info: dict):
 
 def train(
     reference,
-    config: dict,
+    config: Config | Mapping[str, Any],
     run_dir: str,
     progress: Callable[[dict], Any] | None = None,
     stop: Callable[[], bool] | None = None,
@@ -305,12 +290,13 @@ def train(
     from jax_env.env import KickEnv
 
     t0 = time.time()
+    config = Config.of(config)
     compile_cache.configure()
     settings = ppo_settings(config, devices)
     n_devices = resolve_devices(devices)
     layout = plan(config)
-    seed = int(_get(config, "train", "seed"))
-    checkpoint_every = int(_get(config, "train", "checkpoint_every"))
+    seed = config.train.seed
+    checkpoint_every = config.train.checkpoint_every
     if checkpoint_every < 1:
         raise ValueError(f"train.checkpoint_every must be >= 1, got {checkpoint_every}")
     os.makedirs(run_dir, exist_ok=True)
@@ -325,8 +311,8 @@ def train(
         # Resets become gathers from precomputed states: no mjx.forward inside the training epoch.
         env.precompute_resets()
     action_bias = np.asarray(env.walkready_bias(), np.float32)
-    factory = networks.network_factory(config, action_bias)
-    template = params_template(int(env.observation_size), int(env.action_size), config, action_bias)
+    factory = networks.network_factory(config.ppo, config.env.obs_clip, action_bias)
+    template = params_template(int(env.observation_size), int(env.action_size), config.ppo, action_bias)
     action_meta = _action_meta(env, reference, config)
     obs_layout = dict(env.observation_spec)
     ref_digest = _reference_digest(reference)
@@ -348,9 +334,7 @@ def train(
     remaining = layout["total"] - start_step
     log = MetricsLog(run_dir, keep_until_step=start_step if resume else None)
 
-    export_choice = str(config["train"].get("export", "last"))
-    if export_choice not in ("last", "best"):
-        raise ValueError(f"train.export must be 'last' or 'best', got {export_choice!r}")
+    export_choice = config.train.export
     best = None  # (score, step) of the best evaluated policy, saved in checkpoints/best
     if resume and export_choice == "best":
         best_dir = os.path.join(ckpt_root, BEST_CHECKPOINT)
@@ -546,7 +530,7 @@ def train(
         "interrupted": interrupted,
         "step": int(run.stash_step or 0) if interrupted else layout["total"],
         "total_steps": layout["total"],
-        "requested_steps": int(config["ppo"]["num_timesteps"]),
+        "requested_steps": config.ppo.num_timesteps,
         "final_reward": run.last_eval.get("eval/episode_reward"),
         "wall_time_s": wall,
         "compile_s": compile_s,

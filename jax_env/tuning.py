@@ -37,6 +37,7 @@ import warnings
 import numpy as np
 
 from jax_env import replay, scene
+from jax_env.config import Config
 
 OBJECTIVES = ("ball_distance", "instability", "direction_error")
 SAMPLERS = ("tpe", "nsga2")
@@ -62,7 +63,7 @@ def _angle_diff_deg(a: float, b: float) -> float:
 class KickStudy:
     """See the module docstring."""
 
-    def __init__(self, config: dict, space: dict, log_path: str, seed: int = 0, pushes: int = 2,
+    def __init__(self, config: Config, space: dict, log_path: str, seed: int = 0, pushes: int = 2,
                  push_force: float = 10.0, threads: int | None = None, ball_jitter: float = 0.01,
                  sampler: str = "nsga2", population: int = 64, push_mode: str = "window"):
         import optuna
@@ -70,11 +71,10 @@ class KickStudy:
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         self._optuna = optuna
         self.config = config
-        sim = config["sim"]
-        self.control_hz = float(sim["control_hz"])
-        self.n_substeps = int(sim["physics_hz"]) // int(sim["control_hz"])
-        self.horizon_s = float(sim["horizon_s"])
-        self.direction = float(config["kick"]["direction"])
+        self.control_hz = float(config.sim.control_hz)
+        self.n_substeps = config.sim.n_substeps
+        self.horizon_s = config.sim.horizon_s
+        self.direction = config.kick.direction
         self.pushes, self.push_force, self.seed = int(pushes), float(push_force), int(seed)
         self.ball_jitter = float(ball_jitter)
         if push_mode not in replay.PUSH_MODES:
@@ -83,7 +83,7 @@ class KickStudy:
         self.threads = threads
         self.space = {k: (float(v[0]), float(v[1])) for k, v in space["search"].items()}
         self._dists = {k: optuna.distributions.FloatDistribution(lo, hi) for k, (lo, hi) in self.space.items()}
-        self.model = scene.build_model(config)
+        self.model = scene.build_model(config.sim)
         if sampler not in SAMPLERS:
             raise ValueError(f"sampler must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
         with warnings.catch_warnings():
@@ -281,7 +281,7 @@ class KickStudy:
         return out
 
 
-def mjx_check(reference, config: dict) -> dict:
+def mjx_check(reference, config: Config) -> dict:
     """The demonstration replayed in the MJX env that training uses (KickEnv, evaluation from kick time 0):
     ball distance, launch-direction error and fall, to compare with the MuJoCo C measures the study
     optimised (float32 MJX and float64 MuJoCo C part ways where a kick is marginal)."""
@@ -298,4 +298,4 @@ def mjx_check(reference, config: dict) -> dict:
     fall_time = float(ep["fall_time"][0])
     return {"ball_distance": float(ep["dist"][0]), "fell": bool(ep["fallen"][0] > 0),
             "fall_time": fall_time if fall_time >= 0 else None,
-            "direction_error": None if launch is None else _angle_diff_deg(launch, float(config["kick"]["direction"]))}
+            "direction_error": None if launch is None else _angle_diff_deg(launch, config.kick.direction)}

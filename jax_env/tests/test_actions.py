@@ -156,8 +156,6 @@ def test_bad_box_is_refused(ref, config, robot):
         box = dict(config["cartesian"], **{key: value})
         with pytest.raises(ValueError, match=key):
             actions.CartesianAction(ref.joint_order, box, robot)
-    with pytest.raises(ValueError, match="cartesian"):
-        actions.CartesianAction.from_config(ref.joint_order, {"env": {}}, robot)
 
 
 # --------------------------------------------------------------------------------------------- IK use

@@ -16,12 +16,13 @@ import numpy as np
 import pytest
 
 from jax_env import actions, observations, reference, rewards, scene
+from jax_env.config import Config
 from jax_env.env import METRIC_NAMES, KickEnv
 
 
 @pytest.fixture(scope="session")
 def model(config):
-    return scene.build_model(config)
+    return scene.build_model(Config.from_dict(config).sim)
 
 
 @pytest.fixture(scope="session")
@@ -200,7 +201,7 @@ def test_observation_components_and_sizes():
 
 
 def test_reward_components_hand_computed(config):
-    cfg = rewards.check_config(config["reward"])
+    cfg = Config.from_dict(config).reward
     q_ref = jnp.zeros(12)
     q = q_ref.at[0].set(0.1).at[5].set(-0.2)  # sum sq 0.05
     qd = jnp.zeros(12).at[3].set(2.0)  # sum sq 4

@@ -37,7 +37,7 @@ def demo_rollout(env):
 
 @pytest.fixture(scope="module")
 def hold_policy(env, config, tmp_path_factory):
-    return E.write_constant_policy(env, config, tmp_path_factory.mktemp("hold") / "policy.safetensors")
+    return E.write_constant_policy(env, tmp_path_factory.mktemp("hold") / "policy.safetensors")
 
 
 def test_demonstration_kicks_the_ball_and_stays_up_through_the_kick(demo, env):
@@ -208,7 +208,7 @@ def test_policy_of_another_observation_is_refused(env, config, tmp_path):
     other = "GyroState" if env.observation_size != 6 else "PhaseState"
     cfg["env"]["observation"] = other
     other_env = KickEnv(env.reference, cfg)
-    path = E.write_constant_policy(other_env, cfg, tmp_path / "p.safetensors")
+    path = E.write_constant_policy(other_env, tmp_path / "p.safetensors")
     with pytest.raises(ValueError, match="observations"):
         E.evaluate(env, path, episodes=1)
 

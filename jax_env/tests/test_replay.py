@@ -4,7 +4,6 @@ study's log re-creates its trials after a restart (a torn last line dropped). No
 
 from __future__ import annotations
 
-import json
 import math
 
 import mujoco
@@ -12,12 +11,13 @@ import numpy as np
 import pytest
 
 from jax_env import replay, scene
+from jax_env.config import Config
 from jax_env.env import replay_demonstration
 
 
 @pytest.fixture(scope="module")
 def model(config):
-    return scene.build_model(config)
+    return scene.build_model(Config.from_dict(config).sim)
 
 
 def test_batched_replay_equals_the_step_by_step_replay(model, ref):
@@ -67,8 +67,7 @@ def _space():
 def test_study_log_recreates_the_trials_and_drops_a_torn_line(config, ref, tmp_path):
     from jax_env.tuning import KickStudy
 
-    cfg = json.loads(json.dumps(config))
-    cfg["sim"]["horizon_s"] = 1.0  # a short replay: the storage is under test here
+    cfg = Config.from_dict(config).replace(sim={"horizon_s": 1.0})  # a short replay: the storage is under test
     log = tmp_path / "trials.jsonl"
     s = KickStudy(cfg, _space(), str(log), seed=3, pushes=1, push_force=5.0, threads=2)
     asked = s.ask(3)

@@ -26,6 +26,7 @@ from brax.training.acme import running_statistics, specs  # noqa: E402
 from safetensors import safe_open  # noqa: E402
 
 from jax_env import brax_patches, checkpoints, compat, export, metrics_log, networks, wrappers  # noqa: E402
+from jax_env.config import Config  # noqa: E402
 
 
 def _default_config() -> dict:
@@ -115,7 +116,9 @@ BIAS = np.linspace(-0.6, 0.6, 12).astype(np.float32)
 
 
 def _make_net(cfg, n_obs=3, bias=BIAS):
-    return networks.network_factory(cfg, bias)(n_obs, 12, preprocess_observations_fn=running_statistics.normalize)
+    c = Config.from_dict(cfg)
+    return networks.network_factory(c.ppo, c.env.obs_clip, bias)(
+        n_obs, 12, preprocess_observations_fn=running_statistics.normalize)
 
 
 def _normalizer(n_obs=3, seed=2):
@@ -193,7 +196,8 @@ def test_learned_std_is_a_trained_parameter_and_the_export_is_the_mean(tmp_path)
     ent = np.asarray(dist.entropy(logits, jax.random.PRNGKey(0)))
     np.testing.assert_allclose(ent, 12 * (0.5 + 0.5 * np.log(2 * np.pi) + np.log(0.2)), rtol=1e-5)
     # Export writes the mean network only, and the numpy reader reproduces the JAX mean.
-    path = export.export_policy((ns, pp, None), cfg, {"name": "T", "components": [{"name": "x", "size": 3}],
+    path = export.export_policy((ns, pp, None), Config.from_dict(cfg),
+                                {"name": "T", "components": [{"name": "x", "size": 3}],
                                 "size": 3}, {"type": "joint", "size": 12, "joint_order": [f"j{i}" for i in range(12)],
                                              "low": [-1.0] * 12, "high": [1.0] * 12}, tmp_path / "p.safetensors")
     loaded = export.load_policy(path)
@@ -250,7 +254,8 @@ def _random_params(cfg, seed=0):
 def test_export_round_trip_and_numpy_parity(tmp_path, activation):
     cfg = _small_net_config(activation, obs_clip=2.0)
     params = _random_params(cfg)
-    path = export.export_policy(params, cfg, LAYOUT, ACTION, tmp_path / "policy.safetensors", reference_digest="abc",
+    path = export.export_policy(params, Config.from_dict(cfg), LAYOUT, ACTION, tmp_path / "policy.safetensors",
+                                reference_digest="abc",
                                 config_digest="d" * 64)
     assert sorted(os.listdir(tmp_path)) == ["policy.safetensors"]  # no temp file left behind
     with safe_open(path, framework="numpy") as f:
@@ -269,14 +274,15 @@ def test_export_round_trip_and_numpy_parity(tmp_path, activation):
     np.testing.assert_array_equal(pol.obs_std, np.asarray(params[0].std, np.float32))
     rng = np.random.default_rng(1)
     obs = rng.normal(size=(1000, 3)) * np.array([4.0, 0.5, 2.0]) + 1.0  # some inputs exceed the clip
-    jax_mean = np.asarray(export.deterministic_action(params, obs, cfg))
+    jax_mean = np.asarray(export.deterministic_action(params, obs, Config.from_dict(cfg)))
     np_mean = export.act(pol, obs, clip=False)
     assert np.max(np.abs(np_mean)) > 1.0  # the weights are large enough that clipping matters
     np.testing.assert_allclose(np_mean, jax_mean, atol=1e-5, rtol=0)
     np.testing.assert_allclose(export.act(pol, obs), np.clip(jax_mean, -1, 1), atol=1e-5, rtol=0)
     # Without the clip the answer differs: the clip is really applied on both sides.
     cfg_noclip = _small_net_config(activation, obs_clip=0.0)
-    assert np.max(np.abs(np.asarray(export.deterministic_action(params, obs, cfg_noclip)) - jax_mean)) > 1e-3
+    noclip_mean = np.asarray(export.deterministic_action(params, obs, Config.from_dict(cfg_noclip)))
+    assert np.max(np.abs(noclip_mean - jax_mean)) > 1e-3
 
 
 def test_export_rejects_bad_input_and_leaves_no_file(tmp_path):
@@ -284,15 +290,15 @@ def test_export_rejects_bad_input_and_leaves_no_file(tmp_path):
     params = _random_params(cfg)
     target = tmp_path / "policy.safetensors"
     with pytest.raises(ValueError, match="obs_layout"):
-        export.export_policy(params, cfg, {**LAYOUT, "size": 4}, ACTION, target)
+        export.export_policy(params, Config.from_dict(cfg), {**LAYOUT, "size": 4}, ACTION, target)
     with pytest.raises(ValueError, match="action_meta"):
-        export.export_policy(params, cfg, LAYOUT, {**ACTION, "low": ACTION["low"][:5]}, target)
+        export.export_policy(params, Config.from_dict(cfg), LAYOUT, {**ACTION, "low": ACTION["low"][:5]}, target)
     bad = (params[0], jax.tree_util.tree_map(lambda a: a.at[0].set(jnp.nan) if a.ndim == 1 else a, params[1]), params[2])
     with pytest.raises(ValueError, match="non-finite"):
-        export.export_policy(bad, cfg, LAYOUT, ACTION, target)
+        export.export_policy(bad, Config.from_dict(cfg), LAYOUT, ACTION, target)
     assert os.listdir(tmp_path) == []
     # A wrong version is refused by the reader.
-    export.export_policy(params, cfg, LAYOUT, ACTION, target)
+    export.export_policy(params, Config.from_dict(cfg), LAYOUT, ACTION, target)
     with safe_open(target, framework="numpy") as f:
         tensors = {k: f.get_tensor(k) for k in f.keys()}
         meta = json.loads(f.metadata()["deepkick"])
@@ -312,34 +318,25 @@ def test_plan_and_settings_follow_brax_batch_semantics():
     from jax_env import train as T
 
     cfg = tiny_config()
-    assert T.steps_per_training_step(cfg) == 4 * 8 * 2
-    assert T.plan(cfg) == {"epochs": 2, "epoch_steps": TINY_EPOCH, "total": 256, "per_training_step": 64}
+    assert T.steps_per_training_step(Config.from_dict(cfg).ppo) == 4 * 8 * 2
+    assert T.plan(Config.from_dict(cfg)) == {"epochs": 2, "epoch_steps": TINY_EPOCH, "total": 256, "per_training_step": 64}
     cfg["ppo"]["num_timesteps"] = 300  # rounded up to whole training steps per epoch, as brax does
-    assert T.plan(cfg)["total"] == 2 * 192
+    assert T.plan(Config.from_dict(cfg))["total"] == 2 * 192
     bad = tiny_config()
     bad["ppo"]["num_minibatches"] = 1
     bad["ppo"]["batch_size"] = 2
     with pytest.raises(ValueError, match="multiple of ppo.num_envs"):
-        T.ppo_settings(bad)
-    bad = tiny_config()
-    del bad["ppo"]["learning_rate"]
-    with pytest.raises(ValueError, match="ppo.learning_rate"):
-        T.ppo_settings(bad)
-    assert T.ppo_settings(tiny_config())["max_grad_norm"] == 0.5
-    assert T.ppo_settings(tiny_config())["learning_rate_schedule"] == "ADAPTIVE_KL"
-    constant = tiny_config()
-    constant["ppo"] = dict(constant["ppo"], learning_rate_schedule="constant")
+        T.ppo_settings(Config.from_dict(bad))
+    assert T.ppo_settings(Config.from_dict(tiny_config()))["max_grad_norm"] == 0.5
+    assert T.ppo_settings(Config.from_dict(tiny_config()))["learning_rate_schedule"] == "ADAPTIVE_KL"
+    constant = Config.from_dict(tiny_config()).replace(ppo={"learning_rate_schedule": "constant"})
     assert T.ppo_settings(constant)["learning_rate_schedule"] == "NONE"
-    with pytest.raises(ValueError, match="learning_rate_schedule"):
-        bad = tiny_config()
-        bad["ppo"] = dict(bad["ppo"], learning_rate_schedule="cosine")
-        T.ppo_settings(bad)
     # Device split: more devices than the host has, or envs/segments that do not divide, are refused.
     n = jax.local_device_count()
     assert T.resolve_devices(None) == n and T.resolve_devices(n) == n
     for bad_count in (0, n + 1):
         with pytest.raises(ValueError, match="local"):
-            T.ppo_settings(tiny_config(), devices=bad_count)
+            T.ppo_settings(Config.from_dict(tiny_config()), devices=bad_count)
 
 
 def test_divergence_detection_helpers():
@@ -358,7 +355,7 @@ def kick():
     from jax_env.reference import synthetic_reference
 
     cfg = tiny_config()
-    ref = synthetic_reference(scene.build_model(cfg))
+    ref = synthetic_reference(scene.build_model(Config.from_dict(cfg).sim))
     return ref, cfg, KickEnv(ref, cfg)
 
 
@@ -435,7 +432,7 @@ def test_resume_continues_from_checkpoint_to_the_same_total(stopped_then_resumed
 def test_trained_policy_file_matches_jax(stopped_then_resumed, kick):
     ref, cfg, env = kick
     run_dir = stopped_then_resumed["run_dir"]
-    template = checkpoints.params_template(env.observation_size, env.action_size, cfg, env.walkready_bias())
+    template = checkpoints.params_template(env.observation_size, env.action_size, env.config.ppo, env.walkready_bias())
     params, state = checkpoints.load_checkpoint(os.path.join(run_dir, "checkpoints", "256"), template)
     assert state["step"] == 256 and state["total"] == 256
     pol = export.load_policy(os.path.join(run_dir, "policy.safetensors"))
@@ -448,7 +445,7 @@ def test_trained_policy_file_matches_jax(stopped_then_resumed, kick):
     assert np.max(np.abs(pol.layers[-1][1] - env.walkready_bias())) > 0
     obs = np.random.default_rng(0).uniform(-1.5, 1.5, size=(1000, env.observation_size))
     np.testing.assert_allclose(export.act(pol, obs, clip=False),
-                               np.asarray(export.deterministic_action(params, obs, cfg)), atol=1e-5, rtol=0)
+                               np.asarray(export.deterministic_action(params, obs, Config.from_dict(cfg))), atol=1e-5, rtol=0)
 
 
 def test_run_directory_entries_have_the_umask_mode(stopped_then_resumed):
@@ -499,7 +496,7 @@ def test_divergence_stops_naming_the_step_and_keeps_last_good_checkpoint(stopped
     # Determinism: this epoch started from the same checkpoint with the same seed as the fixture's resumed
     # run, so it produced exactly that run's step-256 parameters.
     _, _, env = kick
-    template = checkpoints.params_template(env.observation_size, env.action_size, cfg, env.walkready_bias())
+    template = checkpoints.params_template(env.observation_size, env.action_size, env.config.ppo, env.walkready_bias())
     ref256, _ = checkpoints.load_checkpoint(os.path.join(stopped_then_resumed["run_dir"], "checkpoints", "256"), template)
     for a, b in zip(jax.tree_util.tree_leaves(ref256[1]), jax.tree_util.tree_leaves(calls["params"][1])):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
@@ -513,13 +510,13 @@ def test_resume_refuses_checkpoints_that_do_not_fit(stopped_then_resumed, kick, 
                     tmp_path / "checkpoints" / str(TINY_EPOCH))
     other = copy.deepcopy(cfg)
     other["ppo"]["policy_hidden"] = [16, 16]
-    template = checkpoints.params_template(env.observation_size, env.action_size, other, env.walkready_bias())
+    template = checkpoints.params_template(env.observation_size, env.action_size, Config.from_dict(other).ppo, env.walkready_bias())
     with pytest.raises(ValueError, match="no checkpoint fits"):
         checkpoints.newest_valid_checkpoint(str(tmp_path / "checkpoints"), template)
     # A newer but broken checkpoint is skipped in favour of the older valid one.
     (tmp_path / "checkpoints" / "999").mkdir()
     (tmp_path / "checkpoints" / "999" / "state.json").write_text("{}")
-    template = checkpoints.params_template(env.observation_size, env.action_size, cfg, env.walkready_bias())
+    template = checkpoints.params_template(env.observation_size, env.action_size, env.config.ppo, env.walkready_bias())
     path, params, state = checkpoints.newest_valid_checkpoint(str(tmp_path / "checkpoints"), template)
     assert path.endswith(str(TINY_EPOCH)) and state["step"] == TINY_EPOCH
 
@@ -554,9 +551,10 @@ def test_evaluate_policy_and_demonstration(stopped_then_resumed, kick):
 _TRAIN_SCRIPT = """
 import json, sys
 from jax_env import scene, train
+from jax_env.config import Config
 from jax_env.reference import synthetic_reference
 cfg = json.loads(sys.argv[1])
-ref = synthetic_reference(scene.build_model(cfg))
+ref = synthetic_reference(scene.build_model(Config.from_dict(cfg).sim))
 s = train.train(ref, cfg, sys.argv[2], stop=lambda: False, resume=sys.argv[3] == "1")
 print("SUMMARY " + json.dumps(s, default=str))
 """
@@ -621,9 +619,9 @@ def test_evaluator_compiles_once_whatever_the_parameter_placement(kick):
     env = KickEnv(ref, cfg)
     env.precompute_resets()
     bias = np.asarray(env.walkready_bias(), np.float32)
-    net = networks.network_factory(cfg, bias)(int(env.observation_size), int(env.action_size),
-                                               preprocess_observations_fn=running_statistics.normalize)
-    params = checkpoints.params_template(int(env.observation_size), int(env.action_size), cfg, bias)
+    net = networks.network_factory(env.config.ppo, env.config.env.obs_clip, bias)(
+        int(env.observation_size), int(env.action_size), preprocess_observations_fn=running_statistics.normalize)
+    params = checkpoints.params_template(int(env.observation_size), int(env.action_size), env.config.ppo, bias)
     eval_env = wrappers.wrap_for_training(wrappers.EvalStartWrapper(env), episode_length=int(env.episode_length))
     make_policy = ppo_networks.make_inference_fn(net)
     evaluator = brax_patches.CommittedEvaluator(eval_env, lambda p: make_policy(p, deterministic=True), num_eval_envs=2,
@@ -764,7 +762,7 @@ def test_training_exports_the_best_evaluated_kick(best_run):
     best_score = max(sc for sc, _ in scored)
     best_step = min(st for sc, st in scored if sc == best_score)  # the first evaluation reaching it is kept
     assert s["exported_step"] == best_step and tuple(s["exported_score"]) == best_score
-    template = checkpoints.params_template(int(env.observation_size), 12, cfg, env.walkready_bias())
+    template = checkpoints.params_template(int(env.observation_size), 12, env.config.ppo, env.walkready_bias())
     best_params, state = checkpoints.load_checkpoint(os.path.join(run_dir, "checkpoints", checkpoints.BEST_CHECKPOINT), template)
     assert state["step"] == best_step
     loaded = export.load_policy(os.path.join(run_dir, "policy.safetensors"))

@@ -60,7 +60,7 @@ fn tiny_run(dir: &Path) {
          from jax_env.env import KickEnv\n\
          cfg = tomllib.load(open('configs/default.toml', 'rb'))\n\
          env = KickEnv(reference.load_reference({:?}), cfg)\n\
-         evaluate.write_constant_policy(env, cfg, {:?})\n",
+         evaluate.write_constant_policy(env, {:?})\n",
         s(&dir.join("reference/reference.safetensors")),
         s(&dir.join("policy.safetensors"))
     );

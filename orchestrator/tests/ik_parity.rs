@@ -227,19 +227,18 @@ fn jax_ik_agrees_with_rust_ik() {
 }
 
 const ACTION_SCRIPT: &str = r#"
-import json, sys, tomllib
+import json, sys
 import jax
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp
 import numpy as np
 from jax_env import actions, ik
+from jax_env.config import load_default
 
 src, dst = sys.argv[1], sys.argv[2]
 inp = json.load(open(src))
-with open("configs/default.toml", "rb") as f:
-    config = tomllib.load(f)
 robot = ik.RobotIK()
-act = actions.CartesianAction.from_config(robot.joint_names, config, robot)
+act = actions.CartesianAction.from_config(robot.joint_names, load_default().cartesian, robot)
 walkready = np.asarray(inp["walkready"])
 a = jnp.asarray(inp["actions"], jnp.float64)
 targets = jax.jit(act.to_targets)(a, jnp.broadcast_to(jnp.asarray(walkready), a.shape))
@@ -329,13 +328,14 @@ const RESIDUAL_SCRIPT: &str = r#"
 import json, sys
 import jax, jax.numpy as jnp, numpy as np
 sys.path.insert(0, "jax_env/tests")
-from _common import default_config, real_reference_path
+from _common import real_reference_path
 from jax_env import reference, scene
 from jax_env.actions import ResidualAction
+from jax_env.config import load_default
 src, dst = sys.argv[1], sys.argv[2]
 inp = json.load(open(src))
 ref = reference.load_reference(real_reference_path())
-act = ResidualAction.from_model(scene.build_model(default_config()), ref.joint_order,
+act = ResidualAction.from_model(scene.build_model(load_default().sim), ref.joint_order,
                                 np.asarray(inp["scale"]), ref)
 a = jnp.asarray(inp["actions"], jnp.float32)
 t = jnp.asarray(inp["times"], jnp.float32)
