@@ -1,5 +1,7 @@
 //! Robustness run of the reference reader: `cargo run --release -p kick_engine --example fuzz_reference -- N`.
-use kick_engine::fuzz::{mutate, Rng};
+#[path = "../tests/common/fuzz.rs"]
+mod fuzz;
+use fuzz::{mutate, Rng};
 use kick_engine::reference::{generate, ReferenceTrajectory, SamplingOptions};
 
 fn main() {

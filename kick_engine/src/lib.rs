@@ -20,7 +20,6 @@
 pub mod atomic;
 pub mod engine;
 pub mod error;
-pub mod fuzz;
 pub mod geometry;
 pub mod ik;
 pub mod joints;

@@ -1,6 +1,8 @@
 //! The reference reader never panics on generated inputs (20k here; `cargo run --release -p
 //! kick_engine --example fuzz_reference -- 1000000` runs more).
-use kick_engine::fuzz::{mutate, Rng};
+#[path = "common/fuzz.rs"]
+mod fuzz;
+use fuzz::{mutate, Rng};
 use kick_engine::reference::{generate, ReferenceTrajectory, SamplingOptions};
 
 #[test]
