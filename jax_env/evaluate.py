@@ -422,7 +422,7 @@ def lower_with_demonstration(env, policy: export.LoadedPolicy, episodes: int):
     run, instead of after training (BENCHMARKS.md, "Figures of the env and the trainer"). Lower in the main
     thread: a trace interleaved
     with another thread's can lower to another module (and miss the persistent cache)."""
-    fn, args = _with_demonstration_call(env, policy, int(episodes), 0, None)
+    fn, args = _with_demonstration_call(env, policy, int(episodes), 0)
     return fn.lower(*args)
 
 
