@@ -107,9 +107,11 @@ def test_shim_install_is_idempotent_and_only_fills_a_gap(monkeypatch):
 
 
 def _small_net_config(activation="relu", obs_clip=5.0):
-    return {"ppo": {"action_std": 0.1, "policy_hidden": [16, 16], "value_hidden": [8], "activation": activation,
-                    "normalize_observations": True},
-            "env": {"obs_clip": obs_clip}, "sim": {"physics_hz": 240, "control_hz": 30}}
+    cfg = _default_config()
+    cfg["ppo"].update(action_std=0.1, policy_hidden=[16, 16], value_hidden=[8], activation=activation,
+                      normalize_observations=True)
+    cfg["env"]["obs_clip"] = obs_clip
+    return cfg
 
 
 BIAS = np.linspace(-0.6, 0.6, 12).astype(np.float32)
