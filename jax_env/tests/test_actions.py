@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from jax_env import actions, export, ik
+from jax_env.config import Config
 from jax_env.env import ConfigError, KickEnv
 
 
@@ -33,7 +34,7 @@ def robot():
 
 @pytest.fixture(scope="module")
 def cart(ref, config, robot):
-    return actions.CartesianAction.from_config(ref.joint_order, config, robot)
+    return actions.CartesianAction.from_config(ref.joint_order, Config.from_dict(config).cartesian, robot)
 
 
 @pytest.fixture(scope="module")
