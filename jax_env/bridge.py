@@ -1,8 +1,8 @@
 """The one module the Rust orchestrator calls (through pyo3): one function per command.
 
 Rust hands over the reference trajectory (numpy arrays + metadata, already validated; `reference` wraps
-them) and the resolved config as a plain dict, which each command parses once into the typed, frozen
-jax_env.config.Config that the modules read; nothing here reads TOML or re-plans the kick. Each
+them) and the resolved config as a plain dict, which the `command` wrapper parses once into the typed,
+frozen jax_env.config.Config that the modules read; nothing here reads TOML or re-plans the kick. Each
 command function runs with Python's stdout sent to stderr (libraries print notes on import and
 compile, and a command's stdout is for its result), and raises `UserError` for what the user caused:
 the project's own errors derive from it, and a ValueError or a missing file met on the way is turned
@@ -17,11 +17,12 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import inspect
 import json
 import os
 import sys
 import tempfile
-from typing import Any, Callable, Mapping
+from typing import Any, Callable
 
 from jax_env import files
 from jax_env.config import Config
@@ -32,10 +33,12 @@ __all__ = ["UserError", "reference", "train", "evaluate", "push_sweep", "render"
 
 
 def command(fn: Callable | None = None, *, compiles: bool = True) -> Callable:
-    """A command's entry point: stdout to stderr during the call; bad input as UserError; for a command
-    that `compiles`, the shared compile cache set up first (jax_env.compile_cache)."""
+    """A command's entry point: stdout to stderr during the call; bad input as UserError; the `config`
+    argument (the mapping Rust sends) parsed once into a Config; for a command that `compiles`, the
+    shared compile cache set up first (jax_env.compile_cache)."""
     if fn is None:
         return functools.partial(command, compiles=compiles)
+    signature = inspect.signature(fn)
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -45,7 +48,10 @@ def command(fn: Callable | None = None, *, compiles: bool = True) -> Callable:
 
                 compile_cache.configure()
             try:
-                return fn(*args, **kwargs)
+                bound = signature.bind(*args, **kwargs)
+                if "config" in bound.arguments:
+                    bound.arguments["config"] = Config.of(bound.arguments["config"])
+                return fn(*bound.args, **bound.kwargs)
             except UserError:
                 raise
             except (ValueError, FileNotFoundError, IsADirectoryError, NotADirectoryError) as e:
@@ -109,7 +115,7 @@ def evaluate_policy_file(reference, config: Config, policy_path: str, episodes: 
 
 
 @command
-def train(reference, config: Mapping[str, Any], run_dir: str, progress: Callable | None = None,
+def train(reference, config: Config, run_dir: str, progress: Callable | None = None,
           stop: Callable | None = None, resume: bool = False, eval_episodes: int = 16,
           devices: int | None = None, config_digest: str = "") -> dict:
     """`orchestrator train`: train (jax_env.train), then evaluate the exported policy next to the
@@ -118,7 +124,6 @@ def train(reference, config: Mapping[str, Any], run_dir: str, progress: Callable
 
     Training and the evaluation share one env (one reset table), and the evaluation's program compiles
     in a background thread while training runs, so that it only runs at the end."""
-    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import evaluate as ev
     from jax_env import export
     from jax_env import train as tr
@@ -156,13 +161,12 @@ def train(reference, config: Mapping[str, Any], run_dir: str, progress: Callable
 
 
 @command
-def evaluate(reference, config: Mapping[str, Any], policy_path: str | None, episodes: int, seed: int = 0,
+def evaluate(reference, config: Config, policy_path: str | None, episodes: int, seed: int = 0,
              push: float | None = None, push_mode: str = "window", stable_rule: str = "abs",
              metrics_csv: str | None = None, reward_threshold: float | None = None) -> dict:
     """`orchestrator eval`: the policy file (or, with policy_path None, the demonstration replay)
     through evaluate.evaluate(), plus the row of the thesis Table 5.1 (state, action, timesteps to the
     reward)."""
-    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import evaluate as ev
     from jax_env.env import KickEnv
 
@@ -186,11 +190,10 @@ def evaluate(reference, config: Mapping[str, Any], policy_path: str | None, epis
 
 
 @command
-def push_sweep(reference, config: Mapping[str, Any], policy_path: str | None, forces, episodes: int, seed: int = 0,
+def push_sweep(reference, config: Config, policy_path: str | None, forces, episodes: int, seed: int = 0,
                stable_rule: str = "abs") -> dict:
     """`orchestrator eval --push-sweep`: evaluate.push_sweep of the policy file (None: the demonstration
     only) with the demonstration beside it."""
-    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import evaluate as ev
     from jax_env.env import KickEnv
 
@@ -207,11 +210,10 @@ def push_sweep(reference, config: Mapping[str, Any], policy_path: str | None, fo
 
 
 @command
-def render(reference, config: Mapping[str, Any], policy_path: str | None, out: str, **kwargs) -> dict:
+def render(reference, config: Config, policy_path: str | None, out: str, **kwargs) -> dict:
     """`orchestrator render`: film the policy file (or, with policy_path None, the demonstration);
     kwargs as render.render_episode takes them (width, height, fps, duration, ghost, push, push_mode,
     seed, camera)."""
-    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import evaluate as ev
     from jax_env import render as rd
     from jax_env.env import KickEnv
@@ -227,11 +229,10 @@ def render(reference, config: Mapping[str, Any], policy_path: str | None, out: s
 
 
 @command
-def render_states(reference, config: Mapping[str, Any], policy_path: str | None, qpos, time, out: str,
+def render_states(reference, config: Config, policy_path: str | None, qpos, time, out: str,
                   **kwargs) -> dict:
     """`orchestrator play --video`: film given states (qpos (S, nq) at kick times `time` (S,), e.g. a kick
     played in MuJoCo C by the Rust loop) with the reference ghost; nothing is simulated."""
-    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import render as rd
     from jax_env.env import KickEnv
 
@@ -242,10 +243,9 @@ def render_states(reference, config: Mapping[str, Any], policy_path: str | None,
 
 
 @command
-def bench(reference, config: Mapping[str, Any], num_envs: int, steps: int, seed: int = 0,
+def bench(reference, config: Config, num_envs: int, steps: int, seed: int = 0,
           repeats: int = 5) -> dict:
     """`orchestrator bench`: physics, env and training-env throughput (jax_env.bench)."""
-    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import bench as bn
 
     return bn.throughput(_reference(reference), config, num_envs, steps, seed=seed, repeats=repeats)
@@ -255,19 +255,17 @@ def bench(reference, config: Mapping[str, Any], num_envs: int, steps: int, seed:
 
 
 @command
-def tune_study(config: Mapping[str, Any], space: dict, log_path: str, **kwargs):
+def tune_study(config: Config, space: dict, log_path: str, **kwargs):
     """`orchestrator tune-kick`: the study object Rust drives (ask, fail, measure, verify, trials; see
     jax_env.tuning.KickStudy). Its methods are called on the object, outside this wrapper."""
-    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import tuning
 
     return tuning.KickStudy(config, space, log_path, **kwargs)
 
 
 @command
-def tune_mjx_check(reference, config: Mapping[str, Any]) -> dict:
+def tune_mjx_check(reference, config: Config) -> dict:
     """`orchestrator tune-kick`'s check of a chosen kick in the MJX env that training uses."""
-    config = Config.from_dict(config)  # the one parse of the config Rust sent
     from jax_env import tuning
 
     return tuning.mjx_check(_reference(reference), config)
