@@ -14,8 +14,8 @@ pub struct Args {
     /// Output folder (created if missing); receives reference.safetensors, reference.csv, reference.png.
     #[arg(long)]
     pub out: PathBuf,
-    /// Kick-engine parameter file (TOML) [default: configs/default.toml's kick.params, the tuned
-    /// configs/kick_params/tuned.toml; the thesis set is configs/kick_params/thesis.toml].
+    /// Kick-engine parameter file (TOML) [default: configs/default.toml's kick.params,
+    /// configs/kick_params/push_robust.toml; the thesis set is configs/kick_params/thesis.toml].
     #[arg(long)]
     pub kick_params: Option<String>,
     /// Ball centre X,Y in base_footprint [m] [default: kick.ball, the thesis ball 0.2,0.08].
@@ -24,8 +24,8 @@ pub struct Args {
     /// Kick direction yaw in base_footprint [rad] [default: kick.direction, 0].
     #[arg(long, allow_hyphen_values = true)]
     pub direction: Option<f64>,
-    /// Flying-foot speed at the ball [m/s] [default: kick.speed, 0.653 with the tuned parameters;
-    /// the thesis kick used 1.0].
+    /// Flying-foot speed at the ball [m/s] [default: kick.speed, 0.6724 with the push-robust
+    /// parameters (0.653 with tuned.toml); the thesis kick used 1.0].
     #[arg(long, allow_hyphen_values = true)]
     pub speed: Option<f64>,
     /// Sampling rate [Hz] (30 = policy rate, 240 = physics rate).

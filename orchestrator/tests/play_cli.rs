@@ -613,17 +613,24 @@ fn play_options_change_the_loop_and_bad_input_is_refused_before_any_work() {
     assert!(!csv.exists());
 }
 
-/// configs/kick_params/push_robust.toml does what its header says: with a converged solve it stands,
-/// kicks >= 1 m, and under the thesis's 30 N push test (20 kicks, the same draws for both) it falls
-/// less often than the default demonstration.
+/// configs/kick_params/push_robust.toml, the default demonstration, does what its header says: with
+/// a converged solve it stands, kicks >= 1 m, and under the thesis's 30 N push test (20 kicks, the
+/// same draws for both) it falls less often than the earlier tuned.toml.
 #[test]
 fn the_push_robust_kick_stands_kicks_a_metre_and_falls_less_under_thesis_pushes() {
     let tmp = tempfile::tempdir().unwrap();
+    // Named explicitly, so the test holds what the file says whatever the default becomes.
     let robust = [
         "--set",
         "kick.params=configs/kick_params/push_robust.toml",
         "--set",
         "kick.speed=0.6724",
+    ];
+    let tuned = [
+        "--set",
+        "kick.params=configs/kick_params/tuned.toml",
+        "--set",
+        "kick.speed=0.653",
     ];
     let run = |name: &str, kick: &[&str], push: bool| {
         let mut a = vec!["--demonstration", "--full-solver"];
@@ -640,11 +647,11 @@ fn the_push_robust_kick_stands_kicks_a_metre_and_falls_less_under_thesis_pushes(
     let falls = |v: &serde_json::Value| v["episodes"]["falls"].as_u64().unwrap();
     let (r, d) = (
         falls(&run("robust-push", &robust, true)),
-        falls(&run("default-push", &[], true)),
+        falls(&run("tuned-push", &tuned, true)),
     );
     assert!(
         r < d,
-        "thesis 30 N pushes: push_robust fell {r} of 20, the default {d}"
+        "thesis 30 N pushes: push_robust fell {r} of 20, tuned.toml {d}"
     );
 }
 

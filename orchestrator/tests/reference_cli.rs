@@ -42,11 +42,12 @@ fn writes_all_three_files_and_a_summary() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
-    // Without flags it plans the default configuration's kick: the tuned parameters at 0.653 m/s.
+    // Without flags it plans the default configuration's kick: the push-robust parameters at
+    // 0.6724 m/s.
     for s in [
-        "duration        1.755 s (107 samples at 60 Hz)",
+        "duration        1.611 s (98 samples at 60 Hz)",
         "kicking foot    left",
-        "kick time t_k   1.022 s",
+        "kick time t_k   0.824 s",
         "windup point",
         "worst IK error",
     ] {
@@ -60,12 +61,12 @@ fn writes_all_three_files_and_a_summary() {
         &out.join("reference.safetensors"),
     )
     .unwrap();
-    assert_eq!(t.len(), 107);
+    assert_eq!(t.len(), 98);
     assert_eq!(t.meta.rate_hz, 60.0);
-    assert_eq!(t.meta.goal.speed, 0.653);
+    assert_eq!(t.meta.goal.speed, 0.6724);
     assert_eq!(
         t.meta.kick_params,
-        kick_engine::params::KickParams::load(root().join("configs/kick_params/tuned.toml"))
+        kick_engine::params::KickParams::load(root().join("configs/kick_params/push_robust.toml"))
             .unwrap()
     );
     let png = std::fs::read(out.join("reference.png")).unwrap();
