@@ -70,7 +70,10 @@ def save_checkpoint(ckpt_root: str, step: int, params, meta: dict, name: str | N
     final = os.path.join(ckpt_root, str(int(step)) if name is None else name)
     tmp = tempfile.mkdtemp(prefix=f".tmp-{step}-", dir=ckpt_root)
     try:
-        save_file({k: np.ascontiguousarray(v) for k, v in _flatten(params).items()}, os.path.join(tmp, "params.safetensors"))
+        # np.require, not np.ascontiguousarray: the latter makes 0-d leaves (the normaliser's count) (1,),
+        # and a resumed run fed a (1,) count compiled its training epoch and evaluator again.
+        save_file({k: np.require(v, requirements="C") for k, v in _flatten(params).items()},
+                  os.path.join(tmp, "params.safetensors"))
         files.as_plain_file(os.path.join(tmp, "params.safetensors"))  # safetensors writes 0600
         state = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "step": int(step), **meta}
         with open(os.path.join(tmp, "state.json"), "w") as f:
@@ -118,14 +121,14 @@ def load_checkpoint(path: str, template) -> tuple[tuple, dict]:
             raise ValueError(f"{path}: missing parameter {k}")
         a = arrays[k]
         t_np = np.asarray(t)
-        # brax keeps the normaliser count as (1,) after its first update but () at init: accept either.
+        # Checkpoints written before 2026-12-18 hold 0-d leaves as (1,): accept them.
         if a.shape != t_np.shape and not (a.size == t_np.size == 1):
             raise ValueError(f"{path}: parameter {k} has shape {a.shape}, the network needs {t_np.shape}")
         if np.issubdtype(a.dtype, np.floating) and not np.all(np.isfinite(a)):
             raise ValueError(f"{path}: parameter {k} is not finite")
         out.append(type(t)(a.item()) if isinstance(t, (float, int)) else a.astype(t_np.dtype))
-        if a.shape != t_np.shape and not any(k.endswith(s) for s in (".count.hi", ".count.lo")):
-            out[-1] = out[-1].reshape(t_np.shape)
+        if a.shape != t_np.shape and isinstance(out[-1], np.ndarray):
+            out[-1] = out[-1].reshape(t_np.shape)  # the template's shape: the programs stay the same
     return jax.tree_util.tree_unflatten(treedef, out), state
 
 

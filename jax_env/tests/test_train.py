@@ -24,6 +24,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from brax.training.acme import running_statistics, specs  # noqa: E402
 from safetensors import safe_open  # noqa: E402
+from safetensors.numpy import load_file  # noqa: E402
 
 from jax_env import brax_patches, checkpoints, compat, export, metrics_log, networks, wrappers  # noqa: E402
 from jax_env.config import Config  # noqa: E402
@@ -366,7 +367,7 @@ def stopped_then_resumed(kick, tmp_path_factory):
     """Run 1 stops after the first epoch (stop() turns True); run 2 resumes it to the end."""
     from jax_env import train as T
 
-    ref, cfg, _ = kick
+    ref, cfg, env = kick  # one env for every in-process training: one reset table, the same programs
     run_dir = str(tmp_path_factory.mktemp("run"))
     events1, flag = [], {"stop": False}
 
@@ -375,13 +376,13 @@ def stopped_then_resumed(kick, tmp_path_factory):
         if info["phase"] == "train" and info["step"] >= TINY_EPOCH and "eval" in info:
             flag["stop"] = True  # as if the user pressed Ctrl-C after the first epoch's evaluation
 
-    s1 = T.train(ref, cfg, run_dir, progress=progress1, stop=lambda: flag["stop"])
+    s1 = T.train(ref, cfg, run_dir, progress=progress1, stop=lambda: flag["stop"], env=env)
     ckpt_files_after_stop = {
         n: open(os.path.join(run_dir, "checkpoints", str(TINY_EPOCH), n), "rb").read()
         for n in ("params.safetensors",)
     }
     events2 = []
-    s2 = T.train(ref, cfg, run_dir, progress=events2.append, stop=lambda: False, resume=True)
+    s2 = T.train(ref, cfg, run_dir, progress=events2.append, stop=lambda: False, resume=True, env=env)
     return dict(run_dir=run_dir, s1=s1, s2=s2, events1=events1, events2=events2, ckpt_after_stop=ckpt_files_after_stop)
 
 
@@ -437,6 +438,13 @@ def test_trained_policy_file_matches_jax(stopped_then_resumed, kick):
     template = checkpoints.params_template(env.observation_size, env.action_size, env.config.ppo, env.walkready_bias())
     params, state = checkpoints.load_checkpoint(os.path.join(run_dir, "checkpoints", "256"), template)
     assert state["step"] == 256 and state["total"] == 256
+    # Restored in the template's shapes, 0-d counts included: a (1,) count made every resume compile
+    # its training epoch and evaluator again.
+    shape = lambda tree: jax.tree_util.tree_map(np.shape, tree)  # noqa: E731
+    assert shape(params) == shape(template)
+    stored = load_file(os.path.join(run_dir, "checkpoints", "256", "params.safetensors"))
+    for p, t in jax.tree_util.tree_flatten_with_path(template)[0]:
+        assert stored[jax.tree_util.keystr(p)].shape == np.shape(t), jax.tree_util.keystr(p)
     pol = export.load_policy(os.path.join(run_dir, "policy.safetensors"))
     assert pol.metadata["observation"] == env.observation_spec
     assert pol.metadata["action"]["joint_order"] == list(ref.joint_order)
@@ -489,7 +497,7 @@ def test_divergence_stops_naming_the_step_and_keeps_last_good_checkpoint(stopped
 
     monkeypatch.setattr(T, "params_finite", fail_on_second_call)  # the name train() calls
     with pytest.raises(T.TrainingDiverged, match="step 256") as e:
-        T.train(ref, cfg, str(tmp_path), stop=lambda: False, resume=True)
+        T.train(ref, cfg, str(tmp_path), stop=lambda: False, resume=True, env=kick[2])
     assert e.value.step == 256
     assert e.value.checkpoint.endswith(os.path.join("checkpoints", str(TINY_EPOCH)))
     assert str(TINY_EPOCH) in str(e.value)
@@ -728,12 +736,10 @@ def best_run(kick, tmp_path_factory):
     """A TINY run with train.export = best (the export changes no program: they all come from the compile
     cache)."""
     from jax_env import train as T
-    from jax_env.env import KickEnv
 
-    ref, _, _ = kick
+    ref, _, env = kick  # the module's env (its reset table): train.export changes no env program
     cfg = tiny_config()
     cfg["train"] = dict(cfg["train"], export="best")
-    env = KickEnv(ref, cfg)
     run_dir = str(tmp_path_factory.mktemp("best"))
     return dict(cfg=cfg, env=env, run_dir=run_dir, summary=T.train(ref, cfg, run_dir, env=env))
 

@@ -22,6 +22,12 @@ fn train(dir: &Path, extra: &[&str]) -> Command {
             "quick",
             "--set",
             "env.observation=GyroState",
+            // The residual action, as study_cli.rs trains it: the two units share one set of
+            // compiled programs (the joint action through the CLI: multi_device.rs).
+            "--set",
+            "env.action=residual",
+            "--set",
+            "env.residual_scale=0.25",
             // 6 epochs of one training step (2048 env steps), so that two interruptions still leave
             // work to resume; more steps would only add CPU time, not coverage.
             "--set",
