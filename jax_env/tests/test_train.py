@@ -623,11 +623,9 @@ def test_evaluator_compiles_once_whatever_the_parameter_placement(kick):
     # acting.Evaluator compiles its whole rollout again for the second kind (65 s on CPU, measured).
     from brax.training.agents.ppo import networks as ppo_networks
 
-    from jax_env.env import KickEnv
-
-    ref, cfg, _ = kick
-    env = KickEnv(ref, cfg)
-    env.precompute_resets()
+    _, _, env = kick  # the module's env and reset table, as the trainings here use: the same programs
+    if not env.has_reset_table:
+        env.precompute_resets()
     bias = np.asarray(env.walkready_bias(), np.float32)
     net = networks.network_factory(env.config.ppo, env.config.env.obs_clip, bias)(
         int(env.observation_size), int(env.action_size), preprocess_observations_fn=running_statistics.normalize)
