@@ -115,6 +115,14 @@ fn finished(dir: &Path) -> bool {
         .unwrap_or(false)
 }
 
+/// The log of the run in `dir`: `<dir>.log` next to it. Not `with_extension`: variant names may hold
+/// dots ("res0.25"), and "res0.25" and "res0.25-push30" would both log to "res0.log".
+fn log_path(dir: &Path) -> std::path::PathBuf {
+    let mut name = dir.as_os_str().to_owned();
+    name.push(".log");
+    name.into()
+}
+
 fn spawn(spec: &Spec, v: &Variant, dir: &Path, share: f64) -> Result<Child> {
     let exe = std::env::current_exe().context("cannot find the orchestrator binary")?;
     let mut cmd = Command::new(exe);
@@ -136,7 +144,7 @@ fn spawn(spec: &Spec, v: &Variant, dir: &Path, share: f64) -> Result<Child> {
     let log = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
-        .open(dir.with_extension("log"))
+        .open(log_path(dir))
         .with_context(|| format!("cannot open the log of {}", v.name))?;
     // Each process gets its share of the accelerator memory (jax preallocates 75 % by default).
     cmd.env("XLA_PYTHON_CLIENT_MEM_FRACTION", format!("{share:.3}"))
@@ -210,7 +218,7 @@ fn run_variants(spec: &Spec, variants: &[Variant], args: &Args) -> Result<()> {
             "{}: started (pid {}, log {})",
             v.name,
             child.id(),
-            dir.with_extension("log").display()
+            log_path(&dir).display()
         );
         running.push((v.name.clone(), child));
     }
@@ -264,4 +272,20 @@ fn run_variants(spec: &Spec, variants: &[Variant], args: &Args) -> Result<()> {
         summary.to_string().as_bytes(),
     )?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::log_path;
+    use std::path::Path;
+
+    #[test]
+    fn every_variant_logs_to_its_own_file_whatever_dots_its_name_holds() {
+        let out = Path::new("runs/study");
+        let a = log_path(&out.join("res0.25"));
+        let b = log_path(&out.join("res0.25-push30"));
+        assert_eq!(a, Path::new("runs/study/res0.25.log"));
+        assert_eq!(b, Path::new("runs/study/res0.25-push30.log"));
+        assert_eq!(log_path(&out.join("plain")), Path::new("runs/study/plain.log"));
+    }
 }
