@@ -286,6 +286,9 @@ mod tests {
         let b = log_path(&out.join("res0.25-push30"));
         assert_eq!(a, Path::new("runs/study/res0.25.log"));
         assert_eq!(b, Path::new("runs/study/res0.25-push30.log"));
-        assert_eq!(log_path(&out.join("plain")), Path::new("runs/study/plain.log"));
+        assert_eq!(
+            log_path(&out.join("plain")),
+            Path::new("runs/study/plain.log")
+        );
     }
 }
