@@ -15,6 +15,8 @@ import jax  # noqa: E402
 from brax.training import acting  # noqa: E402
 from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 
+from jax_env.xla_options import jit_env_program  # noqa: E402
+
 class PendingMetrics(dict):
     """What CommittedEvaluator returns for an evaluation that still runs in the background: an empty
     dict to brax (which only logs it and hands it to progress_fn), `result()` to the trainer."""
@@ -73,6 +75,10 @@ class CommittedEvaluator(acting.Evaluator):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
+        # The evaluation only steps the env: compiled with the env programs' options (jax_env.xla_options),
+        # as brax jits it otherwise.
+        self._generate_eval_unroll = jit_env_program(self._generate_eval_unroll.__wrapped__,
+                                                     donate_argnums=(0,), keep_unused=True)
         self._device = jax.local_devices()[0]
         self._eval_state_to_donate = jax.device_put(self._eval_state_to_donate, self._device)
         self._pending: PendingMetrics | None = None

@@ -94,18 +94,27 @@ def reference(arrays: dict, metadata: dict | str):
 # ------------------------------------------------------------------------------------------ train
 
 
+def _evaluation_env(reference, config: Config):
+    """A KickEnv with its reset table: as in training, the rollouts gather their first state instead of
+    holding an mjx.forward (a second copy of the collision and solver code to compile)."""
+    from jax_env.env import KickEnv
+
+    env = KickEnv(_reference(reference), config)
+    env.precompute_resets()
+    return env
+
+
 def evaluate_policy_file(reference, config: Config, policy_path: str, episodes: int, seed: int = 0,
                          env=None) -> dict:
     """Evaluate an exported policy and the demonstration replay through the same env and code
     (`env`: a KickEnv of this reference and config to reuse, with its compiled rollouts)."""
     from jax_env import evaluate as ev
     from jax_env import export
-    from jax_env.env import KickEnv
 
     if env is None:
-        env = KickEnv(reference, config)
-    if not env.has_reset_table:
-        env.precompute_resets()  # as in training: resets gather, no mjx.forward in the rollout
+        env = _evaluation_env(reference, config)
+    elif not env.has_reset_table:
+        env.precompute_resets()
     loaded = export.load_policy(policy_path)
     learned, demo = ev.evaluate_with_demonstration(env, loaded, episodes=episodes, seed=seed)
     for r in (learned, demo):
@@ -168,11 +177,10 @@ def evaluate(reference, config: Config, policy_path: str | None, episodes: int, 
     through evaluate.evaluate(), plus the row of the thesis Table 5.1 (state, action, timesteps to the
     reward)."""
     from jax_env import evaluate as ev
-    from jax_env.env import KickEnv
 
     demonstration = policy_path is None
     loaded = None if demonstration else ev.load_policy(policy_path)  # a broken file fails before the env is built
-    env = KickEnv(_reference(reference), config)
+    env = _evaluation_env(reference, config)
     res = ev.evaluate(env, loaded, episodes=episodes, seed=seed, demonstration=demonstration,
                       push=push, push_mode=push_mode, stable_rule=stable_rule)
     if demonstration:
@@ -195,10 +203,9 @@ def push_sweep(reference, config: Config, policy_path: str | None, forces, episo
     """`orchestrator eval --push-sweep`: evaluate.push_sweep of the policy file (None: the demonstration
     only) with the demonstration beside it."""
     from jax_env import evaluate as ev
-    from jax_env.env import KickEnv
 
     loaded = None if policy_path is None else ev.load_policy(policy_path)
-    env = KickEnv(_reference(reference), config)
+    env = _evaluation_env(reference, config)
     res = ev.push_sweep(env, loaded, forces, episodes=episodes, seed=seed, stable_rule=stable_rule)
     if loaded is not None:
         res["policy"] = os.fspath(policy_path)
@@ -216,13 +223,12 @@ def render(reference, config: Config, policy_path: str | None, out: str, **kwarg
     seed, camera)."""
     from jax_env import evaluate as ev
     from jax_env import render as rd
-    from jax_env.env import KickEnv
 
     rd.check_output(out, kwargs.get("width", rd.DEFAULT_WIDTH), kwargs.get("height", rd.DEFAULT_HEIGHT),
                     kwargs.get("fps", rd.DEFAULT_FPS))
     rd.gl_backend()
     loaded = None if policy_path is None else ev.load_policy(policy_path)
-    env = KickEnv(_reference(reference), config)
+    env = _evaluation_env(reference, config)
     label = "demonstration" if loaded is None else "policy " + _describe(loaded)["state"]
     return rd.render_episode(env, loaded, out=out, demonstration=loaded is None, label=label,
                              **kwargs)

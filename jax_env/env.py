@@ -15,8 +15,9 @@ KickEnv(reference: Reference, config: Config | Mapping)  -- a brax.envs.base.Env
     env.eval_reset(rng) -> brax State     always starts at kick time 0, no RSI, no push (thesis evaluation)
     env.reset_at(rng, t) -> brax State    starts at kick time t (as RSI would at that sample); tests, evaluation
     env.precompute_resets()               computes the reset states of kick time 0 and of every RSI sample
-                                          once; reset / eval_reset then gather from them (same states, no
-                                          mjx.forward in the training step; jax_env.train calls it)
+                                          once (forward passes in MuJoCo C); reset / eval_reset then gather
+                                          from them (same states, no mjx.forward in the compiled programs;
+                                          training, evaluation and rendering call it)
     env.step(state, action) -> brax State action: (12,) float in [-1, 1] (clipped); config env.action = "joint"
                                           (joint targets, reference joint order) or "cartesian" (sole poses
                                           [left xyz rpy, right xyz rpy] in the trunk frame, leg IK; when either
@@ -144,7 +145,6 @@ Measured figures of this env (demonstration replays, compile times, the Cartesia
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -384,32 +384,34 @@ class KickEnv(Env):
         and `eval_reset` become a gather from this table instead of an `mjx.forward`.
 
         Every reset state is a function of its start sample alone (the key only goes into info["rng"]),
-        so the table is exact. Training resets finished envs inside the jitted epoch: without the table
-        every such step runs a batched forward pass, and the training epoch's and the evaluation's XLA
-        programs hold a second copy of the collision and constraint code; with it their compile time
+        so a table holds them all. Training resets finished envs inside the jitted epoch: without the
+        table every such step runs a batched forward pass, and the training epoch's and the evaluation's
+        XLA programs hold a second copy of the collision and constraint code; with it their compile time
         halves (BENCHMARKS.md). The table is small (one state per reference sample, 67 KB each) and is
         embedded in the compiled programs as a constant.
+
+        The forward passes run in MuJoCo C (`mj_forward`, float64, a few ms for all samples) and enter
+        MJX through `mjx.put_data`: an `mjx.forward` of the table was an XLA program of its own, about
+        20 s of compile on a 2-core CPU in every process that trained or evaluated. What `mjx.step` reads
+        of a state (qpos, qvel, ctrl, act, warm start) is the same; the derived fields agree to float32
+        precision, except that put_data lists only the contacts MuJoCo C keeps (distance below margin) in
+        its own order, and step recomputes all of those. The values are deterministic, so the programs
+        that embed the table keep their persistent-cache keys from run to run.
         """
         times = np.concatenate([np.zeros((1,), np.float32), np.asarray(self._rsi_times)])
         keys = np.asarray(jax.random.split(jax.random.PRNGKey(0), times.shape[0]))
-        fn = jax.vmap(self._reset_at)
-        table = None
-        if jax.default_backend() != "cpu":
-            # The table becomes constants of the compiled training and evaluation programs, so its bits
-            # are part of their persistent-cache keys. GPU forward passes need not be bit-reproducible
-            # (scatter-add order), CPU ones are: computed on the CPU, the keys should stay the same from
-            # run to run, so that a second run loads those programs instead of compiling them again.
-            try:
-                cpu = jax.devices("cpu")[0]
-                with jax.default_device(cpu):
-                    table = jax.jit(fn)(jax.device_put(keys, cpu), jax.device_put(times, cpu))
-                    table = jax.tree_util.tree_map(np.asarray, table)
-            except Exception as e:  # noqa: BLE001  (an accelerator-only jax build: compute it here)
-                warnings.warn(f"reset table computed on {jax.default_backend()} (no CPU backend: {e})")
-                table = None
-        if table is None:
-            table = jax.tree_util.tree_map(np.asarray, jax.jit(fn)(keys, times))
-        self._reset_table = table
+        qpos, qvel, ctrl = (np.asarray(x, np.float64) for x in jax.jit(jax.vmap(self._start_pose))(times))
+        m = self._mjx_mj_model
+        d = mujoco.MjData(m)
+        datas = []
+        for i in range(times.shape[0]):
+            mujoco.mj_resetData(m, d)
+            d.qpos[:], d.qvel[:], d.ctrl[:] = qpos[i], qvel[i], ctrl[i]
+            mujoco.mj_forward(m, d)
+            datas.append(jax.tree_util.tree_map(np.asarray, mjx.put_data(m, d)))
+        data = jax.tree_util.tree_map(lambda *x: np.stack(x), *datas)
+        table = jax.jit(jax.vmap(self._state_from_data))(keys, times, data)
+        self._reset_table = jax.tree_util.tree_map(np.asarray, table)
 
     def _reset_from_table(self, index, rng) -> State:
         state = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[index], self._reset_table)
@@ -422,6 +424,14 @@ class KickEnv(Env):
         return self._reset_at(rng, jnp.asarray(start_time, jnp.float32))
 
     def _reset_at(self, rng, start):
+        qpos, qvel, ctrl = self._start_pose(start)
+        data = mjx.make_data(self.mjx_model)
+        data = data.replace(qpos=qpos, qvel=qvel, ctrl=ctrl)
+        return self._state_from_data(rng, start, mjx.forward(self.mjx_model, data))
+
+    def _start_pose(self, start):
+        """(qpos, qvel, ctrl) of a reset at kick time `start`: trunk and leg joints on the reference, the
+        fixed joints on their targets, the ball as RSI places it (see "Ball under RSI")."""
         ref = self.reference.at(start)
         m = self.mj_model
         qpos = jnp.asarray(m.qpos0, jnp.float32)
@@ -432,13 +442,15 @@ class KickEnv(Env):
         a, v = self._ball_qadr, self._ball_dadr
         qpos = qpos.at[a:a + 7].set(self._rsi_ball_qpos[k])
         qvel = jnp.zeros(m.nv, jnp.float32).at[v:v + 6].set(self._rsi_ball_qvel[k])
-        ball = qpos[a:a + 3]
         ctrl = jnp.zeros(m.nu, jnp.float32)
         ctrl = ctrl.at[self._leg_act].set(ref["joint_pos"]).at[self._fixed_act].set(self._fixed_q)
-        data = mjx.make_data(self.mjx_model)
-        data = data.replace(qpos=qpos, qvel=qvel, ctrl=ctrl)
-        data = mjx.forward(self.mjx_model, data)
+        return qpos, qvel, ctrl
 
+    def _state_from_data(self, rng, start, data) -> State:
+        """The reset State at kick time `start` from `data`, the forward pass of its _start_pose."""
+        qpos = data.qpos
+        ball = qpos[self._ball_qadr:self._ball_qadr + 3]
+        ref = self.reference.at(start)
         clock = jnp.where(self.thesis_rsi_clock, 0.0, start).astype(jnp.float32)
         info = {
             "rng": rng,

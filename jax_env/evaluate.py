@@ -50,6 +50,7 @@ import numpy as np
 
 from jax_env import export
 from jax_env.config import Config
+from jax_env.xla_options import jit_env_program
 # Thesis: the robot is stable once no trunk angular velocity component exceeds STABLE_THRESHOLD [rad/s];
 # one rule for the training curves (the env's metrics) and the evaluation.
 from jax_env.env import STABLE_RULES, STABLE_THRESHOLD, unstable  # noqa: F401  (re-exported)
@@ -228,7 +229,7 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
         first = {"qpos": state.pipeline_state.qpos, "time": state.info["time"] + state.info["ref_offset"]}
         return c, traj, first
 
-    return jax.jit(run)
+    return jit_env_program(run)
 
 
 def _cached_rollout(env, cache_key, act, episodes: int, pushed: bool, draws: int | None = None):

@@ -289,6 +289,7 @@ def mjx_check(reference, config: Config) -> dict:
     from jax_env.env import KickEnv
 
     env = KickEnv(reference, config)
+    env.precompute_resets()  # the rollout gathers its first state: no mjx.forward to compile
     out = evaluate.rollout(env, None, episodes=1, seed=0, demonstration=True)
     ep = out["episode"]
     bq = int(env.mj_model.jnt_qposadr[env.mj_model.joint(scene.BALL_BODY).id])

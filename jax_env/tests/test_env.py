@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from jax_env import actions, observations, reference, rewards, scene
+from jax_env import actions, observations, reference, rewards, scene, xla_options
 from jax_env.config import Config
 from jax_env.env import METRIC_NAMES, KickEnv
 
@@ -34,12 +34,12 @@ def env(ref, config):
 
 @pytest.fixture(scope="module")
 def comprehensive(ref, config):
-    """An env of the observation state with every component (feet, foot velocities, pressure) and its
-    jitted reset_at."""
+    """An env of the observation state with every component (feet, foot velocities, pressure), its
+    jitted reset_at and its jitted step."""
     cfg = dict(config)
     cfg["env"] = dict(config["env"], observation="ComprehensiveState")
     e = KickEnv(ref, cfg)
-    return e, jax.jit(e.reset_at)
+    return e, jax.jit(e.reset_at), jax.jit(e.step)
 
 
 @pytest.fixture(scope="session")
@@ -291,6 +291,33 @@ def test_replaying_the_demonstration_earns_imitation_reward(env, fns, ref):
           f"fell at {t[fallen > 0][0] if fallen.any() else None}, ball distance {rows[-1]['ball_distance']:.3f} m")
 
 
+def test_env_programs_compiled_with_the_cpu_options_step_the_same(env, fns):
+    # Evaluation rollouts are compiled with jax_env.xla_options (other fusion emitters on the CPU): the
+    # same physics as XLA's defaults, to float32 noise, over a second of the demonstration.
+    opts = xla_options.env_program_options()
+    assert opts == ({"xla_cpu_use_fusion_emitters": False} if jax.default_backend() == "cpu" else {})
+    step = xla_options.jit_env_program(env.step)
+    a = b = fns["reset_at"](jax.random.PRNGKey(0), 0.0)
+    for _ in range(30):
+        a, b = fns["step"](a, env.demo_action(a)), step(b, env.demo_action(b))
+    qa, qb = np.asarray(a.pipeline_state.qpos), np.asarray(b.pipeline_state.qpos)
+    print("\nmax |dq| robot %.2e, ball %.2e" % (np.abs(qa - qb)[:27].max(), np.abs(qa - qb)[27:30].max()))
+    np.testing.assert_allclose(qb[:27], qa[:27], atol=1e-3)  # the robot
+    np.testing.assert_allclose(qb[27:30], qa[27:30], atol=1e-3)  # the ball's position (its spin drifts more)
+    np.testing.assert_allclose(np.asarray(b.obs), np.asarray(a.obs), atol=1e-2)
+    assert abs(float(b.reward) - float(a.reward)) < 1e-3
+
+
+def test_a_compile_option_this_jaxlib_refuses_is_dropped(monkeypatch):
+    monkeypatch.setattr(xla_options, "_ENV_PROGRAM_CPU_OPTIONS", {"xla_cpu_no_such_option": True})
+    xla_options.env_program_options.cache_clear()
+    try:
+        assert xla_options.env_program_options() == {}
+        assert float(xla_options.jit_env_program(lambda x: x * 2)(jnp.float32(2.0))) == 4.0
+    finally:
+        xla_options.env_program_options.cache_clear()
+
+
 def test_early_termination_for_a_robot_on_its_side(env, fns, ref):
     s = fns["reset_at"](jax.random.PRNGKey(0), 0.0)
     d = s.pipeline_state
@@ -329,21 +356,37 @@ def test_state_layout(env, fns):
 
 
 def test_reset_table_gives_the_same_states(ref, comprehensive):
-    # Training gathers resets from precomputed states (KickEnv.precompute_resets): they must be the
-    # states the env's own reset computes, for every key (RSI draw) and for the evaluation start.
-    plain, reset_at = comprehensive  # every info key the env has
+    # Training gathers resets from precomputed states (KickEnv.precompute_resets, forward passes in
+    # MuJoCo C): they must be the states the env's own reset computes with mjx.forward, for every key
+    # (RSI draw) and for the evaluation start, and step on from them as those do.
+    plain, reset_at, step = comprehensive  # every info key the env has
     tabled = KickEnv(ref, plain.config)
     tabled.precompute_resets()
     reset_plain, reset_tabled = jax.jit(plain.reset), jax.jit(tabled.reset)
+    # put_data lists only the contacts MuJoCo C keeps, in its own order, and the solver's internals
+    # follow them; every other field is the same forward pass.
+    layout = ("contact", "efc_", "qLD", "solver_niter", "qacc", "qfrc_constraint")
     starts = set()
     for seed in range(6):
         key = jax.random.PRNGKey(seed)
         a, b = reset_plain(key), reset_tabled(key)
         assert jax.tree_util.tree_structure(a) == jax.tree_util.tree_structure(b)
+        checked = 0
         for (path, x), y in zip(jax.tree_util.tree_flatten_with_path(a)[0], jax.tree_util.tree_leaves(b)):
-            # float32 solver noise: batched and single forward passes differ by ~1e-5 relative in qacc.
+            name = jax.tree_util.keystr(path)
+            if any(s in name for s in layout):
+                continue
+            checked += 1
+            np.testing.assert_allclose(np.asarray(y), np.asarray(x), atol=1e-4, rtol=1e-4, err_msg=name)
+        assert checked > 40
+        # One step on from either: the same physics (the step recomputes contacts and constraints).
+        action = plain.demo_action(a)
+        sa, sb = step(a, action), step(b, action)
+        for (path, x), y in zip(jax.tree_util.tree_flatten_with_path(sa)[0], jax.tree_util.tree_leaves(sb)):
+            if "solver_niter" in jax.tree_util.keystr(path):
+                continue  # a diagnostic MJX's step does not update: the reset's value stays
             np.testing.assert_allclose(np.asarray(y), np.asarray(x), atol=1e-4, rtol=1e-4,
-                                       err_msg=jax.tree_util.keystr(path))
+                                       err_msg="after a step: " + jax.tree_util.keystr(path))
         starts.add(float(b.info["start_time"]))
     assert len(starts) > 1  # the draws reached different table rows
     # Without a table eval_reset is reset_at kick time 0 (compiled once for this env, shared with the push
@@ -413,8 +456,7 @@ def test_a_pushed_step_is_mjx_steps_with_the_force_on_the_expected_substeps(env,
 def test_a_pushed_step_keeps_every_observation_state_and_shape(comprehensive):
     """ComprehensiveState holds every component (feet, foot velocities, pressure): the pushed step returns
     the unpushed step's state layout (the cleat forces of all 8 substeps), finite, and moved."""
-    e, reset_at = comprehensive
-    step = jax.jit(e.step)
+    e, reset_at, step = comprehensive
     s0 = reset_at(jax.random.PRNGKey(0), 0.5)
     a = e.demo_action(s0)
     plain = step(s0, a)
