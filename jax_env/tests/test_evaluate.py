@@ -22,7 +22,9 @@ PUSH_EPISODES = 4
 
 @pytest.fixture(scope="module")
 def env(ref, config):
-    return KickEnv(ref, config)
+    e = KickEnv(ref, config)
+    e.precompute_resets()  # as the commands do: the rollouts gather their first state
+    return e
 
 
 @pytest.fixture(scope="module")
@@ -226,6 +228,7 @@ def test_a_precompiled_side_by_side_evaluation_only_runs(hold_policy, env, confi
                                 [(np.zeros_like(k), np.zeros_like(b)) for k, b in loaded.layers],
                                 loaded.activation, loaded.obs_clip, {})
     fresh = KickEnv(env.reference, config)  # its own cache of compiled rollouts
+    fresh.precompute_resets()
     caplog.set_level("WARNING", logger="jax._src.interpreters.pxla")
     with jax.log_compiles():
         E.lower_with_demonstration(fresh, blank, episodes=1).compile()

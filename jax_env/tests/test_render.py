@@ -19,7 +19,9 @@ W, H = 96, 72
 
 @pytest.fixture(scope="module")
 def env(ref, config):
-    return KickEnv(ref, config)
+    e = KickEnv(ref, config)
+    e.precompute_resets()  # as the commands do: the rollouts gather their first state
+    return e
 
 
 @pytest.fixture(scope="module")
