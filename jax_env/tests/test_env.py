@@ -362,14 +362,19 @@ def test_reset_table_gives_the_same_states(ref, comprehensive):
     plain, reset_at, step = comprehensive  # every info key the env has
     tabled = KickEnv(ref, plain.config)
     tabled.precompute_resets()
-    reset_plain, reset_tabled = jax.jit(plain.reset), jax.jit(tabled.reset)
+    reset_tabled = jax.jit(tabled.reset)
     # put_data lists only the contacts MuJoCo C keeps, in its own order, and the solver's internals
     # follow them; every other field is the same forward pass.
     layout = ("contact", "efc_", "qLD", "solver_niter", "qacc", "qfrc_constraint")
     starts = set()
     for seed in range(6):
         key = jax.random.PRNGKey(seed)
-        a, b = reset_plain(key), reset_tabled(key)
+        b = reset_tabled(key)
+        # The env's own reset of this key: the RSI sample it draws, reset_at there (mjx.forward).
+        rng, draw = jax.random.split(key)
+        start = float(plain._rsi_times[int(jax.random.randint(draw, (), 0, plain._rsi_times.shape[0]))])
+        assert float(b.info["start_time"]) == start
+        a = reset_at(rng, start)
         assert jax.tree_util.tree_structure(a) == jax.tree_util.tree_structure(b)
         checked = 0
         for (path, x), y in zip(jax.tree_util.tree_flatten_with_path(a)[0], jax.tree_util.tree_leaves(b)):
