@@ -26,14 +26,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# Seconds each unit took on the 2-core CPU machine (clean clone of 881cb34, 2026-12-18, two units at a
+# Seconds each unit took on the 2-core CPU machine (clean clone of 8c65ebd, 2026-12-18, two units at a
 # time, one shared compile cache), for the order only: the longest first, so that no long unit starts
 # last (study_cli after train_e2e, whose programs it loads). Units not listed count as short.
 EXPECTED_S = {
-    "test_train.py": 820, "train_e2e": 664, "test_evaluate.py": 537, "test_env.py": 466, "multi_device": 366,
-    "obs_parity": 225, "bench_cli": 217, "study_cli": 173, "test_actions.py": 167, "eval_render_cli": 163,
-    "play_cli": 159, "tune_cli": 94, "test_observations.py": 69, "ik_parity": 65, "test_render.py": 40,
-    "shipped_policy": 24, "test_bridge.py": 9, "test_replay.py": 5, "test_config.py": 6,
+    "test_train.py": 547, "train_e2e": 405, "test_env.py": 279, "test_evaluate.py": 250, "multi_device": 210,
+    "obs_parity": 176, "bench_cli": 138, "test_actions.py": 134, "study_cli": 128, "eval_render_cli": 99,
+    "play_cli": 99, "tune_cli": 58, "test_observations.py": 55, "ik_parity": 49, "test_render.py": 24,
+    "shipped_policy": 16, "test_bridge.py": 7, "test_replay.py": 4, "test_config.py": 4,
 }
 
 print_lock = threading.Lock()
