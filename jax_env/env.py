@@ -16,8 +16,8 @@ KickEnv(reference: Reference, config: Config | Mapping)  -- a brax.envs.base.Env
     env.reset_at(rng, t) -> brax State    starts at kick time t (as RSI would at that sample); tests, evaluation
     env.precompute_resets()               computes the reset states of kick time 0 and of every RSI sample
                                           once (forward passes in MuJoCo C); reset / eval_reset then gather
-                                          from them (same states, no mjx.forward in the compiled programs;
-                                          training, evaluation and rendering call it)
+                                          from them (the same states to float32 precision, no mjx.forward in
+                                          the compiled programs; training, evaluation and rendering call it)
     env.step(state, action) -> brax State action: (12,) float in [-1, 1] (clipped); config env.action = "joint"
                                           (joint targets, reference joint order) or "cartesian" (sole poses
                                           [left xyz rpy, right xyz rpy] in the trunk frame, leg IK; when either
@@ -400,18 +400,31 @@ class KickEnv(Env):
         """
         times = np.concatenate([np.zeros((1,), np.float32), np.asarray(self._rsi_times)])
         keys = np.asarray(jax.random.split(jax.random.PRNGKey(0), times.shape[0]))
-        qpos, qvel, ctrl = (np.asarray(x, np.float64) for x in jax.jit(jax.vmap(self._start_pose))(times))
-        m = self._mjx_mj_model
-        d = mujoco.MjData(m)
-        datas = []
-        for i in range(times.shape[0]):
-            mujoco.mj_resetData(m, d)
-            d.qpos[:], d.qvel[:], d.ctrl[:] = qpos[i], qvel[i], ctrl[i]
-            mujoco.mj_forward(m, d)
-            datas.append(jax.tree_util.tree_map(np.asarray, mjx.put_data(m, d)))
-        data = jax.tree_util.tree_map(lambda *x: np.stack(x), *datas)
-        table = jax.jit(jax.vmap(self._state_from_data))(keys, times, data)
-        self._reset_table = jax.tree_util.tree_map(np.asarray, table)
+        try:
+            # On the CPU also where an accelerator is the default: the table's bits are the constants of
+            # the programs that embed it, so they must not depend on a GPU's rounding from run to run.
+            device = jax.devices("cpu")[0]
+        except RuntimeError:  # an accelerator-only jax build
+            device = jax.devices()[0]
+        with jax.default_device(device):
+            qpos, qvel, ctrl = (np.asarray(x, np.float64) for x in jax.jit(jax.vmap(self._start_pose))(times))
+            m = self._mjx_mj_model
+            d = mujoco.MjData(m)
+            datas = []
+            try:
+                for i in range(times.shape[0]):
+                    mujoco.mj_resetData(m, d)
+                    d.qpos[:], d.qvel[:], d.ctrl[:] = qpos[i], qvel[i], ctrl[i]
+                    mujoco.mj_forward(m, d)
+                    datas.append(jax.tree_util.tree_map(np.asarray, mjx.put_data(m, d, device=device)))
+            except ValueError:
+                # put_data refuses more MuJoCo C contacts of one kind than MJX has slots for (a scene
+                # other than the default one): the forward passes in MJX then, compiled as before.
+                table = jax.jit(jax.vmap(self._reset_at))(keys, times)
+            else:
+                data = jax.tree_util.tree_map(lambda *x: np.stack(x), *datas)
+                table = jax.jit(jax.vmap(self._state_from_data))(keys, times, data)
+            self._reset_table = jax.tree_util.tree_map(np.asarray, table)
 
     def _reset_from_table(self, index, rng) -> State:
         state = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[index], self._reset_table)

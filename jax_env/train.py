@@ -38,8 +38,8 @@ Auto-reset: brax's default AutoResetWrapper restarts a finished env from the sta
 which would freeze each env's RSI start time; training here uses `FreshResetWrapper` (jax_env.wrappers), which calls
 env.reset with a new key whenever an env is done, so RSI start times are redrawn for every episode.
 train() first calls env.precompute_resets() (unless the env it is given has its table), so such a reset
-is a gather from the precomputed states of the reference samples (the same states, see
-KickEnv.precompute_resets), not an mjx.forward per env.
+is a gather from the precomputed states of the reference samples (forward passes in MuJoCo C, the same
+states to float32 precision, see KickEnv.precompute_resets), not an mjx.forward per env.
 
 Compile time: brax's PPO is run inside `BraxPatches` (jax_env.brax_patches), which (1) swaps its Evaluator for
 CommittedEvaluator (one compile of the evaluation program; the first evaluation in a background thread,

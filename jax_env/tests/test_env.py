@@ -365,7 +365,7 @@ def test_reset_table_gives_the_same_states(ref, comprehensive):
     reset_tabled = jax.jit(tabled.reset)
     # put_data lists only the contacts MuJoCo C keeps, in its own order, and the solver's internals
     # follow them; every other field is the same forward pass.
-    layout = ("contact", "efc_", "qLD", "solver_niter", "qacc", "qfrc_constraint")
+    layout = ("contact", "efc_", "qLD", "solver_niter", ".qacc", ".qfrc_constraint")
     starts = set()
     for seed in range(6):
         key = jax.random.PRNGKey(seed)
@@ -379,11 +379,14 @@ def test_reset_table_gives_the_same_states(ref, comprehensive):
         checked = 0
         for (path, x), y in zip(jax.tree_util.tree_flatten_with_path(a)[0], jax.tree_util.tree_leaves(b)):
             name = jax.tree_util.keystr(path)
-            if any(s in name for s in layout):
+            if any(s in name and not name.endswith("_warmstart") for s in layout):
                 continue
             checked += 1
             np.testing.assert_allclose(np.asarray(y), np.asarray(x), atol=1e-4, rtol=1e-4, err_msg=name)
         assert checked > 40
+        # Accelerations without constraints: float32 MJX against float64 MuJoCo C (about 2e-4 m/s^2).
+        np.testing.assert_allclose(np.asarray(b.pipeline_state.qacc_smooth),
+                                   np.asarray(a.pipeline_state.qacc_smooth), atol=1e-3, rtol=1e-4)
         # One step on from either: the same physics (the step recomputes contacts and constraints).
         action = plain.demo_action(a)
         sa, sb = step(a, action), step(b, action)
