@@ -390,10 +390,11 @@ class KickEnv(Env):
         halves (BENCHMARKS.md). The table is small (one state per reference sample, 67 KB each) and is
         embedded in the compiled programs as a constant.
 
-        The forward passes run in MuJoCo C (`mj_forward`, float64, a few ms for all samples) and enter
+        The forward passes run in MuJoCo C (`mj_forward`, float64; with put_data 11 ms a sample) and enter
         MJX through `mjx.put_data`: an `mjx.forward` of the table was an XLA program of its own, about
-        20 s of compile on a 2-core CPU in every process that trained or evaluated. What `mjx.step` reads
-        of a state (qpos, qvel, ctrl, act, warm start) is the same; the derived fields agree to float32
+        21 s of compile on a 2-core CPU in every process that trained (the whole table now takes 2.5 s).
+        What `mjx.step` reads of a state (qpos, qvel, ctrl, act, warm start) is the same; the derived
+        fields agree to float32
         precision, except that put_data lists only the contacts MuJoCo C keeps (distance below margin) in
         its own order, and step recomputes all of those. The values are deterministic, so the programs
         that embed the table keep their persistent-cache keys from run to run.
