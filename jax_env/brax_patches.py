@@ -1,10 +1,11 @@
 """What jax_env.train changes in brax's PPO while it runs, to compile each program once: an Evaluator
-whose inputs are committed to the device and whose first evaluation runs in a background thread
-(CommittedEvaluator, PendingMetrics, Background), and the initial training state replicated onto a mesh
+that runs the final evaluation's program, its first evaluation in a background thread
+(RolloutEvaluator, PendingMetrics, Background), and the initial training state replicated onto a mesh
 named like brax's pmap axis. BraxPatches applies both and undoes them on exit."""
 
 from __future__ import annotations
 
+import time
 from typing import Any, Callable
 
 from jax_env import compat
@@ -12,13 +13,13 @@ from jax_env import compat
 compat.install()
 
 import jax  # noqa: E402
+import numpy as np  # noqa: E402
 from brax.training import acting  # noqa: E402
 from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 
-from jax_env.xla_options import jit_env_program  # noqa: E402
 
 class PendingMetrics(dict):
-    """What CommittedEvaluator returns for an evaluation that still runs in the background: an empty
+    """What RolloutEvaluator returns for an evaluation that still runs in the background: an empty
     dict to brax (which only logs it and hands it to progress_fn), `result()` to the trainer."""
 
     def __init__(self, thread: "Background"):
@@ -54,54 +55,92 @@ class Background:
         return self._value
 
 
-class CommittedEvaluator(acting.Evaluator):
-    """brax's Evaluator with its inputs placed on the first local device every time, and (with
-    `background_first=True`) its first evaluation run in a background thread.
+class RolloutEvaluator(acting.Evaluator):
+    """Stands in for brax's Evaluator: the periodic evaluations run the final evaluation's program
+    (jax_env.evaluate.run_policy_episodes, the policy half of evaluate_with_demonstration) and report
+    what brax's Evaluator reports, under its names.
 
-    Placement: brax hands the first evaluation uncommitted arrays (the initial parameters, the eval state
-    from a plain jit) and later ones committed arrays (epoch outputs), and jax compiles the evaluation
-    program once for each placement: measured on CPU, a second full compile of 65 s (every evaluation
-    runs the whole env step). Committing the inputs makes every call hit the first compile.
+    One program: brax's Evaluator compiles an evaluation of its own (a whole env step, ~25 s of XLA on
+    a 2-core CPU, and its tracing in the main thread before the training epoch's), and the final
+    evaluation another. Here the evaluations run the exported policy's computation (export.LoadedPolicy,
+    weights as arguments) from kick time 0 for `num_eval_envs` episodes, and the final evaluation of the
+    same episode count then only runs (BENCHMARKS.md, "One evaluation program").
 
-    Background first evaluation: brax evaluates the initial parameters before its first training epoch,
-    so the evaluation program (a whole env step) and the training epoch would compile one after the other
-    (GPU compile times: BENCHMARKS.md, "Figures of the env and the trainer"). The first call traces and
-    lowers the evaluation, returns a PendingMetrics, and compiles and runs it in a thread while brax compiles the epoch (XLA compiles
-    without holding the GIL); the next call waits for it first (they share the key and the donated
-    eval state).
+    The metrics: every env metric and the reward summed over an episode's steps, then the mean and std
+    over the episodes (eval/episode_<name>, eval/episode_<name>_std), eval/avg_episode_length and
+    std_episode_length, eval/epoch_eval_time, eval/sps and the cumulative eval/walltime, as brax's
+    EvalWrapper and Evaluator compute them. The policy is deterministic and the evaluation starts carry
+    no randomness, so brax's key is not used.
+
+    Placement: the parameters are copied to the host first, so the first evaluation (brax hands it
+    uncommitted arrays) and later ones (committed epoch outputs) call the program with the same
+    arguments' placement: one compile.
+
+    Background first evaluation (`background_first=True`): brax evaluates the initial parameters before
+    its first training epoch. The first call traces and lowers the program, returns a PendingMetrics, and
+    compiles and runs it in a thread while brax compiles the epoch (XLA compiles without holding the
+    GIL); the next call waits for it first.
     """
 
     background_first = False
 
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        # The evaluation only steps the env: compiled with the env programs' options (jax_env.xla_options),
-        # as brax jits it otherwise.
-        self._generate_eval_unroll = jit_env_program(self._generate_eval_unroll.__wrapped__,
-                                                     donate_argnums=(0,), keep_unused=True)
-        self._device = jax.local_devices()[0]
-        self._eval_state_to_donate = jax.device_put(self._eval_state_to_donate, self._device)
+    def __init__(self, eval_env, eval_policy_fn, num_eval_envs: int, episode_length: int,
+                 action_repeat: int, key):
+        del eval_policy_fn, key
+        self._env = eval_env.unwrapped
+        steps = int(episode_length) // int(action_repeat)
+        if steps != int(self._env.episode_length):
+            raise ValueError(f"brax evaluates {steps} steps, the env's episodes last {self._env.episode_length}")
+        self._episodes = int(num_eval_envs)
+        self._steps_per_unroll = int(episode_length) * self._episodes
+        self._eval_walltime = 0.0
         self._pending: PendingMetrics | None = None
         self._calls = 0
 
+    def _program(self, policy_params):
+        """(jitted rollout, its arguments) for these brax parameters."""
+        from jax_env import evaluate, export
+
+        host = jax.tree_util.tree_map(np.asarray, policy_params)
+        loaded = export.loaded_from_params(host, self._env.config)
+        fn, params = evaluate._side_by_side(self._env, loaded, self._episodes)
+        return fn, evaluate._side_by_side_args(params, self._episodes, 0, False)
+
+    def _metrics(self, fn, args, training_metrics, aggregate_episodes: bool) -> dict:
+        t = time.time()
+        c, _, _ = fn(*args)
+        c = jax.tree_util.tree_map(np.asarray, c)
+        epoch_eval_time = time.time() - t
+        sums = dict(c["sums"], reward=c["ret"])
+        metrics = {}
+        for agg, suffix in ((np.mean, ""), (np.std, "_std")):
+            for name in sorted(sums):  # brax's order: its episode metrics are a pytree (sorted keys)
+                value = sums[name]
+                metrics[f"eval/episode_{name}{suffix}"] = agg(value) if aggregate_episodes else value
+        metrics["eval/avg_episode_length"] = np.mean(c["length"])
+        metrics["eval/std_episode_length"] = np.std(c["length"])
+        metrics["eval/epoch_eval_time"] = epoch_eval_time
+        metrics["eval/sps"] = self._steps_per_unroll / epoch_eval_time
+        self._eval_walltime += epoch_eval_time
+        return {"eval/walltime": self._eval_walltime, **training_metrics, **metrics}
+
     def run_evaluation(self, policy_params, training_metrics, aggregate_episodes: bool = True):
         self.wait()
-        params = jax.device_put(policy_params, self._device)
+        fn, args = self._program(policy_params)
         self._calls += 1
         if self.background_first and self._calls == 1:
             # Trace and lower here, compile and run in the thread. Traced in the thread, interleaved
             # with the main thread's tracing (it holds the GIL anyway), the program was lowered to a
             # module that differed between a first and a later process: a persistent-cache miss.
-            lowered = self._generate_eval_unroll.lower(self._eval_state_to_donate, params, self._key)
-            run = super().run_evaluation
+            lowered = fn.lower(*args)
 
             def compile_and_run():
                 lowered.compile()  # the jitted function keeps the executable
-                return run(params, training_metrics, aggregate_episodes)
+                return self._metrics(fn, args, training_metrics, aggregate_episodes)
 
             self._pending = PendingMetrics(Background(compile_and_run, "first-evaluation"))
             return self._pending
-        return super().run_evaluation(params, training_metrics, aggregate_episodes)
+        return self._metrics(fn, args, training_metrics, aggregate_episodes)
 
     def wait(self) -> None:
         """Finish a background evaluation (its result stays with its PendingMetrics)."""
@@ -111,7 +150,7 @@ class CommittedEvaluator(acting.Evaluator):
 
 
 class BraxPatches:
-    """While active, brax's PPO builds a CommittedEvaluator (ppo.train creates it internally) and
+    """While active, brax's PPO builds a RolloutEvaluator (ppo.train creates it internally) and
     replicates its training state onto a mesh named like its pmap axis.
 
     The second: brax places the initial training state with `jax.device_put_replicated`, whose mesh axis
@@ -127,15 +166,15 @@ class BraxPatches:
         import functools
 
         self._saved = (ppo_train.acting.Evaluator, getattr(jax, "device_put_replicated", None),
-                       CommittedEvaluator.background_first)
-        ppo_train.acting.Evaluator = CommittedEvaluator
-        CommittedEvaluator.background_first = self._background
+                       RolloutEvaluator.background_first)
+        ppo_train.acting.Evaluator = RolloutEvaluator
+        RolloutEvaluator.background_first = self._background
         jax.device_put_replicated = functools.partial(compat.device_put_replicated,
                                                       axis_name=ppo_train._PMAP_AXIS_NAME)
         return self
 
     def __exit__(self, *exc):
-        ppo_train.acting.Evaluator, dpr, CommittedEvaluator.background_first = self._saved
+        ppo_train.acting.Evaluator, dpr, RolloutEvaluator.background_first = self._saved
         if dpr is None:
             try:
                 del jax.device_put_replicated

@@ -125,14 +125,17 @@ def evaluate_policy_file(reference, config: Config, policy_path: str, episodes: 
 
 @command
 def train(reference, config: Config, run_dir: str, progress: Callable | None = None,
-          stop: Callable | None = None, resume: bool = False, eval_episodes: int = 16,
+          stop: Callable | None = None, resume: bool = False, eval_episodes: int | None = None,
           devices: int | None = None, config_digest: str = "") -> dict:
     """`orchestrator train`: train (jax_env.train), then evaluate the exported policy next to the
-    demonstration (eval.json). config_digest: Rust's digest of the config (run_dir/config.digest), which
-    the checkpoints and the policy file record.
+    demonstration (eval.json) in `eval_episodes` episodes each (default: train.num_eval_envs).
+    config_digest: Rust's digest of the config (run_dir/config.digest), which the checkpoints and the
+    policy file record.
 
-    Training and the evaluation share one env (one reset table), and the evaluation's program compiles
-    in a background thread while training runs, so that it only runs at the end."""
+    Training and the evaluation share one env (one reset table) and, with the default episode count,
+    one compiled program: the periodic evaluations run the final evaluation's rollout
+    (jax_env.brax_patches.RolloutEvaluator). Another count compiles its own program, in a background
+    thread while training runs, so that it only runs at the end."""
     from jax_env import evaluate as ev
     from jax_env import export
     from jax_env import train as tr
@@ -145,10 +148,14 @@ def train(reference, config: Config, run_dir: str, progress: Callable | None = N
     reference = _reference(reference)
     env = KickEnv(reference, config)
     env.precompute_resets()
-    blank = export.loaded_from_params(
-        params_template(int(env.observation_size), int(env.action_size), config.ppo, env.walkready_bias()), config)
-    compiling = Background(ev.lower_with_demonstration(env, blank, eval_episodes).compile,
-                              "compile-final-evaluation")
+    episodes = int(config.train.num_eval_envs if eval_episodes is None else eval_episodes)
+    compiling = None
+    if episodes != config.train.num_eval_envs:
+        blank = export.loaded_from_params(
+            params_template(int(env.observation_size), int(env.action_size), config.ppo, env.walkready_bias()),
+            config)
+        compiling = Background(ev.lower_with_demonstration(env, blank, episodes).compile,
+                               "compile-final-evaluation")
     summary = tr.train(reference, config, run_dir, progress=progress, stop=stop, resume=resume, devices=devices,
                        env=env, config_digest=config_digest)
     if summary.get("interrupted") or not summary.get("policy"):
@@ -156,10 +163,11 @@ def train(reference, config: Config, run_dir: str, progress: Callable | None = N
     if progress is not None:
         progress({"phase": "evaluate", "step": summary.get("step", 0), "total": summary.get("step", 0)})
     try:
-        compiling.result()
+        if compiling is not None:
+            compiling.result()
     except Exception as e:  # noqa: BLE001  (the evaluation below then compiles it itself)
         print(f"warning: compiling the final evaluation ahead failed: {e}", file=sys.stderr, flush=True)
-    results = evaluate_policy_file(reference, config, os.path.join(run_dir, "policy.safetensors"), eval_episodes,
+    results = evaluate_policy_file(reference, config, os.path.join(run_dir, "policy.safetensors"), episodes,
                                    seed=config.train.seed, env=env)
     _write_json(os.path.join(run_dir, "eval.json"), results)
     summary["eval"] = results

@@ -156,7 +156,7 @@ from brax.envs.base import Env, State
 from mujoco import mjx
 from mujoco.mjx._src import support as mjx_support  # contact forces (MJX 3.17 has no public API for them)
 
-from jax_env import observations, replay, rewards, scene
+from jax_env import observations, replay, rewards, scene, traced
 from jax_env.actions import CartesianAction, JointAction, ResidualAction
 from jax_env.config import Config, ConfigError  # noqa: F401  (ConfigError re-exported)
 from jax_env.observations import ObsInputs, roll_pitch
@@ -267,6 +267,7 @@ class KickEnv(Env):
         # Samples RSI may start from: all but the last (thesis: U(0, duration - 0.01)).
         self._rsi_times = jnp.asarray(np.asarray(reference.time)[:-1], jnp.float32)
         self._reset_table = None  # see precompute_resets
+        self._step_jaxprs: dict = {}  # the traced step (see step)
         self._ball_start = jnp.asarray(reference.ball_start, jnp.float32)
         # Where RSI after t_k puts the ball: "replay" (default) = the ball state of the demonstration
         # replayed through this scene (MuJoCo C, once here), "thesis" = at rest RSI_BALL_OFFSET ahead.
@@ -506,6 +507,23 @@ class KickEnv(Env):
 
     # ----- step -----
     def step(self, state: State, action: jax.Array) -> State:
+        """One policy step: the action's servo targets, n_substeps physics steps, reward, termination,
+        metrics and the next observation.
+
+        With the reset table (training and the evaluations), the step is traced once per env and input
+        shape and replayed from its jaxpr in every program that holds it (jax_env.traced): tracing it is
+        about 7 s of Python on a 2-core CPU, once for the evaluation rollout and once more for the
+        training epoch. Only the env's own info keys go in; the wrappers' bookkeeping keys pass by."""
+        if self._reset_table is None:
+            return self._step(state, action)
+        own = self._reset_table.info.keys()
+        inner = state.replace(info={k: state.info[k] for k in own}, metrics={})
+        out = traced.replay(self._step_jaxprs, self._step, inner, action)
+        info = dict(state.info)
+        info.update(out.info)
+        return out.replace(info=info)
+
+    def _step(self, state: State, action: jax.Array) -> State:
         data0 = state.pipeline_state
         targets = self.targets(state, action)
         data = data0.replace(ctrl=data0.ctrl.at[self._leg_act].set(targets))

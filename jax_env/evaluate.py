@@ -192,7 +192,10 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
         zeros = jnp.zeros((episodes,), jnp.float32)
         carry = dict(state=state, active=jnp.ones((episodes,), jnp.float32), ret=zeros, length=zeros,
                      dist=zeros, fallen=zeros, nan=zeros, fall_time=zeros - 1.0, stable_abs=zeros,
-                     stable_thesis=zeros, push_steps=zeros)
+                     stable_thesis=zeros, push_steps=zeros,
+                     # Each env metric summed over the episode's steps, as brax's EvalWrapper sums them
+                     # (jax_env.brax_patches reports training's periodic evaluations from these).
+                     sums=jax.tree_util.tree_map(jnp.zeros_like, state.metrics))
 
         def body(c, _):
             s = c["state"]
@@ -220,6 +223,7 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
                 # The thesis code stored demonstration_time + 1/30 after its clock had already advanced.
                 stable_thesis=jnp.where(on & over_signed, t + dt, c["stable_thesis"]),
                 push_steps=push_steps,
+                sums=jax.tree_util.tree_map(lambda acc, m: acc + jnp.where(on, m, 0.0), c["sums"], ns.metrics),
             )
             return out, {"qpos": ns.pipeline_state.qpos, "time": t + ns.info["ref_offset"], "active": on}
 
@@ -309,41 +313,61 @@ def _trajectory(r: dict, i: int) -> dict:
     return {"time": r["time"][on, i].tolist(), "trunk_pos": r["qpos"][on, i, 0:3].tolist()}
 
 
-def _with_demonstration_call(env, policy, episodes: int, seed: int):
-    """(jitted rollout, its arguments) of evaluate_with_demonstration."""
+def _side_by_side(env, policy, episodes: int):
+    """(jitted rollout, policy arguments) of the program evaluate_with_demonstration and the periodic
+    evaluations of training run: `episodes` episodes, each replaying the demonstration or running the
+    policy as a mask (an argument) says. One program for both halves and for every policy of these
+    shapes (exported policies: weights as arguments)."""
     key, act, params = _actor(env, policy, False)
-    demo = jnp.arange(2 * episodes) >= episodes
 
-    def both(p, s):
+    def either(p, s):
         arrays, is_demo = p
         return jnp.where(is_demo[:, None], jax.vmap(env.demo_action)(s), act(arrays, s))
 
-    fn = _cached_rollout(env, None if key is None else ("with_demonstration",) + key + (episodes,), both,
-                         2 * episodes, False)
-    return fn, ((params, demo), jax.random.PRNGKey(int(seed)), jnp.float32(0.0), jnp.float32(1.0))
+    fn = _cached_rollout(env, None if key is None else ("side_by_side",) + key + (episodes,), either,
+                         episodes, False)
+    return fn, params
+
+
+def _side_by_side_args(params, episodes: int, seed: int, demonstration: bool) -> tuple:
+    mask = jnp.full((episodes,), bool(demonstration))
+    return (params, mask), jax.random.PRNGKey(int(seed)), jnp.float32(0.0), jnp.float32(1.0)
+
+
+def run_policy_episodes(env, policy: export.LoadedPolicy, episodes: int, seed: int = 0) -> dict:
+    """The policy's half of evaluate_with_demonstration's program, run alone: per-episode numpy values
+    (as the rollout's carry: "ret", "length", "dist", "fallen", ..., and "sums", each env metric summed
+    over the episode's steps). The periodic evaluations of training (jax_env.brax_patches) call this,
+    so they and the final evaluation share one compiled program."""
+    fn, params = _side_by_side(env, policy, int(episodes))
+    c, _, _ = fn(*_side_by_side_args(params, int(episodes), seed, False))
+    return jax.tree_util.tree_map(np.asarray, c)
 
 
 def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
                                 stable_rule: str = "abs") -> tuple[dict, dict]:
     """(policy results, demonstration results) as `evaluate` gives them, from one compiled rollout.
 
-    The policy and the demonstration replay run side by side in one batch (`episodes` each); every
-    env step computes both actions and each episode takes its own. Training ends with this comparison,
-    and one program instead of two halves its compile time (a whole env step per program)."""
+    The program runs `episodes` episodes and takes a mask: once with the policy, once with the
+    demonstration replay (every env step computes both actions, each episode takes its own). One
+    program instead of two halves the compile time (a whole env step per program), and training's
+    periodic evaluations run the same program, so the final evaluation compiles nothing."""
     _check_stable_rule(stable_rule)
     episodes = int(episodes)
     if episodes <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
-    fn, args = _with_demonstration_call(env, policy, episodes, seed)
-    c, traj, first = jax.tree_util.tree_map(np.asarray, fn(*args))
-    halves = [{k: v[:episodes] for k, v in c.items()}, {k: v[episodes:] for k, v in c.items()}]
-    r = {"qpos": np.concatenate([first["qpos"][None], traj["qpos"]], axis=0),
-         "time": np.concatenate([first["time"][None], traj["time"]], axis=0),
-         "active": np.concatenate([np.ones((1, 2 * episodes), bool), traj["active"]], axis=0)}
-    pol = _summarise(env, halves[0], episodes, seed, False, None, "window", stable_rule)
-    demo = _summarise(env, halves[1], episodes, seed, True, None, "window", stable_rule)
-    pol["trajectory"], demo["trajectory"] = _trajectory(r, 0), _trajectory(r, episodes)
-    return pol, demo
+    fn, params = _side_by_side(env, policy, episodes)
+    results = []
+    for demonstration in (False, True):
+        c, traj, first = jax.tree_util.tree_map(
+            np.asarray, fn(*_side_by_side_args(params, episodes, seed, demonstration)))
+        r = {"qpos": np.concatenate([first["qpos"][None], traj["qpos"]], axis=0),
+             "time": np.concatenate([first["time"][None], traj["time"]], axis=0),
+             "active": np.concatenate([np.ones((1, episodes), bool), traj["active"]], axis=0)}
+        res = _summarise(env, c, episodes, seed, demonstration, None, "window", stable_rule)
+        res["trajectory"] = _trajectory(r, 0)
+        results.append(res)
+    return results[0], results[1]
 
 
 SWEEP_SOURCES = ("policy", "demonstration")
@@ -418,13 +442,12 @@ def push_sweep(env, policy, forces, episodes: int = 100, seed: int = 0,
 def lower_with_demonstration(env, policy: export.LoadedPolicy, episodes: int):
     """evaluate_with_demonstration's program for policies of `policy`'s shapes (its values are not
     used), traced and lowered (jax's Lowered): `.compile()` compiles it, after which a
-    evaluate_with_demonstration in the same env (same activation, clip and episodes) only runs. Training
-    lowers it first and compiles it in a background thread while the trainer's own programs compile and
-    run, instead of after training (BENCHMARKS.md, "Figures of the env and the trainer"). Lower in the main
-    thread: a trace interleaved
-    with another thread's can lower to another module (and miss the persistent cache)."""
-    fn, args = _with_demonstration_call(env, policy, int(episodes), 0)
-    return fn.lower(*args)
+    evaluate_with_demonstration in the same env (same activation, clip and episodes) only runs.
+    Training compiles its final evaluation so in a background thread, when the periodic evaluations
+    do not already run this program (jax_env.bridge.train). Lower in the main thread: a trace
+    interleaved with another thread's can lower to another module (and miss the persistent cache)."""
+    fn, params = _side_by_side(env, policy, int(episodes))
+    return fn.lower(*_side_by_side_args(params, int(episodes), 0, False))
 
 
 def _summarise(env, out: dict, episodes: int, seed: int, demonstration: bool, push, push_mode: str,

@@ -42,9 +42,10 @@ is a gather from the precomputed states of the reference samples (forward passes
 states to float32 precision, see KickEnv.precompute_resets), not an mjx.forward per env.
 
 Compile time: brax's PPO is run inside `BraxPatches` (jax_env.brax_patches), which (1) swaps its Evaluator for
-CommittedEvaluator (one compile of the evaluation program; the first evaluation in a background thread,
-so that it compiles while brax compiles the training epoch) and (2) replicates the initial training state
-onto a mesh named like brax's pmap axis (one compile of the training epoch). Both are undone on exit.
+RolloutEvaluator (the periodic evaluations run jax_env.evaluate's rollout, the program of the final
+evaluation, compiled once; the first evaluation in a background thread, so that it compiles while brax
+compiles the training epoch) and (2) replicates the initial training state onto a mesh named like brax's
+pmap axis (one compile of the training epoch). Both are undone on exit.
 
 Run directory
 -------------
@@ -281,7 +282,7 @@ def train(
     devices: local accelerators to spread the envs over (default: all; brax's pmap, one process).
     Checkpoints hold one copy of the parameters, so a run can resume on another device count.
     background_first_eval: evaluate the initial parameters in a background thread while brax compiles
-    the first training epoch (CommittedEvaluator); its metrics are reported with the first epoch's.
+    the first training epoch (RolloutEvaluator); its metrics are reported with the first epoch's.
     env: a KickEnv of this reference and config to train in (default: a new one); one whose reset table is
     computed is used as it is, so a caller can evaluate afterwards in the same env (same compiled code).
     config_digest: the orchestrator's digest of `config` (run_dir/config.digest), recorded in the
@@ -410,7 +411,7 @@ def train(
                                                        abs_step, run.last_ckpt)
             return
         if isinstance(metrics, PendingMetrics):
-            run.pending_first_eval = metrics  # still running (CommittedEvaluator): reported later
+            run.pending_first_eval = metrics  # still running (RolloutEvaluator): reported later
             return
         if run.pending_first_eval is not None:
             pending, run.pending_first_eval = run.pending_first_eval, None

@@ -406,6 +406,50 @@ def test_reset_table_gives_the_same_states(ref, comprehensive):
     np.testing.assert_allclose(np.asarray(b.obs), np.asarray(a.obs), atol=1e-6)
 
 
+def _operations(jaxpr) -> list:
+    """A jaxpr's operations, recursively: primitive, operand types (literals by value), result types,
+    parameters and sub-jaxprs. Equal for the same program, whatever its variables are named or where
+    its shared sub-programs are printed."""
+    from jax.extend import core as jcore
+
+    ops = []
+    for eqn in jaxpr.eqns:
+        params, subs = {}, []
+        for k, v in eqn.params.items():
+            items = v if isinstance(v, (tuple, list)) else (v,)
+            inner = [x.jaxpr if isinstance(x, jcore.ClosedJaxpr) else x for x in items]
+            if any(isinstance(x, jcore.Jaxpr) for x in inner):
+                subs.extend(_operations(x) for x in inner if isinstance(x, jcore.Jaxpr))
+            elif k != "debug_info":
+                params[k] = str(v)
+        ins = tuple(repr(v.val) if isinstance(v, jcore.Literal) else str(v.aval) for v in eqn.invars)
+        ops.append((eqn.primitive.name, ins, tuple(str(v.aval) for v in eqn.outvars),
+                    tuple(sorted(params.items())), tuple(map(tuple, subs))))
+    return ops
+
+
+def test_the_step_is_traced_once_and_replayed_as_the_same_operations(ref, config):
+    # With the reset table the env step is traced once and its jaxpr replayed in every program
+    # (jax_env.traced): the replay must be the step itself, operation for operation, and one trace must
+    # serve a jitted program and a pmap'd one (whose avals name the mesh axis), with the wrappers' info
+    # and metric keys passed by.
+    e = KickEnv(ref, config)
+    e.precompute_resets()
+    n = 2
+    s = jax.vmap(e.eval_reset)(jax.random.split(jax.random.PRNGKey(0), n))
+    a = jnp.zeros((n, e.action_size))
+    direct = jax.make_jaxpr(jax.vmap(e._step))(s, a).jaxpr
+    replayed = jax.make_jaxpr(jax.vmap(e.step))(s, a).jaxpr
+    assert len(e._step_jaxprs) == 1
+    ops = _operations(replayed)
+    assert len(ops) > 100 and ops == _operations(direct)
+    wrapped = s.replace(info=dict(s.info, steps=jnp.zeros(n)), metrics=dict(s.metrics, reward=jnp.zeros(n)))
+    out = jax.eval_shape(jax.pmap(jax.vmap(e.step)), jax.tree_util.tree_map(lambda x: x[None], wrapped), a[None])
+    assert len(e._step_jaxprs) == 1
+    assert out.info["steps"].shape == (1, n) and set(out.info) == set(wrapped.info)
+    assert set(out.metrics) == set(METRIC_NAMES)  # the env's own; KeepMetricKeysWrapper adds the others
+
+
 # ---------------------------------------------------------------- pushes (the env's own schedule)
 
 def test_a_scheduled_push_acts_in_its_window_only_and_the_thesis_push_is_weaker(env, fns):

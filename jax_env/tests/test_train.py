@@ -618,10 +618,15 @@ def test_same_seed_same_device_gives_identical_metrics(best_run, tmp_path):
     assert len(losses) >= 2 and len(set(losses)) == len(losses), losses
 
 
-def test_evaluator_compiles_once_whatever_the_parameter_placement(kick):
-    # brax hands its first evaluation uncommitted arrays and later ones committed arrays; plain
-    # acting.Evaluator compiles its whole rollout again for the second kind (65 s on CPU, measured).
+def test_periodic_evaluations_report_what_brax_reports_from_the_final_evaluations_program(kick, caplog):
+    # RolloutEvaluator stands in for brax's Evaluator in training: the same metric names, in the same
+    # order, and the same values as brax's own Evaluator gives for the same parameters; one compile
+    # whatever the parameters' placement (brax hands its first evaluation uncommitted arrays, later ones
+    # committed arrays); and the final evaluation afterwards (the same episodes) compiles nothing.
+    from brax.training import acting
     from brax.training.agents.ppo import networks as ppo_networks
+
+    from jax_env.evaluate import _side_by_side, evaluate_with_demonstration
 
     _, _, env = kick  # the module's env and reset table, as the trainings here use: the same programs
     if not env.has_reset_table:
@@ -630,36 +635,55 @@ def test_evaluator_compiles_once_whatever_the_parameter_placement(kick):
     net = networks.network_factory(env.config.ppo, env.config.env.obs_clip, bias)(
         int(env.observation_size), int(env.action_size), preprocess_observations_fn=running_statistics.normalize)
     params = checkpoints.params_template(int(env.observation_size), int(env.action_size), env.config.ppo, bias)
+    # Larger weights than the initial ones, so that the actions (and the episodes) depend on them.
+    params = (params[0], jax.tree_util.tree_map(lambda x: 20.0 * x, params[1]), params[2])
     eval_env = wrappers.wrap_for_training(wrappers.EvalStartWrapper(env), episode_length=int(env.episode_length))
     make_policy = ppo_networks.make_inference_fn(net)
-    evaluator = brax_patches.CommittedEvaluator(eval_env, lambda p: make_policy(p, deterministic=True), num_eval_envs=2,
-                                     episode_length=int(env.episode_length), action_repeat=1,
-                                     key=jax.random.PRNGKey(0))
+    args = dict(num_eval_envs=2, episode_length=int(env.episode_length), action_repeat=1, key=jax.random.PRNGKey(0))
+    brax_metrics = acting.Evaluator(eval_env, lambda p: make_policy(p, deterministic=True), **args).run_evaluation(
+        params, {"training/x": 1.0})
+
+    evaluator = brax_patches.RolloutEvaluator(eval_env, None, **args)
     uncommitted = jax.tree_util.tree_map(jnp.asarray, params)
     committed = jax.device_put(params, jax.local_devices()[0])
     assert not jax.tree_util.tree_leaves(uncommitted)[0].committed
-    first = evaluator.run_evaluation(uncommitted, {})
-    second = evaluator.run_evaluation(committed, {})
-    assert evaluator._generate_eval_unroll._cache_size() == 1
-    # Same parameters, deterministic policy, evaluation from kick time 0: the same episodes.
-    assert first["eval/episode_reward"] == pytest.approx(second["eval/episode_reward"], rel=1e-6)
-    assert first["eval/avg_episode_length"] > 0
+    first = evaluator.run_evaluation(uncommitted, {"training/x": 1.0})
+    second = evaluator.run_evaluation(committed, {"training/x": 1.0})
+    assert list(first) == list(brax_metrics)
+    timing = ("eval/walltime", "eval/epoch_eval_time", "eval/sps")
+    for k, v in brax_metrics.items():
+        if k not in timing:
+            assert float(first[k]) == pytest.approx(float(v), rel=1e-4, abs=1e-5), k
+            assert float(second[k]) == float(first[k]), k
+    assert first["eval/avg_episode_length"] > 0 and first["eval/episode_reward"] != 0.0
+    assert second["eval/walltime"] == pytest.approx(first["eval/epoch_eval_time"] + second["eval/epoch_eval_time"])
+    fn, _ = _side_by_side(env, export.loaded_from_params(jax.tree_util.tree_map(np.asarray, params), env.config), 2)
+    assert fn._cache_size() == 1
 
     # In training the first evaluation runs in a background thread: brax gets an empty PendingMetrics,
     # the trainer its result; the next evaluation waits for it, and compiles nothing new either.
-    brax_patches.CommittedEvaluator.background_first = True
+    brax_patches.RolloutEvaluator.background_first = True
     try:
-        background = brax_patches.CommittedEvaluator(eval_env, lambda p: make_policy(p, deterministic=True), num_eval_envs=2,
-                                          episode_length=int(env.episode_length), action_repeat=1,
-                                          key=jax.random.PRNGKey(0))
+        background = brax_patches.RolloutEvaluator(eval_env, None, **args)
         pending = background.run_evaluation(uncommitted, {})
         assert isinstance(pending, brax_patches.PendingMetrics) and dict(pending) == {}
         later = background.run_evaluation(committed, {})
     finally:
-        brax_patches.CommittedEvaluator.background_first = False
-    assert pending.result()["eval/episode_reward"] == pytest.approx(first["eval/episode_reward"], rel=1e-6)
-    assert later["eval/episode_reward"] == pytest.approx(first["eval/episode_reward"], rel=1e-6)
-    assert background._generate_eval_unroll._cache_size() == 1
+        brax_patches.RolloutEvaluator.background_first = False
+    assert pending.result()["eval/episode_reward"] == first["eval/episode_reward"]
+    assert later["eval/episode_reward"] == first["eval/episode_reward"]
+    assert fn._cache_size() == 1
+
+    # The final evaluation of these parameters as a policy file runs the same program: no compile, and
+    # its policy half is what the periodic evaluation measured.
+    caplog.set_level("WARNING", logger="jax._src.interpreters.pxla")
+    with jax.log_compiles():
+        learned, demo = evaluate_with_demonstration(
+            env, export.loaded_from_params(jax.tree_util.tree_map(np.asarray, params), env.config), episodes=2)
+    assert "Compiling jit(run)" not in caplog.text and fn._cache_size() == 1
+    assert learned["episode_reward"]["mean"] == pytest.approx(float(first["eval/episode_reward"]), rel=1e-6)
+    assert learned["episode_length"]["mean"] == float(first["eval/avg_episode_length"])
+    assert demo["demonstration"] and demo["episode_reward"]["mean"] != learned["episode_reward"]["mean"]
 
 
 def test_training_state_is_replicated_onto_the_pmap_mesh_so_the_epoch_compiles_once(caplog):
@@ -673,7 +697,7 @@ def test_training_state_is_replicated_onto_the_pmap_mesh_so_the_epoch_compiles_o
     state = {"w": np.ones((3, 2), np.float32), "n": np.int32(1)}
     caplog.set_level("WARNING", logger="jax._src.interpreters.pxla")
     with brax_patches.BraxPatches(), jax.log_compiles():
-        assert ppo_train.acting.Evaluator is brax_patches.CommittedEvaluator
+        assert ppo_train.acting.Evaluator is brax_patches.RolloutEvaluator
         out = epoch(jax.device_put_replicated(state, jax.local_devices()[:1]))
         first = caplog.text.count("Compiling jit(")
         caplog.clear()
@@ -682,7 +706,7 @@ def test_training_state_is_replicated_onto_the_pmap_mesh_so_the_epoch_compiles_o
     np.testing.assert_array_equal(np.asarray(out["w"])[0], 4 * state["w"])
     # Undone on exit.
     assert getattr(jax, "device_put_replicated", None) is before
-    assert ppo_train.acting.Evaluator is not brax_patches.CommittedEvaluator
+    assert ppo_train.acting.Evaluator is not brax_patches.RolloutEvaluator
 
 
 def test_finished_envs_restart_from_a_fresh_rsi_draw_and_push_with_or_without_the_cond(kick):

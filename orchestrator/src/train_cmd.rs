@@ -33,9 +33,11 @@ pub struct Args {
     /// Random seed (overrides train.seed).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Episodes of the final evaluation (policy and demonstration).
-    #[arg(long, default_value_t = 16)]
-    pub eval_episodes: u32,
+    /// Episodes of the final evaluation, each of the policy and of the demonstration (default:
+    /// train.num_eval_envs, the periodic evaluations' count, whose compiled program it then reuses;
+    /// another count compiles its own while training runs).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    pub eval_episodes: Option<u32>,
     /// Local accelerators (GPUs) to spread the parallel envs over, in this one process (default: all
     /// that JAX sees). ppo.num_envs and ppo.batch_size must be multiples of it.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
