@@ -57,20 +57,22 @@ class Background:
 
 class RolloutEvaluator(acting.Evaluator):
     """Stands in for brax's Evaluator: the periodic evaluations run the final evaluation's program
-    (jax_env.evaluate.run_policy_episodes, the policy half of evaluate_with_demonstration) and report
-    what brax's Evaluator reports, under its names.
+    (jax_env.evaluate._side_by_side, evaluate_with_demonstration's rollout, with the policy in every
+    episode) and report what brax's Evaluator reports, under its names.
 
     One program: brax's Evaluator compiles an evaluation of its own (a whole env step, ~25 s of XLA on
     a 2-core CPU, and its tracing in the main thread before the training epoch's), and the final
     evaluation another. Here the evaluations run the exported policy's computation (export.LoadedPolicy,
     weights as arguments) from kick time 0 for `num_eval_envs` episodes, and the final evaluation of the
-    same episode count then only runs (BENCHMARKS.md, "One evaluation program").
+    same episode count then only runs (BENCHMARKS.md, "One evaluation program, and the env step
+    traced once").
 
     The metrics: every env metric and the reward summed over an episode's steps, then the mean and std
-    over the episodes (eval/episode_<name>, eval/episode_<name>_std), eval/avg_episode_length and
-    std_episode_length, eval/epoch_eval_time, eval/sps and the cumulative eval/walltime, as brax's
-    EvalWrapper and Evaluator compute them. The policy is deterministic and the evaluation starts carry
-    no randomness, so brax's key is not used.
+    over the episodes (eval/episode_<name>, eval/episode_<name>_std; a name ending in "per_step"
+    divided by the episode's length first), eval/avg_episode_length and std_episode_length,
+    eval/epoch_eval_time, eval/sps and the cumulative eval/walltime, as brax's EvalWrapper and
+    Evaluator compute them. Only the deterministic policy is evaluated (jax_env.train asks brax for
+    deterministic_eval), and the evaluation starts carry no randomness, so brax's key is not used.
 
     Placement: the parameters are copied to the host first, so the first evaluation (brax hands it
     uncommitted arrays) and later ones (committed epoch outputs) call the program with the same
@@ -86,7 +88,9 @@ class RolloutEvaluator(acting.Evaluator):
 
     def __init__(self, eval_env, eval_policy_fn, num_eval_envs: int, episode_length: int,
                  action_repeat: int, key):
-        del eval_policy_fn, key
+        del key
+        if not getattr(eval_policy_fn, "keywords", {}).get("deterministic", True):
+            raise ValueError("RolloutEvaluator evaluates the deterministic policy only (deterministic_eval=True)")
         self._env = eval_env.unwrapped
         steps = int(episode_length) // int(action_repeat)
         if steps != int(self._env.episode_length):
@@ -116,6 +120,8 @@ class RolloutEvaluator(acting.Evaluator):
         for agg, suffix in ((np.mean, ""), (np.std, "_std")):
             for name in sorted(sums):  # brax's order: its episode metrics are a pytree (sorted keys)
                 value = sums[name]
+                if aggregate_episodes and name.endswith("per_step"):
+                    value = value / np.maximum(c["length"], 1.0)
                 metrics[f"eval/episode_{name}{suffix}"] = agg(value) if aggregate_episodes else value
         metrics["eval/avg_episode_length"] = np.mean(c["length"])
         metrics["eval/std_episode_length"] = np.std(c["length"])

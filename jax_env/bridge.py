@@ -149,6 +149,8 @@ def train(reference, config: Config, run_dir: str, progress: Callable | None = N
     env = KickEnv(reference, config)
     env.precompute_resets()
     episodes = int(config.train.num_eval_envs if eval_episodes is None else eval_episodes)
+    if episodes < 1:
+        raise ValueError(f"the final evaluation needs at least one episode, got {episodes}")
     compiling = None
     if episodes != config.train.num_eval_envs:
         blank = export.loaded_from_params(

@@ -275,6 +275,7 @@ def rollout(env, policy=None, episodes: int = 1, seed: int = 0, demonstration: b
     force = jnp.float32(0.0 if push is None else push)
     full = jnp.float32(1.0 if push_mode == "window" else 0.0)
     c, traj, first = jax.tree_util.tree_map(np.asarray, fn(params, jax.random.PRNGKey(int(seed)), force, full))
+    c.pop("sums")  # per-episode values only (training's periodic evaluations read the sums)
     return {
         "episode": c,
         "qpos": np.concatenate([first["qpos"][None], traj["qpos"]], axis=0),
@@ -315,7 +316,7 @@ def _trajectory(r: dict, i: int) -> dict:
 
 def _side_by_side(env, policy, episodes: int):
     """(jitted rollout, policy arguments) of the program evaluate_with_demonstration and the periodic
-    evaluations of training run: `episodes` episodes, each replaying the demonstration or running the
+    evaluations of training (jax_env.brax_patches.RolloutEvaluator) run: `episodes` episodes, each replaying the demonstration or running the
     policy as a mask (an argument) says. One program for both halves and for every policy of these
     shapes (exported policies: weights as arguments)."""
     key, act, params = _actor(env, policy, False)
@@ -334,16 +335,6 @@ def _side_by_side_args(params, episodes: int, seed: int, demonstration: bool) ->
     return (params, mask), jax.random.PRNGKey(int(seed)), jnp.float32(0.0), jnp.float32(1.0)
 
 
-def run_policy_episodes(env, policy: export.LoadedPolicy, episodes: int, seed: int = 0) -> dict:
-    """The policy's half of evaluate_with_demonstration's program, run alone: per-episode numpy values
-    (as the rollout's carry: "ret", "length", "dist", "fallen", ..., and "sums", each env metric summed
-    over the episode's steps). The periodic evaluations of training (jax_env.brax_patches) call this,
-    so they and the final evaluation share one compiled program."""
-    fn, params = _side_by_side(env, policy, int(episodes))
-    c, _, _ = fn(*_side_by_side_args(params, int(episodes), seed, False))
-    return jax.tree_util.tree_map(np.asarray, c)
-
-
 def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
                                 stable_rule: str = "abs") -> tuple[dict, dict]:
     """(policy results, demonstration results) as `evaluate` gives them, from one compiled rollout.
@@ -351,7 +342,8 @@ def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
     The program runs `episodes` episodes and takes a mask: once with the policy, once with the
     demonstration replay (every env step computes both actions, each episode takes its own). One
     program instead of two halves the compile time (a whole env step per program), and training's
-    periodic evaluations run the same program, so the final evaluation compiles nothing."""
+    periodic evaluations run the same program (jax_env.brax_patches.RolloutEvaluator), so a final
+    evaluation of as many episodes as they have compiles nothing."""
     _check_stable_rule(stable_rule)
     episodes = int(episodes)
     if episodes <= 0:

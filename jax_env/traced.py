@@ -9,8 +9,9 @@ the evaluation rollout. `replay` traces `fn` on abstract inputs once per argumen
 and weak type (the cache's key), and afterwards binds the recorded primitives to the actual arguments:
 the same operations, so the same program and the same numbers, in about a tenth of the time.
 
-`fn` must be a pure function of its arguments (no Python branching on values that differ between
-calls with equal avals). Without `jax.extend.core.jaxpr_as_fun` (a jax that lacks it) `fn` is called
+`fn` must be a pure function of its arguments and of state that does not change after the first
+call (KickEnv's attributes are fixed once it is built; jax settings that shape a trace, such as x64 or
+matmul precision, must not change in between either). Without `jax.extend.core.jaxpr_as_fun` (a jax that lacks it) `fn` is called
 directly.
 """
 

@@ -661,18 +661,31 @@ def test_periodic_evaluations_report_what_brax_reports_from_the_final_evaluation
     assert fn._cache_size() == 1
 
     # In training the first evaluation runs in a background thread: brax gets an empty PendingMetrics,
-    # the trainer its result; the next evaluation waits for it, and compiles nothing new either.
+    # the trainer its result; the next evaluation waits for it. On an env of its own (its own compiled
+    # rollouts) the program is compiled exactly once, in the thread (jax's compile log is a per-thread
+    # setting: set for the process here).
+    from jax_env.env import KickEnv
+
+    fresh = KickEnv(env.reference, env.config)
+    fresh.precompute_resets()
+    fresh_env = wrappers.wrap_for_training(wrappers.EvalStartWrapper(fresh), episode_length=int(fresh.episode_length))
+    caplog.set_level("WARNING", logger="jax._src.interpreters.pxla")
+    caplog.set_level("WARNING", logger="jax._src.dispatch")  # "Finished XLA compilation": per executable
     brax_patches.RolloutEvaluator.background_first = True
+    jax.config.update("jax_log_compiles", True)
     try:
-        background = brax_patches.RolloutEvaluator(eval_env, None, **args)
+        background = brax_patches.RolloutEvaluator(fresh_env, None, **args)
         pending = background.run_evaluation(uncommitted, {})
         assert isinstance(pending, brax_patches.PendingMetrics) and dict(pending) == {}
         later = background.run_evaluation(committed, {})
     finally:
+        jax.config.update("jax_log_compiles", False)
         brax_patches.RolloutEvaluator.background_first = False
+    assert caplog.text.count("Compiling jit(run)") == 1, caplog.text[-2000:]
+    assert caplog.text.count("Finished XLA compilation of jit(run)") == 1, caplog.text[-2000:]
+    caplog.clear()
     assert pending.result()["eval/episode_reward"] == first["eval/episode_reward"]
     assert later["eval/episode_reward"] == first["eval/episode_reward"]
-    assert fn._cache_size() == 1
 
     # The final evaluation of these parameters as a policy file runs the same program: no compile, and
     # its policy half is what the periodic evaluation measured.
