@@ -26,14 +26,15 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# Seconds each unit took on the 2-core CPU machine (clean clone of 8c65ebd, 2026-12-18, two units at a
+# Seconds each unit took on the 2-core CPU machine (clean clone of 7213b3b, 2026-12-18; eval_render_cli and
+# test_render.py from their reruns after 793a839, which fixed them; two units at a
 # time, one shared compile cache), for the order only: the longest first, so that no long unit starts
 # last (study_cli after train_e2e, whose programs it loads). Units not listed count as short.
 EXPECTED_S = {
-    "test_train.py": 547, "train_e2e": 405, "test_env.py": 279, "test_evaluate.py": 250, "multi_device": 210,
-    "obs_parity": 176, "bench_cli": 138, "test_actions.py": 134, "study_cli": 128, "eval_render_cli": 99,
-    "play_cli": 99, "tune_cli": 58, "test_observations.py": 55, "ik_parity": 49, "test_render.py": 24,
-    "shipped_policy": 16, "test_bridge.py": 7, "test_replay.py": 4, "test_config.py": 4,
+    "test_train.py": 373, "test_env.py": 320, "train_e2e": 317, "test_evaluate.py": 221, "obs_parity": 182,
+    "multi_device": 150, "test_actions.py": 149, "bench_cli": 147, "eval_render_cli": 145, "play_cli": 114,
+    "study_cli": 90, "tune_cli": 65, "test_observations.py": 60, "ik_parity": 55, "test_render.py": 48,
+    "shipped_policy": 18, "test_bridge.py": 7, "test_replay.py": 4, "test_config.py": 4,
 }
 
 print_lock = threading.Lock()
