@@ -316,9 +316,9 @@ def _trajectory(r: dict, i: int) -> dict:
 
 def _side_by_side(env, policy, episodes: int):
     """(jitted rollout, policy arguments) of the program evaluate_with_demonstration and the periodic
-    evaluations of training (jax_env.brax_patches.RolloutEvaluator) run: `episodes` episodes, each replaying the demonstration or running the
-    policy as a mask (an argument) says. One program for both halves and for every policy of these
-    shapes (exported policies: weights as arguments)."""
+    evaluations of training (jax_env.brax_patches.RolloutEvaluator) run: `episodes` episodes, each
+    replaying the demonstration or running the policy as a mask (an argument) says. One program for
+    both halves and for every policy of these shapes (exported policies: weights as arguments)."""
     key, act, params = _actor(env, policy, False)
 
     def either(p, s):

@@ -11,8 +11,8 @@ the same operations, so the same program and the same numbers, in about a tenth 
 
 `fn` must be a pure function of its arguments and of state that does not change after the first
 call (KickEnv's attributes are fixed once it is built; jax settings that shape a trace, such as x64 or
-matmul precision, must not change in between either). Without `jax.extend.core.jaxpr_as_fun` (a jax that lacks it) `fn` is called
-directly.
+matmul precision, must not change in between either). Without `jax.extend.core.jaxpr_as_fun` (a jax
+that lacks it) `fn` is called directly.
 """
 
 from __future__ import annotations
