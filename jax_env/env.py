@@ -58,7 +58,9 @@ thesis quirk (the component is then named foot_pose_ankle). config.env.rsi_ball:
 "Ball under RSI".
 
 State (brax.envs.base.State):
-    pipeline_state : mjx.Data
+    pipeline_state : mjx.Data with the position and velocity stages of its own qpos and qvel computed (as
+                     mjx.forward leaves them; reset and step keep it so): step reads them for the first
+                     substep's solve, so a state edited by hand needs a forward pass before it is stepped
     obs            : (observation_size,) float32, NOT normalised (brax PPO normalises)
     reward         : ()  thesis reward (0 on a terminating step)
     done           : ()  1.0 when fallen (early termination on), NaN physics, or clock >= horizon_s
@@ -227,6 +229,8 @@ class KickEnv(Env):
         self._mjx_mj_model = _copy_model(m)
         self._mjx_mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.mjx_model = mjx.put_model(self._mjx_mj_model)
+        if m.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER:  # _advance integrates as Euler does
+            raise ConfigError(f"the env steps with the Euler integrator; the scene has {m.opt.integrator}")
         self._init_observation_inputs(m, physics_hz)
 
         names = reference.joint_order
@@ -394,11 +398,11 @@ class KickEnv(Env):
         The forward passes run in MuJoCo C (`mj_forward`, float64; with put_data 11 ms a sample) and enter
         MJX through `mjx.put_data`: an `mjx.forward` of the table was an XLA program of its own, about
         21 s of compile on a 2-core CPU in every process that trained (the whole table now takes 2.5 s).
-        What `mjx.step` reads of a state (qpos, qvel, ctrl, act, warm start) is the same; the derived
-        fields agree to float32
-        precision, except that put_data lists only the contacts MuJoCo C keeps (distance below margin) in
-        its own order, and step recomputes all of those. The values are deterministic, so the programs
-        that embed the table keep their persistent-cache keys from run to run.
+        The fields agree with MJX's forward pass to float32 precision, except that put_data lists only
+        the contacts MuJoCo C keeps (distance below margin) in its own order, with their constraint rows:
+        an episode's first substep solves on those (the same constraints; the step computes its own from
+        the first substep on, see _substeps). The values are deterministic, so the programs that embed
+        the table keep their persistent-cache keys from run to run.
         """
         times = np.concatenate([np.zeros((1,), np.float32), np.asarray(self._rsi_times)])
         keys = np.asarray(jax.random.split(jax.random.PRNGKey(0), times.shape[0]))
@@ -531,8 +535,6 @@ class KickEnv(Env):
         force = state.info["push_force"] * self.push_active(state).astype(jnp.float32)
         data, obs_state = self._substeps(data, state.info, force)
         data = data.replace(xfrc_applied=jnp.zeros_like(data.xfrc_applied))
-        # mjx.step leaves positions-derived fields at the pre-integration state; refresh for the reward.
-        data = mjx.kinematics(self.mjx_model, data)
 
         finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
         data = jax.tree.map(lambda new, old: jnp.where(finite, new, old), data, data0)
@@ -657,7 +659,15 @@ class KickEnv(Env):
 
     def _substeps(self, data, info: dict, force):
         """The physics substeps of one policy step, with `force` (3,) on the trunk (on the first substep
-        only unless info's push_every_substep); with pressure the filter runs after every substep."""
+        only unless info's push_every_substep); with pressure the filter runs after every substep.
+
+        Each substep is mjx.step with its position and velocity stages moved to its end (_dynamics, then
+        _advance): `data` holds those of its own qpos and qvel already (a reset's forward pass, or the
+        previous substep's end), which they do not depend on the controls or the push to compute. The
+        physics is mjx.step's, and the returned state's positions-derived fields (site poses, contacts)
+        are those of its qpos, which the reward and the observation read. mjx.step itself would leave
+        them at the last substep's start and need one more kinematics pass per policy step: about 5 s of
+        XLA compile on a 2-core CPU in every program that holds the step (BENCHMARKS.md)."""
         every = info["push_every_substep"]
         zero = jnp.zeros_like(data.xfrc_applied)
         trunk = self._trunk_body
@@ -669,7 +679,7 @@ class KickEnv(Env):
         substeps = jnp.arange(self.n_substeps)
         if not self.observation.uses_pressure:
             def substep(d, i):
-                return mjx.step(self.mjx_model, pushed(d, i)), None
+                return self._advance(self._dynamics(pushed(d, i))), None
 
             data, _ = jax.lax.scan(substep, data, substeps)
             return data, {}
@@ -678,14 +688,30 @@ class KickEnv(Env):
 
         def substep_filtered(carry, i):
             d, z, _y = carry
-            d = mjx.step(self.mjx_model, pushed(d, i))  # its contact forces: this substep's solve
-            x = self._raw_pressure(d)
+            d = self._dynamics(pushed(d, i))
+            x = self._raw_pressure(d)  # this substep's solve, on its own contacts
             z, y = observations.filter_step(coeffs, z, x)
-            return (d, z, y), x
+            return (self._advance(d), z, y), x
 
         (data, z, y), raw = jax.lax.scan(substep_filtered, (data, info["pressure_state"], info["pressure"]),
                                          substeps)
         return data, {"pressure_state": z, "pressure": y, "cleat_forces": raw}
+
+    def _dynamics(self, d):
+        """What mjx.forward computes after its position and velocity stages: actuator forces, smooth
+        accelerations and the constraint solve (the sensor stages are disabled in the MJX model)."""
+        m = self.mjx_model
+        d = mjx.fwd_acceleration(m, mjx.fwd_actuation(m, d))
+        if d._impl.efc_J.size == 0:
+            return d.replace(qacc=d.qacc_smooth)
+        return mjx.solve(m, d)
+
+    def _advance(self, d):
+        """Integrate (semi-implicit Euler, the scene's integrator), then the position and velocity stages
+        of the new state."""
+        m = self.mjx_model
+        d = mjx.euler(m, d)
+        return mjx.fwd_velocity(m, mjx.fwd_position(m, d))
 
 
 def replay_demonstration(mj_model: mujoco.MjModel, reference: Reference, n_substeps: int,

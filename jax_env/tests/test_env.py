@@ -318,12 +318,22 @@ def test_a_compile_option_this_jaxlib_refuses_is_dropped(monkeypatch):
         xla_options.env_program_options.cache_clear()
 
 
+def _posed(env, s, qpos):
+    """`s` with the robot at `qpos`: its forward pass (MuJoCo C, put into MJX as the reset table is),
+    since a step reads the position and velocity stages of its state's qpos from the state."""
+    from mujoco import mjx
+
+    m, d = env._mjx_mj_model, mujoco.MjData(env._mjx_mj_model)
+    d.qpos[:], d.qvel[:], d.ctrl[:] = (np.asarray(x, np.float64) for x in
+                                       (qpos, s.pipeline_state.qvel, s.pipeline_state.ctrl))
+    mujoco.mj_forward(m, d)
+    return s.replace(pipeline_state=mjx.put_data(m, d))
+
+
 def test_early_termination_for_a_robot_on_its_side(env, fns, ref):
     s = fns["reset_at"](jax.random.PRNGKey(0), 0.0)
-    d = s.pipeline_state
     side = jnp.array([math.cos(math.pi / 4 * 1.1), math.sin(math.pi / 4 * 1.1), 0.0, 0.0])  # roll 99 deg
-    qpos = d.qpos.at[3:7].set(side).at[2].set(0.12)
-    s = s.replace(pipeline_state=d.replace(qpos=qpos))
+    s = _posed(env, s, s.pipeline_state.qpos.at[3:7].set(side).at[2].set(0.12))
     s2 = fns["step"](s, env.demo_action(s))
     assert float(s2.done) == 1.0 and float(s2.metrics["fallen"]) == 1.0
     assert float(s2.reward) == 0.0
@@ -334,6 +344,27 @@ def test_early_termination_for_a_robot_on_its_side(env, fns, ref):
     # And a standing robot is not.
     s4 = fns["step"](fns["reset_at"](jax.random.PRNGKey(0), 0.0), env.demo_action(s))
     assert float(s4.metrics["fallen"]) == 0.0 and float(s4.done) == 0.0 and float(s4.reward) > 0.5
+
+
+def test_a_step_returns_the_position_and_velocity_stages_of_its_own_state(env, fns):
+    # The step ends every substep with the next substep's position and velocity stages (see
+    # KickEnv._substeps): the returned state's site poses, contacts and bias forces are those of its own
+    # qpos and qvel, which the reward, the observation and the next step read. Mid-kick the kicking foot
+    # moves by about 1 cm a substep, so a stage left one substep behind would show.
+    s = fns["step"](fns["reset_at"](jax.random.PRNGKey(0), 1.1), env.reference_action(1.1 + env.dt))
+    m, d = env._mjx_mj_model, mujoco.MjData(env._mjx_mj_model)
+    p = s.pipeline_state
+    d.qpos[:], d.qvel[:], d.ctrl[:] = (np.asarray(x, np.float64) for x in (p.qpos, p.qvel, p.ctrl))
+    mujoco.mj_forward(m, d)
+    for name, atol in (("xpos", 1e-5), ("xquat", 1e-5), ("site_xpos", 1e-5), ("geom_xpos", 1e-5),
+                       ("subtree_com", 1e-5), ("cvel", 1e-3), ("qfrc_bias", 1e-3), ("qfrc_passive", 1e-3)):
+        np.testing.assert_allclose(np.asarray(getattr(p, name)), getattr(d, name), atol=atol, err_msg=name)
+    assert np.linalg.norm(np.asarray(p.qvel)[np.asarray(env._leg_dadr)]) > 1.0  # the legs are moving
+    # MJX lists every candidate contact, MuJoCo C those within the margin: the same touching pairs.
+    c = p._impl.contact
+    touching = np.asarray(c.dist - c.includemargin) < 0
+    assert sorted(map(tuple, np.sort(np.asarray(c.geom)[touching], axis=1))) == sorted(
+        tuple(sorted(g)) for g in d.contact.geom[d.contact.dist - d.contact.includemargin < 0])
 
 
 def test_nan_physics_is_caught(env, fns):
@@ -387,14 +418,18 @@ def test_reset_table_gives_the_same_states(ref, comprehensive):
         # Accelerations without constraints: float32 MJX against float64 MuJoCo C (about 2e-4 m/s^2).
         np.testing.assert_allclose(np.asarray(b.pipeline_state.qacc_smooth),
                                    np.asarray(a.pipeline_state.qacc_smooth), atol=1e-3, rtol=1e-4)
-        # One step on from either: the same physics (the step recomputes contacts and constraints).
+        # One step on from either: the same physics. The episode's first substep solves on the table's
+        # constraint rows (MuJoCo C's, to float32: its accelerations agree to about 2e-6 of their scale);
+        # the contact-rich substeps after it carry that to about 7e-5 of each field's scale.
         action = plain.demo_action(a)
         sa, sb = step(a, action), step(b, action)
         for (path, x), y in zip(jax.tree_util.tree_flatten_with_path(sa)[0], jax.tree_util.tree_leaves(sb)):
-            if "solver_niter" in jax.tree_util.keystr(path):
+            name = jax.tree_util.keystr(path)
+            if "solver_niter" in name:
                 continue  # a diagnostic MJX's step does not update: the reset's value stays
-            np.testing.assert_allclose(np.asarray(y), np.asarray(x), atol=1e-4, rtol=1e-4,
-                                       err_msg="after a step: " + jax.tree_util.keystr(path))
+            x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+            scale = max(1.0, float(np.abs(x).max(initial=0.0)))
+            assert np.abs(y - x).max(initial=0.0) <= 2e-4 * scale, f"after a step: {name}"
         starts.add(float(b.info["start_time"]))
     assert len(starts) > 1  # the draws reached different table rows
     # Without a table eval_reset is reset_at kick time 0 (compiled once for this env, shared with the push

@@ -115,9 +115,14 @@ def test_push_episodes_differ_and_the_thesis_push_is_weaker(env, demo_rollout):
     window = E.rollout(env, None, episodes=PUSH_EPISODES, seed=3, demonstration=True, push=force, push_mode="window")
     thesis = E.rollout(env, None, episodes=PUSH_EPISODES, seed=3, demonstration=True, push=force, push_mode="thesis")
 
-    # With no force the pushed step is the env's step: the same kick as the plain rollout.
+    # With no force the pushed step is the env's step: the same kick as the plain rollout. They are two
+    # XLA programs, rounding apart by about 1e-7, and where one of the constraint solver's tolerance
+    # tests lies between them such a difference tips it: the kick is then 2e-4 apart at once and up to
+    # 1e-2 by its end (a 1e-7 m shift of the start does the same), so it is compared to a centimetre.
     k = int(round(env.reference.duration / env.dt))
-    np.testing.assert_allclose(zero["qpos"][:k, 0], demo_rollout["qpos"][:k, 0], atol=2e-3)
+    a = env._ball_qadr
+    for part in (slice(0, a), slice(a, a + 3)):  # the robot; the ball's position (its spin is chaotic)
+        np.testing.assert_allclose(zero["qpos"][:k, 0, part], demo_rollout["qpos"][:k, 0, part], atol=1e-2)
     assert np.all(zero["episode"]["push_steps"] == zero["episode"]["push_steps"][0])
 
     pt, pd = window["episode"]["push_time"], window["episode"]["push_direction"]
