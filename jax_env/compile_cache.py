@@ -43,7 +43,31 @@ def configure() -> str | None:
         jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
     if jax.config.jax_compilation_cache_max_size == -1 and locking_available():
         jax.config.update("jax_compilation_cache_max_size", MAX_BYTES)
+    if is_locked():
+        repair(path)
     return path
+
+
+def repair(path: str) -> list[str]:
+    """Remove the entries of `path` that have a program but no access time; returns their names.
+
+    With a size limit JAX writes an entry as two files, the program (`<key>-cache`) and then its access
+    time (`<key>-atime`). A process killed between the two (or during the first) leaves a program without
+    its time, possibly half written, and from then on JAX's eviction scan fails on it: every later write
+    to the cache raises (a warning per compile) and nothing new is kept, so every run compiles again.
+    Done under JAX's own lock, so no entry being written by another process is taken for an orphan."""
+    import filelock
+
+    removed = []
+    try:
+        with filelock.FileLock(os.path.join(path, ".lockfile"), timeout=10):
+            for name in os.listdir(path):
+                if name.endswith("-cache") and not os.path.exists(os.path.join(path, name[:-6] + "-atime")):
+                    os.remove(os.path.join(path, name))
+                    removed.append(name)
+    except (OSError, filelock.Timeout):
+        pass  # the cache then behaves as JAX makes it; nothing here is needed to compile
+    return removed
 
 
 def locking_available() -> bool:

@@ -11,7 +11,7 @@ import os
 import numpy as np
 import pytest
 
-from jax_env import bridge, errors
+from jax_env import bridge, compile_cache, errors
 from jax_env.env import ConfigError
 from jax_env.ik import IkModelError
 from jax_env.reference import ReferenceError
@@ -147,3 +147,20 @@ print(json.dumps(seen))
     assert seen["before"] is None and seen["after_doctor"] is None
     assert seen["dir"] == str(tmp_path / ".cache" / "deepkick" / "jax") and os.path.isdir(seen["dir"])
     assert seen["max"] > 0 and seen["locked"] and seen["jax_locks"]
+
+
+def test_an_entry_left_half_written_is_removed_so_the_cache_keeps_working(tmp_path):
+    """A process killed while JAX wrote a cache entry leaves its program without an access time: JAX's own
+    cache then fails on every later write (nothing new would be kept). compile_cache.repair, run when a
+    command turns the cache on, removes such entries and only those."""
+    from jax._src.lru_cache import LRUCache
+
+    cache = LRUCache(str(tmp_path), max_size=2**20)
+    cache.put("kept", b"a whole program")
+    (tmp_path / "orphan-cache").write_bytes(b"half a prog")  # killed before its -atime was written
+    with pytest.raises(FileNotFoundError):
+        cache.put("new", b"another program")
+    assert compile_cache.repair(str(tmp_path)) == ["orphan-cache"]
+    cache.put("new", b"another program")
+    assert cache.get("kept") == b"a whole program" and cache.get("new") == b"another program"
+    assert compile_cache.repair(str(tmp_path)) == []
