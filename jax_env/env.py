@@ -663,11 +663,11 @@ class KickEnv(Env):
 
         Each substep is mjx.step with its position and velocity stages moved to its end (_dynamics, then
         _advance): `data` holds those of its own qpos and qvel already (a reset's forward pass, or the
-        previous substep's end), which they do not depend on the controls or the push to compute. The
-        physics is mjx.step's, and the returned state's positions-derived fields (site poses, contacts)
-        are those of its qpos, which the reward and the observation read. mjx.step itself would leave
-        them at the last substep's start and need one more kinematics pass per policy step: about 5 s of
-        XLA compile on a 2-core CPU in every program that holds the step (BENCHMARKS.md)."""
+        previous substep's end), and they depend on neither the controls nor the push. The physics is
+        mjx.step's, and the returned state's positions-derived fields (site poses, contacts) are those of
+        its qpos, which the reward and the observation read. mjx.step would leave them at the last
+        substep's start and need one more kinematics pass per policy step: about 4 s of XLA compile on a
+        2-core CPU in every program that holds the step (BENCHMARKS.md)."""
         every = info["push_every_substep"]
         zero = jnp.zeros_like(data.xfrc_applied)
         trunk = self._trunk_body
