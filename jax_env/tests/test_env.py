@@ -349,8 +349,8 @@ def test_early_termination_for_a_robot_on_its_side(env, fns, ref):
 def test_a_step_returns_the_position_and_velocity_stages_of_its_own_state(env, fns):
     # The step ends every substep with the next substep's position and velocity stages (see
     # KickEnv._substeps): the returned state's site poses, contacts and bias forces are those of its own
-    # qpos and qvel, which the reward, the observation and the next step read. Mid-kick the kicking foot
-    # moves by about 1 cm a substep, so a stage left one substep behind would show.
+    # qpos and qvel, which the reward, the observation and the next step read. Mid-kick the legs move by
+    # millimetres a substep, so a stage left one substep behind would show.
     s = fns["step"](fns["reset_at"](jax.random.PRNGKey(0), 1.1), env.reference_action(1.1 + env.dt))
     m, d = env._mjx_mj_model, mujoco.MjData(env._mjx_mj_model)
     p = s.pipeline_state
