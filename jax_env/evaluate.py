@@ -276,8 +276,12 @@ def rollout(env, policy=None, episodes: int = 1, seed: int = 0, demonstration: b
     full = jnp.float32(1.0 if push_mode == "window" else 0.0)
     c, traj, first = jax.tree_util.tree_map(np.asarray, fn(params, jax.random.PRNGKey(int(seed)), force, full))
     c.pop("sums")  # per-episode values only (training's periodic evaluations read the sums)
+    return {"episode": c, **_per_step(first, traj, episodes)}
+
+
+def _per_step(first: dict, traj: dict, episodes: int) -> dict:
+    """A rollout's per-step arrays with the reset state first: qpos, kick time and active."""
     return {
-        "episode": c,
         "qpos": np.concatenate([first["qpos"][None], traj["qpos"]], axis=0),
         "time": np.concatenate([first["time"][None], traj["time"]], axis=0),
         "active": np.concatenate([np.ones((1, episodes), bool), traj["active"]], axis=0),
@@ -353,11 +357,8 @@ def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
     for demonstration in (False, True):
         c, traj, first = jax.tree_util.tree_map(
             np.asarray, fn(*_side_by_side_args(params, episodes, seed, demonstration)))
-        r = {"qpos": np.concatenate([first["qpos"][None], traj["qpos"]], axis=0),
-             "time": np.concatenate([first["time"][None], traj["time"]], axis=0),
-             "active": np.concatenate([np.ones((1, episodes), bool), traj["active"]], axis=0)}
         res = _summarise(env, c, episodes, seed, demonstration, None, "window", stable_rule)
-        res["trajectory"] = _trajectory(r, 0)
+        res["trajectory"] = _trajectory(_per_step(first, traj, episodes), 0)
         results.append(res)
     return results[0], results[1]
 
