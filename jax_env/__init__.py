@@ -7,6 +7,11 @@ actions) and its Brax PPO training, evaluation and export. Submodules are import
 import contextlib as _contextlib
 import io as _io
 
+from jax_env import xla_options as _xla_options
+
+# XLA's CPU flags for training (jax_env.xla_options), before anything in the process compiles.
+_xla_options.configure_cpu_flags()
+
 try:
     with _contextlib.redirect_stdout(_io.StringIO()):
         import mujoco.mjx  # noqa: F401

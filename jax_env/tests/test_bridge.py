@@ -1,7 +1,7 @@
 """The bridge (jax_env.bridge), the one module Rust calls: every command function is there, errors the
 user caused reach Rust as UserError (the project's own error classes derive from it, a ValueError or a
 missing file is turned into one), and library output goes to stderr, never to the command's stdout.
-Nothing here compiles an XLA program: fast."""
+Nothing here compiles more than a tiny XLA program: fast."""
 
 from __future__ import annotations
 
@@ -164,3 +164,58 @@ def test_an_entry_left_half_written_is_removed_so_the_cache_keeps_working(tmp_pa
     cache.put("new", b"another program")
     assert cache.get("kept") == b"a whole program" and cache.get("new") == b"another program"
     assert compile_cache.repair(str(tmp_path)) == []
+
+
+def test_cpu_flags_are_added_only_where_they_were_measured_and_never_over_the_users():
+    """jax_env.xla_options.cpu_flags: the process-wide XLA flags of a CPU-only process (BENCHMARKS.md,
+    "XLA's older emitters for the whole training"), and every case that must leave XLA_FLAGS alone."""
+    from jax_env.xla_options import cpu_flags
+
+    ours = "--xla_cpu_use_fusion_emitters=false --xla_disable_hlo_passes=tree_reduction_rewriter"
+    assert cpu_flags({}, "0.9.2", False, False) == ours
+    assert cpu_flags({"JAX_PLATFORMS": "cpu"}, "0.9.2", True, False) == ours  # a GPU plugin, but CPU asked for
+    # The user's other flags stay, in front; a flag the user set keeps the user's value.
+    assert cpu_flags({"XLA_FLAGS": "--xla_force_host_platform_device_count=2"}, "0.9.2", False, False) == (
+        "--xla_force_host_platform_device_count=2 " + ours)
+    assert cpu_flags({"XLA_FLAGS": "--xla_cpu_use_fusion_emitters=true"}, "0.9.2", False, False) == (
+        "--xla_cpu_use_fusion_emitters=true --xla_disable_hlo_passes=tree_reduction_rewriter")
+    assert cpu_flags({"XLA_FLAGS": ours}, "0.9.2", False, False) is None
+    # Left alone: a process that may run on a GPU, another jaxlib (XLA aborts on a flag it does not
+    # know), an opt-out, a backend already created (XLA has read its flags), no jaxlib.
+    assert cpu_flags({}, "0.9.2", True, False) is None
+    assert cpu_flags({"JAX_PLATFORMS": "cuda"}, "0.9.2", False, False) is None
+    assert cpu_flags({}, "0.10.0", False, False) is None
+    assert cpu_flags({"DEEPKICK_XLA_DEFAULTS": "1"}, "0.9.2", False, False) is None
+    assert cpu_flags({"DEEPKICK_XLA_DEFAULTS": "0"}, "0.9.2", False, False) == ours
+    assert cpu_flags({}, "0.9.2", False, True) is None
+    assert cpu_flags({}, None, False, False) is None
+
+
+def test_importing_jax_env_sets_the_cpu_flags_before_anything_compiles(tmp_path):
+    """In fresh processes: importing jax_env puts the CPU flags into XLA_FLAGS, and XLA compiles under
+    them (a long sum: XLA's tree-reduction rewrite splits it into a reduce-window, which the flags turn
+    off); with DEEPKICK_XLA_DEFAULTS=1 XLA keeps its defaults."""
+    import json
+    import subprocess
+    import sys
+
+    script = """
+import json, os
+import jax_env
+import jax, jax.numpy as jnp
+hlo = jax.jit(lambda x: jnp.sum(x * 2.0)).lower(jnp.zeros((100000,), jnp.float32)).compile().as_text()
+print(json.dumps({"flags": os.environ.get("XLA_FLAGS"), "reduce_window": "reduce-window" in hlo}))
+"""
+    root = os.path.join(os.path.dirname(__file__), "..", "..")
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("XLA_", "DEEPKICK_XLA"))}
+    env["JAX_PLATFORMS"] = "cpu"
+    seen = {}
+    for name, extra in (("ours", {}), ("defaults", {"DEEPKICK_XLA_DEFAULTS": "1"})):
+        p = subprocess.run([sys.executable, "-c", script], cwd=root, env={**env, **extra}, capture_output=True,
+                           text=True, timeout=300)
+        assert p.returncode == 0, p.stderr[-3000:]
+        seen[name] = json.loads(p.stdout.strip().splitlines()[-1])
+    assert "--xla_disable_hlo_passes=tree_reduction_rewriter" in seen["ours"]["flags"]
+    assert "--xla_cpu_use_fusion_emitters=false" in seen["ours"]["flags"]
+    assert seen["ours"]["reduce_window"] is False
+    assert seen["defaults"]["flags"] is None and seen["defaults"]["reduce_window"] is True
