@@ -15,7 +15,8 @@ anything compiles):
 - only in a process that can only run on the CPU (JAX_PLATFORMS=cpu, or no GPU plugin installed), so a
   GPU run keeps XLA's defaults;
 - only with the jaxlib these flags were measured on (XLA aborts the process on a flag it does not know);
-- never over a value of the same flag the user set, and not at all with DEEPKICK_XLA_DEFAULTS=1.
+- never over a value of the same flag the user set, and not at all with DEEPKICK_XLA_DEFAULTS=1;
+- not once jax has created a backend in the process (XLA has read its flags by then).
 
 Per-program options (`jax.jit(..., compiler_options=...)`) stay for the env programs, for a process the
 flags could not be set in. An option this jaxlib does not know is an error at compile time, so it is
