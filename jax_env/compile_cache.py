@@ -24,7 +24,9 @@ def configure() -> str | None:
     """Turn the cache on (in $JAX_COMPILATION_CACHE_DIR or else default_dir()), keep every program in it,
     and make it safe to share (the lock, with a size limit, unless the user set a limit). Returns the
     folder, or None when none can be made. Settings made by the user (JAX's own environment variables
-    or jax.config) win. Idempotent; it changes nothing once this process has compiled.
+    or jax.config) win. Idempotent. JAX sets its cache up at the first compile of a process; one set up
+    before this (a command that compiled something first) is set up again, so that the programs it
+    writes from here on carry their access times.
 
     Besides saving compile time across runs the cache matters inside one run: brax's pmapped training
     epoch is compiled again on its second call (different input placement), and only the cache turns
@@ -44,30 +46,51 @@ def configure() -> str | None:
     if jax.config.jax_compilation_cache_max_size == -1 and locking_available():
         jax.config.update("jax_compilation_cache_max_size", MAX_BYTES)
     if is_locked():
+        _reset_if_set_up_without_limit()
         repair(path)
     return path
 
 
+def _reset_if_set_up_without_limit() -> None:
+    """If JAX already set its cache up without the size limit (so without access times and the lock),
+    have it set up again at the next compile. Through JAX's private compilation_cache module; a jax
+    without these names is left as it is."""
+    try:
+        from jax._src import compilation_cache as cc
+    except ImportError:  # pragma: no cover
+        return
+    if not getattr(cc, "_cache_initialized", False) or not callable(getattr(cc, "reset_cache", None)):
+        return
+    cache = getattr(cc, "_cache", None)
+    if cache is None or not getattr(cache, "eviction_enabled", True):
+        cc.reset_cache()
+
+
 def repair(path: str) -> list[str]:
-    """Remove the entries of `path` that have a program but no access time; returns their names.
+    """Give the entries of `path` that have a program but no access time one (the program file's
+    modification time, in JAX's format); returns their names.
 
     With a size limit JAX writes an entry as two files, the program (`<key>-cache`) and then its access
-    time (`<key>-atime`). A process killed between the two (or during the first) leaves a program without
-    its time, possibly half written, and from then on JAX's eviction scan fails on it: every later write
-    to the cache raises (a warning per compile) and nothing new is kept, so every run compiles again.
-    Done under JAX's own lock, so no entry being written by another process is taken for an orphan."""
+    time (`<key>-atime`); without one (a process whose cache JAX set up before configure()) only the
+    program. JAX's eviction scan fails on a program without its time: every later write to the cache
+    raises (a warning per compile) and nothing new is kept. The program is kept: a half-written one (a
+    process killed while writing it) fails to load with a warning and is compiled and written again.
+    Done under JAX's own lock, so no entry being written by another process is touched."""
     import filelock
 
-    removed = []
+    fixed = []
     try:
         with filelock.FileLock(os.path.join(path, ".lockfile"), timeout=10):
             for name in os.listdir(path):
-                if name.endswith("-cache") and not os.path.exists(os.path.join(path, name[:-6] + "-atime")):
-                    os.remove(os.path.join(path, name))
-                    removed.append(name)
+                atime = os.path.join(path, name[:-6] + "-atime")
+                if name.endswith("-cache") and not os.path.exists(atime):
+                    stamp = os.stat(os.path.join(path, name)).st_mtime_ns
+                    with open(atime, "wb") as f:
+                        f.write(int(stamp).to_bytes(8, "little"))  # as jax._src.lru_cache writes it
+                    fixed.append(name)
     except (OSError, filelock.Timeout):
         pass  # the cache then behaves as JAX makes it; nothing here is needed to compile
-    return removed
+    return fixed
 
 
 def locking_available() -> bool:

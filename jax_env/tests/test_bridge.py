@@ -149,21 +149,62 @@ print(json.dumps(seen))
     assert seen["max"] > 0 and seen["locked"] and seen["jax_locks"]
 
 
-def test_an_entry_left_half_written_is_removed_so_the_cache_keeps_working(tmp_path):
-    """A process killed while JAX wrote a cache entry leaves its program without an access time: JAX's own
-    cache then fails on every later write (nothing new would be kept). compile_cache.repair, run when a
-    command turns the cache on, removes such entries and only those."""
+def test_an_entry_without_its_access_time_gets_one_so_the_cache_keeps_working(tmp_path):
+    """A program without an access time (a process killed while JAX wrote the entry, or one whose cache
+    JAX set up without the size limit) makes JAX's own cache fail on every later write (nothing new would
+    be kept). compile_cache.repair, run when a command turns the cache on, gives it one (the program's
+    modification time) and keeps the program."""
     from jax._src.lru_cache import LRUCache
 
     cache = LRUCache(str(tmp_path), max_size=2**20)
     cache.put("kept", b"a whole program")
-    (tmp_path / "orphan-cache").write_bytes(b"half a prog")  # killed before its -atime was written
+    (tmp_path / "orphan-cache").write_bytes(b"a program")  # no -atime written
     with pytest.raises(FileNotFoundError):
         cache.put("new", b"another program")
     assert compile_cache.repair(str(tmp_path)) == ["orphan-cache"]
+    stamp = int.from_bytes((tmp_path / "orphan-atime").read_bytes(), "little")
+    assert stamp == os.stat(tmp_path / "orphan-cache").st_mtime_ns
     cache.put("new", b"another program")
     assert cache.get("kept") == b"a whole program" and cache.get("new") == b"another program"
+    assert cache.get("orphan") == b"a program"
     assert compile_cache.repair(str(tmp_path)) == []
+
+
+def test_a_process_that_compiled_before_the_cache_was_configured_keeps_every_entry(tmp_path):
+    """The orchestrator's commands may compile something before compile_cache.configure() (e.g. the
+    reference's arrays): JAX then sets its cache up without the size limit and writes programs without
+    access times. configure() has JAX set the cache up again, and the next process keeps those programs:
+    a warm cache compiles nothing again (with the repair of 4f9a0d8 alone, every such entry was
+    deleted at the next command)."""
+    import subprocess
+    import sys
+
+    script = """
+import jax, jax.numpy as jnp
+jax.block_until_ready(jax.jit(lambda x: x + 1.0)(jnp.ones(3)))  # compiled before configure()
+from jax_env import compile_cache
+compile_cache.configure()
+jax.block_until_ready(jax.jit(lambda x: x * 3.0)(jnp.ones(5)))
+"""
+    root = os.path.join(os.path.dirname(__file__), "..", "..")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}
+    env.update(JAX_COMPILATION_CACHE_DIR=str(tmp_path), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+               JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="-1", JAX_PLATFORMS="cpu")
+
+    def run():
+        p = subprocess.run([sys.executable, "-c", script], cwd=root, env=env, capture_output=True, text=True,
+                           timeout=300)
+        assert p.returncode == 0, p.stderr[-3000:]
+        return sorted(n for n in os.listdir(tmp_path) if n.endswith("-cache"))
+
+    first = run()
+    assert len(first) >= 2, first
+    atimes = [n for n in os.listdir(tmp_path) if n.endswith("-atime")]
+    # The program compiled after configure() has its access time (JAX's cache with the limit).
+    assert atimes, os.listdir(tmp_path)
+    second = run()
+    assert second == first  # nothing removed, nothing compiled again
+    assert all(os.path.exists(tmp_path / (n[:-6] + "-atime")) for n in second)
 
 
 def test_cpu_flags_are_added_only_where_they_were_measured_and_never_over_the_users():
