@@ -82,8 +82,10 @@ def repair(path: str) -> list[str]:
     try:
         with filelock.FileLock(os.path.join(path, ".lockfile"), timeout=10):
             for name in os.listdir(path):
+                if not name.endswith("-cache"):
+                    continue
                 atime = os.path.join(path, name[:-6] + "-atime")
-                if name.endswith("-cache") and not os.path.exists(atime):
+                if not os.path.exists(atime):
                     stamp = os.stat(os.path.join(path, name)).st_mtime_ns
                     with open(atime, "wb") as f:
                         f.write(int(stamp).to_bytes(8, "little"))  # as jax._src.lru_cache writes it

@@ -45,14 +45,12 @@ def cpu_flags(environ, jaxlib_version: str | None, gpu_plugins: bool, backends_i
     if ".".join(jaxlib_version.split(".")[:2]) not in MEASURED_JAXLIB:
         return None
     platforms = environ.get("JAX_PLATFORMS", "").strip().lower()
-    if platforms != "cpu" and (gpu_plugins or platforms not in ("", "cpu")):
+    if platforms != "cpu" and (gpu_plugins or platforms):
         return None
-    current = environ.get("XLA_FLAGS", "")
-    given = {tok.lstrip("-").split("=", 1)[0] for tok in current.split()}
+    current = environ.get("XLA_FLAGS", "").split()
+    given = {tok.lstrip("-").split("=", 1)[0] for tok in current}
     extra = [f"--{name}={value}" for name, value in CPU_FLAGS if name not in given]
-    if not extra:
-        return None
-    return " ".join([current.strip()] + extra).strip() if current.strip() else " ".join(extra)
+    return " ".join(current + extra) if extra else None
 
 
 def _gpu_plugins() -> bool:
