@@ -33,6 +33,9 @@ class ConfigError(UserError, ValueError):
 
 Vec3 = tuple[float, float, float]
 
+# MuJoCo's default solver tolerance (mjOption.tolerance); MJX stops its iterations on the same test.
+MUJOCO_TOLERANCE = 1e-8
+
 
 @dataclass(frozen=True)
 class KickConfig:
@@ -46,12 +49,35 @@ class KickConfig:
 
 @dataclass(frozen=True)
 class SimConfig:
-    """[sim]: rates, horizon and the MJX solver."""
+    """[sim]: rates, horizon, the physics backend and each backend's solver."""
     physics_hz: int
     control_hz: int
     horizon_s: float
+    backend: Literal["mjx", "mujoco"]
     solver_iterations: int
     ls_iterations: int
+    mujoco_iterations: int
+    mujoco_ls_iterations: int
+    mujoco_tolerance: float
+
+    @property
+    def solver(self) -> tuple[int, int, float]:
+        """(iterations, line-search iterations, tolerance) of the backend in use: MJX's fast settings
+        (solver_iterations / ls_iterations, MuJoCo's default tolerance) or MuJoCo C's (mujoco_*)."""
+        if self.backend == "mujoco":
+            return self.mujoco_iterations, self.mujoco_ls_iterations, self.mujoco_tolerance
+        return self.solver_iterations, self.ls_iterations, MUJOCO_TOLERANCE
+
+    def physics_label(self) -> str:
+        """How a kick figure names its physics, e.g. "MuJoCo C, Newton 100 / 50" or "MJX, Newton 3 / 5"."""
+        it, ls, _tol = self.solver
+        return f"{'MuJoCo C' if self.backend == 'mujoco' else 'MJX'}, Newton {it} / {ls}"
+
+    def physics(self) -> dict:
+        """The physics record that run configs and policy files carry (docs/contracts.md)."""
+        it, ls, tol = self.solver
+        return {"backend": self.backend, "solver": "newton", "iterations": it, "ls_iterations": ls,
+                "tolerance": tol, "physics_hz": self.physics_hz}
 
     @property
     def n_substeps(self) -> int:

@@ -156,9 +156,8 @@ import mujoco
 import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
-from mujoco.mjx._src import support as mjx_support  # contact forces (MJX 3.17 has no public API for them)
 
-from jax_env import observations, replay, rewards, scene, traced
+from jax_env import observations, physics, replay, rewards, scene, traced
 from jax_env.actions import CartesianAction, JointAction, ResidualAction
 from jax_env.config import Config, ConfigError  # noqa: F401  (ConfigError re-exported)
 from jax_env.observations import ObsInputs, roll_pitch
@@ -223,14 +222,16 @@ class KickEnv(Env):
 
         self.mj_model = scene.build_model(sim)
         m = self.mj_model
-        # The env reads trunk pose and gyro from qpos/qvel (identical to the IMU sensors, which sit at a
-        # frame fixed to the trunk without rotation); skipping MJX's sensor stage saves work per substep.
-        # The pressure component computes the cleat forces from the contacts itself (see _raw_pressure).
-        self._mjx_mj_model = _copy_model(m)
-        self._mjx_mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-        self.mjx_model = mjx.put_model(self._mjx_mj_model)
-        if m.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER:  # _advance integrates as Euler does
+        if m.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER:  # MJX's substep integrates as Euler does
             raise ConfigError(f"the env steps with the Euler integrator; the scene has {m.opt.integrator}")
+        # The physics is the one thing the backends differ in (jax_env.physics); the scene's opt holds
+        # the backend's solver (sim.solver).
+        try:
+            self.physics = physics.make_physics(m, sim.backend, self.n_substeps)
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+        self.physics_info = sim.physics()
+        self._mjx_model = None
         self._init_observation_inputs(m, physics_hz)
 
         names = reference.joint_order
@@ -301,7 +302,17 @@ class KickEnv(Env):
 
     @property
     def backend(self) -> str:
-        return "mjx"
+        """The physics backend, "mjx" or "mujoco" (config sim.backend)."""
+        return self.physics.name
+
+    @property
+    def mjx_model(self):
+        """The scene's mjx.Model (built on first use; the MJX backend steps it)."""
+        if isinstance(self.physics, physics.MjxPhysics):
+            return self.physics.model
+        if self._mjx_model is None:
+            self._mjx_model = mjx.put_model(self.mj_model)
+        return self._mjx_model
 
     @property
     def dt(self) -> float:
@@ -414,7 +425,7 @@ class KickEnv(Env):
             device = jax.devices()[0]
         with jax.default_device(device):
             qpos, qvel, ctrl = (np.asarray(x, np.float64) for x in jax.jit(jax.vmap(self._start_pose))(times))
-            m = self._mjx_mj_model
+            m = self.physics.mj_model
             d = mujoco.MjData(m)
             datas = []
             try:
@@ -422,7 +433,7 @@ class KickEnv(Env):
                     mujoco.mj_resetData(m, d)
                     d.qpos[:], d.qvel[:], d.ctrl[:] = qpos[i], qvel[i], ctrl[i]
                     mujoco.mj_forward(m, d)
-                    datas.append(jax.tree_util.tree_map(np.asarray, mjx.put_data(m, d, device=device)))
+                    datas.append(jax.tree_util.tree_map(np.asarray, self.physics.from_mj_data(d, device=device)))
             except ValueError:
                 # put_data refuses more MuJoCo C contacts of one kind than MJX has slots for (a scene
                 # other than the default one): the forward passes in MJX then, compiled as before.
@@ -444,9 +455,7 @@ class KickEnv(Env):
 
     def _reset_at(self, rng, start):
         qpos, qvel, ctrl = self._start_pose(start)
-        data = mjx.make_data(self.mjx_model)
-        data = data.replace(qpos=qpos, qvel=qvel, ctrl=ctrl)
-        return self._state_from_data(rng, start, mjx.forward(self.mjx_model, data))
+        return self._state_from_data(rng, start, self.physics.forward(qpos, qvel, ctrl))
 
     def _start_pose(self, start):
         """(qpos, qvel, ctrl) of a reset at kick time `start`: trunk and leg joints on the reference, the
@@ -534,7 +543,6 @@ class KickEnv(Env):
 
         force = state.info["push_force"] * self.push_active(state).astype(jnp.float32)
         data, obs_state = self._substeps(data, state.info, force)
-        data = data.replace(xfrc_applied=jnp.zeros_like(data.xfrc_applied))
 
         finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
         data = jax.tree.map(lambda new, old: jnp.where(finite, new, old), data, data0)
@@ -597,15 +605,8 @@ class KickEnv(Env):
         # The soles are fused into the foot links: the site's body frame is the ankle-roll link (l_foot,
         # r_foot) origin, the frame the thesis read by mistake (env.thesis_foot_frame).
         self._foot_bodies = np.asarray([m.site_bodyid[i] for i in self._sole_sites])
-        # The pressure readings are the normal forces of the cleat-sphere / floor contacts: what the scene's
-        # `<cleat>_force` contact sensors read in MuJoCo C (checked in the tests). MJX 3.17's contact sensor
-        # is not used: with reduce = none it reports contact 0 instead of the matched contact (all zeros here).
-        self._cleat_geoms = np.asarray([m.geom(f"{c}_cleat").id for c in scene.CLEATS])
-        self._floor_geom = m.geom(scene.FLOOR_GEOM).id
-        dims = {max(int(m.geom_condim[g]), int(m.geom_condim[self._floor_geom])) for g in self._cleat_geoms}
-        if len(dims) != 1 or m.geom_priority[self._cleat_geoms].any() or m.geom_priority[self._floor_geom]:
-            raise ConfigError("the cleat-floor contacts must share one condim and have no priority")
-        self._cleat_condim = dims.pop()
+        # The pressure readings are the normal forces of the cleat-sphere / floor contacts (the physics
+        # service's raw_pressure: the scene's `<cleat>_force` sensors, or the same from MJX's contacts).
         self._pressure_coeffs = observations.butterworth_lowpass_1(observations.PRESSURE_CUTOFF_HZ,
                                                                    float(physics_hz))
 
@@ -619,16 +620,6 @@ class KickEnv(Env):
         if self.observation.ankle_frame:
             shown = (data.xpos[self._foot_bodies] - p0) @ observations.quat_to_mat(q0)
         return pos, rot, shown
-
-    def _raw_pressure(self, data):
-        """The 8 cleat normal forces [N] of the last constraint solve (clipped >= 0), thesis order."""
-        force, ids = mjx_support.contact_force_dim(self.mjx_model, data, self._cleat_condim)
-        c = data._impl.contact
-        g0, g1 = c.geom[ids, 0], c.geom[ids, 1]
-        cleat = self._cleat_geoms[:, None]
-        match = ((g0 == cleat) & (g1 == self._floor_geom)) | ((g1 == cleat) & (g0 == self._floor_geom))
-        active = (c.dist[ids] - c.includemargin[ids]) < 0  # as MuJoCo C lists contacts
-        return jnp.maximum((match & active).astype(force.dtype) @ force[:, 0], 0.0)
 
     def _observe(self, data, progress, info: dict, prev: dict | None):
         """(observation, info with the observation's state updated). `prev` is the info of the previous
@@ -649,7 +640,7 @@ class KickEnv(Env):
                 info["foot_pos_prev"], info["foot_rot_prev"] = pos, rot
         if obs.uses_pressure:
             if prev is None:  # reset: the filter rests on the first raw sample (scipy's lfilter_zi * x0)
-                x = self._raw_pressure(data)
+                x = self.physics.raw_pressure(data)
                 info["pressure_state"], info["pressure"] = observations.filter_init(self._pressure_coeffs, x)
                 info["cleat_forces"] = jnp.tile(x, (self.n_substeps, 1))
             extra["pressure"] = info["pressure"]
@@ -658,60 +649,22 @@ class KickEnv(Env):
         return obs(inp), info
 
     def _substeps(self, data, info: dict, force):
-        """The physics substeps of one policy step, with `force` (3,) on the trunk (on the first substep
-        only unless info's push_every_substep); with pressure the filter runs after every substep.
-
-        Each substep is mjx.step with its position and velocity stages moved to its end (_dynamics, then
-        _advance): `data` holds those of its own qpos and qvel already (a reset's forward pass, or the
-        previous substep's end), and they depend on neither the controls nor the push. The physics is
-        mjx.step's, and the returned state's positions-derived fields (site poses, contacts) are those of
-        its qpos, which the reward and the observation read. mjx.step would leave them at the last
-        substep's start and need one more kinematics pass per policy step: about 4 s of XLA compile on a
-        2-core CPU in every program that holds the step (BENCHMARKS.md)."""
-        every = info["push_every_substep"]
-        zero = jnp.zeros_like(data.xfrc_applied)
-        trunk = self._trunk_body
-
-        def pushed(d, i):
-            on = jnp.where(i == 0, 1.0, every).astype(jnp.float32)
-            return d.replace(xfrc_applied=zero.at[trunk, :3].set(force * on))
-
-        substeps = jnp.arange(self.n_substeps)
-        if not self.observation.uses_pressure:
-            def substep(d, i):
-                return self._advance(self._dynamics(pushed(d, i))), None
-
-            data, _ = jax.lax.scan(substep, data, substeps)
+        """The physics substeps of one policy step (the backend's, jax_env.physics), with `force` (3,) on
+        the trunk (on the first substep only unless info's push_every_substep); with pressure the cleat
+        forces of every substep's solve go through the filter, substep by substep."""
+        pressure = self.observation.uses_pressure
+        data, raw = self.physics.step(data, force, info["push_every_substep"], pressure)
+        if not pressure:
             return data, {}
-
         coeffs = self._pressure_coeffs
 
-        def substep_filtered(carry, i):
-            d, z, _y = carry
-            d = self._dynamics(pushed(d, i))
-            x = self._raw_pressure(d)  # this substep's solve, on its own contacts
+        def filtered(carry, x):
+            z, _y = carry
             z, y = observations.filter_step(coeffs, z, x)
-            return (self._advance(d), z, y), x
+            return (z, y), None
 
-        (data, z, y), raw = jax.lax.scan(substep_filtered, (data, info["pressure_state"], info["pressure"]),
-                                         substeps)
+        (z, y), _ = jax.lax.scan(filtered, (info["pressure_state"], info["pressure"]), raw)
         return data, {"pressure_state": z, "pressure": y, "cleat_forces": raw}
-
-    def _dynamics(self, d):
-        """What mjx.forward computes after its position and velocity stages: actuator forces, smooth
-        accelerations and the constraint solve (the sensor stages are disabled in the MJX model)."""
-        m = self.mjx_model
-        d = mjx.fwd_acceleration(m, mjx.fwd_actuation(m, d))
-        if d._impl.efc_J.size == 0:
-            return d.replace(qacc=d.qacc_smooth)
-        return mjx.solve(m, d)
-
-    def _advance(self, d):
-        """Integrate (semi-implicit Euler, the scene's integrator), then the position and velocity stages
-        of the new state."""
-        m = self.mjx_model
-        d = mjx.euler(m, d)
-        return mjx.fwd_velocity(m, mjx.fwd_position(m, d))
 
 
 def replay_demonstration(mj_model: mujoco.MjModel, reference: Reference, n_substeps: int,
@@ -762,9 +715,3 @@ def replay_demonstration(mj_model: mujoco.MjModel, reference: Reference, n_subst
     return {"ball_qpos": balls[idx], "ball_qvel": ball_vel[idx], "trunk_pos": trunks[idx],
             "time": times, "ball_xy": balls[:, :2], "fallen": np.asarray(fallen),
             "first_ball_contact_time": first_contact}
-
-
-def _copy_model(m: mujoco.MjModel) -> mujoco.MjModel:
-    import copy
-
-    return copy.deepcopy(m)

@@ -50,7 +50,8 @@ What the generator does, and why
 * Sensors: gyro `imu_gyro` and framequat `imu_quat` at imu_frame, and 8 contact sensors `<cleat>_force`
   (cleat sphere vs floor, data=force, first contact: component 0 is the normal force). All are supported by
   MJX 3.17 (its contact sensor refuses only netforce reduction and site/body matching).
-* Options: timestep 1 / sim.physics_hz, Newton solver with sim.solver_iterations / sim.ls_iterations.
+* Options: timestep 1 / sim.physics_hz, Newton solver with the backend's iterations, line-search iterations
+  and tolerance (`SimConfig.solver`: sim.solver_iterations / ls_iterations for MJX, sim.mujoco_* for MuJoCo C).
 """
 
 from __future__ import annotations
@@ -278,8 +279,8 @@ def build_spec(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF
     opt = spec.option
     opt.timestep = 1.0 / float(sim.physics_hz)
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
-    opt.iterations = sim.solver_iterations
-    opt.ls_iterations = sim.ls_iterations
+    # The solver of the backend in use (sim.backend): MJX's fast settings or MuJoCo C's converged ones.
+    opt.iterations, opt.ls_iterations, opt.tolerance = sim.solver
     opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
     spec.compiler.fusestatic = True
     return spec

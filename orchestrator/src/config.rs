@@ -54,10 +54,40 @@ pub struct SimSection {
     pub control_hz: u32,
     /// Episode length [s].
     pub horizon_s: f64,
-    /// Constraint solver iterations.
+    /// Physics backend: "mjx" (MuJoCo XLA) or "mujoco" (MuJoCo C worlds on the CPU's threads).
+    /// (A run config written before the key existed gets the default's "mjx", which trained it.)
+    pub backend: String,
+    /// MJX's Newton solver iterations.
     pub solver_iterations: u32,
-    /// Line-search iterations.
+    /// MJX's line-search iterations.
     pub ls_iterations: u32,
+    /// MuJoCo C's Newton solver iterations (backend "mujoco"; MuJoCo's default 100).
+    pub mujoco_iterations: u32,
+    /// MuJoCo C's line-search iterations (MuJoCo's default 50).
+    pub mujoco_ls_iterations: u32,
+    /// MuJoCo C's solver tolerance (MuJoCo's default 1e-8).
+    pub mujoco_tolerance: f64,
+}
+
+/// The physics backends `sim.backend` (and `--backend`) accept.
+pub const BACKENDS: &[&str] = &["mjx", "mujoco"];
+
+impl SimSection {
+    /// (iterations, line-search iterations, tolerance) of the backend in use.
+    pub fn solver(&self) -> (u32, u32, f64) {
+        if self.backend == "mujoco" {
+            (self.mujoco_iterations, self.mujoco_ls_iterations, self.mujoco_tolerance)
+        } else {
+            (self.solver_iterations, self.ls_iterations, 1e-8)
+        }
+    }
+
+    /// How a kick figure names its physics, e.g. "MuJoCo C, Newton 100 / 50".
+    pub fn physics_label(&self) -> String {
+        let (it, ls, _) = self.solver();
+        let name = if self.backend == "mujoco" { "MuJoCo C" } else { "MJX" };
+        format!("{name}, Newton {it} / {ls}")
+    }
 }
 
 /// `[env]`: observation, action and episode options.
@@ -530,6 +560,10 @@ pub fn validate(c: &Config) -> Check {
         100.0,
     )?;
     range("sim.ls_iterations", s.ls_iterations as f64, 1.0, 100.0)?;
+    one_of("sim.backend", &s.backend, BACKENDS)?;
+    range("sim.mujoco_iterations", s.mujoco_iterations as f64, 1.0, 1000.0)?;
+    range("sim.mujoco_ls_iterations", s.mujoco_ls_iterations as f64, 1.0, 1000.0)?;
+    range("sim.mujoco_tolerance", s.mujoco_tolerance, 0.0, 1e-2)?;
     let e = &c.env;
     one_of("env.observation", &e.observation, OBSERVATIONS)?;
     one_of("env.action", &e.action, ACTIONS)?;

@@ -27,6 +27,12 @@ pub struct ConfigArgs {
     /// Override one key, e.g. --set ppo.num_envs=64 --set env.observation=GyroState (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Physics backend (sets sim.backend, after --set): mjx (MuJoCo XLA, the physics inside the jitted
+    /// env; fast on a GPU) or mujoco (MuJoCo C worlds on the CPU's threads, MuJoCo's converged
+    /// solver sim.mujoco_*; on a CPU several times faster). `train`, `study` and `bench` default to the
+    /// config's sim.backend; `eval` and `render` to mujoco, the physics every kick figure is given in.
+    #[arg(long, value_name = "NAME", value_parser = crate::config::BACKENDS.to_vec())]
+    pub backend: Option<String>,
 }
 
 impl ConfigArgs {
@@ -63,9 +69,17 @@ impl ConfigArgs {
         if let Some(seed) = seed {
             b.set_arg(&format!("train.seed={seed}"))?;
         }
+        if let Some(backend) = &self.backend {
+            b.set_arg(&format!("sim.backend={backend:?}"))?;
+        }
         Ok(b.build()?)
     }
 }
+
+/// The backend `eval` and `render` run when no --backend is given: converged MuJoCo C, the one physics
+/// whose kick figures hold (MJX at training's few solver iterations lets a policy use an unconverged
+/// ball contact).
+pub const EVAL_BACKEND: &str = "mujoco";
 
 /// Build the reference trajectory a config asks for.
 pub fn reference_for(cfg: &Resolved) -> Result<kick_engine::reference::ReferenceTrajectory> {
@@ -147,6 +161,9 @@ pub struct Source {
     pub cfg: Resolved,
     /// The demonstration (reference trajectory).
     pub traj: ReferenceTrajectory,
+    /// The physics that trained the policy (its run config's [sim]), before --backend chose the one
+    /// that runs it; None for the demonstration alone.
+    pub trained: Option<crate::config::SimSection>,
 }
 
 fn layer_run_config(b: &mut ConfigBuilder, run_dir: &Path) -> Result<PathBuf> {
@@ -180,13 +197,16 @@ impl SourceArgs {
             if !self.demonstration {
                 bail!("nothing to run: give --policy runs/X/policy.safetensors, or --demonstration for the demonstration replay");
             }
-            let cfg = self.config.resolve(None)?;
+            let mut args = self.config.clone();
+            args.backend.get_or_insert_with(|| EVAL_BACKEND.into());
+            let cfg = args.resolve(None)?;
             let traj = reference_for(&cfg)?;
             return Ok(Source {
                 policy: None,
                 run_dir: None,
                 cfg,
                 traj,
+                trained: None,
             });
         };
         if !policy.is_file() {
@@ -207,6 +227,9 @@ impl SourceArgs {
         for s in &self.config.set {
             b.set_arg(s)?;
         }
+        let trained = b.build()?.config.sim;
+        let backend = self.config.backend.as_deref().unwrap_or(EVAL_BACKEND);
+        b.set_arg(&format!("sim.backend={backend:?}"))?;
         let cfg = b.build()?;
         let ref_path = run_dir.join("reference").join("reference.safetensors");
         if !ref_path.is_file() {
@@ -222,6 +245,7 @@ impl SourceArgs {
             run_dir: Some(run_dir),
             cfg,
             traj,
+            trained: Some(trained),
         })
     }
 }

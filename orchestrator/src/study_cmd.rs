@@ -36,6 +36,10 @@ pub struct Args {
     /// Only collect the curves of the runs in --out (no training).
     #[arg(long)]
     pub report_only: bool,
+    /// Physics backend of every run (mjx or mujoco; default: the study's config, sim.backend). With
+    /// mujoco the runs share the CPU's cores: each steps its worlds on cores / runs threads.
+    #[arg(long, value_name = "NAME", value_parser = crate::config::BACKENDS.to_vec())]
+    pub backend: Option<String>,
 }
 
 /// A study file.
@@ -100,6 +104,7 @@ pub fn load_spec(path: &Path) -> Result<Spec> {
             config: None,
             preset: spec.preset.clone(),
             set: spec.set.iter().chain(&v.set).cloned().collect(),
+            backend: None,
         };
         args.resolve(None)
             .with_context(|| format!("study {}: variant {:?}", path.display(), v.name))?;
@@ -123,10 +128,24 @@ fn log_path(dir: &Path) -> std::path::PathBuf {
     name.into()
 }
 
-fn spawn(spec: &Spec, v: &Variant, dir: &Path, share: f64) -> Result<Child> {
+fn spawn(
+    spec: &Spec,
+    v: &Variant,
+    dir: &Path,
+    share: f64,
+    backend: Option<&str>,
+    threads: usize,
+) -> Result<Child> {
     let exe = std::env::current_exe().context("cannot find the orchestrator binary")?;
     let mut cmd = Command::new(exe);
-    cmd.arg("train").arg("--backend").arg("mjx");
+    cmd.arg("train");
+    if let Some(b) = backend {
+        cmd.arg("--backend").arg(b);
+    }
+    // MuJoCo C worlds: the runs split the cores (a user's DEEPKICK_MUJOCO_THREADS is kept).
+    if std::env::var_os("DEEPKICK_MUJOCO_THREADS").is_none() {
+        cmd.env("DEEPKICK_MUJOCO_THREADS", threads.to_string());
+    }
     if let Some(p) = &spec.preset {
         cmd.arg("--preset").arg(p);
     }
@@ -209,11 +228,13 @@ fn run_variants(spec: &Spec, variants: &[Variant], args: &Args) -> Result<()> {
         return Ok(());
     }
     let share = (0.9 / todo.len() as f64).min(0.75);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = (cores / todo.len()).max(1);
     let start = Instant::now();
     let mut running: Vec<(String, Child)> = Vec::new();
     for v in &todo {
         let dir = args.out.join(&v.name);
-        let child = spawn(spec, v, &dir, share)?;
+        let child = spawn(spec, v, &dir, share, args.backend.as_deref(), threads)?;
         println!(
             "{}: started (pid {}, log {})",
             v.name,

@@ -1,4 +1,4 @@
-//! `orchestrator train --backend mjx`: resolve the config, build the reference, prepare the run
+//! `orchestrator train`: resolve the config, build the reference, prepare the run
 //! directory, and drive `jax_env` (Brax PPO on MJX) through pyo3 with a progress bar; Ctrl-C saves a
 //! checkpoint and exits cleanly.
 
@@ -16,9 +16,6 @@ use std::sync::Arc;
 /// Arguments of `orchestrator train`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Physics backend; only MuJoCo XLA (MJX) is implemented.
-    #[arg(long, default_value = "mjx", value_parser = ["mjx"])]
-    pub backend: String,
     #[command(flatten)]
     pub config: ConfigArgs,
     /// Run directory (default: runs/<preset>-<unix time>).
@@ -342,6 +339,7 @@ mod tests {
             config,
             preset: preset.map(String::from),
             set: vec![],
+            backend: None,
         }
     }
 
