@@ -168,6 +168,8 @@ def export_policy(
         "layers": [n_obs] + [int(k.shape[1]) for k, _ in layers],
         "action": _check_action_meta(action_meta, n_act),
         "rates": {"physics_hz": config.sim.physics_hz, "control_hz": config.sim.control_hz},
+        # The simulator and solver that trained it (a kick figure names its physics).
+        "physics": {k: v for k, v in config.sim.physics().items() if k != "physics_hz"},
         "config_digest": str(config_digest),
         "reference_digest": str(reference_digest),
         "created_by": CREATED_BY,

@@ -32,6 +32,9 @@ pub struct PolicyMetadata {
     pub action: ActionSpec,
     /// Simulation and control rates the policy was trained at.
     pub rates: Rates,
+    /// The physics that trained it (absent in files written before 2026-12-22, all trained on MJX).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub physics: Option<TrainingPhysics>,
     /// sha256 of the resolved config JSON used for training.
     pub config_digest: String,
     /// Digest of the reference trajectory used for training.
@@ -89,6 +92,29 @@ pub struct Rates {
     pub physics_hz: f64,
     /// Policy rate (Hz): `act` is meant to be called this often.
     pub control_hz: f64,
+}
+
+/// `metadata.physics`: the simulator and contact solver a policy was trained in.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainingPhysics {
+    /// `"mjx"` (MuJoCo XLA) or `"mujoco"` (MuJoCo C).
+    pub backend: String,
+    /// Constraint solver, `"newton"`.
+    pub solver: String,
+    /// Solver iterations.
+    pub iterations: u32,
+    /// Line-search iterations.
+    pub ls_iterations: u32,
+    /// Solver tolerance.
+    pub tolerance: f64,
+}
+
+impl TrainingPhysics {
+    /// E.g. "MuJoCo C, Newton 100 / 50" or "MJX, Newton 5 / 5".
+    pub fn label(&self) -> String {
+        let name = if self.backend == "mujoco" { "MuJoCo C" } else { "MJX" };
+        format!("{name}, Newton {} / {}", self.iterations, self.ls_iterations)
+    }
 }
 
 fn bad(msg: impl Into<String>) -> InvalidPolicy {

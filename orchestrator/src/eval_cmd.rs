@@ -254,6 +254,7 @@ pub fn run(args: &Args) -> Result<()> {
         "evaluating {what}: {} episodes from kick time 0 (compiling first; about a minute on CPU) ...",
         args.episodes
     );
+    eprintln!("{}", src.physics_note());
     let mut kw = serde_json::Map::new();
     kw.insert("seed".into(), args.push.seed.into());
     kw.insert(
@@ -273,8 +274,12 @@ pub fn run(args: &Args) -> Result<()> {
                 .unwrap_or(Value::Null),
         );
         obj.insert("config_digest".into(), src.cfg.digest().into());
+        let (runs, trained) = src.physics_json();
+        obj.insert("physics".into(), runs);
+        obj.insert("trained_physics".into(), trained);
     }
     println!("{}", format_table(&result));
+    println!("{}", src.physics_note());
     if let Some(p) = &args.json {
         kick_engine::atomic::write_atomic(p, serde_json::to_string_pretty(&result)?.as_bytes())
             .context("--json: cannot write the result")?;
@@ -385,8 +390,12 @@ fn run_sweep(args: &Args, src: &Source, forces: &[f64]) -> Result<()> {
     )?;
     if let Some(obj) = result.as_object_mut() {
         obj.insert("config_digest".into(), src.cfg.digest().into());
+        let (runs, trained) = src.physics_json();
+        obj.insert("physics".into(), runs);
+        obj.insert("trained_physics".into(), trained);
     }
     println!("{}", format_sweep(&result));
+    println!("{}", src.physics_note());
     kick_engine::atomic::write_atomic(
         &json_path,
         serde_json::to_string_pretty(&result)?.as_bytes(),

@@ -166,6 +166,30 @@ pub struct Source {
     pub trained: Option<crate::config::SimSection>,
 }
 
+impl Source {
+    /// The physics that runs these episodes, and the one that trained the policy when they differ,
+    /// e.g. "physics: MuJoCo C, Newton 100 / 50 (the policy was trained in MJX, Newton 5 / 5)".
+    pub fn physics_note(&self) -> String {
+        let runs = self.cfg.config.sim.physics_label();
+        match &self.trained {
+            Some(t) if self.policy.is_some() && t.physics_label() != runs => {
+                format!("physics: {runs} (the policy was trained in {})", t.physics_label())
+            }
+            Some(_) if self.policy.is_some() => format!("physics: {runs} (as in training)"),
+            _ => format!("physics: {runs}"),
+        }
+    }
+
+    /// The JSON record of `physics_note`: {"physics": label, "trained_physics": label or null}.
+    pub fn physics_json(&self) -> (Value, Value) {
+        let trained = match (&self.trained, &self.policy) {
+            (Some(t), Some(_)) => Value::from(t.physics_label()),
+            _ => Value::Null,
+        };
+        (Value::from(self.cfg.config.sim.physics_label()), trained)
+    }
+}
+
 fn layer_run_config(b: &mut ConfigBuilder, run_dir: &Path) -> Result<PathBuf> {
     let toml_path = run_dir.join("config.toml");
     if toml_path.is_file() {

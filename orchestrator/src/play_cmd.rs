@@ -19,10 +19,11 @@ pub struct Args {
     /// Episode length [s] (default: the config's sim.horizon_s).
     #[arg(long, value_name = "S")]
     pub horizon: Option<f64>,
-    /// Newton solver iterations (default: the config's sim.solver_iterations, as in training).
+    /// Newton solver iterations (default: the training physics' solver, sim.solver_iterations for
+    /// MJX or sim.mujoco_iterations for MuJoCo C).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub solver_iterations: Option<u32>,
-    /// Line-search iterations (default: the config's sim.ls_iterations).
+    /// Line-search iterations (default: the training physics' line search).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub ls_iterations: Option<u32>,
     /// MuJoCo's full solver (100 iterations, 50 line-search iterations) instead of training's.
@@ -148,13 +149,19 @@ mod imp {
     use std::collections::HashMap;
     use std::fmt::Write as _;
 
-    fn settings(args: &Args, cfg: &crate::config::Config) -> SimSettings {
+    /// `trained`: the [sim] that trained the policy (its solver is the default, as in training).
+    fn settings(
+        args: &Args,
+        cfg: &crate::config::Config,
+        trained: &crate::config::SimSection,
+    ) -> SimSettings {
         let (it, ls) = if args.full_solver {
             (100, 50)
         } else {
+            let (it, ls, _) = trained.solver();
             (
-                args.solver_iterations.unwrap_or(cfg.sim.solver_iterations),
-                args.ls_iterations.unwrap_or(cfg.sim.ls_iterations),
+                args.solver_iterations.unwrap_or(it),
+                args.ls_iterations.unwrap_or(ls),
             )
         };
         SimSettings {
@@ -236,7 +243,8 @@ mod imp {
         check(args)?;
         let src = args.source.resolve()?;
         let cfg = &src.cfg.config;
-        let settings = settings(args, cfg);
+        let trained = src.trained.as_ref().unwrap_or(&cfg.sim);
+        let settings = settings(args, cfg, trained);
         let scene_path = args
             .scene
             .clone()

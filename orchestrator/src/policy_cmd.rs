@@ -95,6 +95,10 @@ pub fn run(cmd: &Cmd) -> Result<()> {
                 "rates          physics {} Hz, control {} Hz",
                 m.rates.physics_hz, m.rates.control_hz
             );
+            match &m.physics {
+                Some(p) => println!("trained in     {} (tolerance {:e})", p.label(), p.tolerance),
+                None => println!("trained in     MJX (a file written before the physics was recorded)"),
+            }
             println!("config digest  {}", m.config_digest);
             println!("created by     {}", m.created_by);
             Ok(())

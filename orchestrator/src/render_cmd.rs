@@ -129,8 +129,9 @@ pub fn run(args: &Args) -> Result<()> {
         }
     );
     println!(
-        "episode: ball {:.3} m from its start, {fall}",
-        r["ball_distance"].as_f64().unwrap_or(f64::NAN)
+        "episode: ball {:.3} m from its start, {fall}; {}",
+        r["ball_distance"].as_f64().unwrap_or(f64::NAN),
+        src.physics_note()
     );
     Ok(())
 }
