@@ -1,10 +1,13 @@
 """Throughput of the scene, for BENCHMARKS.md: physics alone and the full env step, same envs.
 
-Physics alone = `num_envs` copies of the MJX model, each advanced by the env's substeps per policy
-step (lax.scan of mjx.step), with the controls held, measured twice: from the kick-start state (every env
+Physics alone = `num_envs` worlds of the config's backend (sim.backend), each advanced by the env's
+substeps per policy step through the env's physics service (jax_env.physics: MJX's substeps inside the
+program, or MuJoCo C worlds on the CPU's threads behind a callback), with the controls held, measured twice: from the kick-start state (every env
 the same standing robot: `physics_*`) and from RSI draws, the states training starts its episodes from
 (`physics_rsi_*`). The two differ because MJX's constraint solver stops iterating when every env of the
 batch has converged, which identical standing robots do sooner than a batch of different kick phases.
+With the MuJoCo C backend, env_over_physics is what the callback boundary and the env's own JAX work
+(observation, reward, termination) leave of the physics' throughput.
 Env step = KickEnv.step (physics + observation + reward + termination) with a constant action, from the
 same RSI draws; training env step = the same inside the wrappers the trainer uses
 (jax_env.wrappers.wrap_for_training: episode bookkeeping and a fresh RSI reset of every finished env,
@@ -22,7 +25,6 @@ import time
 
 import jax
 import jax.numpy as jnp
-from mujoco import mjx
 
 from jax_env.config import Config
 
@@ -57,15 +59,14 @@ def throughput(reference, config: Config, num_envs: int, steps: int, seed: int =
         raise ValueError(f"num_envs, steps and repeats must be >= 1, got {num_envs}, {steps}, {repeats}")
     env = KickEnv(reference, config)
     env.precompute_resets()
-    model = env.mjx_model
     substeps = config.sim.n_substeps
+    phys = env.physics
     keys = jax.random.split(jax.random.PRNGKey(seed), num_envs)
     kick_start = jax.jit(jax.vmap(env.eval_reset))(keys)
     rsi = jax.jit(jax.vmap(env.reset))(keys)
 
     def policy_step(d):
-        d, _ = jax.lax.scan(lambda d, _: (mjx.step(model, d), None), d, None, length=substeps)
-        return d
+        return phys.step(d, jnp.zeros(3, jnp.float32), jnp.float32(1.0), False)[0]
 
     def physics(d):
         d, _ = jax.lax.scan(lambda d, _: (jax.vmap(policy_step)(d), None), d, None, length=steps)
@@ -94,6 +95,9 @@ def throughput(reference, config: Config, num_envs: int, steps: int, seed: int =
     env_sps, env_range = _rate(n, et)
     train_sps, train_range = _rate(n, tt)
     return {
+        "backend": env.backend,
+        "physics": config.sim.physics_label(),
+        "threads": getattr(phys, "threads", None),
         "device": str(jax.devices()[0]),
         "num_devices": jax.device_count(),
         "num_envs": num_envs,

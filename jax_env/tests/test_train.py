@@ -37,7 +37,10 @@ def _default_config() -> dict:
 
 # The one small training setup every training test uses (shapes fixed => compiled once). With brax's
 # KL-adaptive learning rate, a program of its own: the CLI tests train with the default constant rate.
+# On the MuJoCo C backend: the trainer is the same whatever steps the physics (multi_device.rs trains
+# through MJX), and its programs compile in seconds instead of a minute.
 TINY = {
+    "sim": dict(backend="mujoco"),
     "ppo": dict(num_timesteps=256, num_envs=4, unroll_length=8, batch_size=4, num_minibatches=2,
                 num_updates_per_batch=2, policy_hidden=[32, 32], value_hidden=[32, 32],
                 learning_rate_schedule="adaptive_kl", desired_kl=0.01),

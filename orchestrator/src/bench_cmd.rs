@@ -1,4 +1,4 @@
-//! `orchestrator bench`: physics-only and env-step throughput of the training scene (MJX), so that
+//! `orchestrator bench`: physics-only and env-step throughput of the training scene (either backend), so that
 //! training throughput can be compared with what the physics alone allows.
 
 use crate::inputs::{reference_for, ConfigArgs};
@@ -65,6 +65,13 @@ pub fn run(args: &Args) -> Result<()> {
         "device                 {}",
         v["device"].as_str().unwrap_or("?")
     );
+    match v["threads"].as_u64() {
+        Some(t) => println!(
+            "physics                {} ({t} threads)",
+            v["physics"].as_str().unwrap_or("?")
+        ),
+        None => println!("physics                {}", v["physics"].as_str().unwrap_or("?")),
+    }
     println!("envs                   {envs}");
     println!(
         "timing                 median of {} runs of {} policy steps (range: slowest-fastest run)",

@@ -1,4 +1,4 @@
-//! End to end on CPU: `orchestrator train --preset quick` (real MJX physics, real Brax PPO, through the
+//! End to end on CPU: `orchestrator train --preset quick` (real MuJoCo C physics, real Brax PPO, through the
 //! pyo3 bridge), stopped by SIGTERM after its first checkpoint, then resumed past a damaged newest
 //! checkpoint to the full step count, and resumed once more when finished (nothing to do);
 //! then the exported policy runs in Rust (kick_policy) and matches JAX, and the Rust observation builder
@@ -17,7 +17,7 @@ fn train(dir: &Path, extra: &[&str]) -> Command {
         .args([
             "train",
             "--backend",
-            "mjx",
+            "mujoco",
             "--preset",
             "quick",
             "--set",
