@@ -59,6 +59,7 @@ class SimConfig:
     mujoco_iterations: int
     mujoco_ls_iterations: int
     mujoco_tolerance: float
+    cleats_touch_ball: bool
 
     @property
     def solver(self) -> tuple[int, int, float]:

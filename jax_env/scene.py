@@ -190,8 +190,11 @@ def build_spec(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF
 
     # Collision filtering and visual groups.
     colliders = {}
+    # sim.cleats_touch_ball false: the ball meets only the foot plates and shins (the cleats are studs
+    # under the sole, which a kick with the foot's front does not reach; BENCHMARKS.md "The ball contact").
+    cleat_bits = _FLOOR_BIT | (_BALL_BIT if sim.cleats_touch_ball else 0)
     for cleat in CLEATS:
-        colliders[f"{cleat}_cleat"] = _FLOOR_BIT | _BALL_BIT
+        colliders[f"{cleat}_cleat"] = cleat_bits
     for side in ("l", "r"):
         colliders[f"{side}_foot_plate"] = _FLOOR_BIT | _BALL_BIT
         colliders[f"{side}_shin"] = _BALL_BIT

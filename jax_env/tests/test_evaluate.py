@@ -1,7 +1,9 @@
-"""Tests of the thesis evaluation (jax_env.evaluate): scripted cases through the real MJX env on the real
-demonstration (runs/ref/reference.safetensors, written by `orchestrator reference --out runs/ref`).
+"""Tests of the thesis evaluation (jax_env.evaluate): scripted cases through the real env on the real
+demonstration (runs/ref/reference.safetensors, written by `orchestrator reference --out runs/ref`), in
+converged MuJoCo C, the physics `orchestrator eval` gives its figures in (the evaluation code is the
+same for either backend; test_physics.py checks that the backends' envs agree).
 
-Each rollout variant compiles once (about 1 min on 2 CPU cores; .jax_cache makes reruns fast): the plain
+Each rollout variant compiles once (seconds: the physics is behind a callback): the plain
 demonstration (1 episode), the pushed demonstration (4 episodes, one compilation for every force and push
 mode) and the exported policy (1 episode).
 """
@@ -18,6 +20,12 @@ from jax_env import evaluate as E
 from jax_env.env import KickEnv
 
 PUSH_EPISODES = 4
+
+
+@pytest.fixture(scope="module")
+def config(config):
+    """The defaults on the backend `orchestrator eval` runs (MuJoCo C, its converged solver)."""
+    return dict(config, sim=dict(config["sim"], backend="mujoco"))
 
 
 @pytest.fixture(scope="module")

@@ -112,8 +112,15 @@ pub struct TrainingPhysics {
 impl TrainingPhysics {
     /// E.g. "MuJoCo C, Newton 100 / 50" or "MJX, Newton 5 / 5".
     pub fn label(&self) -> String {
-        let name = if self.backend == "mujoco" { "MuJoCo C" } else { "MJX" };
-        format!("{name}, Newton {} / {}", self.iterations, self.ls_iterations)
+        let name = if self.backend == "mujoco" {
+            "MuJoCo C"
+        } else {
+            "MJX"
+        };
+        format!(
+            "{name}, Newton {} / {}",
+            self.iterations, self.ls_iterations
+        )
     }
 }
 

@@ -70,7 +70,10 @@ pub fn run(args: &Args) -> Result<()> {
             "physics                {} ({t} threads)",
             v["physics"].as_str().unwrap_or("?")
         ),
-        None => println!("physics                {}", v["physics"].as_str().unwrap_or("?")),
+        None => println!(
+            "physics                {}",
+            v["physics"].as_str().unwrap_or("?")
+        ),
     }
     println!("envs                   {envs}");
     println!(

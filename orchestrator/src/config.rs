@@ -67,6 +67,8 @@ pub struct SimSection {
     pub mujoco_ls_iterations: u32,
     /// MuJoCo C's solver tolerance (MuJoCo's default 1e-8).
     pub mujoco_tolerance: f64,
+    /// Whether the ball collides with the sole cleats too (else only foot plates and shins).
+    pub cleats_touch_ball: bool,
 }
 
 /// The physics backends `sim.backend` (and `--backend`) accept.
@@ -76,7 +78,11 @@ impl SimSection {
     /// (iterations, line-search iterations, tolerance) of the backend in use.
     pub fn solver(&self) -> (u32, u32, f64) {
         if self.backend == "mujoco" {
-            (self.mujoco_iterations, self.mujoco_ls_iterations, self.mujoco_tolerance)
+            (
+                self.mujoco_iterations,
+                self.mujoco_ls_iterations,
+                self.mujoco_tolerance,
+            )
         } else {
             (self.solver_iterations, self.ls_iterations, 1e-8)
         }
@@ -85,7 +91,11 @@ impl SimSection {
     /// How a kick figure names its physics, e.g. "MuJoCo C, Newton 100 / 50".
     pub fn physics_label(&self) -> String {
         let (it, ls, _) = self.solver();
-        let name = if self.backend == "mujoco" { "MuJoCo C" } else { "MJX" };
+        let name = if self.backend == "mujoco" {
+            "MuJoCo C"
+        } else {
+            "MJX"
+        };
         format!("{name}, Newton {it} / {ls}")
     }
 }
@@ -561,8 +571,18 @@ pub fn validate(c: &Config) -> Check {
     )?;
     range("sim.ls_iterations", s.ls_iterations as f64, 1.0, 100.0)?;
     one_of("sim.backend", &s.backend, BACKENDS)?;
-    range("sim.mujoco_iterations", s.mujoco_iterations as f64, 1.0, 1000.0)?;
-    range("sim.mujoco_ls_iterations", s.mujoco_ls_iterations as f64, 1.0, 1000.0)?;
+    range(
+        "sim.mujoco_iterations",
+        s.mujoco_iterations as f64,
+        1.0,
+        1000.0,
+    )?;
+    range(
+        "sim.mujoco_ls_iterations",
+        s.mujoco_ls_iterations as f64,
+        1.0,
+        1000.0,
+    )?;
     range("sim.mujoco_tolerance", s.mujoco_tolerance, 0.0, 1e-2)?;
     let e = &c.env;
     one_of("env.observation", &e.observation, OBSERVATIONS)?;

@@ -173,7 +173,10 @@ impl Source {
         let runs = self.cfg.config.sim.physics_label();
         match &self.trained {
             Some(t) if self.policy.is_some() && t.physics_label() != runs => {
-                format!("physics: {runs} (the policy was trained in {})", t.physics_label())
+                format!(
+                    "physics: {runs} (the policy was trained in {})",
+                    t.physics_label()
+                )
             }
             Some(_) if self.policy.is_some() => format!("physics: {runs} (as in training)"),
             _ => format!("physics: {runs}"),

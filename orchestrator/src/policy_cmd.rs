@@ -97,7 +97,9 @@ pub fn run(cmd: &Cmd) -> Result<()> {
             );
             match &m.physics {
                 Some(p) => println!("trained in     {} (tolerance {:e})", p.label(), p.tolerance),
-                None => println!("trained in     MJX (a file written before the physics was recorded)"),
+                None => {
+                    println!("trained in     MJX (a file written before the physics was recorded)")
+                }
             }
             println!("config digest  {}", m.config_digest);
             println!("created by     {}", m.created_by);

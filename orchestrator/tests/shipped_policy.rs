@@ -1,7 +1,8 @@
-//! The policy shipped in policies/residual-kick-quick (the project's first learned kick, trained on
-//! the CPU; its README says how): a user without a GPU loads it in the Rust runtime and evaluates it
-//! through real MJX physics. What it must keep doing: kick the ball more than twice as far as the
-//! demonstration (0.91 m) and stay up through the 3 s episode.
+//! The shipped policies as a user without a GPU meets them: loaded in the Rust runtime and evaluated
+//! by `orchestrator eval`, which runs converged MuJoCo C. policies/residual-kick-gpu stands and kicks
+//! farther than its demonstration (1.036 m) there; policies/residual-kick-quick, whose 2.4 m in MJX at
+//! 3 solver iterations came from an unconverged ball contact, kicks about as far as its demonstration
+//! and falls: the output says which physics trained each and which ran it.
 mod common;
 
 use common::root;
@@ -68,30 +69,60 @@ fn the_shipped_policy_runs_in_rust_and_kicks_farther_than_the_demonstration_with
     }
 
     // The kick, evaluated as `orchestrator eval` does, from the shipped run directory's config and
-    // reference (nothing is written into it).
+    // reference (nothing is written into it), in converged MuJoCo C.
     let tmp = tempfile::tempdir().unwrap();
-    let json = tmp.path().join("eval.json");
-    let out = ok(&cli(&[
-        "eval",
-        "--policy",
-        &policy,
-        "--episodes",
-        "1",
-        "--json",
-        json.to_str().unwrap(),
-    ]));
+    let eval = |dir: &str| -> (String, serde_json::Value) {
+        let json = tmp.path().join("eval.json");
+        let out = ok(&cli(&[
+            "eval",
+            "--policy",
+            &format!("{dir}/policy.safetensors"),
+            "--episodes",
+            "1",
+            "--json",
+            json.to_str().unwrap(),
+        ]));
+        let r = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        (out, r)
+    };
+    let (out, r) = eval(DIR);
     assert!(out.contains("Residual"), "{out}");
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(
+        out.contains(
+            "physics: MuJoCo C, Newton 100 / 50 (the policy was trained in MJX, Newton 3 / 5)"
+        ),
+        "{out}"
+    );
+    assert_eq!(r["physics"], "MuJoCo C, Newton 100 / 50", "{r}");
+    assert_eq!(r["trained_physics"], "MJX, Newton 3 / 5", "{r}");
     let ball = r["ball_distance"]["mean"].as_f64().unwrap();
-    assert_eq!(r["fall_rate"], 0.0, "the shipped kick fell: {r}");
-    assert!(ball > 2.0, "the shipped kick moved the ball {ball} m");
-    // Its training log ships with it: the exported evaluation is in metrics.csv.
+    assert_eq!(
+        r["fall_rate"], 1.0,
+        "the MJX artifact stood in converged physics: {r}"
+    );
+    assert!(
+        (0.9..1.2).contains(&ball),
+        "the quick kick moved the ball {ball} m"
+    );
+    // Its training log ships with it: there it kicked more than twice as far, in MJX at 3 / 5.
     let shipped: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(root().join(DIR).join("eval.json")).unwrap())
             .unwrap();
-    let demo = shipped["demonstration"]["ball_distance"]["mean"]
-        .as_f64()
-        .unwrap();
-    assert!(ball > 2.0 * demo, "policy {ball} m, demonstration {demo} m");
+    let trained = shipped["policy"]["ball_distance"]["mean"].as_f64().unwrap();
+    assert!(
+        trained > 2.0 * ball,
+        "in training's physics {trained} m, converged {ball} m"
+    );
+
+    let (out, r) = eval("policies/residual-kick-gpu");
+    assert!(out.contains("trained in MJX, Newton 5 / 5"), "{out}");
+    let ball = r["ball_distance"]["mean"].as_f64().unwrap();
+    assert_eq!(
+        r["fall_rate"], 0.0,
+        "the GPU kick fell in converged physics: {r}"
+    );
+    assert!(
+        ball > 1.04,
+        "the GPU kick moved the ball {ball} m (its demonstration 1.036 m)"
+    );
 }

@@ -56,11 +56,12 @@ fn a_study_stops_at_its_deadline_resumes_and_reports() {
     let spec = tmp.path().join("study.toml");
     // Quick preset cut to 2 epochs of one training step (2048 env steps each); the residual action
     // with the best-kick export, the path a GPU study takes. GyroState and the quick preset's 8
-    // evaluation envs, as train_e2e.rs trains: the two units share their compiled programs.
+    // evaluation envs on the MuJoCo C backend, as train_e2e.rs trains: the two units share their
+    // compiled programs.
     std::fs::write(
         &spec,
         r#"preset = "quick"
-set = ["ppo.num_timesteps=4096", "train.num_evals=3", "train.export=best", "env.observation=GyroState"]
+set = ["ppo.num_timesteps=4096", "train.num_evals=3", "train.export=best", "env.observation=GyroState", "sim.backend=mujoco"]
 [[variant]]
 name = "res"
 note = "residual 0.25 rad"
