@@ -154,6 +154,7 @@ class PpoConfig:
     activation: Literal["relu", "tanh", "swish", "elu"]
     normalize_observations: bool
     reward_scaling: float
+    bootstrap_timeouts: bool
 
 
 @dataclass(frozen=True)

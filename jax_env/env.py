@@ -93,6 +93,8 @@ State (brax.envs.base.State):
         ball_start_xy      (2,) the reference's ball start (commanded position) [m]; ball_distance is from it
         ball_prev_xy       (2,) ball position at the previous policy step [m]
         fallen             1.0 once the robot has fallen in this episode (sticky)
+        timeout            1.0 on the step that ends the episode by the clock (horizon_s), not by a fall or
+                           NaN physics: the trainer may treat it as a truncation (ppo.bootstrap_timeouts)
         unstable_time      the last env-clock time at which the trunk was not stable (STABLE_THRESHOLD)
         push_time          kick time at which the scheduled push starts [s] (see "Pushes")
         push_force         (3,) its force on the trunk's centre of mass, world frame [N] (zeros: no push)
@@ -490,6 +492,7 @@ class KickEnv(Env):
             "ball_prev_xy": ball[:2],
             "fallen": jnp.float32(0.0),
             "unstable_time": clock,
+            "timeout": jnp.float32(0.0),
             "push_time": jnp.float32(0.0),
             "push_force": jnp.zeros(3, jnp.float32),
             "push_every_substep": jnp.float32(1.0),
@@ -578,6 +581,8 @@ class KickEnv(Env):
         info["time"] = t
         info["ball_prev_xy"] = ball_xy
         info["fallen"] = jnp.maximum(state.info["fallen"], fallen)
+        # The episode ends by the clock, not by a fall or NaN physics (a truncation for PPO's targets).
+        info["timeout"] = (timeout & ~terminate & (nan == 0)).astype(jnp.float32)
         info["unstable_time"] = jnp.where(unstable(data.qvel[3:6]), t, state.info["unstable_time"]).astype(jnp.float32)
         distance = jnp.linalg.norm(ball_xy - state.info["ball_start_xy"])
         ends = done > 0

@@ -76,6 +76,7 @@ step that diverged).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -480,7 +481,8 @@ def train(
                     num_timesteps=remaining,
                     episode_length=int(env.episode_length),
                     action_repeat=1,
-                    wrap_env_fn=wrap_for_training,
+                    wrap_env_fn=functools.partial(wrap_for_training,
+                                                  bootstrap_timeouts=config.ppo.bootstrap_timeouts),
                     eval_env=EvalStartWrapper(env),
                     num_evals=epochs_left + 1,
                     num_eval_envs=num_eval_envs,

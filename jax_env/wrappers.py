@@ -40,9 +40,10 @@ class FreshResetWrapper(Wrapper):
     the env and the trainer"), so the cond stays (it saves the gather on a CPU).
     """
 
-    def __init__(self, env, skip_when_none_done: bool = True):
+    def __init__(self, env, skip_when_none_done: bool = True, bootstrap_timeouts: bool = False):
         super().__init__(env)
         self.skip_when_none_done = bool(skip_when_none_done)
+        self.bootstrap_timeouts = bool(bootstrap_timeouts)
 
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(rng)
@@ -54,6 +55,11 @@ class FreshResetWrapper(Wrapper):
         state.info.update(steps=steps)
         state = state.replace(done=jnp.zeros_like(state.done))
         state = self.env.step(state, action)
+        if self.bootstrap_timeouts:
+            # An episode the env's clock ends (RSI episodes end before EpisodeWrapper's step count) is
+            # cut, not finished: brax's GAE then masks that step instead of taking a value of 0 after it,
+            # so a fall late in the episode costs the value of standing on, not a few steps of reward.
+            state.info["truncation"] = jnp.maximum(state.info["truncation"], state.info["timeout"])
         keys = jax.vmap(jax.random.split)(state.info["reset_rng"])
         reset_keys, carry_keys = keys[:, 0], keys[:, 1]
         done = state.done > 0
@@ -96,9 +102,10 @@ class KeepMetricKeysWrapper(Wrapper):
 
 
 def wrap_for_training(env: Env, episode_length: int = 90, action_repeat: int = 1, randomization_fn=None,
-                      skip_when_none_done: bool = True) -> Wrapper:
-    """brax `wrap_env_fn`: vmap, episode bookkeeping, fresh-key auto-reset."""
+                      skip_when_none_done: bool = True, bootstrap_timeouts: bool = False) -> Wrapper:
+    """brax `wrap_env_fn`: vmap, episode bookkeeping, fresh-key auto-reset (bootstrap_timeouts: the env's
+    clock-ended episodes are truncations, see FreshResetWrapper)."""
     if randomization_fn is not None:
         raise ValueError("domain randomisation through brax's randomization_fn is not supported here")
     return FreshResetWrapper(EpisodeWrapper(VmapWrapper(KeepMetricKeysWrapper(env)), episode_length, action_repeat),
-                             skip_when_none_done=skip_when_none_done)
+                             skip_when_none_done=skip_when_none_done, bootstrap_timeouts=bootstrap_timeouts)

@@ -769,6 +769,26 @@ def test_finished_envs_restart_from_a_fresh_rsi_draw_and_push_with_or_without_th
             np.testing.assert_array_equal(np.asarray(p), np.asarray(q), err_msg=jax.tree_util.keystr(path))
 
 
+def test_clock_ended_episodes_are_truncations_only_with_bootstrap_timeouts(kick):
+    ref, cfg, env = kick
+    n, a = 3, jnp.zeros((3, env.action_size))
+    out = {}
+    for boot in (False, True):
+        w = wrappers.wrap_for_training(env, episode_length=int(env.episode_length), bootstrap_timeouts=boot)
+        s = jax.jit(w.reset)(jax.random.split(jax.random.PRNGKey(0), n))
+        # Env 0 is one policy step from the horizon, env 1 upside down (it falls on its next step).
+        info = dict(s.info, time=s.info["time"].at[0].set(env.horizon_s - env.dt))
+        ps = s.pipeline_state
+        ps = ps.replace(qpos=ps.qpos.at[1, 3:7].set(jnp.asarray([0.0, 1.0, 0.0, 0.0])))
+        out[boot] = jax.jit(w.step)(s.replace(info=info, pipeline_state=ps), a)
+    for boot, s1 in out.items():
+        np.testing.assert_array_equal(np.asarray(s1.done), [1.0, 1.0, 0.0])
+        # The env tells a clock-ended episode from a fall ...
+        np.testing.assert_array_equal(np.asarray(s1.metrics["fallen"]), [0.0, 1.0, 0.0])
+        # ... and the trainer sees a truncation (the step left out of the advantages) only when asked.
+        np.testing.assert_array_equal(np.asarray(s1.info["truncation"]), [float(boot), 0.0, 0.0])
+
+
 @pytest.fixture(scope="module")
 def best_run(kick, tmp_path_factory):
     """A TINY run with train.export = best (the export changes no program: they all come from the compile

@@ -218,6 +218,8 @@ pub struct PpoSection {
     pub activation: String,
     pub normalize_observations: bool,
     pub reward_scaling: f64,
+    /// Episodes ended by the clock are truncations for PPO's targets (see configs/default.toml).
+    pub bootstrap_timeouts: bool,
 }
 
 /// `[train]`: run control.
