@@ -127,6 +127,8 @@ class RewardConfig:
     joint_vel_factor: float
     ball_velocity_factor: float
     ball_window_s: float
+    task: Literal["velocity", "progress"]
+    lateral_weight: float
 
 
 @dataclass(frozen=True)

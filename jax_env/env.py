@@ -276,6 +276,9 @@ class KickEnv(Env):
         self._reset_table = None  # see precompute_resets
         self._step_jaxprs: dict = {}  # the traced step (see step)
         self._ball_start = jnp.asarray(reference.ball_start, jnp.float32)
+        # The kick direction in the world (the robot starts facing +x): the progress reward's goal.
+        d = float(config.kick.direction)
+        self._goal = jnp.asarray([math.cos(d), math.sin(d)], jnp.float32)
         # Where RSI after t_k puts the ball: "replay" (default) = the ball state of the demonstration
         # replayed through this scene (MuJoCo C, once here), "thesis" = at rest RSI_BALL_OFFSET ahead.
         self.rsi_ball = envc.rsi_ball
@@ -564,8 +567,9 @@ class KickEnv(Env):
                                   feet, feet_ref, data.qpos[0:3], ref["trunk_pos"])
         a = self._ball_qadr
         ball_xy = data.qpos[a:a + 2]
-        speed = jnp.linalg.norm(ball_xy - state.info["ball_prev_xy"]) / self._dt
-        r_task = rewards.ball_velocity(self._reward_cfg, speed, t, self.reference.t_kick)
+        velocity = (ball_xy - state.info["ball_prev_xy"]) / self._dt
+        speed = jnp.linalg.norm(velocity)
+        r_task = rewards.task(self._reward_cfg, velocity, self._goal, t, self.reference.t_kick)
 
         roll, pitch = roll_pitch(data.qpos[3:7])
         tilted = (jnp.abs(roll) > 0.5 * math.pi) | (jnp.abs(pitch) > 0.5 * math.pi)

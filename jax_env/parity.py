@@ -91,7 +91,8 @@ def write_observation_cases(reference_path: str, observation: str, out_path: str
     from jax_env.env import KickEnv
     from jax_env.reference import load_reference
 
-    config = (load_default() if config is None else Config.of(config)).replace(
+    # By default on the MuJoCo C backend: the observations are the env's whatever steps the physics.
+    config = (load_default().replace(sim={"backend": "mujoco"}) if config is None else Config.of(config)).replace(
         env={"observation": observation, "thesis_foot_frame": bool(thesis_foot_frame)})
     ref = load_reference(reference_path)
     env = KickEnv(ref, config)

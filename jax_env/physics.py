@@ -32,6 +32,7 @@ Threads: DEEPKICK_MUJOCO_THREADS (default: the CPUs this process may use).
 
 from __future__ import annotations
 
+import functools
 import os
 import threading
 
@@ -210,10 +211,6 @@ class MujocoPhysics:
             s = m.sensor(f"{c}_force")
             adr.append(int(m.sensor_adr[s.id]))  # component 0: the normal force
         self._cleat_adr = np.asarray(adr)
-        self._control_spec = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED)
-        self._ncontrol = mujoco.mj_stateSize(m, self._control_spec)
-        # Where the trunk's force sits in a control row (ctrl, then xfrc_applied (nbody, 6)).
-        self._force_col = m.nu + 6 * self._ids.trunk_body
         self._batches: dict[int, object] = {}
         self._lock = threading.Lock()  # a Batch serves one call at a time (evaluations run in threads)
         self._sizes = (m.nq, m.nv, m.nu, m.nbody, m.nsite)
@@ -245,11 +242,14 @@ class MujocoPhysics:
         nsub = self.n_substeps
         shapes = self._shapes() + (jax.ShapeDtypeStruct((nsub, len(scene.CLEATS)), jnp.float32),)
         every = jnp.asarray(every_substep, jnp.float32)
+        host = functools.partial(self._host_step, with_pressure=bool(with_pressure))
         q, v, w, xpos, sxpos, sxmat, raw = jax.pure_callback(
-            self._host_step, shapes, state.qpos, state.qvel, state.ctrl, state.qacc_warmstart,
+            host, shapes, state.qpos, state.qvel, state.ctrl, state.qacc_warmstart,
             jnp.asarray(force, jnp.float32), every, vmap_method="broadcast_all")
+        # Without pressure no forces are recorded: the last solve's stay those of the state before.
+        cleat = raw[-1] if with_pressure else state.cleat_force
         new = MjState(qpos=q, qvel=v, ctrl=state.ctrl, qacc_warmstart=w, xpos=xpos, site_xpos=sxpos,
-                      site_xmat=sxmat, cleat_force=raw[-1])
+                      site_xmat=sxmat, cleat_force=cleat)
         return new, (raw if with_pressure else None)
 
     # ----- the host side -----
@@ -297,23 +297,48 @@ class MujocoPhysics:
             cleat = np.maximum(np.asarray(b.sensordata)[:, self._cleat_adr], 0.0).astype(np.float32)
             return self._outputs(b, lead, bad) + (cleat.reshape(lead + cleat.shape[1:]),)
 
-    def _host_step(self, qpos, qvel, ctrl, warm, force, every):
+    def _host_step(self, qpos, qvel, ctrl, warm, force, every, with_pressure: bool):
         nsub = self.n_substeps
         with self._lock:
             b, lead = self._load(np.asarray(qpos), np.asarray(qvel), np.asarray(ctrl), np.asarray(warm))
             n = b.nsim
-            control = np.zeros((n, nsub, self._ncontrol))
-            control[:, :, :b.model.nu] = b.ctrl[:, None, :]
             force = np.asarray(force, np.float64).reshape(n, 3)
-            on = np.ones((n, nsub))
-            on[:, 1:] = np.asarray(every, np.float64).reshape(n, 1)
-            control[:, :, self._force_col:self._force_col + 3] = force[:, None, :] * on[:, :, None]
+            first_only = (np.asarray(every, np.float64).reshape(n) == 0.0) & np.any(force != 0.0, axis=1)
+            # The controls and the push are state the worlds keep from substep to substep: set once.
+            trunk = self._ids.trunk_body
+            b.xfrc_applied[:, trunk, :3] = force
             before = self._warnings(b)
-            rec = b.rollout(nsub, control, self._control_spec, record=("sensordata",))
-            # The forces of each substep's solve (mj_step's sensors are those of its forward pass).
-            raw = np.maximum(rec["sensordata"][:, :, self._cleat_adr], 0.0).astype(np.float32)
-            # The rollout leaves the derived fields one substep behind: the positions stage of the end state.
+            pos = int(mujoco.mjtStage.mjSTAGE_POS)
+            raw = np.zeros((n, nsub, len(scene.CLEATS)), np.float32)
+            if first_only.any():
+                # The thesis push acts on the first substep of the policy step only.
+                first = self._advance(b, 1, with_pressure, 0)
+                if first is not None:
+                    raw[:, :1] = first
+                b.xfrc_applied[first_only, trunk, :3] = 0.0
+                rest = self._advance(b, nsub - 1, with_pressure, pos)
+                if rest is not None:
+                    raw[:, 1:] = rest
+            else:
+                rest = self._advance(b, nsub, with_pressure, pos)
+                if rest is not None:
+                    raw[:] = rest
             b.xfrc_applied[:] = 0.0
-            b.forward(stage=mujoco.mjtStage.mjSTAGE_POS)
             bad = self._warnings(b) > before
             return self._outputs(b, lead, bad) + (raw.reshape(lead + raw.shape[1:]),)
+
+    def _advance(self, b, nstep: int, with_pressure: bool, stage: int):
+        """nstep substeps of every world, then the forward stages up to `stage` at the new state (the
+        positions stage: site poses and contacts of the end state). With pressure, returns the cleat
+        forces of each substep's solve (mj_step's sensors are those of its forward pass), (n, nstep, 8)."""
+        if nstep <= 0:
+            if stage:
+                b.forward(stage=stage)
+            return None
+        if not with_pressure:
+            b.step(nstep=nstep, stage=stage)
+            return None
+        rec = b.rollout(nstep, None, record=("sensordata",))
+        if stage:
+            b.forward(stage=stage)
+        return np.maximum(rec["sensordata"][:, :, self._cleat_adr], 0.0).astype(np.float32)

@@ -4,7 +4,8 @@
 r = task_weight r_T + imitation_weight r_I,
 r_I = root_weight r_root + end_effector_weight r_ee + joint_pos_weight r_q + joint_vel_weight r_qd,
 each term exp(-factor * squared error); r_T = 1 - exp(-ball_velocity_factor |v_ball|) inside the window
-[t_k, t_k + ball_window_s], else 0.
+[t_k, t_k + ball_window_s], else 0 (reward.task = "velocity", the thesis's), or with reward.task =
+"progress" ball_velocity_factor (v_goal - lateral_weight |v_lateral|) in the same window.
 """
 
 from __future__ import annotations
@@ -30,6 +31,22 @@ def ball_velocity(cfg: RewardConfig, speed, t, t_kick: float):
     """r_T for planar ball speed `speed` [m/s] at env time t [s]."""
     inside = (t >= t_kick - 1e-6) & (t <= t_kick + cfg.ball_window_s + 1e-6)
     return jnp.where(inside, 1.0 - jnp.exp(-cfg.ball_velocity_factor * speed), 0.0)
+
+
+def ball_progress(cfg: RewardConfig, velocity, goal, t, t_kick: float):
+    """r_T of reward.task = "progress": ball_velocity_factor * (v . goal - lateral_weight * |v x goal|)
+    inside the window, for the ball's planar velocity `velocity` (2,) [m/s] and the unit goal direction."""
+    inside = (t >= t_kick - 1e-6) & (t <= t_kick + cfg.ball_window_s + 1e-6)
+    along = velocity @ goal
+    across = jnp.abs(velocity[0] * goal[1] - velocity[1] * goal[0])
+    return jnp.where(inside, cfg.ball_velocity_factor * (along - cfg.lateral_weight * across), 0.0)
+
+
+def task(cfg: RewardConfig, velocity, goal, t, t_kick: float):
+    """r_T as reward.task selects, from the ball's planar velocity (2,) [m/s]."""
+    if cfg.task == "progress":
+        return ball_progress(cfg, velocity, goal, t, t_kick)
+    return ball_velocity(cfg, jnp.linalg.norm(velocity), t, t_kick)
 
 
 def total(cfg: RewardConfig, r_imitation, r_task):

@@ -224,6 +224,8 @@ def test_demonstration_through_the_cartesian_action_commands_the_reference_joint
 def cart_env(ref, config):
     cfg = dict(config)
     cfg["env"] = dict(config["env"], action="cartesian", rsi_ball="thesis")
+    # The action mapping is the env's whatever steps the physics: MuJoCo C compiles in seconds.
+    cfg["sim"] = dict(config["sim"], backend="mujoco")
     return KickEnv(ref, cfg)
 
 
@@ -276,6 +278,7 @@ def test_cartesian_env_replays_the_demonstration_and_kicks(cart_env, ref):
 def residual_env(ref, config):
     cfg = dict(config)
     cfg["env"] = dict(config["env"], action="residual", residual_scale=0.5)
+    cfg["sim"] = dict(config["sim"], backend="mujoco")
     return KickEnv(ref, cfg)
 
 

@@ -220,6 +220,17 @@ def test_reward_components_hand_computed(config):
     assert float(rewards.ball_velocity(cfg, 1.5, tk - 0.1, tk)) == 0.0
     assert float(rewards.ball_velocity(cfg, 1.5, tk + 0.6, tk)) == 0.0
     assert float(rewards.total(cfg, 1.0, 0.5)) == pytest.approx(0.7 + 0.15)
+    # The progress task term: along the goal, less the weighted lateral speed, inside the same window.
+    prog = Config.from_dict(config).replace(reward={"task": "progress", "ball_velocity_factor": 0.5,
+                                                    "lateral_weight": 2.0}).reward
+    goal = jnp.asarray([math.cos(0.3), math.sin(0.3)])
+    v = 1.2 * goal + 0.1 * jnp.asarray([-math.sin(0.3), math.cos(0.3)])  # 1.2 m/s along, 0.1 across
+    assert float(rewards.task(prog, v, goal, tk + 0.2, tk)) == pytest.approx(0.5 * (1.2 - 2.0 * 0.1), rel=1e-5)
+    assert float(rewards.task(prog, -v, goal, tk + 0.2, tk)) == pytest.approx(0.5 * (-1.2 - 2.0 * 0.1), rel=1e-5)
+    assert float(rewards.task(prog, v, goal, tk - 0.1, tk)) == 0.0
+    # The thesis term through the same entry point: the speed alone.
+    assert float(rewards.task(cfg, v, goal, tk + 0.2, tk)) == pytest.approx(1 - math.exp(-2.0 * math.hypot(1.2, 0.1)),
+                                                                           rel=1e-5)
 
 
 # ---------------------------------------------------------------- env
@@ -323,7 +334,7 @@ def _posed(env, s, qpos):
     since a step reads the position and velocity stages of its state's qpos from the state."""
     from mujoco import mjx
 
-    m, d = env._mjx_mj_model, mujoco.MjData(env._mjx_mj_model)
+    m, d = env.physics.mj_model, mujoco.MjData(env.physics.mj_model)
     d.qpos[:], d.qvel[:], d.ctrl[:] = (np.asarray(x, np.float64) for x in
                                        (qpos, s.pipeline_state.qvel, s.pipeline_state.ctrl))
     mujoco.mj_forward(m, d)
@@ -352,7 +363,7 @@ def test_a_step_returns_the_position_and_velocity_stages_of_its_own_state(env, f
     # qpos and qvel, which the reward, the observation and the next step read. Mid-kick the legs move by
     # millimetres a substep, so a stage left one substep behind would show.
     s = fns["step"](fns["reset_at"](jax.random.PRNGKey(0), 1.1), env.reference_action(1.1 + env.dt))
-    m, d = env._mjx_mj_model, mujoco.MjData(env._mjx_mj_model)
+    m, d = env.physics.mj_model, mujoco.MjData(env.physics.mj_model)
     p = s.pipeline_state
     d.qpos[:], d.qvel[:], d.ctrl[:] = (np.asarray(x, np.float64) for x in (p.qpos, p.qvel, p.ctrl))
     mujoco.mj_forward(m, d)

@@ -286,7 +286,7 @@ def test_standing_pressure_carries_the_robot_weight(env, standing):
 
 def test_cleat_forces_equal_mujocos_contact_sensors(env, standing):
     d = standing["stand"].pipeline_state
-    raw = jax.jit(lambda dx: env._raw_pressure(mjx.forward(env.mjx_model, dx)))(d)
+    raw = jax.jit(lambda dx: env.physics.raw_pressure(mjx.forward(env.mjx_model, dx)))(d)
     m = env.mj_model
     c = mujoco.MjData(m)
     for field in ("qpos", "qvel", "ctrl"):

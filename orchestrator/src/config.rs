@@ -182,6 +182,10 @@ pub struct RewardSection {
     pub joint_vel_factor: f64,
     pub ball_velocity_factor: f64,
     pub ball_window_s: f64,
+    /// "velocity" (the thesis's 1 - exp(-f |v|)) or "progress" (velocity along the goal direction).
+    pub task: String,
+    /// "progress" only: weight of the ball's speed across the goal direction, subtracted.
+    pub lateral_weight: f64,
 }
 
 /// `[ppo]`: Brax PPO hyperparameters.
@@ -656,6 +660,8 @@ pub fn validate(c: &Config) -> Check {
         range(key, v, 0.0, 1e4)?;
     }
     range("reward.ball_window_s", r.ball_window_s, 0.0, 10.0)?;
+    one_of("reward.task", &r.task, &["velocity", "progress"])?;
+    range("reward.lateral_weight", r.lateral_weight, 0.0, 100.0)?;
     let p = &c.ppo;
     range("ppo.num_timesteps", p.num_timesteps as f64, 1.0, 1e12)?;
     range("ppo.num_envs", p.num_envs as f64, 1.0, 1e6)?;

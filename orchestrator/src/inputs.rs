@@ -162,7 +162,7 @@ pub struct Source {
     /// The demonstration (reference trajectory).
     pub traj: ReferenceTrajectory,
     /// The physics that trained the policy (its run config's [sim]), before --backend chose the one
-    /// that runs it; None for the demonstration alone.
+    /// that runs it; for the demonstration alone, the config's own [sim].
     pub trained: Option<crate::config::SimSection>,
 }
 
@@ -224,6 +224,9 @@ impl SourceArgs {
             if !self.demonstration {
                 bail!("nothing to run: give --policy runs/X/policy.safetensors, or --demonstration for the demonstration replay");
             }
+            // The config's own physics (a user's --backend included) is the demonstration's "training"
+            // physics: `play` replays it there by default.
+            let own = self.config.resolve(None)?.config.sim;
             let mut args = self.config.clone();
             args.backend.get_or_insert_with(|| EVAL_BACKEND.into());
             let cfg = args.resolve(None)?;
@@ -233,7 +236,7 @@ impl SourceArgs {
                 run_dir: None,
                 cfg,
                 traj,
-                trained: None,
+                trained: Some(own),
             });
         };
         if !policy.is_file() {

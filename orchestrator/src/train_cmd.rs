@@ -359,10 +359,22 @@ mod tests {
             n += 1;
         }
         assert!(n >= 5, "{n} presets");
-        // The preset reproduces the shipped policy's resolved configuration key for key.
+        // The preset reproduces the shipped policy's resolved configuration key for key, but for the
+        // physics: the shipped policy trained on MJX, the preset trains on MuJoCo C.
         let shipped = crate::project_root().join("policies/residual-kick-quick/config.toml");
         let a = args(Some(shipped), None).resolve(None).unwrap();
-        let b = args(None, Some("kick_cpu")).resolve(None).unwrap();
+        let mut on_mjx = args(None, Some("kick_cpu"));
+        on_mjx.backend = Some("mjx".into());
+        let b = on_mjx.resolve(None).unwrap();
+        assert_eq!(
+            args(None, Some("kick_cpu"))
+                .resolve(None)
+                .unwrap()
+                .config
+                .sim
+                .backend,
+            "mujoco"
+        );
         assert_eq!(a.to_json(), b.to_json());
         assert!(args(None, Some("nope")).resolve(None).is_err());
     }

@@ -16,6 +16,10 @@ fn bench_measures_every_variant_and_its_figures_agree() {
         .env("TF_CPP_MIN_LOG_LEVEL", "3")
         .args([
             "bench",
+            // The bench's figures and their bookkeeping are the same for both backends; MuJoCo C
+            // needs no minute of XLA compile (the GPU figures come from --backend mjx).
+            "--backend",
+            "mujoco",
             "--envs",
             "4",
             "--steps",

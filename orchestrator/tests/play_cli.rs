@@ -97,7 +97,9 @@ fn trunk_gap(play: &serde_json::Value, eval: &serde_json::Value, until: f64) -> 
 #[test]
 fn play_and_eval_agree_on_the_demonstration_and_on_the_policy_until_the_kick() {
     let tmp = tempfile::tempdir().unwrap();
-    // eval (MJX) of the shipped policy and of its demonstration, with the trunk path of episode 0.
+    // eval (converged MuJoCo C, the jax_env backend) of the shipped policy and of its demonstration,
+    // with the trunk path of episode 0, against play --full-solver (the Rust MuJoCo C loop with the
+    // Rust policy runtime): two implementations of the same converged physics.
     let eval = |name: &str, extra: &[&str]| {
         let path = tmp.path().join(format!("eval_{name}.json"));
         let mut args = vec![
@@ -116,7 +118,11 @@ fn play_and_eval_agree_on_the_demonstration_and_on_the_policy_until_the_kick() {
     let (ev_demo, ev_pol) = (&eval("demo", &["--demonstration"]), &eval("policy", &[]));
     assert_eq!(ev_demo["demonstration"], true);
 
-    let demo = play_json(tmp.path(), "demo", &["--policy", POLICY, "--demonstration"]);
+    let demo = play_json(
+        tmp.path(),
+        "demo",
+        &["--policy", POLICY, "--demonstration", "--full-solver"],
+    );
     assert_eq!(demo["source"], "demonstration");
     assert_eq!(demo["fell"], false, "{demo}");
     assert_eq!(ev_demo["fall_rate"].as_f64().unwrap(), 0.0);
@@ -142,9 +148,8 @@ fn play_and_eval_agree_on_the_demonstration_and_on_the_policy_until_the_kick() {
         "demonstration trunk path: {gap} m over {n} steps"
     );
 
-    // The policy: the same motion until the foot meets the ball (1.04 s); the ball's flight
-    // after the contact is where MJX and MuJoCo C part (measured, not asserted here).
-    let pol = play_json(tmp.path(), "policy", &["--policy", POLICY]);
+    // The policy: the same motion through the kick and after it (it falls at 2.77 s in both).
+    let pol = play_json(tmp.path(), "policy", &["--policy", POLICY, "--full-solver"]);
     assert_eq!(pol["source"], "policy");
     let (gap, n) = trunk_gap(&pol, ev_pol, 1.1);
     assert!(
