@@ -40,6 +40,14 @@ fn every_bad_config_is_rejected_with_a_clear_message() {
         ("sim.control_hz=0", "`sim.control_hz` = 0 is outside"),
         ("sim.horizon_s=0", "`sim.horizon_s` = 0 is outside"),
         ("sim.solver_iterations=0", "`sim.solver_iterations` = 0 is outside"),
+        ("sim.backend=bullet", "`sim.backend` = \"bullet\" is not one of mjx, mujoco"),
+        ("sim.mujoco_iterations=0", "`sim.mujoco_iterations` = 0 is outside the allowed range [1, 1000]"),
+        ("sim.mujoco_ls_iterations=5000", "`sim.mujoco_ls_iterations` = 5000 is outside"),
+        ("sim.mujoco_tolerance=0.5", "`sim.mujoco_tolerance` = 0.5 is outside"),
+        ("sim.cleats_touch_ball=2", "`sim.cleats_touch_ball` = 2 is an integer, expected a boolean"),
+        ("reward.task=distance", "`reward.task` = \"distance\" is not one of velocity, progress"),
+        ("reward.lateral_weight=-1", "`reward.lateral_weight` = -1 is outside"),
+        ("ppo.bootstrap_timeouts=1", "`ppo.bootstrap_timeouts` = 1 is an integer, expected a boolean"),
         ("env.observation=FeetState", "`env.observation` = \"FeetState\" is not one of PhaseState, OrientationState, GyroState, FootState, FootVelocityState, OrientationFootState, PressureState, PressureFootState, ComprehensiveState"),
         ("env.thesis_foot_frame=1", "`env.thesis_foot_frame` = 1 is an integer, expected a boolean"),
         ("env.action=polar", "`env.action` = \"polar\" is not one of joint, cartesian, residual"),
@@ -99,4 +107,14 @@ fn every_bad_config_is_rejected_with_a_clear_message() {
         }
         assert!(!run.exists(), "{case:?} created the run directory");
     }
+    // A backend that does not exist, on the command line.
+    let o = Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+        .current_dir(root())
+        .args(["train", "--backend", "bullet", "--run-dir"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("bullet") && err.contains("mujoco"), "{err}");
+    assert!(!run.exists());
 }
