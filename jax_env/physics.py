@@ -285,15 +285,26 @@ class MujocoPhysics:
         b.time[:] = 0.0
         return b, lead
 
-    def _warnings(self, b):
-        return np.asarray(b.warning)[:, list(int(w) for w in _BAD_PHYSICS), 1].sum(axis=1)
+    def _rejected(self, b):
+        """Worlds whose state MuJoCo C rejected in this call (it resets such a world and sets the
+        warning's count to 1, the same count as on an earlier call: the counters are cleared per call)."""
+        return np.asarray(b.warning)[:, list(int(w) for w in _BAD_PHYSICS), 1].sum(axis=1) > 0
+
+    def _run(self, b, call):
+        """`call()` with the warning counters cleared; the worlds MuJoCo C rejected or raised in."""
+        b.warning[...] = 0
+        try:
+            call()
+        except self._batch_mod.SimulationError as e:  # those worlds kept their state: flag them
+            bad = self._rejected(b)
+            bad[np.asarray(e.ids)] = True
+            return bad
+        return self._rejected(b)
 
     def _host_forward(self, qpos, qvel, ctrl):
         with self._lock:
             b, lead = self._load(np.asarray(qpos), np.asarray(qvel), np.asarray(ctrl))
-            before = self._warnings(b)
-            b.forward()
-            bad = self._warnings(b) > before
+            bad = self._run(b, b.forward)
             cleat = np.maximum(np.asarray(b.sensordata)[:, self._cleat_adr], 0.0).astype(np.float32)
             return self._outputs(b, lead, bad) + (cleat.reshape(lead + cleat.shape[1:]),)
 
@@ -307,24 +318,26 @@ class MujocoPhysics:
             # The controls and the push are state the worlds keep from substep to substep: set once.
             trunk = self._ids.trunk_body
             b.xfrc_applied[:, trunk, :3] = force
-            before = self._warnings(b)
             pos = int(mujoco.mjtStage.mjSTAGE_POS)
             raw = np.zeros((n, nsub, len(scene.CLEATS)), np.float32)
-            if first_only.any():
-                # The thesis push acts on the first substep of the policy step only.
-                first = self._advance(b, 1, with_pressure, 0)
-                if first is not None:
-                    raw[:, :1] = first
-                b.xfrc_applied[first_only, trunk, :3] = 0.0
-                rest = self._advance(b, nsub - 1, with_pressure, pos)
-                if rest is not None:
-                    raw[:, 1:] = rest
-            else:
-                rest = self._advance(b, nsub, with_pressure, pos)
-                if rest is not None:
-                    raw[:] = rest
+
+            def advance():
+                if first_only.any():
+                    # The thesis push acts on the first substep of the policy step only.
+                    first = self._advance(b, 1, with_pressure, 0)
+                    if first is not None:
+                        raw[:, :1] = first
+                    b.xfrc_applied[first_only, trunk, :3] = 0.0
+                    rest = self._advance(b, nsub - 1, with_pressure, pos)
+                    if rest is not None:
+                        raw[:, 1:] = rest
+                else:
+                    rest = self._advance(b, nsub, with_pressure, pos)
+                    if rest is not None:
+                        raw[:] = rest
+
+            bad = self._run(b, advance)
             b.xfrc_applied[:] = 0.0
-            bad = self._warnings(b) > before
             return self._outputs(b, lead, bad) + (raw.reshape(lead + raw.shape[1:]),)
 
     def _advance(self, b, nstep: int, with_pressure: bool, stage: int):

@@ -151,8 +151,9 @@ def test_rejected_physics_ends_the_episode_as_nan(mujoco_env):
     s = jax.jit(env.eval_reset)(jax.random.PRNGKey(0))
     # MuJoCo C refuses a velocity above its limit (and would reset the world silently).
     wild = s.replace(pipeline_state=s.pipeline_state.replace(qvel=s.pipeline_state.qvel.at[6].set(1e12)))
-    out = jax.jit(env.step)(wild, jnp.zeros(12))
-    assert float(out.metrics["nan"]) == 1.0 and float(out.done) == 1.0 and float(out.reward) == 0.0
-    np.testing.assert_array_equal(np.asarray(out.pipeline_state.qpos), np.asarray(wild.pipeline_state.qpos))
+    for _ in range(2):  # the same world rejected on consecutive calls is caught every time
+        out = jax.jit(env.step)(wild, jnp.zeros(12))
+        assert float(out.metrics["nan"]) == 1.0 and float(out.done) == 1.0 and float(out.reward) == 0.0
+        np.testing.assert_array_equal(np.asarray(out.pipeline_state.qpos), np.asarray(wild.pipeline_state.qpos))
     ok = jax.jit(env.step)(s, jnp.zeros(12))
     assert float(ok.metrics["nan"]) == 0.0 and float(ok.done) == 0.0

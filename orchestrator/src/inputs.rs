@@ -218,6 +218,23 @@ fn layer_run_config(b: &mut ConfigBuilder, run_dir: &Path) -> Result<PathBuf> {
 }
 
 impl SourceArgs {
+    /// The backend to force on the episodes: --backend, else [`EVAL_BACKEND`] unless a --set chose
+    /// sim.backend (then None: the config's own).
+    fn eval_backend(&self) -> Option<&str> {
+        match &self.config.backend {
+            Some(b) => Some(b.as_str()),
+            None if self
+                .config
+                .set
+                .iter()
+                .any(|s| s.trim_start().starts_with("sim.backend")) =>
+            {
+                None
+            }
+            None => Some(EVAL_BACKEND),
+        }
+    }
+
     /// Resolve config and reference (no Python involved).
     pub fn resolve(&self) -> Result<Source> {
         let Some(policy) = &self.policy else {
@@ -228,7 +245,7 @@ impl SourceArgs {
             // physics: `play` replays it there by default.
             let own = self.config.resolve(None)?.config.sim;
             let mut args = self.config.clone();
-            args.backend.get_or_insert_with(|| EVAL_BACKEND.into());
+            args.backend = self.eval_backend().map(String::from);
             let cfg = args.resolve(None)?;
             let traj = reference_for(&cfg)?;
             return Ok(Source {
@@ -254,12 +271,14 @@ impl SourceArgs {
         };
         let mut b = ConfigBuilder::new();
         layer_run_config(&mut b, &run_dir)?;
+        // The physics that trained the policy: its run config alone, before --set.
+        let trained = b.build()?.config.sim;
         for s in &self.config.set {
             b.set_arg(s)?;
         }
-        let trained = b.build()?.config.sim;
-        let backend = self.config.backend.as_deref().unwrap_or(EVAL_BACKEND);
-        b.set_arg(&format!("sim.backend={backend:?}"))?;
+        if let Some(backend) = self.eval_backend() {
+            b.set_arg(&format!("sim.backend={backend:?}"))?;
+        }
         let cfg = b.build()?;
         let ref_path = run_dir.join("reference").join("reference.safetensors");
         if !ref_path.is_file() {

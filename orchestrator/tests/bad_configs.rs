@@ -115,6 +115,9 @@ fn every_bad_config_is_rejected_with_a_clear_message() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("bullet") && err.contains("mujoco"), "{err}");
+    assert!(
+        !o.status.success() && err.contains("bullet") && err.contains("mujoco"),
+        "{err}"
+    );
     assert!(!run.exists());
 }
