@@ -478,8 +478,9 @@ def test_the_step_is_traced_once_and_replayed_as_the_same_operations(ref, config
     # With the reset table the env step is traced once and its jaxpr replayed in every program
     # (jax_env.traced): the replay must be the step itself, operation for operation, and one trace must
     # serve a jitted program and a pmap'd one (whose avals name the mesh axis), with the wrappers' info
-    # and metric keys passed by.
-    e = KickEnv(ref, config)
+    # and metric keys passed by. (On the MuJoCo C backend: the tracing is the env's, whatever steps the
+    # physics, and MJX's step would take half a minute to trace.)
+    e = KickEnv(ref, dict(config, sim=dict(config["sim"], backend="mujoco")))
     e.precompute_resets()
     n = 2
     s = jax.vmap(e.eval_reset)(jax.random.split(jax.random.PRNGKey(0), n))
@@ -568,6 +569,9 @@ def test_a_pushed_step_keeps_every_observation_state_and_shape(comprehensive):
 
 
 def test_training_pushes_are_drawn_per_episode_and_evaluation_is_never_pushed(ref, config):
+    # The schedule is the env's reset, whatever steps the physics: on MuJoCo C its reset table is
+    # built without an XLA program of MJX's state.
+    config = dict(config, sim=dict(config["sim"], backend="mujoco"))
     cfg = dict(config)
     cfg["env"] = dict(config["env"], observation="GyroState", push_force=30.0, push_mode="thesis")
     e = KickEnv(ref, cfg)

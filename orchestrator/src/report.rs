@@ -259,7 +259,7 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
     let mut csv =
         String::from("variant,step,elapsed_s,reward,ball_distance,fall_rate,time_to_stability\n");
     let mut md = String::from(
-        "| variant | what | steps | wall [s] | last eval: ball [m] / falls / reward | best kick (ball, no fall) at step | final kick (eval.json): ball [m], falls |\n|---|---|---|---|---|---|---|\n",
+        "| variant | what | steps | wall [s] | last eval: ball [m] / falls / reward | best kick (ball, no fall) at step | final kick (eval.json): ball [m], falls | exported policy, converged MuJoCo C (converged.json): ball [m], fell |\n|---|---|---|---|---|---|---|---|\n",
     );
     let mut curves = Vec::new();
     let f = |v: Option<f64>, d: usize| v.map(|x| format!("{x:.d$}")).unwrap_or_else(|| "-".into());
@@ -296,8 +296,23 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
                 )
             })
             .unwrap_or_else(|| "(unfinished)".into());
+        let converged = std::fs::read_to_string(dir.join("converged.json"))
+            .ok()
+            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+            .map(|e| {
+                format!(
+                    "{}, {}",
+                    f(e["ball_distance"]["mean"].as_f64(), 3),
+                    if e["fall_rate"].as_f64().unwrap_or(1.0) > 0.0 {
+                        "fell"
+                    } else {
+                        "stood"
+                    }
+                )
+            })
+            .unwrap_or_else(|| "-".into());
         md += &format!(
-            "| {name} | {note} | {} | {} | {} / {} / {} | {} |  {fin} |\n",
+            "| {name} | {note} | {} | {} | {} / {} / {} | {} |  {fin} | {converged} |\n",
             last.map(|p| format!("{:.0}", p.step)).unwrap_or("-".into()),
             last.map(|p| format!("{:.0}", p.elapsed_s))
                 .unwrap_or("-".into()),

@@ -174,6 +174,37 @@ fn spawn(
         .with_context(|| format!("cannot start the training of {}", v.name))
 }
 
+/// The exported policy of the finished run in `dir`, evaluated in converged MuJoCo C (`eval`'s
+/// default physics, one episode from kick time 0) into `dir/converged.json`, whatever physics trained
+/// it: the study's kick figures are those. Skipped when that file is newer than the policy.
+fn converged_eval(dir: &Path) -> Result<()> {
+    let policy = dir.join("policy.safetensors");
+    let out = dir.join("converged.json");
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    match (modified(&policy), modified(&out)) {
+        (None, _) => return Ok(()),
+        (Some(p), Some(o)) if o >= p => return Ok(()),
+        _ => {}
+    }
+    let exe = std::env::current_exe().context("cannot find the orchestrator binary")?;
+    let o = Command::new(exe)
+        .args(["eval", "--policy"])
+        .arg(&policy)
+        .args(["--episodes", "1", "--json"])
+        .arg(&out)
+        .stdin(Stdio::null())
+        .output()
+        .with_context(|| format!("cannot evaluate {}", policy.display()))?;
+    if !o.status.success() {
+        bail!(
+            "evaluating {} in converged MuJoCo C failed:\n{}",
+            policy.display(),
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    Ok(())
+}
+
 fn signal(child: &Child, sig: &str) {
     let _ = Command::new("kill")
         .arg(format!("-{sig}"))
@@ -204,6 +235,9 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let names: Vec<String> = variants.iter().map(|v| v.name.clone()).collect();
     let notes: Vec<String> = variants.iter().map(|v| v.note.clone()).collect();
+    for name in &names {
+        converged_eval(&args.out.join(name))?;
+    }
     crate::report::study_report(&args.out, &names, &notes)?;
     println!(
         "study {}: {}/study.md, study.csv, study.png",

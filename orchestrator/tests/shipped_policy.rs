@@ -114,6 +114,17 @@ fn the_shipped_policy_runs_in_rust_and_kicks_farther_than_the_demonstration_with
         "in training's physics {trained} m, converged {ball} m"
     );
 
+    // The first kick learned in converged physics (on the CPU, MuJoCo C backend): farther than its
+    // demonstration (push_robust.toml, 1.102 m) without a fall.
+    let (out, r) = eval("policies/residual-kick-converged-cpu");
+    assert!(out.contains("(as in training)"), "{out}");
+    let ball = r["ball_distance"]["mean"].as_f64().unwrap();
+    assert_eq!(r["fall_rate"], 0.0, "the converged CPU kick fell: {r}");
+    assert!(
+        ball > 1.18,
+        "the converged CPU kick moved the ball {ball} m (demonstration 1.102 m)"
+    );
+
     let (out, r) = eval("policies/residual-kick-gpu");
     assert!(out.contains("trained in MJX, Newton 5 / 5"), "{out}");
     let ball = r["ball_distance"]["mean"].as_f64().unwrap();

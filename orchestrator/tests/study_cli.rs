@@ -103,6 +103,15 @@ set = ["env.action=residual", "env.residual_scale=0.25"]
         "{log}"
     );
     assert!(run.join("policy.safetensors").exists());
+    // The exported policy is evaluated in converged MuJoCo C and reported so.
+    let conv: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("converged.json")).unwrap())
+            .unwrap();
+    assert_eq!(conv["physics"], "MuJoCo C, Newton 100 / 50", "{conv}");
+    let md = std::fs::read_to_string(out.join("study.md")).unwrap();
+    let row = md.lines().find(|l| l.starts_with("| res |")).unwrap();
+    let ball = conv["ball_distance"]["mean"].as_f64().unwrap();
+    assert!(row.contains(&format!("{ball:.3}, ")), "{row}");
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["interrupted"], false);

@@ -134,7 +134,11 @@ fn a_study_is_interrupted_resumed_and_chooses_a_kick_that_the_engine_plans() {
     let space = tmp.path().join("space.toml");
     std::fs::write(&space, SPACE).unwrap();
     let sp = space.to_str().unwrap();
+    // The check of the leading kicks replays them in the env training uses: on the MuJoCo C backend
+    // here (no minute of MJX compile; the check's code is the same for both).
     let common_args = [
+        "--backend",
+        "mujoco",
         "--space",
         sp,
         "--batch",
