@@ -1,7 +1,7 @@
 """Tests of the kick video (jax_env.render): headless MuJoCo rendering of the real demonstration with the
 reference ghost, and the mp4 / gif files it writes. Needs headless OpenGL (EGL or OSMesa; scripts/test
-installs Mesa's when missing). The episode is simulated once per module (one compilation, shared through
-.jax_cache with test_evaluate's one-episode demonstration); frames are small.
+installs Mesa's when missing). The episode is simulated once per module, in converged MuJoCo C as the
+command does; frames are small.
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ W, H = 96, 72
 
 @pytest.fixture(scope="module")
 def env(ref, config):
-    e = KickEnv(ref, config)
+    # On the backend `orchestrator render` runs by default (MuJoCo C, converged), as test_evaluate.py.
+    e = KickEnv(ref, dict(config, sim=dict(config["sim"], backend="mujoco")))
     e.precompute_resets()  # as the commands do: the rollouts gather their first state
     return e
 
