@@ -78,7 +78,7 @@ class SimConfig:
         """The physics record that run configs and policy files carry (docs/contracts.md)."""
         it, ls, tol = self.solver
         return {"backend": self.backend, "solver": "newton", "iterations": it, "ls_iterations": ls,
-                "tolerance": tol, "physics_hz": self.physics_hz}
+                "tolerance": tol}
 
     @property
     def n_substeps(self) -> int:

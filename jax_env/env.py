@@ -232,7 +232,6 @@ class KickEnv(Env):
             self.physics = physics.make_physics(m, sim.backend, self.n_substeps)
         except ValueError as e:
             raise ConfigError(str(e)) from None
-        self.physics_info = sim.physics()
         self._mjx_model = None
         self._init_observation_inputs(m, physics_hz)
 
@@ -256,7 +255,6 @@ class KickEnv(Env):
         self._site_l = m.site("l_sole").id
         self._site_r = m.site("r_sole").id
         self._site_head = m.site(scene.HEAD_SITE).id
-        self._trunk_body = m.body(scene.ROOT_BODY).id
         if self.action_type == "cartesian":
             try:
                 self.action = CartesianAction.from_config(names, config.cartesian)

@@ -169,7 +169,7 @@ def export_policy(
         "action": _check_action_meta(action_meta, n_act),
         "rates": {"physics_hz": config.sim.physics_hz, "control_hz": config.sim.control_hz},
         # The simulator and solver that trained it (a kick figure names its physics).
-        "physics": {k: v for k, v in config.sim.physics().items() if k != "physics_hz"},
+        "physics": config.sim.physics(),
         "config_digest": str(config_digest),
         "reference_digest": str(reference_digest),
         "created_by": CREATED_BY,

@@ -3,7 +3,7 @@
 The env (jax_env.env.KickEnv) owns every semantic of the kick task: actions, rewards, observations,
 resets, pushes, termination. What it asks of the physics is small, and this module is all of it:
 
-    physics = make_physics(mj_model, sim, n_substeps)     # MjxPhysics or MujocoPhysics
+    physics = make_physics(mj_model, backend, n_substeps)  # MjxPhysics or MujocoPhysics
     physics.name                      "mjx" | "mujoco"
     physics.from_mj_data(d) -> state  the state of a MuJoCo C forward pass `d` (the env's reset table)
     physics.forward(qpos, qvel, ctrl) -> state     the same, computed inside a jitted program
@@ -336,8 +336,7 @@ class MujocoPhysics:
                     if rest is not None:
                         raw[:] = rest
 
-            bad = self._run(b, advance)
-            b.xfrc_applied[:] = 0.0
+            bad = self._run(b, advance)  # the push is cleared with the next call's _load
             return self._outputs(b, lead, bad) + (raw.reshape(lead + raw.shape[1:]),)
 
     def _advance(self, b, nstep: int, with_pressure: bool, stage: int):
