@@ -539,6 +539,7 @@ def test_a_pushed_step_is_mjx_steps_with_the_force_on_the_expected_substeps(env,
     force = jnp.asarray([0.0, 40.0, 0.0])
     mjx_step = jax.jit(lambda d: mjx.step(env.mjx_model, d))
     zero = jnp.zeros_like(s0.pipeline_state.xfrc_applied)
+    trunk = env.mj_model.body(scene.ROOT_BODY).id
     by_hand = {}
     for every in (1.0, 0.0):
         got = fns["step"](jax.jit(env.with_push)(s0, 0.2, force, every), a).pipeline_state.qpos
@@ -546,7 +547,7 @@ def test_a_pushed_step_is_mjx_steps_with_the_force_on_the_expected_substeps(env,
         d = d.replace(ctrl=d.ctrl.at[env._leg_act].set(env.targets(s0, a)))
         for i in range(env.n_substeps):
             on = 1.0 if (i == 0 or every) else 0.0
-            d = mjx_step(d.replace(xfrc_applied=zero.at[env._trunk_body, :3].set(force * on)))
+            d = mjx_step(d.replace(xfrc_applied=zero.at[trunk, :3].set(force * on)))
         by_hand[every] = np.asarray(d.qpos)
         np.testing.assert_allclose(np.asarray(got), by_hand[every], atol=1e-5, err_msg=f"every={every}")
     assert np.abs(by_hand[1.0] - by_hand[0.0]).max() > 1e-4  # the two pushes are told apart
