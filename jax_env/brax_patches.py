@@ -72,7 +72,8 @@ class RolloutEvaluator(acting.Evaluator):
     divided by the episode's length first), eval/avg_episode_length and std_episode_length,
     eval/epoch_eval_time, eval/sps and the cumulative eval/walltime, as brax's EvalWrapper and
     Evaluator compute them. Only the deterministic policy is evaluated (jax_env.train asks brax for
-    deterministic_eval), and the evaluation starts carry no randomness, so brax's key is not used.
+    deterministic_eval), and the evaluation starts carry no randomness (or, with perturb.evaluation,
+    the perturbed episodes of seed 0: the same draws at every evaluation), so brax's key is not used.
 
     Placement: the parameters are copied to the host first, so the first evaluation (brax hands it
     uncommitted arrays) and later ones (committed epoch outputs) call the program with the same
@@ -107,7 +108,8 @@ class RolloutEvaluator(acting.Evaluator):
 
         host = jax.tree_util.tree_map(np.asarray, policy_params)
         loaded = export.loaded_from_params(host, self._env.config)
-        fn, params = evaluate._side_by_side(self._env, loaded, self._episodes)
+        fn, params = evaluate._side_by_side(self._env, loaded, self._episodes,
+                                            self._env.config.perturb.evaluation)
         return fn, evaluate._side_by_side_args(params, self._episodes, 0, False)
 
     def _metrics(self, fn, args, training_metrics, aggregate_episodes: bool) -> dict:

@@ -107,7 +107,8 @@ def _evaluation_env(reference, config: Config):
 def evaluate_policy_file(reference, config: Config, policy_path: str, episodes: int, seed: int = 0,
                          env=None) -> dict:
     """Evaluate an exported policy and the demonstration replay through the same env and code
-    (`env`: a KickEnv of this reference and config to reuse, with its compiled rollouts)."""
+    (`env`: a KickEnv of this reference and config to reuse, with its compiled rollouts), in the
+    episodes training's evaluations ran (perturbed with perturb.evaluation)."""
     from jax_env import evaluate as ev
     from jax_env import export
 
@@ -116,7 +117,8 @@ def evaluate_policy_file(reference, config: Config, policy_path: str, episodes: 
     elif not env.has_reset_table:
         env.precompute_resets()
     loaded = export.load_policy(policy_path)
-    learned, demo = ev.evaluate_with_demonstration(env, loaded, episodes=episodes, seed=seed)
+    learned, demo = ev.evaluate_with_demonstration(env, loaded, episodes=episodes, seed=seed,
+                                                   perturbed=config.perturb.evaluation)
     for r in (learned, demo):
         r.pop("per_episode", None)
         r.pop("trajectory", None)
@@ -156,7 +158,8 @@ def train(reference, config: Config, run_dir: str, progress: Callable | None = N
         blank = export.loaded_from_params(
             params_template(int(env.observation_size), int(env.action_size), config.ppo, env.walkready_bias()),
             config)
-        compiling = Background(ev.lower_with_demonstration(env, blank, episodes).compile,
+        compiling = Background(ev.lower_with_demonstration(env, blank, episodes,
+                                                           config.perturb.evaluation).compile,
                                "compile-final-evaluation")
     summary = tr.train(reference, config, run_dir, progress=progress, stop=stop, resume=resume, devices=devices,
                        env=env, config_digest=config_digest)
@@ -182,17 +185,20 @@ def train(reference, config: Config, run_dir: str, progress: Callable | None = N
 @command
 def evaluate(reference, config: Config, policy_path: str | None, episodes: int, seed: int = 0,
              push: float | None = None, push_mode: str = "window", stable_rule: str = "abs",
-             metrics_csv: str | None = None, reward_threshold: float | None = None) -> dict:
+             metrics_csv: str | None = None, reward_threshold: float | None = None,
+             perturbed: bool = False) -> dict:
     """`orchestrator eval`: the policy file (or, with policy_path None, the demonstration replay)
     through evaluate.evaluate(), plus the row of the thesis Table 5.1 (state, action, timesteps to the
-    reward)."""
+    reward). perturbed: the config's [perturb] episodes (`eval --perturbed`)."""
     from jax_env import evaluate as ev
 
     demonstration = policy_path is None
     loaded = None if demonstration else ev.load_policy(policy_path)  # a broken file fails before the env is built
+    if perturbed and not (config.perturb.evaluation or config.perturb.training):
+        config = config.replace(perturb={"evaluation": True})
     env = _evaluation_env(reference, config)
     res = ev.evaluate(env, loaded, episodes=episodes, seed=seed, demonstration=demonstration,
-                      push=push, push_mode=push_mode, stable_rule=stable_rule)
+                      push=push, push_mode=push_mode, stable_rule=stable_rule, perturbed=bool(perturbed))
     if demonstration:
         res["state"], res["action"] = "Demonstration", ""
         res["timesteps_to_reward"] = None

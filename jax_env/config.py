@@ -170,6 +170,17 @@ class TrainConfig:
 
 
 @dataclass(frozen=True)
+class PerturbConfig:
+    """[perturb]: the perturbed episodes (KickEnv.perturbed_reset) and where they apply."""
+    evaluation: bool
+    training: bool
+    ball_offset_m: float
+    obs_noise: float
+    latency: float
+    push_force: float
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole resolved config (the sections of configs/default.toml)."""
     kick: KickConfig
@@ -179,6 +190,7 @@ class Config:
     reward: RewardConfig
     ppo: PpoConfig
     train: TrainConfig
+    perturb: PerturbConfig
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Config":

@@ -13,6 +13,8 @@ KickEnv(reference: Reference, config: Config | Mapping)  -- a brax.envs.base.Env
     env.reset(rng) -> brax State          RSI per config.env.rsi, and a training push per
                                           config.env.push_force (see "Pushes"); pure, jit/vmap-able
     env.eval_reset(rng) -> brax State     always starts at kick time 0, no RSI, no push (thesis evaluation)
+    env.perturbed_reset(rng) -> brax State
+                                          eval_reset with the [perturb] draws of rng (see "Perturbations")
     env.reset_at(rng, t) -> brax State    starts at kick time t (as RSI would at that sample); tests, evaluation
     env.precompute_resets()               computes the reset states of kick time 0 and of every RSI sample
                                           once (forward passes in MuJoCo C); reset / eval_reset then gather
@@ -131,6 +133,15 @@ config env.push_force = F > 0, `reset` schedules one push per episode (force U(0
 U(episode start, kick end) in kick time, direction U(-pi, pi); env.push_mode "window" or "thesis").
 With a zero force the step is the unpushed step.
 
+Perturbations ([perturb], not in the thesis): `perturbed_reset(rng)` is eval_reset with the ball start moved
+by up to perturb.ball_offset_m (uniform over a disc; the distance is measured from the moved start), the
+episode's servo targets one policy step late with probability perturb.latency (info "latency", the step
+applies info "prev_targets"), Gaussian noise of std perturb.obs_noise on every observation value but the
+phase (info "obs_noise", drawn from info "rng" at every step) and one thesis push of U(0, perturb.push_force)
+N. With perturb.training `reset` perturbs the training episodes the same way, without the push. The env
+carries these keys (env.perturbable) only when perturb.evaluation or perturb.training is set; its nominal
+episodes then have latency and noise 0 and run as in an env without them.
+
 Note for training: brax's AutoResetWrapper restarts every env at the state of its *first* reset, so RSI start
 times would never be redrawn; re-randomise by resetting (e.g. a wrapper that calls env.reset with a fresh key
 on done).
@@ -218,6 +229,14 @@ class KickEnv(Env):
         self.train_push_mode = envc.push_mode
         if not (math.isfinite(self.train_push_force) and self.train_push_force >= 0.0):
             raise ConfigError(f"env.push_force must be a force >= 0 [N], got {self.train_push_force}")
+        # Perturbed episodes ([perturb], see "Perturbations"): the step carries their latency and noise
+        # only where some episodes are perturbed, so the thesis's programs stay as they were.
+        self.perturb = config.perturb
+        for key in ("ball_offset_m", "obs_noise", "latency", "push_force"):
+            v = getattr(self.perturb, key)
+            if not (math.isfinite(v) and v >= 0.0) or (key == "latency" and v > 1.0):
+                raise ConfigError(f"perturb.{key} = {v} is out of range")
+        self.perturbable = bool(self.perturb.evaluation or self.perturb.training)
         self.action_type = envc.action
         self.thesis_foot_frame = envc.thesis_foot_frame
         self.observation = observations.build(envc.observation, thesis_foot_frame=self.thesis_foot_frame)
@@ -357,7 +376,10 @@ class KickEnv(Env):
 
     # ----- reset -----
     def reset(self, rng: jax.Array) -> State:
-        return self._draw_push(self._reset(rng), rng)
+        state = self._draw_push(self._reset(rng), rng)
+        if self.perturb.training:
+            state = self._perturbed(state, rng, push=False)
+        return state
 
     def _reset(self, rng: jax.Array) -> State:
         rng, key = jax.random.split(rng)
@@ -392,6 +414,46 @@ class KickEnv(Env):
         if self._reset_table is not None:
             return self._reset_from_table(0, rng)
         return self._reset_at(rng, jnp.float32(0.0))
+
+    def perturbed_reset(self, rng: jax.Array) -> State:
+        """A perturbed episode from kick time 0 (see "Perturbations"); needs env.perturbable."""
+        return self._perturbed(self.eval_reset(rng), rng, push=True)
+
+    def _perturbed(self, state: State, rng: jax.Array, push: bool) -> State:
+        """`state` (a reset) with the [perturb] draws of `rng`'s own stream: ball offset, latency, noise
+        and (push) the thesis push."""
+        if not self.perturbable:
+            raise ValueError("perturbed episodes need an env made with perturb.evaluation or perturb.training")
+        p = self.perturb
+        k_dir, k_rad, k_lat, k_f, k_t, k_pd = jax.random.split(jax.random.fold_in(rng, 0x7E27), 6)
+        th = jax.random.uniform(k_dir, (), minval=-math.pi, maxval=math.pi)
+        # Uniform over the disc: radius ~ r sqrt(U).
+        rad = p.ball_offset_m * jnp.sqrt(jax.random.uniform(k_rad, ()))
+        offset = (rad * jnp.stack([jnp.cos(th), jnp.sin(th)])).astype(jnp.float32)
+        data = state.pipeline_state
+        a = self._ball_qadr
+        # Both backends' steps start from qpos (mj_step / mjx.step run the forward pass first).
+        data = data.replace(qpos=data.qpos.at[a:a + 2].add(offset))
+        info = dict(state.info)
+        info["ball_start_xy"] = state.info["ball_start_xy"] + offset
+        info["ball_prev_xy"] = state.info["ball_prev_xy"] + offset
+        info["latency"] = jax.random.bernoulli(k_lat, p.latency).astype(jnp.float32)
+        info["obs_noise"] = jnp.float32(p.obs_noise)
+        obs, info["rng"] = self._noisy(state.obs, info)
+        state = state.replace(pipeline_state=data, obs=obs, info=info)
+        if push and p.push_force > 0.0:
+            f = jax.random.uniform(k_f, (), minval=0.0, maxval=p.push_force)
+            t = jax.random.uniform(k_t, (), minval=0.0, maxval=float(self.reference.duration))
+            d = jax.random.uniform(k_pd, (), minval=-math.pi, maxval=math.pi)
+            force = f * jnp.stack([jnp.cos(d), jnp.sin(d), jnp.zeros_like(d)])
+            state = self.with_push(state, t, force, False)
+        return state
+
+    def _noisy(self, obs, info: dict):
+        """(obs with the episode's sensor noise on every component but the phase, the advanced key)."""
+        rng, key = jax.random.split(info["rng"])
+        noise = info["obs_noise"] * jax.random.normal(key, obs.shape, jnp.float32) * self._noise_mask
+        return obs + noise, rng
 
     @property
     def has_reset_table(self) -> bool:
@@ -498,6 +560,9 @@ class KickEnv(Env):
             "push_force": jnp.zeros(3, jnp.float32),
             "push_every_substep": jnp.float32(1.0),
         }
+        if self.perturbable:  # a nominal episode of a perturbable env (see _perturbed)
+            info.update(latency=jnp.float32(0.0), obs_noise=jnp.float32(0.0),
+                        prev_targets=data.ctrl[self._leg_act].astype(jnp.float32))
         obs, info = self._observe(data, ref["progress"], info, prev=None)
         metrics = {k: jnp.float32(0.0) for k in METRIC_NAMES}
         metrics["time"] = clock
@@ -543,7 +608,11 @@ class KickEnv(Env):
     def _step(self, state: State, action: jax.Array) -> State:
         data0 = state.pipeline_state
         targets = self.targets(state, action)
-        data = data0.replace(ctrl=data0.ctrl.at[self._leg_act].set(targets))
+        applied = targets
+        if self.perturbable:
+            # One-step latency: the servos get the previous step's targets.
+            applied = jnp.where(state.info["latency"] > 0, state.info["prev_targets"], targets)
+        data = data0.replace(ctrl=data0.ctrl.at[self._leg_act].set(applied))
 
         force = state.info["push_force"] * self.push_active(state).astype(jnp.float32)
         data, obs_state = self._substeps(data, state.info, force)
@@ -602,6 +671,9 @@ class KickEnv(Env):
         })
         metrics = {k: jnp.asarray(metrics[k], jnp.float32) for k in METRIC_NAMES}
         obs, info = self._observe(data, ref["progress"], info, prev=state.info)
+        if self.perturbable:
+            info["prev_targets"] = targets
+            obs, info["rng"] = self._noisy(obs, info)
         return state.replace(pipeline_state=data, obs=obs, reward=reward.astype(jnp.float32), done=done,
                              metrics=metrics, info=info)
 
@@ -614,6 +686,11 @@ class KickEnv(Env):
         self._foot_bodies = np.asarray([m.site_bodyid[i] for i in self._sole_sites])
         # The pressure readings are the normal forces of the cleat-sphere / floor contacts (the physics
         # service's raw_pressure: the scene's `<cleat>_force` sensors, or the same from MJX's contacts).
+        mask = np.ones(self.observation.size, np.float32)
+        for name, sl in self.observation.layout().items():
+            if name == "phase":  # a clock, not a sensor
+                mask[sl] = 0.0
+        self._noise_mask = jnp.asarray(mask)
         self._pressure_coeffs = observations.butterworth_lowpass_1(observations.PRESSURE_CUTOFF_HZ,
                                                                    float(physics_hz))
 

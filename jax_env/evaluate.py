@@ -165,11 +165,12 @@ def _compiled_cache(env) -> dict:
     return cache
 
 
-def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = None):
+def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = None, perturbed: bool = False):
     """The jitted rollout run(params, key, force, full): `force` [N] and `full` (1: push on every
     substep, 0: the thesis's first substep only) are scalars or one value per episode. `draws` distinct
     push times and directions are drawn and episode i takes draw i % draws (a push sweep gives every
-    force the same draws)."""
+    force the same draws). `perturbed`: the episodes start from env.perturbed_reset (the [perturb] draws
+    of each episode's key; a push given here replaces the perturbation's)."""
     steps = int(env.episode_length)
     dt = float(env.dt)
     duration = float(env.reference.duration)
@@ -184,7 +185,7 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
         force = jnp.reshape(jnp.asarray(force, jnp.float32), (-1, 1))
         full = jnp.reshape(jnp.asarray(full, jnp.float32), (-1, 1))
         direction = jnp.stack([jnp.cos(theta), jnp.sin(theta), jnp.zeros_like(theta)], axis=-1)
-        state = jax.vmap(env.eval_reset)(reset_keys)
+        state = jax.vmap(env.perturbed_reset if perturbed else env.eval_reset)(reset_keys)
         if pushed:
             # The env applies the push inside its substeps (its schedule in the state's info).
             f = jnp.broadcast_to(force * direction, (episodes, 3))
@@ -236,12 +237,15 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
     return jit_env_program(run)
 
 
-def _cached_rollout(env, cache_key, act, episodes: int, pushed: bool, draws: int | None = None):
+def _cached_rollout(env, cache_key, act, episodes: int, pushed: bool, draws: int | None = None,
+                    perturbed: bool = False):
     """The jitted rollout of this variant, compiled once per env and cache_key (None: not cached)."""
     cache = _compiled_cache(env)
+    if cache_key is not None:
+        cache_key = cache_key + (("perturbed",) if perturbed else ())
     fn = cache.get(cache_key) if cache_key is not None else None
     if fn is None:
-        fn = _make_rollout(env, act, episodes, pushed, draws)
+        fn = _make_rollout(env, act, episodes, pushed, draws, perturbed)
         if cache_key is not None:
             cache[cache_key] = fn
     return fn
@@ -261,7 +265,7 @@ def _check_push(push, push_mode):
 
 def rollout(env, policy=None, episodes: int = 1, seed: int = 0, demonstration: bool = False,
             push: float | None = None,
-            push_mode: str = "window") -> dict:
+            push_mode: str = "window", perturbed: bool = False) -> dict:
     """Run the episodes; numpy arrays: per-episode values (`episode`), qpos per step (`qpos`, shape
     (steps + 1, episodes, nq), the reset state first), kick time per step (`time`, (steps + 1, episodes))
     and whether the episode was still running on that step (`active`)."""
@@ -271,7 +275,8 @@ def rollout(env, policy=None, episodes: int = 1, seed: int = 0, demonstration: b
     _check_push(push, push_mode)
     key, act, params = _actor(env, policy, demonstration)
     pushed = push is not None
-    fn = _cached_rollout(env, None if key is None else key + (episodes, pushed), act, episodes, pushed)
+    fn = _cached_rollout(env, None if key is None else key + (episodes, pushed), act, episodes, pushed,
+                         perturbed=perturbed)
     force = jnp.float32(0.0 if push is None else push)
     full = jnp.float32(1.0 if push_mode == "window" else 0.0)
     c, traj, first = jax.tree_util.tree_map(np.asarray, fn(params, jax.random.PRNGKey(int(seed)), force, full))
@@ -301,12 +306,15 @@ def evaluate(
     push: float | None = None,
     push_mode: str = "window",
     stable_rule: str = "abs",
+    perturbed: bool = False,
 ) -> dict:
-    """Run `episodes` deterministic episodes in parallel; returns summary statistics and per-episode values."""
+    """Run `episodes` deterministic episodes in parallel; returns summary statistics and per-episode values.
+    perturbed: the episodes of env.perturbed_reset (the env must be perturbable)."""
     _check_stable_rule(stable_rule)
     r = rollout(env, policy, episodes=episodes, seed=seed, demonstration=demonstration,
-                push=push, push_mode=push_mode)
+                push=push, push_mode=push_mode, perturbed=perturbed)
     res = _summarise(env, r["episode"], int(episodes), seed, demonstration, push, push_mode, stable_rule)
+    res["perturbed"] = _perturbation(env) if perturbed else None
     res["trajectory"] = _trajectory(r, 0)
     return res
 
@@ -318,7 +326,14 @@ def _trajectory(r: dict, i: int) -> dict:
     return {"time": r["time"][on, i].tolist(), "trunk_pos": r["qpos"][on, i, 0:3].tolist()}
 
 
-def _side_by_side(env, policy, episodes: int):
+def _perturbation(env) -> dict:
+    """What the perturbed episodes drew from (the env's [perturb]), for results."""
+    p = env.perturb
+    return {"ball_offset_m": p.ball_offset_m, "obs_noise": p.obs_noise, "latency": p.latency,
+            "push_force": p.push_force, "push_mode": "thesis"}
+
+
+def _side_by_side(env, policy, episodes: int, perturbed: bool = False):
     """(jitted rollout, policy arguments) of the program evaluate_with_demonstration and the periodic
     evaluations of training (jax_env.brax_patches.RolloutEvaluator) run: `episodes` episodes, each
     replaying the demonstration or running the policy as a mask (an argument) says. One program for
@@ -330,7 +345,7 @@ def _side_by_side(env, policy, episodes: int):
         return jnp.where(is_demo[:, None], jax.vmap(env.demo_action)(s), act(arrays, s))
 
     fn = _cached_rollout(env, None if key is None else ("side_by_side",) + key + (episodes,), either,
-                         episodes, False)
+                         episodes, False, perturbed=perturbed)
     return fn, params
 
 
@@ -340,7 +355,7 @@ def _side_by_side_args(params, episodes: int, seed: int, demonstration: bool) ->
 
 
 def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
-                                stable_rule: str = "abs") -> tuple[dict, dict]:
+                                stable_rule: str = "abs", perturbed: bool = False) -> tuple[dict, dict]:
     """(policy results, demonstration results) as `evaluate` gives them, from one compiled rollout.
 
     The program runs `episodes` episodes and takes a mask: once with the policy, once with the
@@ -352,12 +367,13 @@ def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
     episodes = int(episodes)
     if episodes <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
-    fn, params = _side_by_side(env, policy, episodes)
+    fn, params = _side_by_side(env, policy, episodes, perturbed)
     results = []
     for demonstration in (False, True):
         c, traj, first = jax.tree_util.tree_map(
             np.asarray, fn(*_side_by_side_args(params, episodes, seed, demonstration)))
         res = _summarise(env, c, episodes, seed, demonstration, None, "window", stable_rule)
+        res["perturbed"] = _perturbation(env) if perturbed else None
         res["trajectory"] = _trajectory(_per_step(first, traj, episodes), 0)
         results.append(res)
     return results[0], results[1]
@@ -432,14 +448,14 @@ def push_sweep(env, policy, forces, episodes: int = 100, seed: int = 0,
             "nan_episodes": int(np.sum(c["nan"] > 0)), "curves": curves}
 
 
-def lower_with_demonstration(env, policy: export.LoadedPolicy, episodes: int):
+def lower_with_demonstration(env, policy: export.LoadedPolicy, episodes: int, perturbed: bool = False):
     """evaluate_with_demonstration's program for policies of `policy`'s shapes (its values are not
     used), traced and lowered (jax's Lowered): `.compile()` compiles it, after which a
     evaluate_with_demonstration in the same env (same activation, clip and episodes) only runs.
     Training compiles its final evaluation so in a background thread, when the periodic evaluations
     do not already run this program (jax_env.bridge.train). Lower in the main thread: a trace
     interleaved with another thread's can lower to another module (and miss the persistent cache)."""
-    fn, params = _side_by_side(env, policy, int(episodes))
+    fn, params = _side_by_side(env, policy, int(episodes), perturbed)
     return fn.lower(*_side_by_side_args(params, int(episodes), 0, False))
 
 

@@ -260,6 +260,44 @@ pub struct Config {
     pub ppo: PpoSection,
     /// Training run.
     pub train: TrainSection,
+    /// Perturbed episodes. Absent in older run directories: the defaults (nothing perturbed).
+    #[serde(default)]
+    pub perturb: PerturbSection,
+}
+
+/// `[perturb]`: the perturbed episodes (not in the thesis): a ball start moved by up to
+/// `ball_offset_m`, sensor noise, one-step latency of the servo targets and one thesis push; where
+/// they apply: training's evaluations (which pick `train.export = "best"`) and the training episodes
+/// (domain randomisation, without the push: training pushes are `env.push_force`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerturbSection {
+    /// Training's periodic evaluations (and the run's final one) run perturbed episodes.
+    pub evaluation: bool,
+    /// The training episodes are perturbed too (ball offset, noise, latency).
+    pub training: bool,
+    /// Largest ball start offset, uniform over a disc [m].
+    pub ball_offset_m: f64,
+    /// Std of Gaussian noise on every sensed observation value (all but the phase), scaled units.
+    pub obs_noise: f64,
+    /// Probability that an episode's servo targets arrive one policy step late.
+    pub latency: f64,
+    /// Largest force of the episode's push [N] (uniform; the thesis's way: the first substep of each
+    /// policy step for 1/3 s, at a random kick time, in a random direction); 0 = no push.
+    pub push_force: f64,
+}
+
+impl Default for PerturbSection {
+    fn default() -> Self {
+        PerturbSection {
+            evaluation: false,
+            training: false,
+            ball_offset_m: 0.01,
+            obs_noise: 0.01,
+            latency: 0.5,
+            push_force: 20.0,
+        }
+    }
 }
 
 /// Observation states this build implements.
@@ -285,6 +323,7 @@ const ADDED_LATER: &[&str] = &[
     ",\"learning_rate_schedule\":\"constant\"",
     ",\"desired_kl\":0.01",
     ",\"push_force\":0.0,\"push_mode\":\"window\"",
+    ",\"perturb\":{\"evaluation\":false,\"training\":false,\"ball_offset_m\":0.01,\"obs_noise\":0.01,\"latency\":0.5,\"push_force\":20.0}",
 ];
 
 /// Values of `ppo.learning_rate_schedule`.
@@ -736,6 +775,11 @@ pub fn validate(c: &Config) -> Check {
         1.0,
         10_000.0,
     )?;
+    let pe = &c.perturb;
+    range("perturb.ball_offset_m", pe.ball_offset_m, 0.0, 0.1)?;
+    range("perturb.obs_noise", pe.obs_noise, 0.0, 1.0)?;
+    range("perturb.latency", pe.latency, 0.0, 1.0)?;
+    range("perturb.push_force", pe.push_force, 0.0, 500.0)?;
     Ok(())
 }
 

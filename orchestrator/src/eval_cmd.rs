@@ -43,6 +43,13 @@ pub struct Args {
     /// thesis code compared).
     #[arg(long, value_enum, default_value_t = StableRule::Abs)]
     pub stable_rule: StableRule,
+    /// Perturbed episodes, as the config's [perturb] draws them (seeded by --seed): the ball start
+    /// moved by up to perturb.ball_offset_m, sensor noise of std perturb.obs_noise, one-step latency of
+    /// the servo targets with probability perturb.latency, and one thesis push of up to
+    /// perturb.push_force N (--push replaces it). Training's evaluations run these episodes with
+    /// perturb.evaluation = true.
+    #[arg(long)]
+    pub perturbed: bool,
     /// Episode reward whose first training step is reported (read from the run's metrics.csv).
     #[arg(long, default_value_t = 35.0, value_name = "REWARD")]
     pub reward_threshold: f64,
@@ -54,7 +61,7 @@ pub struct Args {
     /// substep), the policy and the demonstration side by side in one batched run (every force sees
     /// the same push times and directions). Writes push.json and push.png into --out.
     #[arg(long, value_name = "START:STOP:STEP", value_parser = parse_sweep,
-          conflicts_with_all = ["push", "thesis_push", "json"])]
+          conflicts_with_all = ["push", "thesis_push", "json", "perturbed"])]
     pub push_sweep: Option<ForceSweep>,
     /// Folder for push.json and push.png of --push-sweep (default: the policy's run directory, or
     /// the current directory for the demonstration alone).
@@ -205,6 +212,16 @@ pub fn format_table(r: &Value) -> String {
         t["episodes"].as_u64().unwrap_or(0),
         episodes(n)
     );
+    if let Some(p) = r["perturbed"].as_object() {
+        out += &format!(
+            "perturbed episodes (seed {}): ball start moved by up to {} m, observation noise std {}, latency in {} % of the episodes, a thesis push of up to {} N\n",
+            r["seed"],
+            num(&p["ball_offset_m"], 3),
+            num(&p["obs_noise"], 3),
+            num(&(p["latency"].as_f64().unwrap_or(f64::NAN) * 100.0).into(), 0),
+            num(&p["push_force"], 1),
+        );
+    }
     match r["push"].as_object() {
         Some(p) => {
             let how = if p["mode"].as_str() == Some("thesis") {
@@ -220,6 +237,7 @@ pub fn format_table(r: &Value) -> String {
                 r["seed"]
             );
         }
+        None if r["perturbed"].is_object() => {}
         None if n > 1 => {
             out += &format!(
                 "no push: the {n} episodes are deterministic and identical (use --push F for the thesis push test)\n"
@@ -264,6 +282,7 @@ pub fn run(args: &Args) -> Result<()> {
     kw.insert("push_mode".into(), args.push.mode().into());
     kw.insert("stable_rule".into(), args.stable_rule.as_str().into());
     kw.insert("reward_threshold".into(), args.reward_threshold.into());
+    kw.insert("perturbed".into(), args.perturbed.into());
     let mut result = call_python(&src, "evaluate", &[args.episodes.into()], &kw)?;
     if let Some(obj) = result.as_object_mut() {
         obj.insert(

@@ -37,6 +37,14 @@ fn bad_study_files_are_refused_before_any_run_starts() {
             "preset = \"quick\"\n[[variant]]\nname = \"ok\"\n[[variant]]\nname = \"bad\"\nset = [\"ppo.num_envs=0\"]\n",
             "`ppo.num_envs` = 0 is outside",
         ),
+        (
+            "preset = \"quick\"\n[[variant]]\nname = \"ok\"\n[[variant]]\nname = \"typo\"\nset = [\"reward.task_wieght=0.7\"]\n",
+            "unknown key `reward.task_wieght`",
+        ),
+        (
+            "preset = \"quick\"\n[[variant]]\nname = \"ok\"\n[[variant]]\nname = \"heavy\"\nset = [\"reward.task_weight=11\"]\n",
+            "`reward.task_weight` = 11 is outside",
+        ),
         ("preset = \"quick\"\n", "variant"),
         ("[[variant]]\nname = \"a\"\nsets = []\n", "unknown field `sets`"),
     ] {
