@@ -129,6 +129,9 @@ class RewardConfig:
     ball_window_s: float
     task: Literal["velocity", "progress"]
     lateral_weight: float
+    swing_imitation_scale: float
+    swing_start_s: float
+    swing_end_s: float
 
 
 @dataclass(frozen=True)

@@ -647,7 +647,8 @@ class KickEnv(Env):
         timeout = t >= self.horizon_s - 1e-4
         done = (terminate | (nan > 0) | timeout).astype(jnp.float32)
         reward = jnp.where(terminate | (nan > 0), 0.0,
-                           rewards.total(self._reward_cfg, terms["reward_imitation"], r_task))
+                           rewards.total(self._reward_cfg, terms["reward_imitation"], r_task, t,
+                                         self.reference.t_kick))
 
         info["time"] = t
         info["ball_prev_xy"] = ball_xy

@@ -5,7 +5,8 @@ r = task_weight r_T + imitation_weight r_I,
 r_I = root_weight r_root + end_effector_weight r_ee + joint_pos_weight r_q + joint_vel_weight r_qd,
 each term exp(-factor * squared error); r_T = 1 - exp(-ball_velocity_factor |v_ball|) inside the window
 [t_k, t_k + ball_window_s], else 0 (reward.task = "velocity", the thesis's), or with reward.task =
-"progress" ball_velocity_factor (v_goal - lateral_weight |v_lateral|) in the same window.
+"progress" ball_velocity_factor (v_goal - lateral_weight |v_lateral|) in the same window. The imitation
+weight is scaled by swing_imitation_scale in the swing window [t_k + swing_start_s, t_k + swing_end_s].
 """
 
 from __future__ import annotations
@@ -49,5 +50,15 @@ def task(cfg: RewardConfig, velocity, goal, t, t_kick: float):
     return ball_velocity(cfg, jnp.linalg.norm(velocity), t, t_kick)
 
 
-def total(cfg: RewardConfig, r_imitation, r_task):
-    return cfg.imitation_weight * r_imitation + cfg.task_weight * r_task
+def imitation_weight(cfg: RewardConfig, t, t_kick: float):
+    """imitation_weight at env time t [s]: times swing_imitation_scale inside the swing window."""
+    if cfg.swing_imitation_scale == 1.0:
+        return cfg.imitation_weight
+    swing = (t >= t_kick + cfg.swing_start_s - 1e-6) & (t <= t_kick + cfg.swing_end_s + 1e-6)
+    return cfg.imitation_weight * jnp.where(swing, cfg.swing_imitation_scale, 1.0)
+
+
+def total(cfg: RewardConfig, r_imitation, r_task, t=None, t_kick: float = 0.0):
+    """r = w_I(t) r_I + task_weight r_T (w_I constant unless swing_imitation_scale != 1; t then required)."""
+    w = cfg.imitation_weight if t is None else imitation_weight(cfg, t, t_kick)
+    return w * r_imitation + cfg.task_weight * r_task

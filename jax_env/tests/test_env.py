@@ -231,6 +231,12 @@ def test_reward_components_hand_computed(config):
     # The thesis term through the same entry point: the speed alone.
     assert float(rewards.task(cfg, v, goal, tk + 0.2, tk)) == pytest.approx(1 - math.exp(-2.0 * math.hypot(1.2, 0.1)),
                                                                            rel=1e-5)
+    # The imitation weight over the phases: scaled inside [t_k + swing_start_s, t_k + swing_end_s] only.
+    swing = Config.from_dict(config).replace(reward={"swing_imitation_scale": 0.25, "swing_start_s": -0.3,
+                                                     "swing_end_s": 0.2}).reward
+    for t, w in ((tk - 0.35, 0.7), (tk - 0.25, 0.175), (tk + 0.15, 0.175), (tk + 0.25, 0.7)):
+        assert float(rewards.total(swing, 1.0, 0.5, t, tk)) == pytest.approx(w + 0.15, rel=1e-5), t
+    assert float(rewards.total(cfg, 1.0, 0.5, tk, tk)) == pytest.approx(0.7 + 0.15)
 
 
 # ---------------------------------------------------------------- env
@@ -602,3 +608,65 @@ def test_training_pushes_are_drawn_per_episode_and_evaluation_is_never_pushed(re
     assert float(np.abs(np.asarray(ev.info["push_force"])).sum()) == 0.0
     with pytest.raises(Exception, match="push_mode"):
         KickEnv(ref, dict(config, env=dict(config["env"], push_mode="sideways")))
+
+
+def test_perturbed_episodes_draw_their_perturbations_and_nominal_ones_are_unchanged(ref, config):
+    # [perturb]: ball offset inside its disc (the distance counts from the moved ball), latency in about
+    # the configured share of episodes, noise on every observation value but the phase, one thesis
+    # push; a perturbable env's nominal episode steps exactly as an env without perturbations.
+    base = dict(config, sim=dict(config["sim"], backend="mujoco"),
+                env=dict(config["env"], observation="GyroState"))
+    cfg = dict(base, perturb=dict(config["perturb"], evaluation=True, ball_offset_m=0.01, obs_noise=0.05,
+                                  latency=0.5, push_force=20.0))
+    e, plain = KickEnv(ref, cfg), KickEnv(ref, base)
+    assert e.perturbable and not plain.perturbable
+    e.precompute_resets()
+    plain.precompute_resets()
+    keys = jax.random.split(jax.random.PRNGKey(3), 64)
+    s, p = jax.vmap(e.perturbed_reset)(keys), jax.vmap(plain.eval_reset)(keys)
+    a = e._ball_qadr
+    shift = np.asarray(s.pipeline_state.qpos)[:, a:a + 2] - np.asarray(p.pipeline_state.qpos)[:, a:a + 2]
+    r = np.linalg.norm(shift, axis=1)
+    assert np.all(r <= 0.01 + 1e-6) and r.max() > 0.007 and np.ptp(shift[:, 0]) > 0.01, r
+    np.testing.assert_allclose(np.asarray(s.info["ball_start_xy"]) - np.asarray(p.info["ball_start_xy"]), shift,
+                               atol=1e-6)
+    lat = np.asarray(s.info["latency"])
+    assert set(np.unique(lat)) == {0.0, 1.0} and 0.25 < lat.mean() < 0.75, lat
+    layout = e.observation.layout()
+    noise = np.asarray(s.obs) - np.asarray(p.obs)
+    assert np.all(noise[:, layout["phase"]] == 0.0)
+    rest = np.delete(noise, np.arange(noise.shape[1])[layout["phase"]], axis=1)
+    assert 0.035 < rest.std() < 0.065, rest.std()
+    f = np.asarray(s.info["push_force"])
+    assert np.all(np.linalg.norm(f, axis=1) <= 20.0 + 1e-4) and np.ptp(np.linalg.norm(f, axis=1)) > 5.0
+    assert np.all(f[:, 2] == 0.0) and np.all(np.asarray(s.info["push_every_substep"]) == 0.0)
+    t = np.asarray(s.info["push_time"])
+    assert np.all((t >= 0.0) & (t <= ref.duration)) and np.ptp(t) > 0.5
+
+    # Two steps of a nominal episode: the same as without perturbations, to the bit.
+    step_e, step_p = jax.jit(jax.vmap(e.step)), jax.jit(jax.vmap(plain.step))
+    n = jax.vmap(e.eval_reset)(keys[:2])
+    act = jnp.full((2, e.action_size), 0.3, jnp.float32)
+    x, y = n, p.replace(obs=p.obs[:2], pipeline_state=jax.tree.map(lambda v: v[:2], p.pipeline_state),
+                        info=jax.tree.map(lambda v: v[:2], p.info), metrics=jax.tree.map(lambda v: v[:2], p.metrics),
+                        reward=p.reward[:2], done=p.done[:2])
+    for _ in range(2):
+        x, y = step_e(x, act), step_p(y, act)
+        np.testing.assert_array_equal(np.asarray(x.pipeline_state.qpos), np.asarray(y.pipeline_state.qpos))
+        np.testing.assert_array_equal(np.asarray(x.obs), np.asarray(y.obs))
+    # With latency the servos get the previous step's targets: the reset's first, then the first action's.
+    late = n.replace(info=dict(n.info, latency=jnp.ones(2, jnp.float32)))
+    first = step_e(late, act)
+    leg = np.asarray(e._leg_act)
+    np.testing.assert_array_equal(np.asarray(first.pipeline_state.ctrl)[:, leg],
+                                  np.asarray(n.pipeline_state.ctrl)[:, leg])
+    on_time = step_e(n, act)
+    np.testing.assert_array_equal(np.asarray(first.info["prev_targets"]),
+                                  np.asarray(on_time.pipeline_state.ctrl)[:, leg])
+    second = step_e(first, act)
+    np.testing.assert_array_equal(np.asarray(second.pipeline_state.ctrl)[:, leg],
+                                  np.asarray(on_time.pipeline_state.ctrl)[:, leg])
+    with pytest.raises(ValueError, match="perturbed episodes need"):
+        plain.perturbed_reset(keys[0])
+    with pytest.raises(Exception, match="perturb.latency"):
+        KickEnv(ref, dict(base, perturb=dict(config["perturb"], latency=1.5)))

@@ -837,3 +837,22 @@ def test_training_exports_the_best_evaluated_kick(best_run):
     last, _ = checkpoints.load_checkpoint(os.path.join(run_dir, "checkpoints", str(int(evals[-1]["step"]))), template)
     same = np.array_equal(np.asarray(last[1]["params"]["hidden_2"]["kernel"]), loaded.layers[-1][0])
     assert same == (best_step == int(evals[-1]["step"]))
+
+
+def test_perturbed_evaluations_choose_the_export_on_episodes_that_differ(kick, tmp_path):
+    """perturb.evaluation: every periodic evaluation runs perturbed episodes (they differ: the reward
+    has a spread, which the deterministic evaluation of identical episodes has not) and the best of them
+    is exported; perturb.training perturbs the training episodes in the same run."""
+    from jax_env import train as T
+
+    ref = kick[0]
+    cfg = tiny_config()
+    cfg["perturb"] = dict(cfg["perturb"], evaluation=True, training=True, push_force=20.0)
+    cfg["train"] = dict(cfg["train"], export="best", num_eval_envs=4)
+    s = T.train(ref, cfg, str(tmp_path))
+    with open(os.path.join(str(tmp_path), "metrics.csv"), newline="") as f:
+        evals = [r for r in csv.DictReader(f) if r["kind"] == "eval"]
+    assert len(evals) == 3
+    for r in evals:
+        assert float(r["eval/episode_reward_std"]) > 1e-3, r["eval/episode_reward_std"]
+    assert s["exported_step"] in [int(r["step"]) for r in evals] and s["policy"]

@@ -186,6 +186,28 @@ pub struct RewardSection {
     pub task: String,
     /// "progress" only: weight of the ball's speed across the goal direction, subtracted.
     pub lateral_weight: f64,
+    /// Factor on imitation_weight inside the swing window [t_k + swing_start_s, t_k + swing_end_s]
+    /// (1 = the thesis's constant weight; below 1 the swing may leave the demonstration more).
+    #[serde(default = "default_swing_scale")]
+    pub swing_imitation_scale: f64,
+    /// Start of the swing window relative to the kick time t_k [s].
+    #[serde(default = "default_swing_start")]
+    pub swing_start_s: f64,
+    /// End of the swing window relative to t_k [s].
+    #[serde(default = "default_swing_end")]
+    pub swing_end_s: f64,
+}
+
+fn default_swing_scale() -> f64 {
+    1.0
+}
+
+fn default_swing_start() -> f64 {
+    -0.3
+}
+
+fn default_swing_end() -> f64 {
+    0.2
 }
 
 /// `[ppo]`: Brax PPO hyperparameters.
@@ -323,6 +345,7 @@ const ADDED_LATER: &[&str] = &[
     ",\"learning_rate_schedule\":\"constant\"",
     ",\"desired_kl\":0.01",
     ",\"push_force\":0.0,\"push_mode\":\"window\"",
+    ",\"swing_imitation_scale\":1.0,\"swing_start_s\":-0.3,\"swing_end_s\":0.2",
     ",\"perturb\":{\"evaluation\":false,\"training\":false,\"ball_offset_m\":0.01,\"obs_noise\":0.01,\"latency\":0.5,\"push_force\":20.0}",
 ];
 
@@ -701,6 +724,9 @@ pub fn validate(c: &Config) -> Check {
     range("reward.ball_window_s", r.ball_window_s, 0.0, 10.0)?;
     one_of("reward.task", &r.task, &["velocity", "progress"])?;
     range("reward.lateral_weight", r.lateral_weight, 0.0, 100.0)?;
+    range("reward.swing_imitation_scale", r.swing_imitation_scale, 0.0, 10.0)?;
+    range("reward.swing_start_s", r.swing_start_s, -5.0, 5.0)?;
+    range("reward.swing_end_s", r.swing_end_s, r.swing_start_s, 5.0)?;
     let p = &c.ppo;
     range("ppo.num_timesteps", p.num_timesteps as f64, 1.0, 1e12)?;
     range("ppo.num_envs", p.num_envs as f64, 1.0, 1e6)?;

@@ -283,6 +283,37 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
 
+    // 1b. Perturbed episodes ([perturb]): they differ from one another (the ball starts up to 1 cm
+    //     off, a push, latency), the table says what they drew from, and the seed repeats them.
+    let perturbed = |seed: &str, json: &Path| {
+        let o = cli(&[
+            "eval",
+            "--demonstration",
+            "--perturbed",
+            "--episodes",
+            "8",
+            "--seed",
+            seed,
+            "--json",
+            s(json),
+        ]);
+        let (out, err) = text(&o);
+        assert!(o.status.success(), "{out}\n{err}");
+        assert!(out.contains("perturbed episodes (seed"), "{out}");
+        let r: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+        r
+    };
+    let (a, b) = (tmp.path().join("p1.json"), tmp.path().join("p2.json"));
+    let (r1, r2) = (perturbed("4", &a), perturbed("4", &b));
+    assert_eq!(r1["perturbed"]["ball_offset_m"], 0.01, "{r1}");
+    let d1 = r1["per_episode"]["ball_distance"].as_array().unwrap();
+    assert!(
+        d1.iter().any(|d| d != &d1[0]),
+        "the perturbed episodes are identical: {d1:?}"
+    );
+    assert_eq!(r1["per_episode"], r2["per_episode"]);
+
     // 2. The walkready policy of the tiny run: the ball stays put; metrics.csv gives the first
     //    evaluation step with reward >= 35.
     let json = tmp.path().join("policy.json");
