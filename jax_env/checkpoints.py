@@ -49,18 +49,25 @@ def params_template(env_obs_size: int, action_size: int, ppo: PpoConfig, action_
 BEST_CHECKPOINT = "best"
 
 
+# The rule kick_score follows (kept with the best checkpoint: a resumed run compares like with like).
+SCORE_RULE = "standing_ball_distance"
+
+
 def kick_score(metrics: Mapping[str, float]) -> tuple | None:
-    """How good an evaluation's kick is, for keeping the best policy (train.export = "best"): fewer
-    falls first, then a farther ball, then a higher reward; None when the metrics lack the kick."""
+    """How good an evaluation's kick is, for keeping the best policy (train.export = "best"): the mean
+    over its episodes of the ball distance of the episodes that ended standing (a fall counts 0: the
+    kick a robot survives), then fewer falls, then a higher reward; None when the metrics lack the kick.
+    On one deterministic episode this is "a standing kick beats a fall, then the farther ball"; on
+    perturbed episodes (perturb.evaluation) each fall costs its share of the distance."""
     try:
+        standing = float(metrics["eval/episode_standing_ball_distance"])
         fell = float(metrics["eval/episode_fell"])
-        ball = float(metrics["eval/episode_final_ball_distance"])
         reward = float(metrics["eval/episode_reward"])
     except KeyError:
         return None
-    if not all(math.isfinite(v) for v in (fell, ball, reward)):
+    if not all(math.isfinite(v) for v in (standing, fell, reward)):
         return None
-    return (-round(fell, 4), round(ball, 4), reward)
+    return (round(standing, 4), -round(fell, 4), reward)
 
 
 def save_checkpoint(ckpt_root: str, step: int, params, meta: dict, name: str | None = None) -> str:

@@ -80,6 +80,8 @@ State (brax.envs.base.State):
         stable_time_standing the time to stability (last env-clock time with a trunk angular velocity
                            component over STABLE_THRESHOLD) if the robot did not fall, else 0: divided by
                            (1 - fall rate) it is the mean time to stability of the standing episodes
+        standing_ball_distance final_ball_distance if the robot did not fall, else 0: its mean is the
+                           kick the robot survives (train.export = "best" chooses on it)
         fallen             1.0 on the step the robot is judged fallen (roll/pitch > 90 deg or head below
                            the episode's starting trunk height), whether or not early termination is on
         nan                1.0 if the physics state became non-finite this step (the step's physics is then
@@ -178,7 +180,7 @@ from jax_env.reference import Reference
 
 METRIC_NAMES = ("reward_joint_pos", "reward_joint_vel", "reward_end_effector", "reward_root",
                 "reward_imitation", "reward_task", "ball_velocity", "ball_distance", "fallen", "nan", "time",
-                "final_ball_distance", "fell", "stable_time_standing")
+                "final_ball_distance", "fell", "stable_time_standing", "standing_ball_distance")
 # A trunk angular velocity component above this [rad/s] counts as "not stable" (thesis: time to stability).
 STABLE_THRESHOLD = 0.1
 # How a step is judged "not stable": "abs" = some |w_i| above the threshold; "thesis" = the thesis code's
@@ -669,6 +671,8 @@ class KickEnv(Env):
             "final_ball_distance": jnp.where(ends, distance, 0.0),
             "fell": jnp.where(ends, info["fallen"], 0.0),
             "stable_time_standing": jnp.where(ends & (info["fallen"] == 0), info["unstable_time"], 0.0),
+            # The kick the robot survives: the ball distance of an episode that ended standing, else 0.
+            "standing_ball_distance": jnp.where(ends & (info["fallen"] == 0), distance, 0.0),
         })
         metrics = {k: jnp.asarray(metrics[k], jnp.float32) for k in METRIC_NAMES}
         obs, info = self._observe(data, ref["progress"], info, prev=state.info)

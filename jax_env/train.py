@@ -95,7 +95,7 @@ from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 
 from jax_env import export, networks  # noqa: E402
 from jax_env.brax_patches import BraxPatches, PendingMetrics  # noqa: E402
-from jax_env.checkpoints import (BEST_CHECKPOINT, kick_score, load_checkpoint, newest_valid_checkpoint,  # noqa: E402
+from jax_env.checkpoints import (BEST_CHECKPOINT, SCORE_RULE, kick_score, load_checkpoint, newest_valid_checkpoint,  # noqa: E402
                                  params_template, save_checkpoint)
 from jax_env.config import Config, PpoConfig  # noqa: E402
 from jax_env.errors import UserError  # noqa: E402
@@ -343,7 +343,11 @@ def train(
         if os.path.isfile(os.path.join(best_dir, "state.json")):
             try:
                 _, bstate = load_checkpoint(best_dir, template)
-                best = (tuple(bstate["score"]), int(bstate["step"]))
+                if bstate.get("score_rule") == SCORE_RULE:
+                    best = (tuple(bstate["score"]), int(bstate["step"]))
+                else:  # scored by an older rule: the selection starts over
+                    print(f"warning: {best_dir} was scored by another rule; choosing the best anew",
+                          file=sys.stderr, flush=True)
             except Exception as e:  # noqa: BLE001  (a damaged best checkpoint: start the selection over)
                 print(f"warning: ignoring {best_dir}: {e}", file=sys.stderr, flush=True)
     run = _RunState(best=best, last_ckpt=resumed_from)
@@ -443,7 +447,8 @@ def train(
             evaluated = None
         if export_choice == "best" and score is not None and evaluated is not None and (
                 run.best is None or score > run.best[0]):
-            save_checkpoint(ckpt_root, abs_step, evaluated, {**ckpt_meta(), "score": list(score)},
+            save_checkpoint(ckpt_root, abs_step, evaluated,
+                            {**ckpt_meta(), "score": list(score), "score_rule": SCORE_RULE},
                             name=BEST_CHECKPOINT)
             run.best = (score, abs_step)
         if step > 0 and run.stash_step == abs_step and (

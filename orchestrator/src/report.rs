@@ -41,6 +41,9 @@ pub const BALL_COLUMN: &str = "eval/episode_final_ball_distance";
 pub const FALL_COLUMN: &str = "eval/episode_fell";
 /// Time to stability of the standing episodes times their share (divide by 1 - fall rate).
 pub const STABLE_COLUMN: &str = "eval/episode_stable_time_standing";
+/// The standing kick: mean over the episodes of the ball distance, a fall counting 0 (what
+/// train.export = "best" chooses on).
+pub const STANDING_COLUMN: &str = "eval/episode_standing_ball_distance";
 /// The episode reward column.
 pub const REWARD_COLUMN: &str = "eval/episode_reward";
 
@@ -60,6 +63,8 @@ pub struct EvalPoint {
     pub fall: Option<f64>,
     /// Mean time to stability of the standing episodes [s].
     pub stable: Option<f64>,
+    /// Mean standing ball distance [m] (a fall counts 0); absent in older runs.
+    pub standing: Option<f64>,
 }
 
 /// The evaluation rows of a run's metrics.csv, in step order.
@@ -75,6 +80,7 @@ pub fn eval_points(path: &Path) -> Result<Vec<EvalPoint>> {
         col(REWARD_COLUMN),
     );
     let (ball, fall, stable) = (col(BALL_COLUMN), col(FALL_COLUMN), col(STABLE_COLUMN));
+    let standing = col(STANDING_COLUMN);
     let mut out = Vec::new();
     for line in lines {
         let cells: Vec<&str> = line.split(',').collect();
@@ -101,6 +107,7 @@ pub fn eval_points(path: &Path) -> Result<Vec<EvalPoint>> {
             ball: get(ball),
             fall: f,
             stable: st,
+            standing: get(standing),
         });
     }
     out.sort_by(|a, b| a.step.total_cmp(&b.step));
@@ -259,7 +266,7 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
     let mut csv =
         String::from("variant,step,elapsed_s,reward,ball_distance,fall_rate,time_to_stability\n");
     let mut md = String::from(
-        "| variant | what | steps | wall [s] | last eval: ball [m] / falls / reward | best kick (ball, no fall) at step | final kick (eval.json): ball [m], falls | exported policy, converged MuJoCo C (converged.json): ball [m], fell |\n|---|---|---|---|---|---|---|---|\n",
+        "| variant | what | steps | wall [s] | last eval: ball [m] / falls / reward | best standing kick (mean ball, a fall counting 0) at step | final kick (eval.json): ball [m], falls | exported policy, converged MuJoCo C (converged.json): ball [m], fell |\n|---|---|---|---|---|---|---|---|\n",
     );
     let mut curves = Vec::new();
     let f = |v: Option<f64>, d: usize| v.map(|x| format!("{x:.d$}")).unwrap_or_else(|| "-".into());
@@ -280,10 +287,15 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
             );
         }
         let last = points.last();
+        // The export rule's score (jax_env.checkpoints.kick_score); older runs: the farthest fall-free.
+        let standing = |p: &EvalPoint| {
+            p.standing
+                .or_else(|| (p.fall == Some(0.0)).then_some(p.ball).flatten())
+        };
         let best = points
             .iter()
-            .filter(|p| p.fall == Some(0.0))
-            .max_by(|a, b| a.ball.unwrap_or(0.0).total_cmp(&b.ball.unwrap_or(0.0)));
+            .filter(|p| standing(p).is_some())
+            .max_by(|a, b| standing(a).unwrap_or(0.0).total_cmp(&standing(b).unwrap_or(0.0)));
         let fin = std::fs::read_to_string(dir.join("eval.json"))
             .ok()
             .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
@@ -319,7 +331,7 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
             f(last.and_then(|p| p.ball), 3),
             f(last.and_then(|p| p.fall), 2),
             f(last.map(|p| p.reward), 1),
-            best.map(|p| format!("{} m at {:.0}", f(p.ball, 3), p.step))
+            best.map(|p| format!("{} m at {:.0}", f(standing(p), 3), p.step))
                 .unwrap_or("none".into()),
         );
         curves.push((name.clone(), points));
