@@ -382,6 +382,20 @@ fn run_sweep(args: &Args, src: &Source, forces: &[f64]) -> Result<()> {
         (None, Some(_), Some(run)) => run.clone(),
         _ => PathBuf::from("."),
     };
+    // A new --out folder is made now and removed again if the sweep fails before writing into it.
+    let made = !out_dir.exists();
+    if made {
+        std::fs::create_dir_all(&out_dir)
+            .with_context(|| format!("--out: cannot create {}", out_dir.display()))?;
+    }
+    let result = sweep_into(args, src, forces, &out_dir);
+    if result.is_err() && made {
+        let _ = std::fs::remove_dir(&out_dir);
+    }
+    result
+}
+
+fn sweep_into(args: &Args, src: &Source, forces: &[f64], out_dir: &std::path::Path) -> Result<()> {
     let (json_path, png_path) = (out_dir.join("push.json"), out_dir.join("push.png"));
     for p in [&json_path, &png_path] {
         kick_engine::atomic::check_writable(p).context("--out: cannot write the sweep")?;

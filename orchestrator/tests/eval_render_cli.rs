@@ -359,7 +359,8 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
     );
 
     // 4. The push sweep of the tiny run: policy and demonstration, both push modes, 0 and 150 N,
-    //    2 episodes each, in one batched run; push.json and push.png land in the run directory.
+    //    2 episodes each, in one batched run; push.json and push.png land in --out, made for them.
+    let sweeps = tmp.path().join("sweeps").join("tiny");
     let o = cli(&[
         "eval",
         "--policy",
@@ -368,6 +369,8 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
         "0:150:150",
         "--episodes",
         "2",
+        "--out",
+        s(&sweeps),
     ]);
     let (out, err) = text(&o);
     assert!(o.status.success(), "{out}\n{err}");
@@ -376,7 +379,7 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
         "{out}"
     );
     let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("push.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(sweeps.join("push.json")).unwrap()).unwrap();
     assert_eq!(r["forces"], serde_json::json!([0.0, 150.0]));
     assert_eq!(r["episodes"], 2);
     let demo = &r["curves"]["demonstration"]["window"];
@@ -388,7 +391,7 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
         .as_f64()
         .unwrap();
     assert!(held < 0.1, "the walkready policy moved the ball {held} m");
-    let png = std::fs::read(run.join("push.png")).unwrap();
+    let png = std::fs::read(sweeps.join("push.png")).unwrap();
     assert!(png.len() > 1000 && png.starts_with(b"\x89PNG"), "push.png");
 
     // 5. Render the demonstration (same compiled rollout as step 1) to mp4 (the gif writer:

@@ -71,20 +71,16 @@ fn the_shipped_policy_runs_in_rust_and_kicks_farther_than_the_demonstration_with
     // The kick, evaluated as `orchestrator eval` does, from the shipped run directory's config and
     // reference (nothing is written into it), in converged MuJoCo C.
     let tmp = tempfile::tempdir().unwrap();
-    let eval = |dir: &str| -> (String, serde_json::Value) {
+    let eval_with = |dir: &str, extra: &[&str]| -> (String, serde_json::Value) {
         let json = tmp.path().join("eval.json");
-        let out = ok(&cli(&[
-            "eval",
-            "--policy",
-            &format!("{dir}/policy.safetensors"),
-            "--episodes",
-            "1",
-            "--json",
-            json.to_str().unwrap(),
-        ]));
+        let policy = format!("{dir}/policy.safetensors");
+        let mut args = vec!["eval", "--policy", &policy, "--json", json.to_str().unwrap()];
+        args.extend_from_slice(if extra.is_empty() { &["--episodes", "1"] } else { extra });
+        let out = ok(&cli(&args));
         let r = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
         (out, r)
     };
+    let eval = |dir: &str| eval_with(dir, &[]);
     let (out, r) = eval(DIR);
     assert!(out.contains("Residual"), "{out}");
     assert!(
@@ -123,6 +119,42 @@ fn the_shipped_policy_runs_in_rust_and_kicks_farther_than_the_demonstration_with
     assert!(
         ball > 1.18,
         "the converged CPU kick moved the ball {ball} m (demonstration 1.102 m)"
+    );
+    // The headline figures under perturbations (100 episodes of [perturb]: the ball up to 1 cm off,
+    // sensor noise, latency in half of them, a thesis push of up to 20 N), measured 2026-12-22:
+    // 1.170 m, 1 fall; the demonstration 1.051 m, 17 falls.
+    let perturbed = ["--perturbed", "--episodes", "100"];
+    let (out, r) = eval_with("policies/residual-kick-converged-cpu", &perturbed);
+    assert!(out.contains("perturbed episodes (seed 0)"), "{out}");
+    let (ball, falls) = (
+        r["ball_distance"]["mean"].as_f64().unwrap(),
+        r["fall_rate"].as_f64().unwrap(),
+    );
+    assert!(
+        ball > 1.14 && falls <= 0.03,
+        "perturbed: the converged CPU kick moved the ball {ball} m and fell in {falls} of the episodes"
+    );
+    let json = tmp.path().join("demo.json");
+    ok(&cli(&[
+        "eval",
+        "--policy",
+        "policies/residual-kick-converged-cpu/policy.safetensors",
+        "--demonstration",
+        "--perturbed",
+        "--episodes",
+        "100",
+        "--json",
+        json.to_str().unwrap(),
+    ]));
+    let d: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let (demo_ball, demo_falls) = (
+        d["ball_distance"]["mean"].as_f64().unwrap(),
+        d["fall_rate"].as_f64().unwrap(),
+    );
+    assert!(
+        demo_falls > falls + 0.05 && demo_ball < ball,
+        "the demonstration under the same perturbations: {demo_ball} m, falls {demo_falls}"
     );
 
     let (out, r) = eval("policies/residual-kick-gpu");
