@@ -20,8 +20,10 @@ pub struct ConfigArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Preset layered over the config: quick (a few CPU minutes, checks the pipeline), kick_cpu (learns
-    /// a kick on a 2-core CPU in about half an hour), thesis (thesis hyperparameters), gpu (thousands
-    /// of envs for one GPU). Files in configs/presets/.
+    /// a kick in converged physics on a 2-core CPU in about 4 minutes: the recipe of
+    /// policies/residual-kick-converged-cpu), residual_quick (the recipe of
+    /// policies/residual-kick-quick), thesis (thesis hyperparameters), thesis_cartesian, gpu
+    /// (thousands of envs for one GPU). Files in configs/presets/.
     #[arg(long)]
     pub preset: Option<String>,
     /// Override one key, e.g. --set ppo.num_envs=64 --set env.observation=GyroState (repeatable).

@@ -359,23 +359,26 @@ mod tests {
             n += 1;
         }
         assert!(n >= 5, "{n} presets");
-        // The preset reproduces the shipped policy's resolved configuration key for key, but for the
-        // physics: the shipped policy trained on MJX, the preset trains on MuJoCo C.
-        let shipped = crate::project_root().join("policies/residual-kick-quick/config.toml");
-        let a = args(Some(shipped), None).resolve(None).unwrap();
-        let mut on_mjx = args(None, Some("kick_cpu"));
-        on_mjx.backend = Some("mjx".into());
-        let b = on_mjx.resolve(None).unwrap();
-        assert_eq!(
-            args(None, Some("kick_cpu"))
-                .resolve(None)
-                .unwrap()
-                .config
-                .sim
-                .backend,
-            "mujoco"
-        );
+        // The preset reproduces the headline policy's resolved configuration key for key, but for the
+        // export's evaluations: the shipped run chose on one deterministic episode, the preset on 64
+        // perturbed ones.
+        let shipped = crate::project_root().join("policies/residual-kick-converged-cpu/config.toml");
+        let mut a = args(Some(shipped), None);
+        a.set = vec![
+            "perturb.evaluation=true".into(),
+            "train.num_eval_envs=64".into(),
+        ];
+        let a = a.resolve(None).unwrap();
+        let b = args(None, Some("kick_cpu")).resolve(None).unwrap();
+        assert_eq!(b.config.sim.backend, "mujoco");
         assert_eq!(a.to_json(), b.to_json());
+        // The earlier recipe (residual_quick) reproduces residual-kick-quick, but for the physics: that
+        // policy trained on MJX, the preset trains on MuJoCo C.
+        let quick = crate::project_root().join("policies/residual-kick-quick/config.toml");
+        let a = args(Some(quick), None).resolve(None).unwrap();
+        let mut on_mjx = args(None, Some("residual_quick"));
+        on_mjx.backend = Some("mjx".into());
+        assert_eq!(a.to_json(), on_mjx.resolve(None).unwrap().to_json());
         assert!(args(None, Some("nope")).resolve(None).is_err());
     }
 
