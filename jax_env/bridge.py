@@ -186,10 +186,11 @@ def train(reference, config: Config, run_dir: str, progress: Callable | None = N
 def evaluate(reference, config: Config, policy_path: str | None, episodes: int, seed: int = 0,
              push: float | None = None, push_mode: str = "window", stable_rule: str = "abs",
              metrics_csv: str | None = None, reward_threshold: float | None = None,
-             perturbed: bool = False) -> dict:
+             perturbed: bool = False, action_noise: float = 0.0) -> dict:
     """`orchestrator eval`: the policy file (or, with policy_path None, the demonstration replay)
     through evaluate.evaluate(), plus the row of the thesis Table 5.1 (state, action, timesteps to the
-    reward). perturbed: the config's [perturb] episodes (`eval --perturbed`)."""
+    reward). perturbed: the config's [perturb] episodes (`eval --perturbed`); action_noise: Gaussian noise
+    of this std on every action (`eval --action-noise`)."""
     from jax_env import evaluate as ev
 
     demonstration = policy_path is None
@@ -198,7 +199,8 @@ def evaluate(reference, config: Config, policy_path: str | None, episodes: int, 
         config = config.replace(perturb={"evaluation": True})
     env = _evaluation_env(reference, config)
     res = ev.evaluate(env, loaded, episodes=episodes, seed=seed, demonstration=demonstration,
-                      push=push, push_mode=push_mode, stable_rule=stable_rule, perturbed=bool(perturbed))
+                      push=push, push_mode=push_mode, stable_rule=stable_rule, perturbed=bool(perturbed),
+                      action_noise=float(action_noise))
     if demonstration:
         res["state"], res["action"] = "Demonstration", ""
         res["timesteps_to_reward"] = None

@@ -165,12 +165,14 @@ def _compiled_cache(env) -> dict:
     return cache
 
 
-def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = None, perturbed: bool = False):
+def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = None, perturbed: bool = False,
+                  action_noise: float = 0.0):
     """The jitted rollout run(params, key, force, full): `force` [N] and `full` (1: push on every
     substep, 0: the thesis's first substep only) are scalars or one value per episode. `draws` distinct
     push times and directions are drawn and episode i takes draw i % draws (a push sweep gives every
     force the same draws). `perturbed`: the episodes start from env.perturbed_reset (the [perturb] draws
-    of each episode's key; a push given here replaces the perturbation's)."""
+    of each episode's key; a push given here replaces the perturbation's). `action_noise` > 0: Gaussian
+    noise of that std (action units) on every action, as the training's exploration adds it."""
     steps = int(env.episode_length)
     dt = float(env.dt)
     duration = float(env.reference.duration)
@@ -198,9 +200,11 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
                      # (jax_env.brax_patches reports training's periodic evaluations from these).
                      sums=jax.tree_util.tree_map(jnp.zeros_like, state.metrics))
 
-        def body(c, _):
+        def body(c, k):
             s = c["state"]
             a = act(params, s)
+            if action_noise > 0.0:
+                a = a + action_noise * jax.random.normal(k, a.shape, a.dtype)
             on = c["active"] > 0
             ns = jax.vmap(env.step)(s, a)
             push_steps = c["push_steps"]
@@ -228,7 +232,8 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
             )
             return out, {"qpos": ns.pipeline_state.qpos, "time": t + ns.info["ref_offset"], "active": on}
 
-        c, traj = jax.lax.scan(body, carry, None, length=steps)
+        noise_keys = jax.random.split(jax.random.fold_in(key, 2), steps)
+        c, traj = jax.lax.scan(body, carry, noise_keys if action_noise > 0.0 else None, length=steps)
         c.pop("state")
         c["push_time"], c["push_direction"] = push_time, theta
         first = {"qpos": state.pipeline_state.qpos, "time": state.info["time"] + state.info["ref_offset"]}
@@ -238,14 +243,15 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
 
 
 def _cached_rollout(env, cache_key, act, episodes: int, pushed: bool, draws: int | None = None,
-                    perturbed: bool = False):
+                    perturbed: bool = False, action_noise: float = 0.0):
     """The jitted rollout of this variant, compiled once per env and cache_key (None: not cached)."""
     cache = _compiled_cache(env)
     if cache_key is not None:
-        cache_key = cache_key + (("perturbed",) if perturbed else ())
+        cache_key = cache_key + (("perturbed",) if perturbed else ()) + (
+            ("noise", float(action_noise)) if action_noise > 0.0 else ())
     fn = cache.get(cache_key) if cache_key is not None else None
     if fn is None:
-        fn = _make_rollout(env, act, episodes, pushed, draws, perturbed)
+        fn = _make_rollout(env, act, episodes, pushed, draws, perturbed, float(action_noise))
         if cache_key is not None:
             cache[cache_key] = fn
     return fn
@@ -265,7 +271,7 @@ def _check_push(push, push_mode):
 
 def rollout(env, policy=None, episodes: int = 1, seed: int = 0, demonstration: bool = False,
             push: float | None = None,
-            push_mode: str = "window", perturbed: bool = False) -> dict:
+            push_mode: str = "window", perturbed: bool = False, action_noise: float = 0.0) -> dict:
     """Run the episodes; numpy arrays: per-episode values (`episode`), qpos per step (`qpos`, shape
     (steps + 1, episodes, nq), the reset state first), kick time per step (`time`, (steps + 1, episodes))
     and whether the episode was still running on that step (`active`)."""
@@ -273,10 +279,12 @@ def rollout(env, policy=None, episodes: int = 1, seed: int = 0, demonstration: b
     if episodes <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
     _check_push(push, push_mode)
+    if not (math.isfinite(float(action_noise)) and float(action_noise) >= 0.0):
+        raise ValueError(f"action_noise must be a std >= 0 (action units), got {action_noise}")
     key, act, params = _actor(env, policy, demonstration)
     pushed = push is not None
     fn = _cached_rollout(env, None if key is None else key + (episodes, pushed), act, episodes, pushed,
-                         perturbed=perturbed)
+                         perturbed=perturbed, action_noise=float(action_noise))
     force = jnp.float32(0.0 if push is None else push)
     full = jnp.float32(1.0 if push_mode == "window" else 0.0)
     c, traj, first = jax.tree_util.tree_map(np.asarray, fn(params, jax.random.PRNGKey(int(seed)), force, full))
@@ -307,14 +315,17 @@ def evaluate(
     push_mode: str = "window",
     stable_rule: str = "abs",
     perturbed: bool = False,
+    action_noise: float = 0.0,
 ) -> dict:
     """Run `episodes` deterministic episodes in parallel; returns summary statistics and per-episode values.
-    perturbed: the episodes of env.perturbed_reset (the env must be perturbable)."""
+    perturbed: the episodes of env.perturbed_reset (the env must be perturbable). action_noise: Gaussian
+    noise of this std on every action (action units; training explores with ppo.action_std)."""
     _check_stable_rule(stable_rule)
     r = rollout(env, policy, episodes=episodes, seed=seed, demonstration=demonstration,
-                push=push, push_mode=push_mode, perturbed=perturbed)
+                push=push, push_mode=push_mode, perturbed=perturbed, action_noise=action_noise)
     res = _summarise(env, r["episode"], int(episodes), seed, demonstration, push, push_mode, stable_rule)
     res["perturbed"] = _perturbation(env) if perturbed else None
+    res["action_noise"] = float(action_noise)
     res["trajectory"] = _trajectory(r, 0)
     return res
 

@@ -300,3 +300,17 @@ def test_push_sweep_is_the_single_push_tests_side_by_side(env, hold_policy, demo
         E.push_sweep(env, None, [], episodes=1)
     with pytest.raises(ValueError, match="push must be a force"):
         E.push_sweep(env, None, [10.0, -1.0], episodes=1)
+
+
+def test_action_noise_gives_each_episode_its_own_noise_and_the_seed_repeats_it(env):
+    # eval --action-noise: Gaussian noise on every action, as training explores; the noiseless
+    # episodes of the same call shape are identical, the noisy ones differ and repeat by seed.
+    a = E.evaluate(env, None, episodes=4, seed=1, demonstration=True, action_noise=0.3)
+    b = E.evaluate(env, None, episodes=4, seed=1, demonstration=True, action_noise=0.3)
+    c = E.evaluate(env, None, episodes=4, seed=2, demonstration=True, action_noise=0.3)
+    d = a["per_episode"]["episode_reward"]
+    assert len(set(d)) == 4, d
+    assert d == b["per_episode"]["episode_reward"] and d != c["per_episode"]["episode_reward"]
+    assert a["action_noise"] == 0.3
+    with pytest.raises(ValueError, match="action_noise"):
+        E.evaluate(env, None, episodes=2, demonstration=True, action_noise=-1.0)

@@ -50,6 +50,11 @@ pub struct Args {
     /// perturb.evaluation = true.
     #[arg(long)]
     pub perturbed: bool,
+    /// Gaussian noise of this std on every action, in action units (for the residual action:
+    /// times env.residual_scale rad), as training explores with ppo.action_std: how much of the
+    /// kick survives the trainer's own exploration. Seeded by --seed.
+    #[arg(long, value_name = "STD", value_parser = parse_std, conflicts_with = "push_sweep")]
+    pub action_noise: Option<f64>,
     /// Episode reward whose first training step is reported (read from the run's metrics.csv).
     #[arg(long, default_value_t = 35.0, value_name = "REWARD")]
     pub reward_threshold: f64,
@@ -67,6 +72,13 @@ pub struct Args {
     /// the current directory for the demonstration alone).
     #[arg(long, value_name = "DIR", requires = "push_sweep")]
     pub out: Option<PathBuf>,
+}
+
+fn parse_std(s: &str) -> std::result::Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && (0.0..=10.0).contains(&v) => Ok(v),
+        _ => Err(format!("{s:?}: expected a std in [0, 10] (action units)")),
+    }
 }
 
 /// The forces [N] of `--push-sweep`, in increasing order.
@@ -212,6 +224,13 @@ pub fn format_table(r: &Value) -> String {
         t["episodes"].as_u64().unwrap_or(0),
         episodes(n)
     );
+    if let Some(sd) = r["action_noise"].as_f64().filter(|v| *v > 0.0) {
+        out += &format!(
+            "action noise: Gaussian, std {} (action units) on every action (seed {})\n",
+            num(&sd.into(), 3),
+            r["seed"]
+        );
+    }
     if let Some(p) = r["perturbed"].as_object() {
         out += &format!(
             "perturbed episodes (seed {}): ball start moved by up to {} m, observation noise std {}, latency in {} % of the episodes, a thesis push of up to {} N\n",
@@ -237,7 +256,7 @@ pub fn format_table(r: &Value) -> String {
                 r["seed"]
             );
         }
-        None if r["perturbed"].is_object() => {}
+        None if r["perturbed"].is_object() || r["action_noise"].as_f64().unwrap_or(0.0) > 0.0 => {}
         None if n > 1 => {
             out += &format!(
                 "no push: the {n} episodes are deterministic and identical (use --push F for the thesis push test)\n"
@@ -283,6 +302,7 @@ pub fn run(args: &Args) -> Result<()> {
     kw.insert("stable_rule".into(), args.stable_rule.as_str().into());
     kw.insert("reward_threshold".into(), args.reward_threshold.into());
     kw.insert("perturbed".into(), args.perturbed.into());
+    kw.insert("action_noise".into(), args.action_noise.unwrap_or(0.0).into());
     let mut result = call_python(&src, "evaluate", &[args.episodes.into()], &kw)?;
     if let Some(obj) = result.as_object_mut() {
         obj.insert(

@@ -93,6 +93,10 @@ fn argument_and_run_directory_errors_are_clear() {
         &["eval", "--demonstration", "--stable-rule", "max"],
         "possible values: abs, thesis",
     );
+    fails_with(
+        &["eval", "--demonstration", "--action-noise=-0.1"],
+        "expected a std in [0, 10]",
+    );
     let missing = tmp.path().join("nope/policy.safetensors");
     fails_with(
         &["eval", "--policy", s(&missing)],
@@ -290,6 +294,8 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
             "eval",
             "--demonstration",
             "--perturbed",
+            "--action-noise",
+            "0.05",
             "--episodes",
             "8",
             "--seed",
@@ -300,6 +306,7 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
         let (out, err) = text(&o);
         assert!(o.status.success(), "{out}\n{err}");
         assert!(out.contains("perturbed episodes (seed"), "{out}");
+        assert!(out.contains("action noise: Gaussian, std 0.050"), "{out}");
         let r: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
         r
