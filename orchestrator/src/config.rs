@@ -724,7 +724,12 @@ pub fn validate(c: &Config) -> Check {
     range("reward.ball_window_s", r.ball_window_s, 0.0, 10.0)?;
     one_of("reward.task", &r.task, &["velocity", "progress"])?;
     range("reward.lateral_weight", r.lateral_weight, 0.0, 100.0)?;
-    range("reward.swing_imitation_scale", r.swing_imitation_scale, 0.0, 10.0)?;
+    range(
+        "reward.swing_imitation_scale",
+        r.swing_imitation_scale,
+        0.0,
+        10.0,
+    )?;
     range("reward.swing_start_s", r.swing_start_s, -5.0, 5.0)?;
     range("reward.swing_end_s", r.swing_end_s, r.swing_start_s, 5.0)?;
     let p = &c.ppo;

@@ -302,7 +302,10 @@ pub fn run(args: &Args) -> Result<()> {
     kw.insert("stable_rule".into(), args.stable_rule.as_str().into());
     kw.insert("reward_threshold".into(), args.reward_threshold.into());
     kw.insert("perturbed".into(), args.perturbed.into());
-    kw.insert("action_noise".into(), args.action_noise.unwrap_or(0.0).into());
+    kw.insert(
+        "action_noise".into(),
+        args.action_noise.unwrap_or(0.0).into(),
+    );
     let mut result = call_python(&src, "evaluate", &[args.episodes.into()], &kw)?;
     if let Some(obj) = result.as_object_mut() {
         obj.insert(

@@ -295,7 +295,11 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
         let best = points
             .iter()
             .filter(|p| standing(p).is_some())
-            .max_by(|a, b| standing(a).unwrap_or(0.0).total_cmp(&standing(b).unwrap_or(0.0)));
+            .max_by(|a, b| {
+                standing(a)
+                    .unwrap_or(0.0)
+                    .total_cmp(&standing(b).unwrap_or(0.0))
+            });
         let fin = std::fs::read_to_string(dir.join("eval.json"))
             .ok()
             .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())

@@ -362,7 +362,8 @@ mod tests {
         // The preset reproduces the headline policy's resolved configuration key for key, but for the
         // export's evaluations: the shipped run chose on one deterministic episode, the preset on 64
         // perturbed ones.
-        let shipped = crate::project_root().join("policies/residual-kick-converged-cpu/config.toml");
+        let shipped =
+            crate::project_root().join("policies/residual-kick-converged-cpu/config.toml");
         let mut a = args(Some(shipped), None);
         a.set = vec![
             "perturb.evaluation=true".into(),

@@ -74,8 +74,18 @@ fn the_shipped_policy_runs_in_rust_and_kicks_farther_than_the_demonstration_with
     let eval_with = |dir: &str, extra: &[&str]| -> (String, serde_json::Value) {
         let json = tmp.path().join("eval.json");
         let policy = format!("{dir}/policy.safetensors");
-        let mut args = vec!["eval", "--policy", &policy, "--json", json.to_str().unwrap()];
-        args.extend_from_slice(if extra.is_empty() { &["--episodes", "1"] } else { extra });
+        let mut args = vec![
+            "eval",
+            "--policy",
+            &policy,
+            "--json",
+            json.to_str().unwrap(),
+        ];
+        args.extend_from_slice(if extra.is_empty() {
+            &["--episodes", "1"]
+        } else {
+            extra
+        });
         let out = ok(&cli(&args));
         let r = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
         (out, r)
