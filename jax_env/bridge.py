@@ -195,7 +195,7 @@ def evaluate(reference, config: Config, policy_path: str | None, episodes: int, 
 
     demonstration = policy_path is None
     loaded = None if demonstration else ev.load_policy(policy_path)  # a broken file fails before the env is built
-    if perturbed and not (config.perturb.evaluation or config.perturb.training):
+    if perturbed and not config.perturb.evaluation:  # the env then carries the perturbations
         config = config.replace(perturb={"evaluation": True})
     env = _evaluation_env(reference, config)
     res = ev.evaluate(env, loaded, episodes=episodes, seed=seed, demonstration=demonstration,

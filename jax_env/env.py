@@ -689,13 +689,12 @@ class KickEnv(Env):
         # The soles are fused into the foot links: the site's body frame is the ankle-roll link (l_foot,
         # r_foot) origin, the frame the thesis read by mistake (env.thesis_foot_frame).
         self._foot_bodies = np.asarray([m.site_bodyid[i] for i in self._sole_sites])
+        # Sensor noise of perturbed episodes acts on every component but the phase (a clock, not a sensor).
+        mask = np.ones(self.observation.size, np.float32)
+        mask[self.observation.layout().get("phase", slice(0, 0))] = 0.0
+        self._noise_mask = jnp.asarray(mask)
         # The pressure readings are the normal forces of the cleat-sphere / floor contacts (the physics
         # service's raw_pressure: the scene's `<cleat>_force` sensors, or the same from MJX's contacts).
-        mask = np.ones(self.observation.size, np.float32)
-        for name, sl in self.observation.layout().items():
-            if name == "phase":  # a clock, not a sensor
-                mask[sl] = 0.0
-        self._noise_mask = jnp.asarray(mask)
         self._pressure_coeffs = observations.butterworth_lowpass_1(observations.PRESSURE_CUTOFF_HZ,
                                                                    float(physics_hz))
 

@@ -232,8 +232,8 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
             )
             return out, {"qpos": ns.pipeline_state.qpos, "time": t + ns.info["ref_offset"], "active": on}
 
-        noise_keys = jax.random.split(jax.random.fold_in(key, 2), steps)
-        c, traj = jax.lax.scan(body, carry, noise_keys if action_noise > 0.0 else None, length=steps)
+        noise_keys = jax.random.split(jax.random.fold_in(key, 2), steps) if action_noise > 0.0 else None
+        c, traj = jax.lax.scan(body, carry, noise_keys, length=steps)
         c.pop("state")
         c["push_time"], c["push_direction"] = push_time, theta
         first = {"qpos": state.pipeline_state.qpos, "time": state.info["time"] + state.info["ref_offset"]}

@@ -294,12 +294,8 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
         };
         let best = points
             .iter()
-            .filter(|p| standing(p).is_some())
-            .max_by(|a, b| {
-                standing(a)
-                    .unwrap_or(0.0)
-                    .total_cmp(&standing(b).unwrap_or(0.0))
-            });
+            .filter_map(|p| standing(p).map(|s| (p, s)))
+            .max_by(|a, b| a.1.total_cmp(&b.1));
         let fin = std::fs::read_to_string(dir.join("eval.json"))
             .ok()
             .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
@@ -335,7 +331,7 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
             f(last.and_then(|p| p.ball), 3),
             f(last.and_then(|p| p.fall), 2),
             f(last.map(|p| p.reward), 1),
-            best.map(|p| format!("{} m at {:.0}", f(standing(p), 3), p.step))
+            best.map(|(p, s)| format!("{s:.3} m at {:.0}", p.step))
                 .unwrap_or("none".into()),
         );
         curves.push((name.clone(), points));
