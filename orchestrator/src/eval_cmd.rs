@@ -86,7 +86,7 @@ fn parse_std(s: &str) -> std::result::Result<f64, String> {
 pub struct ForceSweep(pub Vec<f64>);
 
 /// Forces of a sweep `START:STOP:STEP` (STOP included when the steps reach it).
-fn parse_sweep(s: &str) -> std::result::Result<ForceSweep, String> {
+pub(crate) fn parse_sweep(s: &str) -> std::result::Result<ForceSweep, String> {
     let parts: Vec<&str> = s.split(':').collect();
     if parts.len() != 3 {
         return Err(format!(
@@ -331,7 +331,7 @@ pub fn run(args: &Args) -> Result<()> {
 }
 
 /// The curves of a sweep result for push.png and the printed table: (source, mode, curve).
-fn sweep_curves(r: &Value) -> Vec<crate::plot::PushCurve> {
+pub(crate) fn sweep_curves(r: &Value) -> Vec<crate::plot::PushCurve> {
     let forces: Vec<f64> = r["forces"]
         .as_array()
         .map(|a| a.iter().filter_map(Value::as_f64).collect())

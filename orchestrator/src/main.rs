@@ -19,6 +19,7 @@ mod python;
 mod reference_cmd;
 mod render_cmd;
 mod report;
+mod results;
 mod run_dir;
 mod study_cmd;
 mod train_cmd;

@@ -475,20 +475,56 @@ pub fn learning_png(
     Ok(())
 }
 
+type PointGet = fn(&crate::report::EvalPoint) -> Option<f64>;
+
 /// study.png: final ball distance and fall rate against environment steps, one line per variant.
 pub fn study_png(curves: &[(String, Vec<crate::report::EvalPoint>)], path: &Path) -> Result<()> {
+    panels_png(
+        curves,
+        &[
+            ("final ball distance", "m", |p| p.ball, None),
+            (
+                "fall rate",
+                "share of episodes",
+                |p| p.fall,
+                Some((0.0, 1.0)),
+            ),
+        ],
+        path,
+    )
+}
+
+/// The results' learning curves (crate::results): episode reward and standing ball distance (a
+/// fall counting 0) against environment steps, one line per table row.
+pub fn rows_png(curves: &[(String, Vec<crate::report::EvalPoint>)], path: &Path) -> Result<()> {
+    panels_png(
+        curves,
+        &[
+            ("episode reward", "reward", |p| Some(p.reward), None),
+            (
+                "standing ball distance (a fall counts 0)",
+                "m",
+                |p| p.standing,
+                None,
+            ),
+        ],
+        path,
+    )
+}
+
+/// Panels side by side, one per metric (title, unit, value, fixed y range), one line per curve.
+fn panels_png(
+    curves: &[(String, Vec<crate::report::EvalPoint>)],
+    metrics: &[(&str, &str, PointGet, Option<(f64, f64)>)],
+    path: &Path,
+) -> Result<()> {
     let (w, h) = (1400u32, 600u32);
     let mut buf = vec![0u8; (w * h * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         root.fill(&WHITE)?;
-        let panels = root.split_evenly((1, 2));
-        type Get = fn(&crate::report::EvalPoint) -> Option<f64>;
-        let metrics: [(&str, &str, Get); 2] = [
-            ("final ball distance", "m", |p| p.ball),
-            ("fall rate", "share of episodes", |p| p.fall),
-        ];
-        for (i, (title, unit, get)) in metrics.iter().enumerate() {
+        let panels = root.split_evenly((1, metrics.len()));
+        for (i, (title, unit, get, range)) in metrics.iter().enumerate() {
             let s: Vec<(String, Vec<(f64, f64)>, bool)> = curves
                 .iter()
                 .map(|(n, pts)| {
@@ -503,8 +539,15 @@ pub fn study_png(curves: &[(String, Vec<crate::report::EvalPoint>)], path: &Path
                 .filter(|(_, p, _)| !p.is_empty())
                 .collect();
             if !s.is_empty() {
-                let range = (i == 1).then_some((0.0, 1.0));
-                chart_in(&panels[i], title, "environment steps", unit, &s, &[], range)?;
+                chart_in(
+                    &panels[i],
+                    title,
+                    "environment steps",
+                    unit,
+                    &s,
+                    &[],
+                    *range,
+                )?;
             }
         }
         root.present()?;

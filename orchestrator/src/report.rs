@@ -308,21 +308,30 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
                 )
             })
             .unwrap_or_else(|| "(unfinished)".into());
-        let converged = std::fs::read_to_string(dir.join("converged.json"))
-            .ok()
-            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
-            .map(|e| {
-                format!(
-                    "{}, {}",
-                    f(e["ball_distance"]["mean"].as_f64(), 3),
-                    if e["fall_rate"].as_f64().unwrap_or(1.0) > 0.0 {
-                        "fell"
-                    } else {
-                        "stood"
-                    }
-                )
-            })
-            .unwrap_or_else(|| "-".into());
+        // One deterministic episode (converged.json), or a results study's trials (trials.json).
+        let read = |name: &str| {
+            std::fs::read_to_string(dir.join(name))
+                .ok()
+                .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+        };
+        let converged = match (read("converged.json"), read(crate::results::TRIALS)) {
+            (Some(e), _) => format!(
+                "{}, {}",
+                f(e["ball_distance"]["mean"].as_f64(), 3),
+                if e["fall_rate"].as_f64().unwrap_or(1.0) > 0.0 {
+                    "fell"
+                } else {
+                    "stood"
+                }
+            ),
+            (None, Some(e)) => format!(
+                "{} (mean of {}), {} % fell",
+                f(e["ball_distance"]["mean"].as_f64(), 3),
+                e["episodes"],
+                f(e["fall_rate"].as_f64().map(|x| x * 100.0), 0)
+            ),
+            _ => "-".into(),
+        };
         md += &format!(
             "| {name} | {note} | {} | {} | {} / {} / {} | {} |  {fin} | {converged} |\n",
             last.map(|p| format!("{:.0}", p.step)).unwrap_or("-".into()),

@@ -5,6 +5,10 @@
 //! Made for scarce GPU time: a study is a TOML file of variants (`configs/studies/`); each variant
 //! is an `orchestrator train` run in `OUT/<name>`, so every run is resumable (`train --resume`) and
 //! a second `study` call continues the unfinished ones and skips the finished ones.
+//!
+//! A study may be a grid (`[[axis]]`: every value of a key crossed with the other axes, e.g. the
+//! thesis's nine states x three actions x three seeds), run a few at a time (`--jobs`), and, with a
+//! `[results]` table, turned into the thesis's tables by `crate::results`.
 
 use anyhow::{bail, Context, Result};
 use kick_engine::atomic::write_atomic;
@@ -40,6 +44,15 @@ pub struct Args {
     /// mujoco the runs share the CPU's cores: each steps its worlds on cores / runs threads.
     #[arg(long, value_name = "NAME", value_parser = crate::config::BACKENDS.to_vec())]
     pub backend: Option<String>,
+    /// At most this many trainings at once; the next starts when one ends (0 = all at once). A
+    /// grid of 81 runs on 2 cores: --jobs 2.
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub jobs: usize,
+    /// Where a study with a [results] table writes its report (Markdown; its figures go to img/
+    /// beside it). An existing file keeps everything outside its generated block. Default:
+    /// OUT/results.md.
+    #[arg(long, value_name = "FILE")]
+    pub results: Option<PathBuf>,
 }
 
 /// A study file.
@@ -52,8 +65,37 @@ pub struct Spec {
     /// `--set` overrides for every variant (before the variant's own).
     #[serde(default)]
     pub set: Vec<String>,
-    /// The variants.
+    /// The variants (may be none when axes make them).
+    #[serde(default)]
     pub variant: Vec<Variant>,
+    /// Grid axes: the variants are every [[variant]] (or one empty one) crossed with every value
+    /// of every axis, in file order.
+    #[serde(default)]
+    pub axis: Vec<Axis>,
+    /// The thesis-style report of a grid study (crate::results).
+    #[serde(default)]
+    pub results: Option<crate::results::ResultsSpec>,
+}
+
+/// One axis of a grid study.
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct Axis {
+    /// The config key it varies, e.g. "env.observation".
+    pub key: String,
+    /// Its values (strings, numbers or booleans, as `--set key=value` takes them).
+    pub values: Vec<toml::Value>,
+    /// How each value appears in the variant names (default: the value itself).
+    #[serde(default)]
+    pub names: Vec<String>,
+}
+
+/// A value as `--set` and a variant name take it: strings bare, the rest as TOML writes them.
+fn value_text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
 }
 
 /// One training of a study.
@@ -68,6 +110,55 @@ pub struct Variant {
     /// A short description for the table.
     #[serde(default)]
     pub note: String,
+    /// The (key, value) of each grid axis that made it (empty for a listed variant).
+    #[serde(skip)]
+    pub axes: Vec<(String, String)>,
+}
+
+/// The variants of a grid: every listed variant (or one unnamed one) crossed with every axis value.
+fn expand(spec: &Spec, path: &Path) -> Result<Vec<Variant>> {
+    let mut out = if spec.variant.is_empty() {
+        vec![Variant {
+            name: String::new(),
+            set: vec![],
+            note: String::new(),
+            axes: vec![],
+        }]
+    } else {
+        spec.variant.clone()
+    };
+    for a in &spec.axis {
+        if a.values.is_empty() {
+            bail!("study {}: axis {:?} has no values", path.display(), a.key);
+        }
+        if !a.names.is_empty() && a.names.len() != a.values.len() {
+            bail!(
+                "study {}: axis {:?} has {} names for {} values",
+                path.display(),
+                a.key,
+                a.names.len(),
+                a.values.len()
+            );
+        }
+        let mut next = Vec::new();
+        for v in &out {
+            for (i, value) in a.values.iter().enumerate() {
+                let text = value_text(value);
+                let label = a.names.get(i).cloned().unwrap_or_else(|| text.clone());
+                let mut w = v.clone();
+                w.name = if w.name.is_empty() {
+                    label
+                } else {
+                    format!("{}-{label}", w.name)
+                };
+                w.set.push(format!("{}={text}", a.key));
+                w.axes.push((a.key.clone(), text));
+                next.push(w);
+            }
+        }
+        out = next;
+    }
+    Ok(out)
 }
 
 /// Read and check a study file: names unique and usable as folder names, every variant's config
@@ -75,9 +166,15 @@ pub struct Variant {
 pub fn load_spec(path: &Path) -> Result<Spec> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read study {}", path.display()))?;
-    let spec: Spec = toml::from_str(&text).with_context(|| format!("study {}", path.display()))?;
-    if spec.variant.is_empty() {
-        bail!("study {}: no [[variant]]", path.display());
+    let mut spec: Spec =
+        toml::from_str(&text).with_context(|| format!("study {}", path.display()))?;
+    if spec.variant.is_empty() && spec.axis.is_empty() {
+        bail!("study {}: no [[variant]] and no [[axis]]", path.display());
+    }
+    spec.variant = expand(&spec, path)?;
+    if let Some(r) = &spec.results {
+        r.check(&spec.axis)
+            .with_context(|| format!("study {}: [results]", path.display()))?;
     }
     let mut seen = std::collections::HashSet::new();
     for v in &spec.variant {
@@ -174,32 +271,130 @@ fn spawn(
         .with_context(|| format!("cannot start the training of {}", v.name))
 }
 
-/// The exported policy of the finished run in `dir`, evaluated in converged MuJoCo C (`eval`'s
-/// default physics, one episode from kick time 0) into `dir/converged.json`, whatever physics trained
-/// it: the study's kick figures are those. Skipped when that file is newer than the policy.
-fn converged_eval(dir: &Path) -> Result<()> {
+/// One evaluation process of a study (`orchestrator eval`), writing `out`.
+struct EvalJob {
+    label: String,
+    args: Vec<std::ffi::OsString>,
+    out: PathBuf,
+}
+
+fn modified(p: &Path) -> Option<std::time::SystemTime> {
+    std::fs::metadata(p).and_then(|m| m.modified()).ok()
+}
+
+/// `eval --policy dir/policy.safetensors ARGS` into `dir/name`, unless that file is newer than the
+/// policy (or there is no policy yet). The study's kick figures are those: converged MuJoCo C,
+/// `eval`'s default physics, whatever physics trained the policy.
+fn policy_eval(dir: &Path, name: &str, args: &[&str]) -> Option<EvalJob> {
     let policy = dir.join("policy.safetensors");
-    let out = dir.join("converged.json");
-    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    let out = dir.join(name);
     match (modified(&policy), modified(&out)) {
-        (None, _) => return Ok(()),
-        (Some(p), Some(o)) if o >= p => return Ok(()),
+        (None, _) => return None,
+        (Some(p), Some(o)) if o >= p => return None,
         _ => {}
     }
+    let mut a: Vec<std::ffi::OsString> = vec!["eval".into(), "--policy".into(), policy.into()];
+    a.extend(args.iter().map(Into::into));
+    a.push("--json".into());
+    a.push(out.clone().into());
+    Some(EvalJob {
+        label: format!("{} ({name})", dir.display()),
+        args: a,
+        out,
+    })
+}
+
+/// The push sweep of the policy in `run` into `dir` (push.json, push.png), unless its push.json is
+/// newer than the policy.
+fn sweep_job(
+    run: &Path,
+    dir: &Path,
+    r: &crate::results::ResultsSpec,
+    label: &str,
+) -> Option<EvalJob> {
+    let policy = run.join("policy.safetensors");
+    let out = dir.join("push.json");
+    match (modified(&policy), modified(&out)) {
+        (None, _) => return None,
+        (Some(p), Some(o)) if o >= p => return None,
+        _ => {}
+    }
+    let args = [
+        "eval".into(),
+        "--policy".into(),
+        policy.into(),
+        "--push-sweep".into(),
+        r.push_sweep.clone().into(),
+        "--episodes".into(),
+        r.push_episodes.to_string().into(),
+        "--out".into(),
+        dir.into(),
+    ];
+    Some(EvalJob {
+        label: format!("push sweep of {label} ({})", run.display()),
+        args: args.to_vec(),
+        out,
+    })
+}
+
+/// Run the evaluations, `n` at a time, each on its share of the cores; every failure is reported
+/// (the others still run) and makes the result an error.
+fn run_evals(jobs: Vec<EvalJob>, n: usize) -> Result<()> {
+    if jobs.is_empty() {
+        return Ok(());
+    }
     let exe = std::env::current_exe().context("cannot find the orchestrator binary")?;
-    let o = Command::new(exe)
-        .args(["eval", "--policy"])
-        .arg(&policy)
-        .args(["--episodes", "1", "--json"])
-        .arg(&out)
-        .stdin(Stdio::null())
-        .output()
-        .with_context(|| format!("cannot evaluate {}", policy.display()))?;
-    if !o.status.success() {
+    let n = n.clamp(1, jobs.len());
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let threads = (cores / n).max(1).to_string();
+    println!("evaluating: {} job(s), {n} at a time", jobs.len());
+    let mut queue: std::collections::VecDeque<EvalJob> = jobs.into();
+    let mut running: Vec<(EvalJob, Child)> = Vec::new();
+    let mut failed = Vec::new();
+    loop {
+        while running.len() < n {
+            let Some(j) = queue.pop_front() else { break };
+            let mut cmd = Command::new(&exe);
+            cmd.args(&j.args)
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped());
+            if std::env::var_os("DEEPKICK_MUJOCO_THREADS").is_none() {
+                cmd.env("DEEPKICK_MUJOCO_THREADS", &threads);
+            }
+            let child = cmd
+                .spawn()
+                .with_context(|| format!("cannot start the evaluation of {}", j.label))?;
+            running.push((j, child));
+        }
+        if running.is_empty() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+        let mut i = 0;
+        while i < running.len() {
+            if let Ok(Some(status)) = running[i].1.try_wait() {
+                let (j, mut child) = running.swap_remove(i);
+                if status.success() {
+                    println!("evaluated {} -> {}", j.label, j.out.display());
+                } else {
+                    let mut err = String::new();
+                    if let Some(mut e) = child.stderr.take() {
+                        use std::io::Read;
+                        let _ = e.read_to_string(&mut err);
+                    }
+                    failed.push(format!("{}:\n{}", j.label, err.trim_end()));
+                }
+            } else {
+                i += 1;
+            }
+        }
+    }
+    if !failed.is_empty() {
         bail!(
-            "evaluating {} in converged MuJoCo C failed:\n{}",
-            policy.display(),
-            String::from_utf8_lossy(&o.stderr)
+            "{} evaluation(s) failed:\n{}",
+            failed.len(),
+            failed.join("\n")
         );
     }
     Ok(())
@@ -235,15 +430,87 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let names: Vec<String> = variants.iter().map(|v| v.name.clone()).collect();
     let notes: Vec<String> = variants.iter().map(|v| v.note.clone()).collect();
-    for name in &names {
-        converged_eval(&args.out.join(name))?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let n = if args.jobs > 0 { args.jobs } else { cores };
+    // A results study evaluates each policy over its trials (converged MuJoCo C as well); the others
+    // over one deterministic episode.
+    let trials = spec.results.as_ref().map(|r| {
+        let mut a = vec!["--episodes".to_string(), r.trials.to_string()];
+        if r.perturbed {
+            a.push("--perturbed".into());
+        }
+        a
+    });
+    let mut jobs: Vec<EvalJob> = names
+        .iter()
+        .filter_map(|name| {
+            let dir = args.out.join(name);
+            match &trials {
+                Some(t) => {
+                    let t: Vec<&str> = t.iter().map(String::as_str).collect();
+                    policy_eval(&dir, crate::results::TRIALS, &t)
+                }
+                None => policy_eval(&dir, "converged.json", &["--episodes", "1"]),
+            }
+        })
+        .collect();
+    if let (Some(t), false) = (&trials, args.out.join(crate::results::DEMO_TRIALS).exists()) {
+        // The demonstration over the same trials, in the study's common config.
+        let mut a: Vec<std::ffi::OsString> = vec!["eval".into(), "--demonstration".into()];
+        a.extend(t.iter().map(Into::into));
+        if let Some(p) = &spec.preset {
+            a.extend(["--preset".into(), p.into()]);
+        }
+        for s in &spec.set {
+            a.extend(["--set".into(), s.into()]);
+        }
+        let out = args.out.join(crate::results::DEMO_TRIALS);
+        a.extend(["--json".into(), out.clone().into()]);
+        jobs.push(EvalJob {
+            label: "the demonstration".into(),
+            args: a,
+            out,
+        });
     }
+    let evaluated = run_evals(jobs, n);
     crate::report::study_report(&args.out, &names, &notes)?;
     println!(
         "study {}: {}/study.md, study.csv, study.png",
         args.spec.display(),
         args.out.display()
     );
+    evaluated?;
+    if let Some(r) = &spec.results {
+        let path = args
+            .results
+            .clone()
+            .unwrap_or_else(|| args.out.join("results.md"));
+        // The report is of the whole study, whatever --only ran this time.
+        let rows = crate::results::rows(r, &spec.variant);
+        let figs = crate::results::figures(&args.out, &rows);
+        let all = figs.iter().all(|f| f.seeds.len() == f.row.runs.len());
+        let sweeps = if all {
+            crate::results::best_rows(&figs, r.best)
+                .iter()
+                .filter_map(|f| {
+                    let run = args.out.join(f.best_seed()?);
+                    sweep_job(
+                        &run,
+                        &crate::results::push_dir(&args.out, f.row),
+                        r,
+                        &f.row.label(),
+                    )
+                })
+                .collect()
+        } else {
+            println!("results: push sweeps wait until every run is evaluated");
+            vec![]
+        };
+        let swept = run_evals(sweeps, n);
+        crate::results::write(r, &args.spec, &spec.variant, &args.out, &path)?;
+        println!("results: {}", path.display());
+        swept?;
+    }
     Ok(())
 }
 
@@ -261,25 +528,35 @@ fn run_variants(spec: &Spec, variants: &[Variant], args: &Args) -> Result<()> {
     if todo.is_empty() {
         return Ok(());
     }
-    let share = (0.9 / todo.len() as f64).min(0.75);
+    let at_once = match args.jobs {
+        0 => todo.len(),
+        n => n.min(todo.len()),
+    };
+    let share = (0.9 / at_once as f64).min(0.75);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let threads = (cores / todo.len()).max(1);
+    let threads = (cores / at_once).max(1);
     let start = Instant::now();
+    let mut queue: std::collections::VecDeque<&Variant> = todo.iter().copied().collect();
     let mut running: Vec<(String, Child)> = Vec::new();
-    for v in &todo {
-        let dir = args.out.join(&v.name);
-        let child = spawn(spec, v, &dir, share, args.backend.as_deref(), threads)?;
-        println!(
-            "{}: started (pid {}, log {})",
-            v.name,
-            child.id(),
-            log_path(&dir).display()
-        );
-        running.push((v.name.clone(), child));
-    }
     let deadline = (args.deadline > 0).then(|| Duration::from_secs(args.deadline));
     let mut interrupted_at: Option<Instant> = None;
-    while !running.is_empty() {
+    loop {
+        // Fill the free slots (none once the deadline has passed: the rest waits for the next call).
+        while interrupted_at.is_none() && running.len() < at_once {
+            let Some(v) = queue.pop_front() else { break };
+            let dir = args.out.join(&v.name);
+            let child = spawn(spec, v, &dir, share, args.backend.as_deref(), threads)?;
+            println!(
+                "{}: started (pid {}, log {})",
+                v.name,
+                child.id(),
+                log_path(&dir).display()
+            );
+            running.push((v.name.clone(), child));
+        }
+        if running.is_empty() {
+            break;
+        }
         std::thread::sleep(Duration::from_millis(500));
         running.retain_mut(|(name, child)| match child.try_wait() {
             Ok(Some(status)) => {
@@ -298,8 +575,13 @@ fn run_variants(spec: &Spec, variants: &[Variant], args: &Args) -> Result<()> {
         if let (Some(d), None) = (deadline, interrupted_at) {
             if start.elapsed() >= d {
                 println!(
-                    "deadline: asking {} run(s) to checkpoint and stop",
-                    running.len()
+                    "deadline: asking {} run(s) to checkpoint and stop{}",
+                    running.len(),
+                    if queue.is_empty() {
+                        String::new()
+                    } else {
+                        format!("; {} not started (the next call starts them)", queue.len())
+                    }
                 );
                 for (_, c) in &running {
                     signal(c, "INT");
