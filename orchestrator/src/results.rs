@@ -803,3 +803,157 @@ mod tests {
         assert_eq!(s(0.04, 0.0).kick_mark(1.1), 'X');
     }
 }
+
+#[cfg(test)]
+mod report_tests {
+    use super::*;
+
+    fn trials(ball: &[f64], fallen: &[u8], stab: Option<f64>, reward_step: Option<u64>) -> Value {
+        let n = ball.len() as f64;
+        let mean = ball.iter().sum::<f64>() / n;
+        serde_json::json!({
+            "episodes": ball.len(),
+            "physics": "MuJoCo C, Newton 100 / 50",
+            "ball_distance": {"mean": mean},
+            "fall_rate": fallen.iter().map(|&f| f as f64).sum::<f64>() / n,
+            "time_to_stability": {"mean": stab},
+            "timesteps_to_reward": {"step": reward_step},
+            "steps_to_kick": {"step": null},
+            "per_episode": {"ball_distance": ball, "fallen": fallen},
+        })
+    }
+
+    fn put(dir: &Path, name: &str, v: &Value) {
+        std::fs::create_dir_all(dir).unwrap();
+        std::fs::write(dir.join(name), v.to_string()).unwrap();
+    }
+
+    #[test]
+    fn the_report_is_the_seeds_mean_and_std_beside_the_thesis_and_keeps_the_text_around_it() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("study");
+        let axes = |s: &str, a: &str, seed: &str| {
+            vec![
+                ("train.seed".to_string(), seed.to_string()),
+                ("env.observation".to_string(), s.to_string()),
+                ("env.action".to_string(), a.to_string()),
+            ]
+        };
+        let v = |name: &str, s: &str, a: &str, seed: &str| Variant {
+            name: name.into(),
+            set: vec![],
+            note: String::new(),
+            axes: axes(s, a, seed),
+        };
+        let variants = [
+            v("s0-P-j", "PhaseState", "joint", "0"),
+            v("s1-P-j", "PhaseState", "joint", "1"),
+            v("s0-G-r", "GyroState", "residual", "0"),
+            v("s1-G-r", "GyroState", "residual", "1"),
+        ];
+        // PhaseState / joint: balls 1.0 and 0.8 (mean 0.9 ± 0.1), one seed falls in half its trials.
+        put(
+            &out.join("s0-P-j"),
+            TRIALS,
+            &trials(&[1.0, 1.0], &[0, 0], Some(2.0), Some(65536)),
+        );
+        put(
+            &out.join("s1-P-j"),
+            TRIALS,
+            &trials(&[0.8, 0.8], &[1, 0], Some(3.0), None),
+        );
+        // GyroState / residual: one seed evaluated so far.
+        put(
+            &out.join("s0-G-r"),
+            TRIALS,
+            &trials(&[1.2, 1.2], &[0, 0], Some(2.5), Some(0)),
+        );
+        put(
+            &out,
+            DEMO_TRIALS,
+            &trials(&[1.1, 1.1], &[0, 0], Some(2.4), None),
+        );
+        std::fs::write(
+            out.join("s0-P-j/metrics.csv"),
+            "step,kind,elapsed_s,eval/episode_reward,eval/episode_standing_ball_distance\n0,eval,1,20,0\n65536,eval,2,40,0.9\n",
+        )
+        .unwrap();
+        std::fs::write(
+            out.join("s1-P-j/metrics.csv"),
+            "step,kind,elapsed_s,eval/episode_reward,eval/episode_standing_ball_distance\n0,eval,1,22,0\n65536,eval,2,30,0.4\n",
+        )
+        .unwrap();
+        let spec: ResultsSpec = toml::from_str(
+            "rows = [\"env.observation\", \"env.action\"]\nbest = 1\npush_sweep = \"0:100:50\"",
+        )
+        .unwrap();
+        // The best row by mean standing kick: GyroState / residual (1.2) over PhaseState / joint (0.7).
+        let rows = rows(&spec, &variants);
+        let figs = figures(&out, &rows);
+        assert_eq!(best_rows(&figs, 1)[0].row.label(), "GyroState / residual");
+        assert_eq!(figs[0].best_seed(), Some("s0-P-j"));
+        let dir = push_dir(&out, &rows[1]);
+        put(
+            &dir,
+            "push.json",
+            &serde_json::json!({
+                "forces": [0.0, 50.0, 100.0], "episodes": 4,
+                "curves": {
+                    "policy": {"thesis": {"fall_rate": [0.0, 0.25, 0.5]}, "window": {"fall_rate": [0.0, 0.5, 1.0]}},
+                    "demonstration": {"thesis": {"fall_rate": [0.0, 0.5, 0.75]}, "window": {"fall_rate": [0.0, 1.0, 1.0]}}
+                }
+            }),
+        );
+        let path = tmp.path().join("docs/results.md");
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(
+            &path,
+            format!("# Mine\n\nintro\n\n{BEGIN}\nold\n{END}\n\n## Discussion\n\nkept\n"),
+        )
+        .unwrap();
+        write(&spec, Path::new("s.toml"), &variants, &out, &path).unwrap();
+        let md = std::fs::read_to_string(&path).unwrap();
+        assert!(
+            md.starts_with("# Mine\n\nintro\n\n") && md.ends_with("## Discussion\n\nkept\n"),
+            "{md}"
+        );
+        assert!(!md.contains("\nold\n"), "{md}");
+        assert!(md.contains("3 of 4 runs evaluated"), "{md}");
+        let row = |start: &str| {
+            md.lines()
+                .find(|l| l.starts_with(start))
+                .unwrap()
+                .to_string()
+        };
+        // Mean ± population std over the seeds, the thesis's values in italics beside them.
+        assert_eq!(
+            row("| PhaseState | joint |"),
+            "| PhaseState | joint | 2 of 2 | 2.50 ± 0.50 | *1.4* | 0.900 ± 0.100 | *0.358* | 25 ± 25 | *0* | 66k (1 of 2 never) | *1.05M* | never | ✓o | *✓* |"
+        );
+        assert_eq!(
+            row("| GyroState | residual |"),
+            "| GyroState | residual | 1 of 2 | 2.50 |  | 1.200 |  | 0 |  | 0 |  | never | ✓ |  |"
+        );
+        assert!(row("| demonstration |").contains("| 2.40 | *1.433* | 1.100 | *0.327* | 0 |"));
+        // Figure 5.2's table: stable = 1 - fall rate, thesis push / full push.
+        assert_eq!(
+            row("| GyroState / residual (s0-G-r) |"),
+            "| GyroState / residual (s0-G-r) | 100 / 100 | 75 / 50 | 50 / 0 |"
+        );
+        assert_eq!(
+            row("| demonstration | 100"),
+            "| demonstration | 100 / 100 | 50 / 0 | 25 / 0 |"
+        );
+        let img = tmp.path().join("docs/img");
+        assert!(img.join("results_curves.png").exists() && img.join("results_push.png").exists());
+        // The same files give the same report.
+        write(&spec, Path::new("s.toml"), &variants, &out, &path).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), md);
+        // A file of the user's without the markers is not overwritten.
+        let other = tmp.path().join("notes.md");
+        std::fs::write(&other, "my notes\n").unwrap();
+        let e = write(&spec, Path::new("s.toml"), &variants, &out, &other).unwrap_err();
+        assert!(e.to_string().contains("has no generated block"), "{e}");
+        assert_eq!(std::fs::read_to_string(&other).unwrap(), "my notes\n");
+    }
+}
