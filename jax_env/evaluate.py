@@ -60,6 +60,8 @@ from jax_env.env import PUSH_MODES, PUSH_WINDOW_S  # noqa: F401  (re-exported)
 
 # Thesis: the first training step at which the episode reward reached this "corresponds to a solid kick".
 REWARD_THRESHOLD = 35.0
+# A ball that moved less than this [m] has no launch direction (it was not kicked).
+LAUNCH_MIN_DISTANCE = 0.05
 
 
 def policy_from_params(params, config: Config) -> Callable[[jax.Array], jax.Array]:
@@ -196,6 +198,9 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
         carry = dict(state=state, active=jnp.ones((episodes,), jnp.float32), ret=zeros, length=zeros,
                      dist=zeros, fallen=zeros, nan=zeros, fall_time=zeros - 1.0, stable_abs=zeros,
                      stable_thesis=zeros, push_steps=zeros,
+                     # Where the ball is (the last active step's), and where it started: the launch
+                     # direction against the kick's goal.
+                     ball_xy=state.info["ball_start_xy"], ball_start_xy=state.info["ball_start_xy"],
                      # Each env metric summed over the episode's steps, as brax's EvalWrapper sums them
                      # (jax_env.brax_patches reports training's periodic evaluations from these).
                      sums=jax.tree_util.tree_map(jnp.zeros_like, state.metrics))
@@ -228,6 +233,8 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
                 # The thesis code stored demonstration_time + 1/30 after its clock had already advanced.
                 stable_thesis=jnp.where(on & over_signed, t + dt, c["stable_thesis"]),
                 push_steps=push_steps,
+                ball_xy=jnp.where(on[:, None], ns.info["ball_prev_xy"], c["ball_xy"]),
+                ball_start_xy=c["ball_start_xy"],
                 sums=jax.tree_util.tree_map(lambda acc, m: acc + jnp.where(on, m, 0.0), c["sums"], ns.metrics),
             )
             return out, {"qpos": ns.pipeline_state.qpos, "time": t + ns.info["ref_offset"], "active": on}
@@ -470,6 +477,15 @@ def lower_with_demonstration(env, policy: export.LoadedPolicy, episodes: int, pe
     return fn.lower(*_side_by_side_args(params, int(episodes), 0, False))
 
 
+def launch_error_deg(displacement: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """Signed angle [deg] from the goal direction (unit, planar) to each ball displacement (N, 2),
+    positive counter-clockwise (to the robot's left), in (-180, 180]."""
+    d = np.asarray(displacement, np.float64)
+    g = np.asarray(goal, np.float64)
+    e = np.degrees(np.arctan2(g[0] * d[:, 1] - g[1] * d[:, 0], d @ g))
+    return np.where(e <= -180.0, e + 360.0, e)  # atan2(-0.0, -1) is -180
+
+
 def _summarise(env, out: dict, episodes: int, seed: int, demonstration: bool, push, push_mode: str,
                stable_rule: str) -> dict:
     """evaluate's result from the rollout's per-episode values."""
@@ -479,6 +495,12 @@ def _summarise(env, out: dict, episodes: int, seed: int, demonstration: bool, pu
     upright = ~fallen
     n_sub = int(env.n_substeps)
     per_step_s = env.dt if push_mode == "window" else env.dt / n_sub
+    # The ball's travel against the kick direction (kick.direction): signed angle, deg, positive
+    # to the left; only for episodes that stood and whose ball moved (a ball left lying has no
+    # direction, and a falling robot may push it anywhere).
+    goal = np.asarray(env._goal)
+    err = launch_error_deg(np.asarray(out["ball_xy"]) - np.asarray(out["ball_start_xy"]), goal)
+    moved = (dist > LAUNCH_MIN_DISTANCE) & (out["fallen"] <= 0)
     res = {
         "episodes": episodes,
         "seed": int(seed),
@@ -493,6 +515,12 @@ def _summarise(env, out: dict, episodes: int, seed: int, demonstration: bool, pu
                                   {"mean": None, "std": None, "min": None, "max": None},
                                   rule=stable_rule, threshold=STABLE_THRESHOLD, episodes=int(upright.sum())),
         "fall_time": _stats(fall_time[fallen]) if fallen.any() else None,
+        "launch_direction": {
+            "abs_error_deg": _stats(np.abs(err[moved])) if moved.any() else None,
+            "episodes": int(moved.sum()),
+            "min_distance": LAUNCH_MIN_DISTANCE,
+            "goal_deg": float(np.degrees(np.arctan2(goal[1], goal[0]))),
+        },
         "kick_duration": float(env.reference.duration),
         "push": None if push is None else {
             "force": float(push),
@@ -507,6 +535,7 @@ def _summarise(env, out: dict, episodes: int, seed: int, demonstration: bool, pu
             "episode_length": length.astype(int).tolist(),
             "time_to_stability": stable.tolist(),
             "fall_time": [float(t) if f else None for t, f in zip(fall_time, fallen)],
+            "direction_error_deg": [float(e) if m else None for e, m in zip(err, moved)],
         },
     }
     if push is not None:

@@ -79,6 +79,22 @@ def test_rollout_records_the_states_evaluate_summarises(demo_rollout, demo, env)
     ball = env.mj_model.jnt_qposadr[env.mj_model.joint("ball").id]
     start = np.asarray(env.reference.ball_start)[:2]
     assert np.linalg.norm(q[last, 0, ball:ball + 2] - start) == pytest.approx(demo["ball_distance"]["mean"], abs=1e-4)
+    # The launch direction is the ball's travel from its start to where it lies, against the goal (+x
+    # here: kick.direction = 0), for a kick that stood.
+    d = q[last, 0, ball:ball + 2] - start
+    err = demo["per_episode"]["direction_error_deg"][0]
+    if demo["fall_rate"] == 0.0:
+        assert err == pytest.approx(np.degrees(np.arctan2(d[1], d[0])), abs=0.05)
+        assert demo["launch_direction"]["abs_error_deg"]["mean"] == pytest.approx(abs(err))
+        assert demo["launch_direction"]["episodes"] == 1
+    else:
+        assert err is None and demo["launch_direction"]["episodes"] == 0
+
+
+def test_launch_error_is_the_signed_angle_from_the_goal():
+    goal = np.array([0.0, 1.0])  # kick to the robot's left
+    disp = np.array([[0.0, 2.0], [1.0, 1.0], [-1.0, 1.0], [0.0, -1.0], [-1.0, 0.0]])
+    np.testing.assert_allclose(E.launch_error_deg(disp, goal), [0.0, -45.0, 45.0, 180.0, 90.0], atol=1e-9)
 
 
 def test_walkready_policy_barely_moves_the_ball(hold_policy, env):

@@ -214,6 +214,19 @@ pub fn format_table(r: &Value) -> String {
             episodes(n)
         );
     }
+    let l = &r["launch_direction"];
+    if let Some(e) = l["abs_error_deg"].as_object() {
+        out += &format!(
+            "launch direction: {} ± {} deg off the goal ({} deg) on average, at most {} deg, over the {} of {n} {} that stood and whose ball moved more than {} m\n",
+            num(&e["mean"], 2),
+            num(&e["std"], 2),
+            num(&l["goal_deg"], 1),
+            num(&e["max"], 2),
+            l["episodes"],
+            episodes(n),
+            num(&l["min_distance"], 2)
+        );
+    }
     let t = &r["time_to_stability"];
     let rule = match t["rule"].as_str() {
         Some("thesis") => "signed w_i > 0.1 rad/s, plus 1/30 s, as the thesis code",
