@@ -541,11 +541,21 @@ pub fn write(
         .find_map(|(n, _)| read_json(&out.join(n).join(TRIALS)))
         .and_then(|e| e["physics"].as_str().map(String::from))
         .unwrap_or_else(|| "MuJoCo C".into());
+    // Wall time: each run's own (summary.json), summed; runs side by side overlap in time.
+    let walls: Vec<f64> = rows
+        .iter()
+        .flat_map(|r| &r.runs)
+        .filter_map(|n| read_json(&out.join(n).join("summary.json")))
+        .filter_map(|s| s["wall_time_s"].as_f64())
+        .collect();
     let mut md = String::new();
     md += &format!(
-        "Generated from `{}` (study folder `{}`): {evaluated} of {total} runs evaluated, {seeds_per_row} seeds per row.\n\n",
+        "Generated from `{}` (study folder `{}`): {evaluated} of {total} runs evaluated, {seeds_per_row} seeds per row; \
+         the {} finished trainings took {:.1} h of wall time together (each run's summary.json, summed).\n\n",
         spec_path.display(),
-        out.display()
+        out.display(),
+        walls.len(),
+        walls.iter().sum::<f64>() / 3600.0
     );
     md += &format!(
         "Every figure of ours is measured in **{physics}** (converged physics), over {} {} trials per policy \
