@@ -49,18 +49,20 @@ def params_template(env_obs_size: int, action_size: int, ppo: PpoConfig, action_
 BEST_CHECKPOINT = "best"
 
 
-# The rule kick_score follows (kept with the best checkpoint: a resumed run compares like with like).
-SCORE_RULE = "standing_ball_distance"
+# The rules kick_score follows, by train.export_score (kept with the best checkpoint: a resumed run
+# compares like with like): the env metric whose evaluation mean is the score's first element.
+SCORE_RULES = {"distance": "standing_ball_distance", "goal": "standing_goal_distance"}
 
 
-def kick_score(metrics: Mapping[str, float]) -> tuple | None:
+def kick_score(metrics: Mapping[str, float], rule: str = "distance") -> tuple | None:
     """How good an evaluation's kick is, for keeping the best policy (train.export = "best"): the mean
-    over its episodes of the ball distance of the episodes that ended standing (a fall counts 0: the
-    kick a robot survives), then fewer falls, then a higher reward; None when the metrics lack the kick.
+    over its episodes of the standing kick (a fall counts 0: the kick a robot survives), then fewer
+    falls, then a higher reward; None when the metrics lack the kick. rule "distance": the ball's
+    distance from its start; "goal": its travel along the kick direction less its travel across it.
     On one deterministic episode this is "a standing kick beats a fall, then the farther ball"; on
     perturbed episodes (perturb.evaluation) each fall costs its share of the distance."""
     try:
-        standing = float(metrics["eval/episode_standing_ball_distance"])
+        standing = float(metrics[f"eval/episode_{SCORE_RULES[rule]}"])
         fell = float(metrics["eval/episode_fell"])
         reward = float(metrics["eval/episode_reward"])
     except KeyError:

@@ -170,6 +170,7 @@ class TrainConfig:
     num_eval_envs: int
     checkpoint_every: int
     export: Literal["last", "best"]
+    export_score: Literal["distance", "goal"]
 
 
 @dataclass(frozen=True)

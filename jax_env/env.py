@@ -82,6 +82,8 @@ State (brax.envs.base.State):
                            (1 - fall rate) it is the mean time to stability of the standing episodes
         standing_ball_distance final_ball_distance if the robot did not fall, else 0: its mean is the
                            kick the robot survives (train.export = "best" chooses on it)
+        standing_goal_distance the ball's travel along the kick direction less its travel across it if the
+                           robot did not fall, else 0 (train.export_score = "goal")
         fallen             1.0 on the step the robot is judged fallen (roll/pitch > 90 deg or head below
                            the episode's starting trunk height), whether or not early termination is on
         nan                1.0 if the physics state became non-finite this step (the step's physics is then
@@ -180,7 +182,8 @@ from jax_env.reference import Reference
 
 METRIC_NAMES = ("reward_joint_pos", "reward_joint_vel", "reward_end_effector", "reward_root",
                 "reward_imitation", "reward_task", "ball_velocity", "ball_distance", "fallen", "nan", "time",
-                "final_ball_distance", "fell", "stable_time_standing", "standing_ball_distance")
+                "final_ball_distance", "fell", "stable_time_standing", "standing_ball_distance",
+                "standing_goal_distance")
 # A trunk angular velocity component above this [rad/s] counts as "not stable" (thesis: time to stability).
 STABLE_THRESHOLD = 0.1
 # How a step is judged "not stable": "abs" = some |w_i| above the threshold; "thesis" = the thesis code's
@@ -658,7 +661,11 @@ class KickEnv(Env):
         # The episode ends by the clock, not by a fall or NaN physics (a truncation for PPO's targets).
         info["timeout"] = (timeout & ~terminate & (nan == 0)).astype(jnp.float32)
         info["unstable_time"] = jnp.where(unstable(data.qvel[3:6]), t, state.info["unstable_time"]).astype(jnp.float32)
-        distance = jnp.linalg.norm(ball_xy - state.info["ball_start_xy"])
+        travel = ball_xy - state.info["ball_start_xy"]
+        distance = jnp.linalg.norm(travel)
+        # Towards the goal, less across it: the progress task's geometry (lateral weight 1).
+        along = travel @ self._goal
+        across = self._goal[0] * travel[1] - self._goal[1] * travel[0]
         ends = done > 0
         metrics = dict(terms)
         metrics.update({
@@ -673,6 +680,8 @@ class KickEnv(Env):
             "stable_time_standing": jnp.where(ends & (info["fallen"] == 0), info["unstable_time"], 0.0),
             # The kick the robot survives: the ball distance of an episode that ended standing, else 0.
             "standing_ball_distance": jnp.where(ends & (info["fallen"] == 0), distance, 0.0),
+            # The same kick scored by where it goes (train.export_score = "goal").
+            "standing_goal_distance": jnp.where(ends & (info["fallen"] == 0), along - jnp.abs(across), 0.0),
         })
         metrics = {k: jnp.asarray(metrics[k], jnp.float32) for k in METRIC_NAMES}
         obs, info = self._observe(data, ref["progress"], info, prev=state.info)

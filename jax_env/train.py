@@ -95,7 +95,7 @@ from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 
 from jax_env import export, networks  # noqa: E402
 from jax_env.brax_patches import BraxPatches, PendingMetrics  # noqa: E402
-from jax_env.checkpoints import (BEST_CHECKPOINT, SCORE_RULE, kick_score, load_checkpoint, newest_valid_checkpoint,  # noqa: E402
+from jax_env.checkpoints import (BEST_CHECKPOINT, SCORE_RULES, kick_score, load_checkpoint, newest_valid_checkpoint,  # noqa: E402
                                  params_template, save_checkpoint)
 from jax_env.config import Config, PpoConfig  # noqa: E402
 from jax_env.errors import UserError  # noqa: E402
@@ -337,13 +337,14 @@ def train(
     log = MetricsLog(run_dir, keep_until_step=start_step if resume else None)
 
     export_choice = config.train.export
+    score_rule = SCORE_RULES[config.train.export_score]
     best = None  # (score, step) of the best evaluated policy, saved in checkpoints/best
     if resume and export_choice == "best":
         best_dir = os.path.join(ckpt_root, BEST_CHECKPOINT)
         if os.path.isfile(os.path.join(best_dir, "state.json")):
             try:
                 _, bstate = load_checkpoint(best_dir, template)
-                if bstate.get("score_rule") == SCORE_RULE:
+                if bstate.get("score_rule") == score_rule:
                     best = (tuple(bstate["score"]), int(bstate["step"]))
                 else:  # scored by an older rule: the selection starts over
                     print(f"warning: {best_dir} was scored by another rule; choosing the best anew",
@@ -434,7 +435,7 @@ def train(
             run.eval_times.append(m["eval/epoch_eval_time"])
         row = {"step": abs_step, "kind": "eval", "elapsed_s": elapsed, **m}
         log.add(row)
-        score = kick_score(m)
+        score = kick_score(m, config.train.export_score)
         # The parameters this evaluation ran: policy_params_fn stashed them just before it, except for
         # the first evaluation, whose metrics come from its background thread after the first epoch; its
         # parameters (the initial ones: for the residual action, the demonstration) are kept aside, so a
@@ -448,7 +449,7 @@ def train(
         if export_choice == "best" and score is not None and evaluated is not None and (
                 run.best is None or score > run.best[0]):
             save_checkpoint(ckpt_root, abs_step, evaluated,
-                            {**ckpt_meta(), "score": list(score), "score_rule": SCORE_RULE},
+                            {**ckpt_meta(), "score": list(score), "score_rule": score_rule},
                             name=BEST_CHECKPOINT)
             run.best = (score, abs_step)
         if step > 0 and run.stash_step == abs_step and (

@@ -821,6 +821,8 @@ def test_training_exports_the_best_evaluated_kick(best_run):
         assert float(r["eval/episode_fell"]) in (0.0, 1.0)  # one deterministic episode shape: all or none
         assert float(r["eval/episode_final_ball_distance"]) >= 0.0
         assert float(r["eval/episode_stable_time_standing"]) >= 0.0
+        # Scored by where it goes, a kick counts at most its distance (all of it only straight at the goal).
+        assert float(r["eval/episode_standing_goal_distance"]) <= float(r["eval/episode_standing_ball_distance"]) + 1e-5
     # Every evaluation competes, the first (the initial parameters, evaluated in a background thread)
     # included.
     scored = [(checkpoints.kick_score({k: float(v) for k, v in r.items() if k.startswith("eval/")}), int(r["step"]))
@@ -856,3 +858,15 @@ def test_perturbed_evaluations_choose_the_export_on_episodes_that_differ(kick, t
     for r in evals:
         assert float(r["eval/episode_reward_std"]) > 1e-3, r["eval/episode_reward_std"]
     assert s["exported_step"] in [int(r["step"]) for r in evals] and s["policy"]
+
+
+def test_the_export_score_rules_read_their_own_kick():
+    m = {"eval/episode_standing_ball_distance": 1.2, "eval/episode_standing_goal_distance": 0.6,
+         "eval/episode_fell": 0.25, "eval/episode_reward": 50.0}
+    assert checkpoints.kick_score(m) == (1.2, -0.25, 50.0)
+    assert checkpoints.kick_score(m, "goal") == (0.6, -0.25, 50.0)
+    # A straighter, shorter kick beats a longer one off the goal only by the goal rule.
+    off = {**m, "eval/episode_standing_ball_distance": 1.3, "eval/episode_standing_goal_distance": 0.5}
+    assert checkpoints.kick_score(off) > checkpoints.kick_score(m)
+    assert checkpoints.kick_score(off, "goal") < checkpoints.kick_score(m, "goal")
+    assert set(checkpoints.SCORE_RULES) == {"distance", "goal"}

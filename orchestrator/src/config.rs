@@ -262,7 +262,18 @@ pub struct TrainSection {
     pub checkpoint_every: u32,
     /// Which parameters become policy.safetensors: "last" or "best" (the best evaluated kick).
     pub export: String,
+    /// What "best" measures: "distance" (the standing kick's ball distance) or "goal" (its travel
+    /// along the kick direction less its travel across it).
+    #[serde(default = "default_export_score")]
+    pub export_score: String,
 }
+
+fn default_export_score() -> String {
+    "distance".into()
+}
+
+/// Values of `train.export_score`.
+pub const EXPORT_SCORES: &[&str] = &["distance", "goal"];
 
 /// The whole resolved configuration.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -346,6 +357,7 @@ const ADDED_LATER: &[&str] = &[
     ",\"desired_kl\":0.01",
     ",\"push_force\":0.0,\"push_mode\":\"window\"",
     ",\"swing_imitation_scale\":1.0,\"swing_start_s\":-0.3,\"swing_end_s\":0.2",
+    ",\"export_score\":\"distance\"",
     ",\"perturb\":{\"evaluation\":false,\"training\":false,\"ball_offset_m\":0.01,\"obs_noise\":0.01,\"latency\":0.5,\"push_force\":20.0}",
 ];
 
@@ -798,6 +810,7 @@ pub fn validate(c: &Config) -> Check {
     }
     let t = &c.train;
     one_of("train.export", &t.export, &["last", "best"])?;
+    one_of("train.export_score", &t.export_score, EXPORT_SCORES)?;
     range("train.num_evals", t.num_evals as f64, 1.0, 10_000.0)?;
     range("train.num_eval_envs", t.num_eval_envs as f64, 1.0, 1e6)?;
     range(

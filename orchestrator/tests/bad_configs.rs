@@ -52,6 +52,7 @@ fn every_bad_config_is_rejected_with_a_clear_message() {
         ("perturb.latency=2", "`perturb.latency` = 2 is outside"),
         ("perturb.ball_offset_m=0.5", "`perturb.ball_offset_m` = 0.5 is outside"),
         ("perturb.evaluation=maybe", "perturb.evaluation"),
+        ("train.export_score=direction", "`train.export_score` = \"direction\" is not one of distance, goal"),
         ("ppo.bootstrap_timeouts=1", "`ppo.bootstrap_timeouts` = 1 is an integer, expected a boolean"),
         ("env.observation=FeetState", "`env.observation` = \"FeetState\" is not one of PhaseState, OrientationState, GyroState, FootState, FootVelocityState, OrientationFootState, PressureState, PressureFootState, ComprehensiveState"),
         ("env.thesis_foot_frame=1", "`env.thesis_foot_frame` = 1 is an integer, expected a boolean"),
