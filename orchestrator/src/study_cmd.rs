@@ -37,7 +37,8 @@ pub struct Args {
     /// Only these variants (by name; repeatable). Default: all.
     #[arg(long = "only")]
     pub only: Vec<String>,
-    /// Only collect the curves of the runs in --out (no training).
+    /// No training: report the runs in --out (study.md, and with [results] the thesis-style report),
+    /// running only the evaluations they still lack.
     #[arg(long)]
     pub report_only: bool,
     /// Physics backend of every run (mjx or mujoco; default: the study's config, sim.backend). With
@@ -432,9 +433,24 @@ pub fn run(args: &Args) -> Result<()> {
     let notes: Vec<String> = variants.iter().map(|v| v.note.clone()).collect();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let n = if args.jobs > 0 { args.jobs } else { cores };
-    // A results study evaluates each policy over its trials (converged MuJoCo C as well); the others
-    // over one deterministic episode.
-    let trials = spec.results.as_ref().map(|r| {
+    let evaluated = run_evals(eval_jobs(&spec, &names, &args.out), n);
+    crate::report::study_report(&args.out, &names, &notes)?;
+    println!(
+        "study {}: {}/study.md, study.csv, study.png",
+        args.spec.display(),
+        args.out.display()
+    );
+    evaluated?;
+    if let Some(r) = &spec.results {
+        results(&spec, r, args, n)?;
+    }
+    Ok(())
+}
+
+/// The evaluations the finished runs still lack: a results study's trials of each policy and of the
+/// demonstration (converged MuJoCo C, as `eval` runs), otherwise one deterministic episode.
+fn eval_jobs(spec: &Spec, names: &[String], out: &Path) -> Vec<EvalJob> {
+    let trials: Option<Vec<String>> = spec.results.as_ref().map(|r| {
         let mut a = vec!["--episodes".to_string(), r.trials.to_string()];
         if r.perturbed {
             a.push("--perturbed".into());
@@ -443,18 +459,16 @@ pub fn run(args: &Args) -> Result<()> {
     });
     let mut jobs: Vec<EvalJob> = names
         .iter()
-        .filter_map(|name| {
-            let dir = args.out.join(name);
-            match &trials {
-                Some(t) => {
-                    let t: Vec<&str> = t.iter().map(String::as_str).collect();
-                    policy_eval(&dir, crate::results::TRIALS, &t)
-                }
-                None => policy_eval(&dir, "converged.json", &["--episodes", "1"]),
+        .filter_map(|name| match &trials {
+            Some(t) => {
+                let t: Vec<&str> = t.iter().map(String::as_str).collect();
+                policy_eval(&out.join(name), crate::results::TRIALS, &t)
             }
+            None => policy_eval(&out.join(name), "converged.json", &["--episodes", "1"]),
         })
         .collect();
-    if let (Some(t), false) = (&trials, args.out.join(crate::results::DEMO_TRIALS).exists()) {
+    let demo = out.join(crate::results::DEMO_TRIALS);
+    if let (Some(t), false) = (&trials, demo.exists()) {
         // The demonstration over the same trials, in the study's common config.
         let mut a: Vec<std::ffi::OsString> = vec!["eval".into(), "--demonstration".into()];
         a.extend(t.iter().map(Into::into));
@@ -464,54 +478,42 @@ pub fn run(args: &Args) -> Result<()> {
         for s in &spec.set {
             a.extend(["--set".into(), s.into()]);
         }
-        let out = args.out.join(crate::results::DEMO_TRIALS);
-        a.extend(["--json".into(), out.clone().into()]);
+        a.extend(["--json".into(), demo.clone().into()]);
         jobs.push(EvalJob {
             label: "the demonstration".into(),
             args: a,
-            out,
+            out: demo,
         });
     }
-    let evaluated = run_evals(jobs, n);
-    crate::report::study_report(&args.out, &names, &notes)?;
-    println!(
-        "study {}: {}/study.md, study.csv, study.png",
-        args.spec.display(),
-        args.out.display()
-    );
-    evaluated?;
-    if let Some(r) = &spec.results {
-        let path = args
-            .results
-            .clone()
-            .unwrap_or_else(|| args.out.join("results.md"));
-        // The report is of the whole study, whatever --only ran this time.
-        let rows = crate::results::rows(r, &spec.variant);
-        let figs = crate::results::figures(&args.out, &rows);
-        let all = figs.iter().all(|f| f.seeds.len() == f.row.runs.len());
-        let sweeps = if all {
-            crate::results::best_rows(&figs, r.best)
-                .iter()
-                .filter_map(|f| {
-                    let run = args.out.join(f.best_seed()?);
-                    sweep_job(
-                        &run,
-                        &crate::results::push_dir(&args.out, f.row),
-                        r,
-                        &f.row.label(),
-                    )
-                })
-                .collect()
-        } else {
-            println!("results: push sweeps wait until every run is evaluated");
-            vec![]
-        };
-        let swept = run_evals(sweeps, n);
-        crate::results::write(r, &args.spec, &spec.variant, &args.out, &path)?;
-        println!("results: {}", path.display());
-        swept?;
-    }
-    Ok(())
+    jobs
+}
+
+/// The push sweeps of the best rows (once every run of the study is evaluated) and the report.
+fn results(spec: &Spec, r: &crate::results::ResultsSpec, args: &Args, n: usize) -> Result<()> {
+    let path = args
+        .results
+        .clone()
+        .unwrap_or_else(|| args.out.join("results.md"));
+    // The report is of the whole study, whatever --only ran this time.
+    let rows = crate::results::rows(r, &spec.variant);
+    let figs = crate::results::figures(&args.out, &rows);
+    let sweeps = if figs.iter().all(|f| f.seeds.len() == f.row.runs.len()) {
+        crate::results::best_rows(&figs, r.best)
+            .iter()
+            .filter_map(|f| {
+                let run = args.out.join(f.best_seed()?);
+                let dir = crate::results::push_dir(&args.out, f.row);
+                sweep_job(&run, &dir, r, &f.row.label())
+            })
+            .collect()
+    } else {
+        println!("results: push sweeps wait until every run is evaluated");
+        vec![]
+    };
+    let swept = run_evals(sweeps, n);
+    crate::results::write(r, &args.spec, &spec.variant, &args.out, &path)?;
+    println!("results: {}", path.display());
+    swept
 }
 
 fn run_variants(spec: &Spec, variants: &[Variant], args: &Args) -> Result<()> {
