@@ -494,22 +494,53 @@ pub fn study_png(curves: &[(String, Vec<crate::report::EvalPoint>)], path: &Path
     )
 }
 
-/// The results' learning curves (crate::results): episode reward and standing ball distance (a
-/// fall counting 0) against environment steps, one line per table row.
-pub fn rows_png(curves: &[(String, Vec<crate::report::EvalPoint>)], path: &Path) -> Result<()> {
-    panels_png(
-        curves,
-        &[
-            ("episode reward", "reward", |p| Some(p.reward), None),
-            (
-                "standing ball distance (a fall counts 0)",
-                "m",
-                |p| p.standing,
-                None,
-            ),
-        ],
-        path,
-    )
+/// The results' learning curves (crate::results): one row of panels per group (the action space),
+/// episode reward and standing ball distance (a fall counting 0) against environment steps, one line
+/// per table row of the group.
+pub fn rows_png(
+    groups: &[(String, Vec<(String, Vec<crate::report::EvalPoint>)>)],
+    path: &Path,
+) -> Result<()> {
+    let (w, h) = (1400u32, 520 * groups.len().max(1) as u32);
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let panels = root.split_evenly((groups.len().max(1), 2));
+        let metrics: [(&str, &str, PointGet); 2] = [
+            ("episode reward", "reward", |p| Some(p.reward)),
+            ("standing ball distance (a fall counts 0)", "m", |p| {
+                p.standing
+            }),
+        ];
+        for (g, (group, curves)) in groups.iter().enumerate() {
+            for (i, (title, unit, get)) in metrics.iter().enumerate() {
+                let s: Vec<(String, Vec<(f64, f64)>, bool)> = curves
+                    .iter()
+                    .map(|(n, pts)| {
+                        let xy = pts.iter().filter_map(|p| get(p).map(|v| (p.step, v)));
+                        (n.clone(), xy.collect::<Vec<_>>(), false)
+                    })
+                    .filter(|(_, p, _)| !p.is_empty())
+                    .collect();
+                if !s.is_empty() {
+                    let t = format!("{group}: {title}");
+                    chart_in(
+                        &panels[2 * g + i],
+                        &t,
+                        "environment steps",
+                        unit,
+                        &s,
+                        &[],
+                        None,
+                    )?;
+                }
+            }
+        }
+        root.present()?;
+    }
+    kick_engine::atomic::write_atomic(path, &encode_png(&buf, w, h)?)?;
+    Ok(())
 }
 
 /// Panels side by side, one per metric (title, unit, value, fixed y range), one line per curve.

@@ -598,9 +598,9 @@ pub fn write(
             values.get(1).map(String::as_str).unwrap_or(""),
             s.len(),
             f.row.runs.len(),
-            it(t.map(|t| opt(t.2, &|v| format!("{v}")))),
+            it(t.map(|t| opt(t.2, &|v| format!("{v:?}")))),
             cell(&ball, 3, 1.0),
-            it(t.map(|t| format!("{}", t.3))),
+            it(t.map(|t| format!("{:?}", t.3))),
             cell(&fall, 0, 100.0),
             it(t.map(|t| format!("{:.0}", t.4))),
             it(t.map(|t| opt(t.5, &steps_text))),
@@ -621,17 +621,27 @@ pub fn write(
         None => md += "| demonstration | | | (not evaluated yet) | | | | | | | | | | |\n",
     }
 
-    // The learning curves: the seeds' mean per row.
-    let curves: Vec<(String, Vec<EvalPoint>)> = figs
-        .iter()
-        .map(|f| (f.row.label(), mean_curve(&f.seeds)))
-        .filter(|(_, c)| !c.is_empty())
-        .collect();
-    if !curves.is_empty() {
-        crate::plot::rows_png(&curves, &curves_png)?;
+    // The learning curves: the seeds' mean per row, one panel row per action (the row's last value).
+    let mut groups: Vec<(String, Vec<(String, Vec<EvalPoint>)>)> = Vec::new();
+    for f in &figs {
+        let curve = mean_curve(&f.seeds);
+        if curve.is_empty() {
+            continue;
+        }
+        let (group, label) = match f.row.values.split_last() {
+            Some((g, rest)) if !rest.is_empty() => (g.clone(), rest.join(" / ")),
+            _ => (String::new(), f.row.label()),
+        };
+        match groups.iter_mut().find(|(g, _)| *g == group) {
+            Some((_, c)) => c.push((label, curve)),
+            None => groups.push((group, vec![(label, curve)])),
+        }
+    }
+    if !groups.is_empty() {
+        crate::plot::rows_png(&groups, &curves_png)?;
         md += &format!(
             "\n### Learning curves\n\nEpisode reward and standing ball distance (a fall counting 0) of the training evaluations, \
-             mean over each row's seeds (the thesis's Appendix B shows the reward).\n\n![learning curves of every row](img/{stem}_curves.png)\n"
+             mean over each row's seeds, one row of panels per action space (the thesis's Appendix B shows the reward).\n\n![learning curves of every row](img/{stem}_curves.png)\n"
         );
     }
 
