@@ -139,13 +139,18 @@ fn font_candidates(search: &FontSearch) -> Vec<PathBuf> {
 }
 
 fn palette(i: usize) -> RGBColor {
-    const C: [RGBColor; 6] = [
+    // Ten distinct colours: the nine observation states of a results figure each get their own.
+    const C: [RGBColor; 10] = [
         RGBColor(31, 119, 180),
         RGBColor(255, 127, 14),
         RGBColor(44, 160, 44),
         RGBColor(214, 39, 40),
         RGBColor(148, 103, 189),
         RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
     ];
     C[i % C.len()]
 }
