@@ -240,7 +240,7 @@ def simulate(env, policy=None, demonstration: bool = False,
                          push=push, push_mode=push_mode)
     valid = np.nonzero(r["active"][:, 0])[0]
     last = int(valid[-1]) if valid.size else 0
-    ep = {k: float(np.asarray(v)[0]) for k, v in r["episode"].items()}
+    ep = {k: float(np.asarray(r["episode"][k])[0]) for k in ("dist", "fallen", "fall_time", "push_time")}
     return {"qpos": r["qpos"][:last + 1, 0].astype(np.float64), "time": r["time"][:last + 1, 0].astype(np.float64),
             "ball_distance": ep["dist"], "fallen": bool(ep["fallen"] > 0),
             "fall_time": ep["fall_time"] if ep["fall_time"] >= 0 else None,
