@@ -60,8 +60,9 @@ enum Command {
     /// Evaluate a policy (or the demonstration) as the thesis did: ball distance, falls, time to
     /// stability, timesteps to reward 35 (Table 5.1); optional push test.
     Eval(eval_cmd::Args),
-    /// Run several trainings side by side (one GPU shared), stop them before a deadline, resume them
-    /// on the next call, and collect their learning curves into one table and plot.
+    /// Run several trainings side by side (one GPU shared, or --jobs at a time), stop them before a
+    /// deadline, resume them on the next call, and collect their learning curves into one table and
+    /// plot; a grid study with [results] also writes the thesis's Table 5.1 and Figure 5.2.
     Study(study_cmd::Args),
     /// Tune the kick-engine parameters (multi-objective Optuna study: NSGA-II or TPE) against batched
     /// MuJoCo C replays: ball distance, stability under pushes, kick direction; writes the Pareto

@@ -20,8 +20,10 @@ use std::time::{Duration, Instant};
 /// Arguments of `orchestrator study`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The study (TOML): `preset`, `set` (for every variant) and `[[variant]]` tables with `name`
-    /// and `set` (see configs/studies/learning.toml).
+    /// The study (TOML): `preset`, `set` (for every variant), `[[variant]]` tables with `name` and
+    /// `set` (configs/studies/learning.toml) and/or `[[axis]]` tables with `key` and `values`, crossed
+    /// into a grid, with an optional `[results]` table for the thesis-style report
+    /// (configs/studies/ablation.toml).
     #[arg(long)]
     pub spec: PathBuf,
     /// Output folder: one run directory per variant, study.csv, study.md, study.png.
