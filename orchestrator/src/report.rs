@@ -309,11 +309,7 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
             })
             .unwrap_or_else(|| "(unfinished)".into());
         // One deterministic episode (converged.json), or a results study's trials (trials.json).
-        let read = |name: &str| {
-            std::fs::read_to_string(dir.join(name))
-                .ok()
-                .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
-        };
+        let read = |name: &str| crate::results::read_json(&dir.join(name));
         let converged = match (read("converged.json"), read(crate::results::TRIALS)) {
             (Some(e), _) => format!(
                 "{}, {}",

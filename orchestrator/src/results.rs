@@ -142,7 +142,8 @@ pub fn rows(spec: &ResultsSpec, variants: &[Variant]) -> Vec<Row> {
     out
 }
 
-fn read_json(path: &Path) -> Option<Value> {
+/// A JSON file of a study, or None when it is missing or unreadable.
+pub(crate) fn read_json(path: &Path) -> Option<Value> {
     serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
 }
 
@@ -649,7 +650,7 @@ pub fn write(
     md += "\n### Push curves (Figure 5.2)\n\n";
     let best = best_rows(&figs, spec.best);
     let mut push_curves = Vec::new();
-    let mut table_rows: Vec<(String, Vec<f64>, Vec<f64>, Vec<f64>)> = Vec::new();
+    let mut table_rows: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
     let mut forces: Vec<f64> = Vec::new();
     for (i, f) in best.iter().enumerate() {
         let Some(p) = read_json(&push_dir(out, f.row).join("push.json")) else {
@@ -682,14 +683,12 @@ pub fn write(
             format!("{} ({seed})", f.row.label()),
             col("policy", "thesis"),
             col("policy", "window"),
-            vec![],
         ));
         if i == 0 {
             table_rows.push((
                 "demonstration".into(),
                 col("demonstration", "thesis"),
                 col("demonstration", "window"),
-                vec![],
             ));
         }
     }
@@ -719,7 +718,7 @@ pub fn write(
         md += "\n|---|";
         md += &"---|".repeat(pick.len());
         md += "\n";
-        for (name, thesis, full, _) in &table_rows {
+        for (name, thesis, full) in &table_rows {
             md += &format!("| {name} |");
             for &i in &pick {
                 let pct = |v: &Vec<f64>| {

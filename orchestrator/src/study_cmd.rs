@@ -281,8 +281,14 @@ struct EvalJob {
     out: PathBuf,
 }
 
-fn modified(p: &Path) -> Option<std::time::SystemTime> {
-    std::fs::metadata(p).and_then(|m| m.modified()).ok()
+/// Whether `out` still has to be made from `policy`: the policy exists and `out` is missing or older.
+fn stale(policy: &Path, out: &Path) -> bool {
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    match (modified(policy), modified(out)) {
+        (None, _) => false,
+        (Some(p), Some(o)) => o < p,
+        (Some(_), None) => true,
+    }
 }
 
 /// `eval --policy dir/policy.safetensors ARGS` into `dir/name`, unless that file is newer than the
@@ -291,10 +297,8 @@ fn modified(p: &Path) -> Option<std::time::SystemTime> {
 fn policy_eval(dir: &Path, name: &str, args: &[&str]) -> Option<EvalJob> {
     let policy = dir.join("policy.safetensors");
     let out = dir.join(name);
-    match (modified(&policy), modified(&out)) {
-        (None, _) => return None,
-        (Some(p), Some(o)) if o >= p => return None,
-        _ => {}
+    if !stale(&policy, &out) {
+        return None;
     }
     let mut a: Vec<std::ffi::OsString> = vec!["eval".into(), "--policy".into(), policy.into()];
     a.extend(args.iter().map(Into::into));
@@ -317,10 +321,8 @@ fn sweep_job(
 ) -> Option<EvalJob> {
     let policy = run.join("policy.safetensors");
     let out = dir.join("push.json");
-    match (modified(&policy), modified(&out)) {
-        (None, _) => return None,
-        (Some(p), Some(o)) if o >= p => return None,
-        _ => {}
+    if !stale(&policy, &out) {
+        return None;
     }
     let args = [
         "eval".into(),
