@@ -33,6 +33,7 @@ import numpy as np
 
 from jax_env import ik as ik_mod
 from jax_env.config import CartesianConfig
+from jax_env.errors import InputError
 
 
 class JointAction:
@@ -45,10 +46,10 @@ class JointAction:
         self.low = np.asarray(low, np.float64)
         self.high = np.asarray(high, np.float64)
         if self.low.shape != (len(self.joint_names),) or self.high.shape != self.low.shape:
-            raise ValueError("JointAction: low/high must have one entry per joint")
+            raise InputError("JointAction: low/high must have one entry per joint")
         if np.any(self.high <= self.low):
             bad = [n for n, lo, hi in zip(self.joint_names, self.low, self.high) if hi <= lo]
-            raise ValueError(f"JointAction: joints without a positive range: {bad}")
+            raise InputError(f"JointAction: joints without a positive range: {bad}")
 
     @classmethod
     def from_model(cls, mj_model, joint_names) -> "JointAction":
@@ -56,7 +57,7 @@ class JointAction:
         for name in joint_names:
             jid = mj_model.joint(name).id
             if not mj_model.jnt_limited[jid]:
-                raise ValueError(f"JointAction: joint {name} has no limits in the model")
+                raise InputError(f"JointAction: joint {name} has no limits in the model")
             low.append(mj_model.jnt_range[jid, 0])
             high.append(mj_model.jnt_range[jid, 1])
         return cls(joint_names, low, high)
@@ -124,24 +125,24 @@ class CartesianAction:
         self.joint_names = tuple(joint_names)
         canon = list(self.ik.joint_names)
         if sorted(self.joint_names) != sorted(canon):
-            raise ValueError(f"CartesianAction: joint names {list(self.joint_names)} are not the leg joints {canon}")
+            raise InputError(f"CartesianAction: joint names {list(self.joint_names)} are not the leg joints {canon}")
         # targets[i] = q_canonical[perm[i]]
         self._perm = np.asarray([canon.index(n) for n in self.joint_names])
         self._inv = np.argsort(self._perm)
         missing = [k for k in CARTESIAN_KEYS if k not in box]
         if missing:
-            raise ValueError(f"CartesianAction: the [cartesian] config lacks {missing}")
+            raise InputError(f"CartesianAction: the [cartesian] config lacks {missing}")
         vec = {k: np.asarray(box[k], np.float64) for k in CARTESIAN_KEYS[:4]}
         for k, v in vec.items():
             if v.shape != (3,) or not np.all(np.isfinite(v)):
-                raise ValueError(f"CartesianAction: cartesian.{k} must be 3 finite numbers, got {box[k]!r}")
+                raise InputError(f"CartesianAction: cartesian.{k} must be 3 finite numbers, got {box[k]!r}")
         for k in ("left_half_extent", "right_half_extent"):
             if np.any(vec[k] <= 0):
-                raise ValueError(f"CartesianAction: cartesian.{k} must be > 0, got {box[k]!r}")
+                raise InputError(f"CartesianAction: cartesian.{k} must be > 0, got {box[k]!r}")
         angle = math.radians(float(box["angle_range_deg"]))
         if not 0.0 < angle < 0.5 * math.pi:
             # Beyond 90 deg the pitch of R = Rz Ry Rx is not unique and a pose has no single action.
-            raise ValueError(f"CartesianAction: cartesian.angle_range_deg must be in (0, 90), "
+            raise InputError(f"CartesianAction: cartesian.angle_range_deg must be in (0, 90), "
                              f"got {box['angle_range_deg']!r}")
         self.box = {k: (tuple(float(x) for x in vec[k]) if k in vec else float(box[k])) for k in CARTESIAN_KEYS}
         self.angle_range = angle
@@ -255,12 +256,12 @@ class ResidualAction:
         n = len(self.joint_names)
         s = np.broadcast_to(np.asarray(scale, np.float64), (n,)) if np.ndim(scale) == 0 else np.asarray(scale, np.float64)
         if s.shape != (n,) or not np.all(np.isfinite(s)) or np.any(s <= 0):
-            raise ValueError(f"ResidualAction: residual_scale must be one positive number or {n} of them, got {scale!r}")
+            raise InputError(f"ResidualAction: residual_scale must be one positive number or {n} of them, got {scale!r}")
         self.scale = np.array(s)
         self.ref_time = np.asarray(ref_time, np.float64)
         self.ref_joint_pos = np.asarray(ref_joint_pos, np.float64)
         if self.ref_joint_pos.shape != (self.ref_time.shape[0], n) or self.ref_time.shape[0] < 2:
-            raise ValueError(f"ResidualAction: reference table of shape {self.ref_joint_pos.shape} for "
+            raise InputError(f"ResidualAction: reference table of shape {self.ref_joint_pos.shape} for "
                              f"{self.ref_time.shape[0]} times and {n} joints")
 
     @classmethod

@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 
 from jax_env.config import Config
+from jax_env.errors import InputError
 
 
 def _timed(fn, *args, repeats: int = 1):
@@ -56,7 +57,7 @@ def throughput(reference, config: Config, num_envs: int, steps: int, seed: int =
     from jax_env.env import KickEnv
 
     if num_envs < 1 or steps < 1 or repeats < 1:
-        raise ValueError(f"num_envs, steps and repeats must be >= 1, got {num_envs}, {steps}, {repeats}")
+        raise InputError(f"num_envs, steps and repeats must be >= 1, got {num_envs}, {steps}, {repeats}")
     env = KickEnv(reference, config)
     env.precompute_resets()
     substeps = config.sim.n_substeps

@@ -5,9 +5,11 @@ them) and the resolved config as a plain dict, which the `command` wrapper parse
 frozen jax_env.config.Config that the modules read; nothing here reads TOML or re-plans the kick. Each
 command function runs with Python's stdout sent to stderr (libraries print notes on import and
 compile, and a command's stdout is for its result), and raises `UserError` for what the user caused:
-the project's own errors derive from it, and a ValueError or a missing file met on the way is turned
-into one here, the single place that decides it (orchestrator/src/python.rs then shows the message
-alone and exits non-zero; any other exception is a bug, shown with its traceback).
+the project's own errors derive from it (bad input its checks found is an errors.InputError), and an
+OSError the user can fix (a missing file, a folder they may not write, a full disk) is turned into
+one here, the single place that decides it (orchestrator/src/python.rs then shows the message alone
+and exits non-zero). Any other exception, a ValueError or KeyError from a library included, is a bug:
+Rust shows its traceback and says so.
 
 Heavy modules (jax, mujoco) are imported inside the functions: `doctor` must run where they are
 broken.
@@ -16,17 +18,17 @@ broken.
 from __future__ import annotations
 
 import contextlib
+import errno
 import functools
 import inspect
 import json
 import os
 import sys
-import tempfile
 from typing import Any, Callable
 
 from jax_env import files
 from jax_env.config import Config
-from jax_env.errors import UserError
+from jax_env.errors import InputError, UserError
 
 __all__ = ["UserError", "reference", "train", "evaluate", "push_sweep", "render", "render_states", "bench",
            "tune_study", "tune_mjx_check", "versions", "doctor"]
@@ -54,18 +56,34 @@ def command(fn: Callable | None = None, *, compiles: bool = True) -> Callable:
                 return fn(*bound.args, **bound.kwargs)
             except UserError:
                 raise
-            except (ValueError, FileNotFoundError, IsADirectoryError, NotADirectoryError) as e:
-                raise UserError(str(e)) from e
+            except OSError as e:
+                message = user_os_error(e)
+                if message is None:
+                    raise
+                raise UserError(message) from e
 
     return wrapper
 
 
+# What the user can fix about a file or folder: it is not there, not theirs, or the disk is full or
+# read-only. Any other OSError (a bad file descriptor, a broken pipe) is a bug.
+_USER_ERRNOS = frozenset({errno.ENOENT, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT, errno.EROFS,
+                          errno.EISDIR, errno.ENOTDIR, errno.EEXIST, errno.ENAMETOOLONG, errno.ENOTEMPTY})
+
+
+def user_os_error(e: OSError) -> str | None:
+    """One line for an OSError the user can fix (the path and what is wrong), None for a bug."""
+    if e.errno not in _USER_ERRNOS:
+        return None
+    what = e.strerror or str(e)
+    if e.filename is None:
+        return what
+    return f"{os.fsdecode(e.filename)}: {what}"
+
+
 def _write_json(path: str, obj: Any) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=os.path.dirname(path))
-    with os.fdopen(fd, "w") as f:
-        json.dump(obj, f, indent=2, default=str)
-    files.as_plain_file(tmp)
-    os.replace(tmp, path)
+    # Serialised before anything is written: an object json cannot take leaves no temporary behind.
+    files.write_atomic(path, json.dumps(obj, indent=2, default=str))
 
 
 def _reference(ref):
@@ -152,7 +170,7 @@ def train(reference, config: Config, run_dir: str, progress: Callable | None = N
     env.precompute_resets()
     episodes = int(config.train.num_eval_envs if eval_episodes is None else eval_episodes)
     if episodes < 1:
-        raise ValueError(f"the final evaluation needs at least one episode, got {episodes}")
+        raise InputError(f"the final evaluation needs at least one episode, got {episodes}")
     compiling = None
     if episodes != config.train.num_eval_envs:
         blank = export.loaded_from_params(

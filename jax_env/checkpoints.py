@@ -25,6 +25,7 @@ from safetensors.numpy import load_file, save_file  # noqa: E402
 
 from jax_env import export, files, networks  # noqa: E402
 from jax_env.config import PpoConfig  # noqa: E402
+from jax_env.errors import InputError
 
 CHECKPOINT_FORMAT = "deepkick.checkpoint"
 CHECKPOINT_VERSION = 1
@@ -120,21 +121,21 @@ def load_checkpoint(path: str, template) -> tuple[tuple, dict]:
     with open(os.path.join(path, "state.json")) as f:
         state = json.load(f)
     if state.get("format") != CHECKPOINT_FORMAT or state.get("version") != CHECKPOINT_VERSION:
-        raise ValueError(f"{path}: not a {CHECKPOINT_FORMAT} v{CHECKPOINT_VERSION} checkpoint")
+        raise InputError(f"{path}: not a {CHECKPOINT_FORMAT} v{CHECKPOINT_VERSION} checkpoint")
     arrays = load_file(os.path.join(path, "params.safetensors"))
     leaves, treedef = jax.tree_util.tree_flatten_with_path(template)
     out = []
     for p, t in leaves:
         k = jax.tree_util.keystr(p)
         if k not in arrays:
-            raise ValueError(f"{path}: missing parameter {k}")
+            raise InputError(f"{path}: missing parameter {k}")
         a = arrays[k]
         t_np = np.asarray(t)
         # Checkpoints written before 2026-12-18 hold 0-d leaves as (1,): accept them.
         if a.shape != t_np.shape and not (a.size == t_np.size == 1):
-            raise ValueError(f"{path}: parameter {k} has shape {a.shape}, the network needs {t_np.shape}")
+            raise InputError(f"{path}: parameter {k} has shape {a.shape}, the network needs {t_np.shape}")
         if np.issubdtype(a.dtype, np.floating) and not np.all(np.isfinite(a)):
-            raise ValueError(f"{path}: parameter {k} is not finite")
+            raise InputError(f"{path}: parameter {k} is not finite")
         out.append(type(t)(a.item()) if isinstance(t, (float, int)) else a.astype(t_np.dtype))
         if a.shape != t_np.shape and isinstance(out[-1], np.ndarray):
             out[-1] = out[-1].reshape(t_np.shape)  # the template's shape: the programs stay the same
@@ -160,5 +161,5 @@ def newest_valid_checkpoint(ckpt_root: str, template, skipped: list | None = Non
             skipped.extend(errors)
         return path, params, state
     if errors:
-        raise ValueError("cannot resume: no checkpoint fits this configuration:\n  " + "\n  ".join(errors))
+        raise InputError("cannot resume: no checkpoint fits this configuration:\n  " + "\n  ".join(errors))
     return None

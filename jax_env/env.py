@@ -177,6 +177,7 @@ from mujoco import mjx
 from jax_env import observations, physics, replay, rewards, scene, traced
 from jax_env.actions import CartesianAction, JointAction, ResidualAction
 from jax_env.config import Config, ConfigError  # noqa: F401  (ConfigError re-exported)
+from jax_env.errors import InputError
 from jax_env.observations import ObsInputs, roll_pitch
 from jax_env.reference import Reference
 
@@ -197,7 +198,7 @@ def unstable(w, rule: str = "abs"):
         return jnp.any(jnp.abs(w) > STABLE_THRESHOLD, axis=-1)
     if rule == "thesis":
         return jnp.any(w > STABLE_THRESHOLD, axis=-1)
-    raise ValueError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {rule!r}")
+    raise InputError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {rule!r}")
 
 # A push lasts this long [s] (1/3 s = 10 policy steps; the thesis push test).
 PUSH_WINDOW_S = 1.0 / 3.0
@@ -428,7 +429,7 @@ class KickEnv(Env):
         """`state` (a reset) with the [perturb] draws of `rng`'s own stream: ball offset, latency, noise
         and (push) the thesis push."""
         if not self.perturbable:
-            raise ValueError("perturbed episodes need an env made with perturb.evaluation or perturb.training")
+            raise InputError("perturbed episodes need an env made with perturb.evaluation or perturb.training")
         p = self.perturb
         k_dir, k_rad, k_lat, k_f, k_t, k_pd = jax.random.split(jax.random.fold_in(rng, 0x7E27), 6)
         th = jax.random.uniform(k_dir, (), minval=-math.pi, maxval=math.pi)

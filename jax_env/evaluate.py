@@ -57,6 +57,7 @@ from jax_env.env import STABLE_RULES, STABLE_THRESHOLD, unstable  # noqa: F401  
 # Thesis: "a force is exerted to the robot from a random direction for a third of a second" (the env
 # applies it: KickEnv.with_push).
 from jax_env.env import PUSH_MODES, PUSH_WINDOW_S  # noqa: F401  (re-exported)
+from jax_env.errors import InputError
 
 # Thesis: the first training step at which the episode reward reached this "corresponds to a solid kick".
 REWARD_THRESHOLD = 35.0
@@ -107,10 +108,10 @@ def policy_from_loaded(policy: export.LoadedPolicy) -> Callable[[jax.Array], jax
 def _check_loaded(env, policy: export.LoadedPolicy) -> None:
     n_obs = policy.obs_mean.shape[0]
     if n_obs != env.observation_size:
-        raise ValueError(f"policy expects {n_obs} observations, the env gives {env.observation_size}")
+        raise InputError(f"policy expects {n_obs} observations, the env gives {env.observation_size}")
     n_act = policy.layers[-1][0].shape[1]
     if n_act != env.action_size:
-        raise ValueError(f"policy gives {n_act} actions, the env takes {env.action_size}")
+        raise InputError(f"policy gives {n_act} actions, the env takes {env.action_size}")
 
 
 def load_policy(path: str | os.PathLike) -> export.LoadedPolicy:
@@ -120,7 +121,7 @@ def load_policy(path: str | os.PathLike) -> export.LoadedPolicy:
     except (FileNotFoundError, ValueError):
         raise
     except Exception as e:  # safetensors' own error types for a truncated or foreign file
-        raise ValueError(f"{os.fspath(path)}: not a readable policy file ({type(e).__name__}: {e})") from None
+        raise InputError(f"{os.fspath(path)}: not a readable policy file ({type(e).__name__}: {e})") from None
 
 
 def _resolve_policy(env, policy) -> Callable[[jax.Array], jax.Array]:
@@ -141,7 +142,7 @@ def _actor(env, policy, demonstration):
     if demonstration:
         return ("demo",), (lambda _p, s: jax.vmap(env.demo_action)(s)), ()
     if policy is None:
-        raise ValueError("evaluate needs a policy unless demonstration=True")
+        raise InputError("evaluate needs a policy unless demonstration=True")
     if isinstance(policy, (str, os.PathLike)):
         policy = load_policy(policy)
     if isinstance(policy, export.LoadedPolicy):
@@ -266,14 +267,14 @@ def _cached_rollout(env, cache_key, act, episodes: int, pushed: bool, draws: int
 
 def _check_stable_rule(stable_rule: str) -> None:
     if stable_rule not in STABLE_RULES:
-        raise ValueError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {stable_rule!r}")
+        raise InputError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {stable_rule!r}")
 
 
 def _check_push(push, push_mode):
     if push_mode not in PUSH_MODES:
-        raise ValueError(f"push_mode must be one of {', '.join(PUSH_MODES)}, got {push_mode!r}")
+        raise InputError(f"push_mode must be one of {', '.join(PUSH_MODES)}, got {push_mode!r}")
     if push is not None and (not math.isfinite(float(push)) or float(push) < 0):
-        raise ValueError(f"push must be a force >= 0 [N], got {push}")
+        raise InputError(f"push must be a force >= 0 [N], got {push}")
 
 
 def rollout(env, policy=None, episodes: int = 1, seed: int = 0, demonstration: bool = False,
@@ -284,10 +285,10 @@ def rollout(env, policy=None, episodes: int = 1, seed: int = 0, demonstration: b
     and whether the episode was still running on that step (`active`)."""
     episodes = int(episodes)
     if episodes <= 0:
-        raise ValueError(f"episodes must be positive, got {episodes}")
+        raise InputError(f"episodes must be positive, got {episodes}")
     _check_push(push, push_mode)
     if not (math.isfinite(float(action_noise)) and float(action_noise) >= 0.0):
-        raise ValueError(f"action_noise must be a std >= 0 (action units), got {action_noise}")
+        raise InputError(f"action_noise must be a std >= 0 (action units), got {action_noise}")
     key, act, params = _actor(env, policy, demonstration)
     pushed = push is not None
     fn = _cached_rollout(env, None if key is None else key + (episodes, pushed), act, episodes, pushed,
@@ -384,7 +385,7 @@ def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
     _check_stable_rule(stable_rule)
     episodes = int(episodes)
     if episodes <= 0:
-        raise ValueError(f"episodes must be positive, got {episodes}")
+        raise InputError(f"episodes must be positive, got {episodes}")
     fn, params = _side_by_side(env, policy, episodes, perturbed)
     results = []
     for demonstration in (False, True):
@@ -414,7 +415,7 @@ def push_sweep(env, policy, forces, episodes: int = 100, seed: int = 0,
     _check_stable_rule(stable_rule)
     forces = [float(f) for f in forces]
     if not forces:
-        raise ValueError("the push sweep needs at least one force")
+        raise InputError("the push sweep needs at least one force")
     for f in forces:
         _check_push(f, "window")
     modes = tuple(modes)
@@ -422,7 +423,7 @@ def push_sweep(env, policy, forces, episodes: int = 100, seed: int = 0,
         _check_push(0.0, m)
     episodes = int(episodes)
     if episodes <= 0:
-        raise ValueError(f"episodes must be positive, got {episodes}")
+        raise InputError(f"episodes must be positive, got {episodes}")
     sources = SWEEP_SOURCES if policy is not None else ("demonstration",)
     grid = [(src, m, f) for src in sources for m in modes for f in forces]
     n = len(grid) * episodes
@@ -557,7 +558,7 @@ def first_step_reaching(metrics_csv: str | os.PathLike, threshold: float = REWAR
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     if rows and column not in rows[0]:
-        raise ValueError(f"{path}: no column {column!r}")
+        raise InputError(f"{path}: no column {column!r}")
     found = []
     for r in rows:
         if r.get("kind", "eval") != "eval":

@@ -9,6 +9,7 @@ deterministic action is that mean clipped to [-1, 1].
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
 import os
 import tempfile
@@ -20,6 +21,7 @@ from safetensors.numpy import save_file
 
 from jax_env import files, networks
 from jax_env.config import Config
+from jax_env.errors import InputError
 
 FORMAT = "deepkick.policy"
 VERSION = 1
@@ -41,17 +43,17 @@ def normalizer_arrays(normalizer_params: Any, n_obs: int, normalize: bool) -> tu
     mean = np.asarray(normalizer_params.mean, np.float32).reshape(-1)
     std = np.asarray(normalizer_params.std, np.float32).reshape(-1)
     if mean.shape != (n_obs,) or std.shape != (n_obs,):
-        raise ValueError(f"normaliser has shapes {mean.shape}/{std.shape}, the policy input has {n_obs}")
+        raise InputError(f"normaliser has shapes {mean.shape}/{std.shape}, the policy input has {n_obs}")
     return mean, std
 
 
 def _check_obs_layout(obs_layout: Mapping[str, Any], n_obs: int) -> dict:
     for key in ("name", "components", "size"):
         if key not in obs_layout:
-            raise ValueError(f"obs_layout lacks {key!r}")
+            raise InputError(f"obs_layout lacks {key!r}")
     comps = [{"name": str(c["name"]), "size": int(c["size"])} for c in obs_layout["components"]]
     if sum(c["size"] for c in comps) != int(obs_layout["size"]) or int(obs_layout["size"]) != n_obs:
-        raise ValueError(
+        raise InputError(
             f"obs_layout sizes disagree: components sum to {sum(c['size'] for c in comps)}, "
             f"size {obs_layout['size']}, policy input {n_obs}"
         )
@@ -61,24 +63,24 @@ def _check_obs_layout(obs_layout: Mapping[str, Any], n_obs: int) -> dict:
 def _check_action_meta(action_meta: Mapping[str, Any], n_act: int) -> dict:
     for key in ("type", "size", "joint_order", "low", "high"):
         if key not in action_meta:
-            raise ValueError(f"action_meta lacks {key!r}")
+            raise InputError(f"action_meta lacks {key!r}")
     low = [float(v) for v in np.asarray(action_meta["low"]).reshape(-1)]
     high = [float(v) for v in np.asarray(action_meta["high"]).reshape(-1)]
     order = [str(j) for j in action_meta["joint_order"]]
     if int(action_meta["size"]) != n_act or len(low) != n_act or len(high) != n_act:
-        raise ValueError(f"action_meta sizes ({action_meta['size']}, low {len(low)}, high {len(high)}) "
+        raise InputError(f"action_meta sizes ({action_meta['size']}, low {len(low)}, high {len(high)}) "
                          f"disagree with the policy output {n_act}")
     if action_meta["type"] == "joint" and len(order) != n_act:
-        raise ValueError(f"joint_order has {len(order)} names for {n_act} actions")
+        raise InputError(f"joint_order has {len(order)} names for {n_act} actions")
     if any(not h > l for l, h in zip(low, high)):
-        raise ValueError("action_meta: every high must exceed its low")
+        raise InputError("action_meta: every high must exceed its low")
     out = {"type": str(action_meta["type"]), "size": n_act, "joint_order": order, "low": low, "high": high}
     if out["type"] == "cartesian":
         out["cartesian"] = _check_cartesian_meta(action_meta.get("cartesian"), n_act, len(order))
     elif out["type"] == "residual":
         out["residual"] = _check_residual_meta(action_meta.get("residual"), n_act)
     elif out["type"] != "joint":
-        raise ValueError(f"action_meta type {out['type']!r} is not 'joint', 'cartesian' or 'residual'")
+        raise InputError(f"action_meta type {out['type']!r} is not 'joint', 'cartesian' or 'residual'")
     return out
 
 
@@ -86,16 +88,16 @@ def _check_residual_meta(res: Any, n_act: int) -> dict:
     """The `residual` entry of a residual action (jax_env.actions.ResidualAction.spec())."""
     keys = ("scale", "clock", "interpolation", "time", "joint_pos")
     if not isinstance(res, Mapping) or any(k not in res for k in keys):
-        raise ValueError(f"a residual action_meta needs a 'residual' entry with {list(keys)}")
+        raise InputError(f"a residual action_meta needs a 'residual' entry with {list(keys)}")
     scale = np.asarray(res["scale"], np.float64).reshape(-1)
     t = np.asarray(res["time"], np.float64).reshape(-1)
     q = np.asarray(res["joint_pos"], np.float64)
     if scale.shape != (n_act,) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
-        raise ValueError(f"residual scale must be {n_act} positive finite numbers")
+        raise InputError(f"residual scale must be {n_act} positive finite numbers")
     if t.shape[0] < 2 or q.shape != (t.shape[0], n_act) or not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))):
-        raise ValueError(f"residual reference table: {t.shape[0]} times and joint_pos of shape {q.shape}")
+        raise InputError(f"residual reference table: {t.shape[0]} times and joint_pos of shape {q.shape}")
     if np.any(np.diff(t) <= 0):
-        raise ValueError("residual reference times must increase")
+        raise InputError("residual reference times must increase")
     return {"scale": scale.tolist(), "clock": str(res["clock"]), "interpolation": str(res["interpolation"]),
             "time": t.tolist(), "joint_pos": q.tolist()}
 
@@ -105,14 +107,14 @@ def _check_cartesian_meta(cart: Any, n_act: int, n_joints: int) -> dict:
     keys = ("frame", "sole_frames", "coordinates", "centre", "half_range", "euler", "on_ik_failure",
             "ik_accept", "urdf_digest")
     if not isinstance(cart, Mapping) or any(k not in cart for k in keys):
-        raise ValueError(f"a cartesian action_meta needs a 'cartesian' entry with {list(keys)}")
+        raise InputError(f"a cartesian action_meta needs a 'cartesian' entry with {list(keys)}")
     centre = [float(v) for v in np.asarray(cart["centre"]).reshape(-1)]
     half = [float(v) for v in np.asarray(cart["half_range"]).reshape(-1)]
     coords = [str(c) for c in cart["coordinates"]]
     if n_act != 12 or n_joints != 12 or len(centre) != 12 or len(half) != 12 or len(coords) != 12:
-        raise ValueError("a cartesian action has 12 values, 12 joints, 12 centre/half_range/coordinates")
+        raise InputError("a cartesian action has 12 values, 12 joints, 12 centre/half_range/coordinates")
     if not all(np.isfinite(centre)) or not all(np.isfinite(half)) or any(h == 0 for h in half):
-        raise ValueError("cartesian centre/half_range must be finite, half_range non-zero")
+        raise InputError("cartesian centre/half_range must be finite, half_range non-zero")
     return {"frame": str(cart["frame"]), "sole_frames": [str(f) for f in cart["sole_frames"]],
             "coordinates": coords, "centre": centre, "half_range": half, "euler": str(cart["euler"]),
             "on_ik_failure": str(cart["on_ik_failure"]), "ik_accept": float(cart["ik_accept"]),
@@ -143,15 +145,15 @@ def export_policy(
     n_act = layers[-1][0].shape[1]
     for i, (k, b) in enumerate(layers):
         if k.ndim != 2 or b.shape != (k.shape[1],):
-            raise ValueError(f"policy layer {i} has kernel {k.shape} and bias {b.shape}")
+            raise InputError(f"policy layer {i} has kernel {k.shape} and bias {b.shape}")
         if i > 0 and k.shape[0] != layers[i - 1][0].shape[1]:
-            raise ValueError(f"policy layer {i} input {k.shape[0]} != previous output {layers[i - 1][0].shape[1]}")
+            raise InputError(f"policy layer {i} input {k.shape[0]} != previous output {layers[i - 1][0].shape[1]}")
         if not (np.all(np.isfinite(k)) and np.all(np.isfinite(b))):
-            raise ValueError(f"policy layer {i} contains non-finite values; refusing to export")
+            raise InputError(f"policy layer {i} contains non-finite values; refusing to export")
     ppo = config.ppo
     mean, std = normalizer_arrays(normalizer_params, n_obs, ppo.normalize_observations)
     if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(std)) and np.all(std > 0)):
-        raise ValueError("observation normaliser has non-finite or non-positive std; refusing to export")
+        raise InputError("observation normaliser has non-finite or non-positive std; refusing to export")
 
     tensors = {"obs_mean": mean, "obs_std": std}
     for i, (k, b) in enumerate(layers):
@@ -212,30 +214,30 @@ def load_policy(path: str | os.PathLike) -> LoadedPolicy:
     """Read and check a policy.safetensors file."""
     path = os.fspath(path)
     if not os.path.isfile(path):
-        raise FileNotFoundError(f"policy file not found: {path}")
+        raise FileNotFoundError(errno.ENOENT, "policy file not found", path)
     with safe_open(path, framework="numpy") as f:
         raw_meta = (f.metadata() or {}).get("deepkick")
         if raw_meta is None:
-            raise ValueError(f"{path}: no 'deepkick' metadata; not a DeepKick policy file")
+            raise InputError(f"{path}: no 'deepkick' metadata; not a DeepKick policy file")
         tensors = {k: f.get_tensor(k) for k in f.keys()}
     meta = json.loads(raw_meta)
     if meta.get("format") != FORMAT:
-        raise ValueError(f"{path}: format {meta.get('format')!r}, expected {FORMAT!r}")
+        raise InputError(f"{path}: format {meta.get('format')!r}, expected {FORMAT!r}")
     if meta.get("version") != VERSION:
-        raise ValueError(f"{path}: unsupported {FORMAT} version {meta.get('version')!r} (this reader knows {VERSION})")
+        raise InputError(f"{path}: unsupported {FORMAT} version {meta.get('version')!r} (this reader knows {VERSION})")
     sizes = meta["layers"]
     layers = []
     for i in range(len(sizes) - 1):
         try:
             k, b = tensors[f"policy.layer{i}.kernel"], tensors[f"policy.layer{i}.bias"]
         except KeyError as e:
-            raise ValueError(f"{path}: missing tensor {e.args[0]}") from None
+            raise InputError(f"{path}: missing tensor {e.args[0]}") from None
         if k.shape != (sizes[i], sizes[i + 1]) or b.shape != (sizes[i + 1],):
-            raise ValueError(f"{path}: layer {i} shapes {k.shape}/{b.shape} disagree with layers {sizes}")
+            raise InputError(f"{path}: layer {i} shapes {k.shape}/{b.shape} disagree with layers {sizes}")
         layers.append((k, b))
     mean, std = tensors.get("obs_mean"), tensors.get("obs_std")
     if mean is None or std is None or mean.shape != (sizes[0],) or std.shape != (sizes[0],):
-        raise ValueError(f"{path}: obs_mean/obs_std missing or not of size {sizes[0]}")
+        raise InputError(f"{path}: obs_mean/obs_std missing or not of size {sizes[0]}")
     networks.activation_fn(meta["activation"])
     return LoadedPolicy(mean, std, layers, meta["activation"], float(meta["obs_clip"]), meta)
 
@@ -249,14 +251,14 @@ def _np_activation(name: str, x: np.ndarray) -> np.ndarray:
         return x / (1.0 + np.exp(-x))
     if name == "elu":
         return np.where(x > 0, x, np.expm1(np.minimum(x, 0.0)))
-    raise ValueError(f"unknown activation {name!r}")
+    raise InputError(f"unknown activation {name!r}")
 
 
 def act(policy: LoadedPolicy, obs: np.ndarray, clip: bool = True) -> np.ndarray:
     """Deterministic action for obs of shape (n_obs,) or (batch, n_obs), in float64 numpy."""
     obs = np.asarray(obs, np.float64)
     if obs.shape[-1] != policy.obs_mean.shape[0]:
-        raise ValueError(f"observation has {obs.shape[-1]} values, the policy expects {policy.obs_mean.shape[0]}")
+        raise InputError(f"observation has {obs.shape[-1]} values, the policy expects {policy.obs_mean.shape[0]}")
     x = (obs - policy.obs_mean.astype(np.float64)) / policy.obs_std.astype(np.float64)
     if policy.obs_clip > 0:
         x = np.clip(x, -policy.obs_clip, policy.obs_clip)

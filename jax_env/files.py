@@ -25,3 +25,21 @@ def as_plain_file(path: str) -> None:
 def as_plain_dir(path: str) -> None:
     """Give `path` (made by mkdtemp) the mode of a newly created ordinary folder."""
     os.chmod(path, 0o777 & ~_umask())
+
+
+def write_atomic(path: str | os.PathLike, data: str | bytes) -> None:
+    """Write `data` to `path` through a temporary sibling renamed over it: a failure (a full disk, a
+    folder one cannot write) leaves the old file as it was and no temporary behind."""
+    import tempfile
+
+    path = os.fspath(path)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=os.path.dirname(os.path.abspath(path)))
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data.encode() if isinstance(data, str) else data)
+        as_plain_file(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

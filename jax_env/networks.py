@@ -30,6 +30,7 @@ from brax.training.agents.ppo import networks as ppo_networks
 from flax import linen
 
 from jax_env.config import PpoConfig
+from jax_env.errors import InputError
 
 ACTIVATIONS: dict[str, Callable[[jax.Array], jax.Array]] = {
     "relu": linen.relu,
@@ -43,7 +44,7 @@ def activation_fn(name: str) -> Callable[[jax.Array], jax.Array]:
     try:
         return ACTIVATIONS[name]
     except KeyError:
-        raise ValueError(f"unknown activation {name!r}; expected one of {sorted(ACTIVATIONS)}") from None
+        raise InputError(f"unknown activation {name!r}; expected one of {sorted(ACTIVATIONS)}") from None
 
 
 class _FixedStdNormal:
@@ -77,7 +78,7 @@ class FixedStdNormalDistribution(distribution.ParametricDistribution):
 
     def __init__(self, event_size: int, std: float):
         if not (std > 0.0 and np.isfinite(std)):
-            raise ValueError(f"action_std must be a positive finite number, got {std!r}")
+            raise InputError(f"action_std must be a positive finite number, got {std!r}")
         super().__init__(
             param_size=event_size,
             postprocessor=distribution.IdentityPostprocessor(),
@@ -211,17 +212,17 @@ def make_kick_networks(
         raise ValueError("kick networks take a flat observation vector, not a dict observation")
     obs_size = int(np.prod(observation_size)) if not isinstance(observation_size, int) else observation_size
     if obs_size <= 0 or action_size <= 0:
-        raise ValueError(f"observation and action sizes must be positive, got {obs_size}, {action_size}")
+        raise InputError(f"observation and action sizes must be positive, got {obs_size}, {action_size}")
     if action_bias is None:
         action_bias = np.zeros(action_size, np.float32)
     action_bias = np.asarray(action_bias, np.float32).reshape(-1)
     if action_bias.shape != (action_size,):
-        raise ValueError(f"action_bias has {action_bias.shape[0]} values, the action has {action_size}")
+        raise InputError(f"action_bias has {action_bias.shape[0]} values, the action has {action_size}")
     if not np.all(np.isfinite(action_bias)):
-        raise ValueError("action_bias contains non-finite values")
+        raise InputError("action_bias contains non-finite values")
     for name, sizes in (("policy_hidden", policy_hidden), ("value_hidden", value_hidden)):
         if len(sizes) == 0 or any(int(s) <= 0 for s in sizes):
-            raise ValueError(f"{name} must be a non-empty list of positive layer sizes, got {list(sizes)}")
+            raise InputError(f"{name} must be a non-empty list of positive layer sizes, got {list(sizes)}")
     act = activation_fn(activation)
     preprocess = _clipped(preprocess_observations_fn, float(obs_clip))
 
@@ -232,13 +233,13 @@ def make_kick_networks(
         module = KickMLP(**mlp)
     elif std == "learned":
         if not (STD_MIN <= action_std <= STD_MAX):
-            raise ValueError(f"a learned std starts at ppo.action_std, which must be in [{STD_MIN}, {STD_MAX}], "
+            raise InputError(f"a learned std starts at ppo.action_std, which must be in [{STD_MIN}, {STD_MAX}], "
                              f"got {action_std!r}")
         dist = LearnedStdNormalDistribution(action_size)
         # Parameters: the MLP's layers under their own names (hidden_i), log_std beside them.
         module = MeanAndLogStd(**mlp, action_size=action_size, initial_std=float(action_std))
     else:
-        raise ValueError(f"ppo.std must be one of {', '.join(STD_MODES)}, got {std!r}")
+        raise InputError(f"ppo.std must be one of {', '.join(STD_MODES)}, got {std!r}")
     value_module = KickMLP(
         layer_sizes=tuple(int(s) for s in value_hidden) + (1,),
         activation=act,

@@ -18,6 +18,7 @@ import math
 from typing import Any, Callable
 
 import jax.numpy as jnp
+from jax_env.errors import InputError
 
 # Scaling of the thesis (deepkick.md sec. 4).
 ANGULAR_VELOCITY_SCALE = 10.0  # gyro [rad/s] / 10
@@ -114,7 +115,7 @@ def butterworth_lowpass_1(cutoff_hz: float, sample_hz: float) -> tuple[float, fl
     with K = tan(pi fc / fs), b0 = b1 = K / (1 + K), a1 = (K - 1) / (K + 1). This is what
     scipy.signal.butter(1, fc / (fs / 2)) returns (checked in the tests); unit gain at DC."""
     if not 0.0 < cutoff_hz < 0.5 * sample_hz:
-        raise ValueError(f"cutoff {cutoff_hz} Hz must lie in (0, {0.5 * sample_hz}) for {sample_hz} Hz")
+        raise InputError(f"cutoff {cutoff_hz} Hz must lie in (0, {0.5 * sample_hz}) for {sample_hz} Hz")
     k = math.tan(math.pi * cutoff_hz / sample_hz)
     b0 = k / (1.0 + k)
     return b0, b0, (k - 1.0) / (k + 1.0)
@@ -264,9 +265,9 @@ def compose(components, name: str | None = None) -> Observation:
     components = tuple(components)
     unknown = [c for c in components if c not in COMPONENTS]
     if unknown or not components:
-        raise ValueError(f"unknown observation components {unknown}; known: {sorted(COMPONENTS)}")
+        raise InputError(f"unknown observation components {unknown}; known: {sorted(COMPONENTS)}")
     if "foot_pose" in components and "foot_pose_ankle" in components:
-        raise ValueError("an observation holds foot_pose or foot_pose_ankle, not both")
+        raise InputError("an observation holds foot_pose or foot_pose_ankle, not both")
     return Observation(name or "+".join(components), components)
 
 
@@ -277,7 +278,7 @@ def build(name: str, thesis_foot_frame: bool = False) -> Observation:
     foot_pose_ankle (ankle position, sole orientation); the state keeps its name. Only the nine states:
     the Rust runtime builds no other observation, so a policy trained on another could not run there."""
     if name not in STATES:
-        raise ValueError(f"unknown observation state '{name}'; known: {sorted(STATES)}")
+        raise InputError(f"unknown observation state '{name}'; known: {sorted(STATES)}")
     comps = STATES[name]
     if thesis_foot_frame:
         comps = tuple("foot_pose_ankle" if c == "foot_pose" else c for c in comps)

@@ -24,6 +24,7 @@ import numpy as np
 from safetensors.numpy import save_file
 
 from jax_env.config import Config, load_default
+from jax_env.errors import InputError
 
 
 def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16, n_steps: int = 6, seed: int = 0) -> dict:
@@ -39,7 +40,7 @@ def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16
                                            np.asarray(env.walkready_bias(), np.float32))
     found = checkpoints.newest_valid_checkpoint(os.path.join(run_dir, "checkpoints"), template)
     if found is None:
-        raise ValueError(f"{run_dir} has no checkpoint")
+        raise InputError(f"{run_dir} has no checkpoint")
     _, params, _ = found
     policy = export.load_policy(os.path.join(run_dir, "policy.safetensors"))
     rng = np.random.default_rng(seed)
@@ -104,7 +105,7 @@ def write_observation_cases(reference_path: str, observation: str, out_path: str
     zeros = np.zeros((n_envs, env.n_substeps, 8))
     derived = dict(derived or {})
     if derived and observation != "ComprehensiveState":
-        raise ValueError("derived observation cases need the ComprehensiveState simulation")
+        raise InputError("derived observation cases need the ComprehensiveState simulation")
     others = {name: KickEnv(ref, config.replace(env={"observation": name})) for name in derived}
     other_rows = {name: [] for name in derived}
     observe_first = {n: jax.jit(jax.vmap(lambda d, p, i, e=e: e._observe(d, p, i, prev=None)[0]))

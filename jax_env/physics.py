@@ -45,6 +45,7 @@ from mujoco import mjx
 from mujoco.mjx._src import support as mjx_support  # contact forces (MJX 3.17 has no public API for them)
 
 from jax_env import scene
+from jax_env.errors import InputError
 
 BACKENDS = ("mjx", "mujoco")
 THREADS_ENV = "DEEPKICK_MUJOCO_THREADS"
@@ -56,7 +57,7 @@ def make_physics(mj_model: mujoco.MjModel, backend: str, n_substeps: int):
         return MjxPhysics(mj_model, n_substeps)
     if backend == "mujoco":
         return MujocoPhysics(mj_model, n_substeps)
-    raise ValueError(f"sim.backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    raise InputError(f"sim.backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
 
 
 def mujoco_threads() -> int:
@@ -66,9 +67,9 @@ def mujoco_threads() -> int:
         try:
             n = int(value)
         except ValueError:
-            raise ValueError(f"{THREADS_ENV}={value!r} is not a whole number of threads") from None
+            raise InputError(f"{THREADS_ENV}={value!r} is not a whole number of threads") from None
         if n < 1:
-            raise ValueError(f"{THREADS_ENV}={value!r} must be >= 1")
+            raise InputError(f"{THREADS_ENV}={value!r} must be >= 1")
         return n
     try:
         return len(os.sched_getaffinity(0))

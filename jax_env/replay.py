@@ -29,6 +29,7 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 
 from jax_env import scene
+from jax_env.errors import InputError
 
 # Push window [s] (1/3 s = 10 policy steps; the thesis push test).
 PUSH_WINDOW_S = 1.0 / 3.0
@@ -126,7 +127,7 @@ def rollout(m: mujoco.MjModel, episodes: list[tuple], control_hz: float, n_subst
                       episode then counts as a fall at its first control step
     """
     if push_mode not in PUSH_MODES:
-        raise ValueError(f"push_mode must be one of {', '.join(PUSH_MODES)}, got {push_mode!r}")
+        raise InputError(f"push_mode must be one of {', '.join(PUSH_MODES)}, got {push_mode!r}")
     if not episodes:
         return []
     n_steps = int(round(float(horizon_s) * float(control_hz)))

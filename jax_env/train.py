@@ -98,7 +98,7 @@ from jax_env.brax_patches import BraxPatches, PendingMetrics  # noqa: E402
 from jax_env.checkpoints import (BEST_CHECKPOINT, SCORE_RULES, kick_score, load_checkpoint, newest_valid_checkpoint,  # noqa: E402
                                  params_template, save_checkpoint)
 from jax_env.config import Config, PpoConfig  # noqa: E402
-from jax_env.errors import UserError  # noqa: E402
+from jax_env.errors import InputError, UserError  # noqa: E402
 from jax_env.metrics_log import MetricsLog, bad_metrics, num, params_finite, scalars  # noqa: E402
 from jax_env.reference import as_reference  # noqa: E402,F401  (train() accepts what it accepts)
 from jax_env.wrappers import EvalStartWrapper, wrap_for_training  # noqa: E402
@@ -126,7 +126,7 @@ def resolve_devices(devices: int | None) -> int:
         return available
     devices = int(devices)
     if devices < 1 or devices > available:
-        raise ValueError(f"--devices {devices}: this host has {available} local "
+        raise InputError(f"--devices {devices}: this host has {available} local "
                          f"{jax.default_backend().upper()} device(s) ({', '.join(str(d) for d in jax.local_devices())})")
     return devices
 
@@ -163,16 +163,16 @@ def ppo_settings(config: Config, devices: int | None = None) -> dict:
     # brax's own preconditions (Rust checks the same; a library caller gets the reason, not brax's assert).
     for k in ("num_envs", "unroll_length", "batch_size", "num_minibatches", "num_updates_per_batch", "num_eval_envs"):
         if s[k] <= 0:
-            raise ValueError(f"ppo/train setting {k} must be positive, got {s[k]}")
+            raise InputError(f"ppo/train setting {k} must be positive, got {s[k]}")
     if (s["batch_size"] * s["num_minibatches"]) % s["num_envs"] != 0:
-        raise ValueError(
+        raise InputError(
             f"ppo.batch_size * ppo.num_minibatches ({s['batch_size']} * {s['num_minibatches']}) must be a "
             f"multiple of ppo.num_envs ({s['num_envs']}): brax fills each minibatch with whole env segments"
         )
     ndev = resolve_devices(devices)
     for k in ("num_envs", "batch_size"):
         if s[k] % ndev != 0:
-            raise ValueError(f"ppo.{k} ({s[k]}) must be a multiple of the number of devices ({ndev}): "
+            raise InputError(f"ppo.{k} ({s[k]}) must be a multiple of the number of devices ({ndev}): "
                              f"every device takes an equal share")
     return s
 
@@ -187,9 +187,9 @@ def plan(config: Config) -> dict:
     total = config.ppo.num_timesteps
     num_evals = config.train.num_evals
     if total <= 0:
-        raise ValueError(f"ppo.num_timesteps must be positive, got {total}")
+        raise InputError(f"ppo.num_timesteps must be positive, got {total}")
     if num_evals < 1:
-        raise ValueError(f"train.num_evals must be >= 1, got {num_evals}")
+        raise InputError(f"train.num_evals must be >= 1, got {num_evals}")
     per_step = steps_per_training_step(config.ppo)
     epochs = max(num_evals - 1, 1)
     epoch_steps = math.ceil(total / (epochs * per_step)) * per_step
@@ -228,7 +228,7 @@ def _action_meta(env, reference, config) -> dict:
         meta = getattr(reference, "metadata", None) or getattr(reference, "meta", None) or {}
         order = meta.get("joint_order")
     if order is None:
-        raise ValueError("cannot find the joint order (env.joint_order or reference metadata 'joint_order')")
+        raise InputError("cannot find the joint order (env.joint_order or reference metadata 'joint_order')")
     low = np.asarray(env.action_space_low, np.float64)
     high = np.asarray(env.action_space_high, np.float64)
     return {"type": config.env.action, "size": int(env.action_size),
@@ -300,7 +300,7 @@ def train(
     seed = config.train.seed
     checkpoint_every = config.train.checkpoint_every
     if checkpoint_every < 1:
-        raise ValueError(f"train.checkpoint_every must be >= 1, got {checkpoint_every}")
+        raise InputError(f"train.checkpoint_every must be >= 1, got {checkpoint_every}")
     os.makedirs(run_dir, exist_ok=True)
     ckpt_root = os.path.join(run_dir, "checkpoints")
     stop = stop or (lambda: False)

@@ -36,8 +36,9 @@ import warnings
 
 import numpy as np
 
-from jax_env import replay, scene
+from jax_env import files, replay, scene
 from jax_env.config import Config
+from jax_env.errors import InputError
 
 OBJECTIVES = ("ball_distance", "instability", "direction_error")
 SAMPLERS = ("tpe", "nsga2")
@@ -78,14 +79,14 @@ class KickStudy:
         self.pushes, self.push_force, self.seed = int(pushes), float(push_force), int(seed)
         self.ball_jitter = float(ball_jitter)
         if push_mode not in replay.PUSH_MODES:
-            raise ValueError(f"push_mode must be one of {', '.join(replay.PUSH_MODES)}, got {push_mode!r}")
+            raise InputError(f"push_mode must be one of {', '.join(replay.PUSH_MODES)}, got {push_mode!r}")
         self.push_mode = push_mode
         self.threads = threads
         self.space = {k: (float(v[0]), float(v[1])) for k, v in space["search"].items()}
         self._dists = {k: optuna.distributions.FloatDistribution(lo, hi) for k, (lo, hi) in self.space.items()}
         self.model = scene.build_model(config.sim)
         if sampler not in SAMPLERS:
-            raise ValueError(f"sampler must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
+            raise InputError(f"sampler must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             if sampler == "tpe":
@@ -136,10 +137,7 @@ class KickStudy:
                 values=r["values"], state=optuna.trial.TrialState.COMPLETE, user_attrs=r["user_attrs"]))
         self.study.add_trials(trials)
         if len(records) != len(lines) or renumbered:
-            tmp = self._log_path + ".tmp"
-            with open(tmp, "w", encoding="utf-8") as f:
-                f.writelines(json.dumps(r) + "\n" for r in records)
-            os.replace(tmp, self._log_path)
+            files.write_atomic(self._log_path, "".join(json.dumps(r) + "\n" for r in records))
 
     def _record(self, trial, state: str, values=None) -> None:
         rec = {"number": trial.number, "state": state, "params": dict(trial.params), "values": values,

@@ -8,8 +8,9 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_CONFIG = REPO / "configs" / "default.toml"
-# The Rust kick engine's demonstration, written by `orchestrator reference --out runs/ref` (scripts/test).
-REAL_REFERENCE = REPO / "runs" / "ref" / "reference.safetensors"
+# The Rust kick engine's demonstration, written by `orchestrator reference --out target/test-data/ref`
+# (scripts/test).
+REAL_REFERENCE = REPO / "target" / "test-data" / "ref" / "reference.safetensors"
 
 
 def default_config() -> dict:
@@ -20,5 +21,5 @@ def default_config() -> dict:
 
 def real_reference_path() -> Path:
     """REAL_REFERENCE, failing (not skipping) when it has not been generated."""
-    assert REAL_REFERENCE.exists(), f"{REAL_REFERENCE} is missing: run scripts/test (it generates runs/ref)"
+    assert REAL_REFERENCE.exists(), f"{REAL_REFERENCE} is missing: run scripts/test (it generates target/test-data/ref)"
     return REAL_REFERENCE

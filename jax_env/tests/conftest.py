@@ -32,7 +32,7 @@ def config() -> dict:
 
 @pytest.fixture(scope="session")
 def ref():
-    """The real demonstration (runs/ref/reference.safetensors; scripts/test writes it first)."""
+    """The real demonstration (target/test-data/ref/reference.safetensors; scripts/test writes it first)."""
     from jax_env import reference
 
     return reference.load_reference(real_reference_path())

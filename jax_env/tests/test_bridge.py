@@ -5,7 +5,9 @@ Nothing here compiles more than a tiny XLA program: fast."""
 
 from __future__ import annotations
 
+import errno
 import inspect
+import json
 import os
 
 import numpy as np
@@ -41,25 +43,56 @@ def test_the_project_errors_are_user_errors(cls):
     assert bridge.UserError is errors.UserError
 
 
-def test_a_value_error_or_a_missing_file_becomes_a_user_error_with_its_message():
+def test_errors_are_classified_by_cause_what_the_user_can_fix_is_one_line_and_a_bug_stays_a_bug(tmp_path):
     @bridge.command
     def bad_value():
-        raise ValueError("episodes must be >= 1, got 0")
+        raise errors.InputError("episodes must be >= 1, got 0")
 
     @bridge.command
     def missing(path):
         open(path)
 
     @bridge.command
-    def bug():
-        raise KeyError("a bug")
+    def raises(e):
+        raise e
+
+    @bridge.command
+    def library_value_error():
+        np.zeros(3).reshape(2)  # a ValueError from numpy: a bug in the caller, not the user's input
 
     with pytest.raises(errors.UserError, match=r"^episodes must be >= 1, got 0$"):
         bad_value()
-    with pytest.raises(errors.UserError, match="nowhere.safetensors"):
+    with pytest.raises(errors.UserError, match=r"^/nonexistent/nowhere.safetensors: No such file or directory$"):
         missing("/nonexistent/nowhere.safetensors")
-    with pytest.raises(KeyError):  # a bug stays what it is (Rust shows its traceback)
-        bug()
+    # A folder the user may not write, a full disk: one line with the path (tests run as root, who may
+    # write anywhere, so the errors are raised as the system raises them).
+    full = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(tmp_path / "eval.json"))
+    with pytest.raises(errors.UserError, match=r"eval.json: No space left on device$"):
+        raises(full)
+    denied = PermissionError(errno.EACCES, os.strerror(errno.EACCES), "/policies/x.safetensors")
+    with pytest.raises(errors.UserError, match=r"^/policies/x.safetensors: Permission denied$"):
+        raises(denied)
+    # Bugs stay what they are (Rust shows their traceback and says it is a bug).
+    with pytest.raises(KeyError):
+        raises(KeyError("a bug"))
+    with pytest.raises(ValueError) as info:
+        library_value_error()
+    assert not isinstance(info.value, errors.UserError)
+    with pytest.raises(OSError) as info:
+        raises(OSError(errno.EBADF, os.strerror(errno.EBADF)))
+    assert not isinstance(info.value, errors.UserError)
+
+
+def test_a_failed_json_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
+    target = tmp_path / "eval.json"
+    bridge._write_json(str(target), {"ball": 1.0})
+    # The target is now a folder: the final rename fails.
+    blocked = tmp_path / "blocked.json"
+    blocked.mkdir()
+    with pytest.raises(OSError):
+        bridge._write_json(str(blocked), {"ball": 2.0})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["blocked.json", "eval.json"]
+    assert json.loads(target.read_text()) == {"ball": 1.0}
 
 
 def test_library_output_goes_to_stderr(capfd):

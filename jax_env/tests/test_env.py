@@ -2,7 +2,8 @@
 
 The env's jitted reset/step are compiled once per session (about 1-2 min on 2 CPU cores; the persistent
 compilation cache in .jax_cache makes reruns fast). The reference is the Rust kick engine's
-runs/ref/reference.safetensors (written by `orchestrator reference --out runs/ref`, which scripts/test runs).
+target/test-data/ref/reference.safetensors (written by `orchestrator reference --out target/test-data/ref`,
+which scripts/test runs).
 """
 
 from __future__ import annotations

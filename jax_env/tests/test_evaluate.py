@@ -1,5 +1,5 @@
 """Tests of the thesis evaluation (jax_env.evaluate): scripted cases through the real env on the real
-demonstration (runs/ref/reference.safetensors, written by `orchestrator reference --out runs/ref`), in
+demonstration (target/test-data/ref/reference.safetensors, written by scripts/test), in
 converged MuJoCo C, the physics `orchestrator eval` gives its figures in (the evaluation code is the
 same for either backend; test_physics.py checks that the backends' envs agree).
 

@@ -4,7 +4,7 @@ jax_env/tests/test_observations.py).
 One ComprehensiveState env (it holds every component) is compiled once for the module (reset_at and step,
 about 1-2 min on 2 CPU cores; .jax_cache makes reruns faster). Expected values come from independent
 sources: MuJoCo C's site/body poses and cleat contact sensors, scipy's Euler angles, rotation vectors and
-filters. The reference is runs/ref/reference.safetensors (written by `orchestrator reference --out runs/ref`).
+filters. The reference is target/test-data/ref/reference.safetensors (written by scripts/test).
 """
 
 from __future__ import annotations

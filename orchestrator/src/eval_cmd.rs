@@ -68,8 +68,9 @@ pub struct Args {
     #[arg(long, value_name = "START:STOP:STEP", value_parser = parse_sweep,
           conflicts_with_all = ["push", "thesis_push", "json", "perturbed"])]
     pub push_sweep: Option<ForceSweep>,
-    /// Folder for push.json and push.png of --push-sweep (default: the policy's run directory, or
-    /// the current directory for the demonstration alone).
+    /// Folder for push.json and push.png of --push-sweep (default: the policy's run directory when
+    /// `train` made it, else runs/push-<the policy's folder>, e.g. for a shipped policy under
+    /// policies/; runs/push-demonstration for the demonstration alone).
     #[arg(long, value_name = "DIR", requires = "push_sweep")]
     pub out: Option<PathBuf>,
 }
@@ -412,12 +413,29 @@ pub fn format_sweep(r: &Value) -> String {
     out
 }
 
+/// Where a sweep goes without --out: into the policy's own run directory when `orchestrator train`
+/// made it (marked as a train run), else runs/push-<folder of the policy> (a shipped policy's folder
+/// under policies/ stays as it shipped), or runs/push-demonstration for the demonstration alone.
+fn default_sweep_dir(policy: Option<&std::path::Path>, run_dir: Option<&std::path::Path>) -> PathBuf {
+    match (policy, run_dir) {
+        (Some(_), Some(run)) if run.join(crate::run_dir::MARKER).is_file() => run.to_path_buf(),
+        (Some(p), run) => {
+            let name = run
+                .and_then(|r| std::fs::canonicalize(r).ok())
+                .and_then(|r| r.file_name().map(|n| n.to_string_lossy().into_owned()))
+                .or_else(|| p.file_stem().map(|n| n.to_string_lossy().into_owned()))
+                .unwrap_or_else(|| "policy".into());
+            PathBuf::from("runs").join(format!("push-{name}"))
+        }
+        (None, _) => PathBuf::from("runs").join("push-demonstration"),
+    }
+}
+
 fn run_sweep(args: &Args, src: &Source, forces: &[f64]) -> Result<()> {
-    let out_dir = match (&args.out, &src.policy, &src.run_dir) {
-        (Some(d), _, _) => d.clone(),
-        (None, Some(_), Some(run)) => run.clone(),
-        _ => PathBuf::from("."),
-    };
+    let out_dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| default_sweep_dir(src.policy.as_deref(), src.run_dir.as_deref()));
     // A new --out folder is made now and removed again if the sweep fails before writing into it.
     let made = !out_dir.exists();
     if made {
@@ -465,16 +483,14 @@ fn sweep_into(args: &Args, src: &Source, forces: &[f64], out_dir: &std::path::Pa
     }
     println!("{}", format_sweep(&result));
     println!("{}", src.physics_note());
-    kick_engine::atomic::write_atomic(
-        &json_path,
-        serde_json::to_string_pretty(&result)?.as_bytes(),
-    )
-    .context("cannot write push.json")?;
-    crate::plot::push_png(
+    // Both or neither: push.json never lands without the push.png drawn from it.
+    let json = serde_json::to_string_pretty(&result)?;
+    let png = crate::plot::push_png_bytes(
         &sweep_curves(&result),
         result["episodes"].as_u64().unwrap_or(0),
-        &png_path,
     )?;
+    kick_engine::atomic::write_atomic_all(&[(&json_path, json.as_bytes()), (&png_path, &png)])
+        .context("--out: cannot write the sweep")?;
     println!("wrote {} and {}", json_path.display(), png_path.display());
     Ok(())
 }
@@ -482,6 +498,27 @@ fn sweep_into(args: &Args, src: &Source, forces: &[f64], out_dir: &std::path::Pa
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_sweep_writes_into_a_train_run_but_never_into_a_shipped_policys_folder() {
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("my-run");
+        std::fs::create_dir_all(&run).unwrap();
+        std::fs::write(run.join(crate::run_dir::MARKER), "train\n").unwrap();
+        let policy = run.join("policy.safetensors");
+        assert_eq!(default_sweep_dir(Some(&policy), Some(&run)), run);
+        // A shipped policy's folder (no marker: made by hand from a run) stays as it shipped.
+        let shipped = crate::project_root().join("policies/residual-kick-converged-cpu");
+        let p = shipped.join("policy.safetensors");
+        assert_eq!(
+            default_sweep_dir(Some(&p), Some(&shipped)),
+            std::path::Path::new("runs/push-residual-kick-converged-cpu")
+        );
+        assert_eq!(
+            default_sweep_dir(None, None),
+            std::path::Path::new("runs/push-demonstration")
+        );
+    }
 
     #[test]
     fn table_has_the_thesis_columns_and_notes() {

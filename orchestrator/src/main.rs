@@ -154,6 +154,8 @@ fn link_mujoco(lib: &std::path::Path) -> anyhow::Result<PathBuf> {
 }
 
 fn main() -> ExitCode {
+    // Before any thread exists (see the function).
+    python::set_process_env(&project_root());
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("DEEPKICK_LOG")

@@ -793,6 +793,12 @@ pub struct PushCurve {
 /// push.png of `orchestrator eval --push-sweep`: fall rate (left) and ball distance (right) against
 /// the push force, one line per source and push mode, error bars over the episodes.
 pub fn push_png(curves: &[PushCurve], episodes: u64, path: &Path) -> Result<()> {
+    kick_engine::atomic::write_atomic(path, &push_png_bytes(curves, episodes)?)?;
+    Ok(())
+}
+
+/// The PNG of [`push_png`], as bytes (to write together with other files).
+pub fn push_png_bytes(curves: &[PushCurve], episodes: u64) -> Result<Vec<u8>> {
     let (w, h) = (1400u32, 560u32);
     let mut buf = vec![0u8; (w * h * 3) as usize];
     {
@@ -886,6 +892,5 @@ pub fn push_png(curves: &[PushCurve], episodes: u64, path: &Path) -> Result<()> 
         }
         root.present()?;
     }
-    kick_engine::atomic::write_atomic(path, &encode_png(&buf, w, h)?)?;
-    Ok(())
+    encode_png(&buf, w, h)
 }

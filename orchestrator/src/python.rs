@@ -220,11 +220,20 @@ pub fn ensure_env(root: &Path) -> Result<PythonEnv> {
 
 static STARTED: OnceLock<std::result::Result<(), String>> = OnceLock::new();
 
-/// Set process environment for JAX before the interpreter starts (cache, log level).
-fn set_jax_env(root: &Path) {
+/// Set the process environment JAX reads (compile cache, log level) where the user has not set it.
+/// Called first thing in `main`, while the process has its one thread: `set_var` races with a
+/// `getenv` in any other thread (the Ctrl-C handler's, indicatif's ticker, the interpreter's).
+pub fn set_process_env(root: &Path) {
+    #[cfg(target_os = "linux")]
+    debug_assert_eq!(
+        std::fs::read_dir("/proc/self/task").map_or(1, |d| d.count()),
+        1,
+        "set_process_env must run before any other thread starts"
+    );
     let set_default = |k: &str, v: &str| {
         if std::env::var_os(k).is_none() {
-            // SAFETY: called once, before the interpreter and any other thread start.
+            // SAFETY: the process has one thread (checked above in debug builds; `main` calls this
+            // before anything else), so no other thread reads the environment meanwhile.
             unsafe { std::env::set_var(k, v) };
         }
     };
@@ -240,7 +249,6 @@ fn set_jax_env(root: &Path) {
 /// Start the embedded interpreter on `env` with `root` importable. Idempotent.
 pub fn start(env: &PythonEnv, root: &Path) -> Result<()> {
     let r = STARTED.get_or_init(|| {
-        set_jax_env(root);
         Python::attach(|py| -> PyResult<()> {
             let sys = py.import("sys")?;
             let path = sys.getattr("path")?.cast_into::<PyList>()?;
@@ -302,7 +310,11 @@ impl std::fmt::Display for PythonError {
         match self {
             PythonError::User(message) => f.write_str(message),
             PythonError::Failed { what, traceback } => {
-                write!(f, "{what} failed in Python:\n{traceback}")
+                write!(
+                    f,
+                    "{what} failed in Python with an error that is not about your input: a bug in \
+                     DeepKick-RS or a library it uses; please report it with this traceback:\n{traceback}"
+                )
             }
         }
     }
@@ -448,9 +460,9 @@ mod tests {
             what: "evaluate".into(),
             traceback: "Traceback ...\nKeyError: 'x'".into(),
         };
-        assert_eq!(
-            bug.to_string(),
-            "evaluate failed in Python:\nTraceback ...\nKeyError: 'x'"
-        );
+        let text = bug.to_string();
+        assert!(text.starts_with("evaluate failed in Python"), "{text}");
+        assert!(text.contains("a bug in DeepKick-RS"), "{text}");
+        assert!(text.ends_with("Traceback ...\nKeyError: 'x'"), "{text}");
     }
 }

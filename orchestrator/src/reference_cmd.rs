@@ -95,9 +95,14 @@ pub fn write_all(traj: &ReferenceTrajectory, dir: &Path) -> anyhow::Result<()> {
     ];
     std::fs::create_dir_all(dir)
         .with_context(|| format!("cannot create output folder {}", dir.display()))?;
-    for (name, bytes) in &files {
-        kick_engine::atomic::write_atomic(&dir.join(name), bytes)?;
-    }
+    // All three or none: a failure never leaves a new .safetensors beside an old .csv and .png.
+    let paths: Vec<std::path::PathBuf> = files.iter().map(|(n, _)| dir.join(n)).collect();
+    let set: Vec<(&Path, &[u8])> = paths
+        .iter()
+        .zip(&files)
+        .map(|(p, (_, b))| (p.as_path(), b.as_slice()))
+        .collect();
+    kick_engine::atomic::write_atomic_all(&set)?;
     Ok(())
 }
 

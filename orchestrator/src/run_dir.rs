@@ -1,8 +1,55 @@
-//! Run directories: created only after everything is validated, locked against a second writer,
-//! never overwritten without `--force`, and resumable only with the same configuration.
+//! Run directories: created only after everything is validated, locked against a second writer
+//! before anything in them changes, cleared by `--force` only when this project made them (a
+//! marker file names the command), and resumable only with the same configuration.
 
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
+
+/// The file that marks a directory as made by this project; it holds the command's name.
+pub const MARKER: &str = ".deepkick-run";
+
+/// Which command owns a directory (`--force` of one never clears another's).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// `orchestrator train`.
+    Train,
+    /// `orchestrator tune-kick`.
+    TuneKick,
+    /// `orchestrator study` (its folder holds one train run per variant).
+    Study,
+}
+
+impl Kind {
+    /// The name written into the marker.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Train => "train",
+            Kind::TuneKick => "tune-kick",
+            Kind::Study => "study",
+        }
+    }
+}
+
+/// The owner of `dir` by its marker; directories made before the marker existed are recognised
+/// by the files only that command wrote (train: config.digest and config.json; tune-kick:
+/// config.digest and trials.jsonl; study: last_call.json or study.csv).
+pub fn kind_of(dir: &Path) -> Option<Kind> {
+    if let Ok(text) = std::fs::read_to_string(dir.join(MARKER)) {
+        return [Kind::Train, Kind::TuneKick, Kind::Study]
+            .into_iter()
+            .find(|k| k.name() == text.trim());
+    }
+    let has = |f: &str| dir.join(f).is_file();
+    if has("config.digest") && has("config.json") {
+        Some(Kind::Train)
+    } else if has("config.digest") && has("trials.jsonl") {
+        Some(Kind::TuneKick)
+    } else if has("last_call.json") || has("study.csv") {
+        Some(Kind::Study)
+    } else {
+        None
+    }
+}
 
 /// An exclusive lock on a run directory, released on drop.
 #[derive(Debug)]
@@ -63,30 +110,62 @@ pub fn lock(dir: &Path) -> Result<RunLock> {
 pub enum Mode {
     /// A new run: the directory must not exist or be empty.
     Fresh,
-    /// Replace whatever is there.
+    /// Replace the run that is there (only a run directory of the same command).
     Force,
     /// Continue the run in the directory.
     Resume,
+    /// Create it or go on with what is there, without a digest (a study's folder).
+    Open,
 }
 
-/// Prepare `dir` for a run with config digest `digest`; returns whether it existed before.
-pub fn prepare(dir: &Path, mode: Mode, digest: &str, force: bool) -> Result<bool> {
-    let existed = dir.exists()
-        && std::fs::read_dir(dir)
-            .map(|mut d| d.next().is_some())
-            .unwrap_or(false);
+/// A run directory ready for its command: locked, marked, and cleared or checked as the mode asks.
+#[derive(Debug)]
+pub struct Prepared {
+    /// Held until the command ends.
+    pub lock: RunLock,
+    /// Whether an existing run is continued.
+    pub resumed: bool,
+}
+
+fn non_empty(dir: &Path) -> bool {
+    std::fs::read_dir(dir)
+        .map(|mut d| d.next().is_some())
+        .unwrap_or(false)
+}
+
+/// Whether `dir` may be used for a run of `kind` in `mode`, without touching it: call before
+/// long setup work so that a wrong folder is refused at once. [`prepare`] checks again.
+pub fn check(dir: &Path, kind: Kind, mode: Mode) -> Result<()> {
+    let existed = non_empty(dir);
     match mode {
         Mode::Fresh if existed => bail!(
             "run directory {} already exists; pass --resume to continue it or --force to start over",
             dir.display()
         ),
-        Mode::Force if existed => {
-            std::fs::remove_dir_all(dir).with_context(|| format!("cannot clear {}", dir.display()))?;
+        Mode::Resume if !existed => {
+            bail!("--resume: run directory {} does not exist", dir.display())
         }
+        _ if existed => check_owner(dir, kind, mode),
+        _ => Ok(()),
+    }
+}
+
+/// Prepare `dir` for a run of `kind` with config digest `digest` (`force` with Resume: accept a
+/// changed digest). The lock is taken before anything in `dir` changes, so a second process can
+/// neither clear nor resume a run that another one is writing.
+pub fn prepare(dir: &Path, kind: Kind, mode: Mode, digest: &str, force: bool) -> Result<Prepared> {
+    // Checked before the lock too: no lock file goes into somebody else's folder.
+    check(dir, kind, mode)?;
+    let existed = non_empty(dir);
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create run directory {}", dir.display()))?;
+    let lock = lock(dir)?;
+    if existed {
+        check_owner(dir, kind, mode)?;
+    }
+    match mode {
+        Mode::Force if existed => clear(dir)?,
         Mode::Resume => {
-            if !existed {
-                bail!("--resume: run directory {} does not exist", dir.display());
-            }
             let stored = std::fs::read_to_string(dir.join("config.digest")).unwrap_or_default();
             if stored.trim() != digest && !force {
                 bail!(
@@ -99,9 +178,51 @@ pub fn prepare(dir: &Path, mode: Mode, digest: &str, force: bool) -> Result<bool
         }
         _ => {}
     }
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("cannot create run directory {}", dir.display()))?;
-    Ok(existed && mode == Mode::Resume)
+    kick_engine::atomic::write_atomic(&dir.join(MARKER), format!("{}\n", kind.name()).as_bytes())?;
+    Ok(Prepared {
+        lock,
+        resumed: existed && mode == Mode::Resume,
+    })
+}
+
+fn check_owner(dir: &Path, kind: Kind, mode: Mode) -> Result<()> {
+    match kind_of(dir) {
+        Some(k) if k == kind => Ok(()),
+        Some(k) => bail!(
+            "{} is a {} directory, not a {} one; choose another folder",
+            dir.display(),
+            k.name(),
+            kind.name()
+        ),
+        None if mode == Mode::Force => bail!(
+            "--force: {} is not a run directory of this project (no {MARKER}); refusing to \
+             delete it; choose another folder or remove it yourself",
+            dir.display()
+        ),
+        None => bail!(
+            "{} is not a {} directory of this project (no {MARKER}); choose another folder",
+            dir.display(),
+            kind.name()
+        ),
+    }
+}
+
+/// Everything in `dir` but its lock.
+fn clear(dir: &Path) -> Result<()> {
+    for entry in std::fs::read_dir(dir).with_context(|| format!("cannot clear {}", dir.display()))? {
+        let entry = entry?;
+        if entry.file_name() == ".lock" {
+            continue;
+        }
+        let path = entry.path();
+        let removed = if entry.file_type()?.is_dir() {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        };
+        removed.with_context(|| format!("cannot clear {}", path.display()))?;
+    }
+    Ok(())
 }
 
 /// True when the run directory holds at least one checkpoint (it is worth keeping).

@@ -428,8 +428,16 @@ pub fn run(args: &Args) -> Result<()> {
             args.spec.display()
         );
     }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    // One study per folder at a time: a second call on the same --out would clear or resume the
+    // runs the first is training.
+    let _lock = crate::run_dir::prepare(
+        &args.out,
+        crate::run_dir::Kind::Study,
+        crate::run_dir::Mode::Open,
+        "",
+        false,
+    )?
+    .lock;
     if !args.report_only {
         run_variants(&spec, &variants, args)?;
     }

@@ -126,12 +126,16 @@ pub fn run(args: &Args) -> Result<()> {
     } else {
         Mode::Fresh
     };
-    // The Python environment is checked before the run directory exists.
+    // A folder that is not this run's is refused before minutes of setup; the Python environment is
+    // checked before the run directory exists.
+    run_dir::check(&dir, run_dir::Kind::Train, mode)?;
     let root = crate::project_root();
     let env = python::ensure_env(&root)?;
     python::start(&env, &root)?;
-    let resumed = run_dir::prepare(&dir, mode, &cfg.digest(), args.force)?;
-    let _lock = run_dir::lock(&dir)?;
+    let run_dir::Prepared {
+        lock: _lock,
+        resumed,
+    } = run_dir::prepare(&dir, run_dir::Kind::Train, mode, &cfg.digest(), args.force)?;
     if let Some(step) = resumed
         .then(|| finished(&dir, cfg.config.ppo.num_timesteps))
         .flatten()
@@ -144,11 +148,15 @@ pub fn run(args: &Args) -> Result<()> {
         );
         return Ok(());
     }
+    let traj = if resumed {
+        own_reference(&dir, traj, args.force)?
+    } else {
+        traj
+    };
     let result = train_in(&dir, &cfg, &traj, resumed, args);
     if let Err(e) = &result {
         if !resumed && !run_dir::has_checkpoint(&dir) {
-            // Nothing worth keeping: leave no half-made run behind.
-            drop(_lock);
+            // Nothing worth keeping: leave no half-made run behind (the lock goes with it).
             let _ = std::fs::remove_dir_all(&dir);
         } else {
             let status = serde_json::json!({"status": "failed", "error": format!("{e:#}")});
@@ -160,6 +168,42 @@ pub fn run(args: &Args) -> Result<()> {
         }
     }
     result
+}
+
+/// The demonstration a resumed run goes on with: its own `reference/`, which its checkpoints and
+/// policy metadata describe. When the kick parameters now plan another one (the file behind
+/// kick.params was edited; the config digest holds its path only), the resume is refused, or with
+/// --force goes on with the run's own.
+fn own_reference(
+    dir: &Path,
+    planned: kick_engine::reference::ReferenceTrajectory,
+    force: bool,
+) -> Result<kick_engine::reference::ReferenceTrajectory> {
+    let path = dir.join("reference").join("reference.safetensors");
+    let bytes = std::fs::read(&path).map_err(|e| {
+        anyhow::anyhow!(
+            "--resume: cannot read the run's demonstration {}: {e}",
+            path.display()
+        )
+    })?;
+    let own = kick_engine::reference::ReferenceTrajectory::from_safetensors(&bytes)
+        .map_err(|e| anyhow::anyhow!("--resume: {}: {e:#}", path.display()))?;
+    if planned.to_safetensors()? != bytes {
+        if !force {
+            anyhow::bail!(
+                "--resume: the kick parameters (kick.params) now plan another demonstration than \
+                 the one {} was trained on ({}); restore them, start a new run, or pass --force to \
+                 go on with the run's own demonstration",
+                dir.display(),
+                path.display()
+            );
+        }
+        tracing::warn!(
+            "the kick parameters plan another demonstration; going on with the run's own ({})",
+            path.display()
+        );
+    }
+    Ok(own)
 }
 
 fn train_in(
@@ -381,6 +425,44 @@ mod tests {
         on_mjx.backend = Some("mjx".into());
         assert_eq!(a.to_json(), on_mjx.resolve(None).unwrap().to_json());
         assert!(args(None, Some("nope")).resolve(None).is_err());
+    }
+
+    #[test]
+    fn a_resume_goes_on_with_the_runs_own_demonstration() {
+        let plan = |set: &[&str]| {
+            let mut a = args(None, None);
+            a.set = set.iter().map(|s| s.to_string()).collect();
+            reference_for(&a.resolve(None).unwrap()).unwrap()
+        };
+        // The same kick (a read-back renormalises quaternions to the last bit; nothing more).
+        let same_kick = |a: &kick_engine::reference::ReferenceTrajectory,
+                         b: &kick_engine::reference::ReferenceTrajectory| {
+            a.meta_json() == b.meta_json()
+                && a.arrays().iter().zip(b.arrays()).all(|(x, y)| {
+                    x.1 == y.1 && x.2.iter().zip(&y.2).all(|(u, v)| (u - v).abs() < 1e-12)
+                })
+        };
+        let own = plan(&[]);
+        let edited = plan(&["kick.speed=0.5"]);
+        let tmp = tempfile::tempdir().unwrap();
+        crate::reference_cmd::write_all(&own, &tmp.path().join("reference")).unwrap();
+        // The same plan: the run's own.
+        let same = own_reference(tmp.path(), plan(&[]), false).unwrap();
+        assert!(same_kick(&same, &own));
+        // The kick parameters now plan another kick: refused, naming the run's reference ...
+        let err = own_reference(tmp.path(), edited, false).unwrap_err().to_string();
+        assert!(
+            err.contains("now plan another demonstration") && err.contains("reference.safetensors"),
+            "{err}"
+        );
+        // ... or with --force the run goes on with its own, not with the new plan.
+        let forced = own_reference(tmp.path(), plan(&["kick.speed=0.5"]), true).unwrap();
+        assert!(same_kick(&forced, &own));
+        assert!(!same_kick(&plan(&["kick.speed=0.5"]), &own));
+        // A run without its reference cannot be resumed.
+        std::fs::remove_dir_all(tmp.path().join("reference")).unwrap();
+        let err = own_reference(tmp.path(), own, false).unwrap_err().to_string();
+        assert!(err.contains("cannot read the run's demonstration"), "{err}");
     }
 
     #[test]

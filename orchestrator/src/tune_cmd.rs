@@ -572,10 +572,13 @@ pub fn run(args: &Args) -> Result<()> {
     } else {
         crate::run_dir::Mode::Fresh
     };
+    crate::run_dir::check(&args.out, crate::run_dir::Kind::TuneKick, mode)?;
     let env = python::ensure_env(&crate::project_root())?;
     let dig = digest(&space_text, &cfg, args);
-    let resumed = crate::run_dir::prepare(&args.out, mode, &dig, false)?;
-    let _lock = crate::run_dir::lock(&args.out)?;
+    let crate::run_dir::Prepared {
+        lock: _lock,
+        resumed,
+    } = crate::run_dir::prepare(&args.out, crate::run_dir::Kind::TuneKick, mode, &dig, false)?;
     let result = study(
         args,
         &cfg,

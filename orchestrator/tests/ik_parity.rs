@@ -321,7 +321,7 @@ fn cartesian_action_decodes_in_rust_as_in_jax() {
     );
 }
 
-/// The residual action of a real env (the demonstration of runs/ref): the spec export writes and
+/// The residual action of a real env (the demonstration scripts/test writes): the spec export writes and
 /// the JAX env's targets for random actions at random kick times, including before 0 and past the
 /// end of the reference (held there).
 const RESIDUAL_SCRIPT: &str = r#"
