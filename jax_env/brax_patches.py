@@ -55,6 +55,12 @@ class Background:
         return self._value
 
 
+class SkippedEvaluation(dict):
+    """What brax gets from an evaluation call at a brax epoch that does not end an evaluation epoch
+    (jax_env.train runs each evaluation epoch as several brax epochs, so that a stop is answered
+    quickly): the training metrics alone, nothing evaluated."""
+
+
 class RolloutEvaluator(acting.Evaluator):
     """Stands in for brax's Evaluator: the periodic evaluations run the final evaluation's program
     (jax_env.evaluate._side_by_side, evaluate_with_demonstration's rollout, with the policy in every
@@ -86,6 +92,9 @@ class RolloutEvaluator(acting.Evaluator):
     """
 
     background_first = False
+    # Whether brax's i-th evaluation call (0 = before training) evaluates; the others return a
+    # SkippedEvaluation at once. Set by BraxPatches.
+    evaluate_at: Callable[[int], bool] = staticmethod(lambda i: True)
 
     def __init__(self, eval_env, eval_policy_fn, num_eval_envs: int, episode_length: int,
                  action_repeat: int, key):
@@ -133,10 +142,12 @@ class RolloutEvaluator(acting.Evaluator):
         return {"eval/walltime": self._eval_walltime, **training_metrics, **metrics}
 
     def run_evaluation(self, policy_params, training_metrics, aggregate_episodes: bool = True):
+        index, self._calls = self._calls, self._calls + 1
+        if not type(self).evaluate_at(index):
+            return SkippedEvaluation(training_metrics)
         self.wait()
         fn, args = self._program(policy_params)
-        self._calls += 1
-        if self.background_first and self._calls == 1:
+        if self.background_first and index == 0:
             # Trace and lower here, compile and run in the thread. Traced in the thread, interleaved
             # with the main thread's tracing (it holds the GIL anyway), the program was lowered to a
             # module that differed between a first and a later process: a persistent-cache miss.
@@ -158,8 +169,9 @@ class RolloutEvaluator(acting.Evaluator):
 
 
 class BraxPatches:
-    """While active, brax's PPO builds a RolloutEvaluator (ppo.train creates it internally) and
-    replicates its training state onto a mesh named like its pmap axis.
+    """While active, brax's PPO builds a RolloutEvaluator (ppo.train creates it internally) that
+    evaluates at the calls `evaluate_at` names, and replicates its training state onto a mesh named
+    like its pmap axis.
 
     The second: brax places the initial training state with `jax.device_put_replicated`, whose mesh axis
     is not the pmap's; the shard_map-based pmap (jax >= 0.9) then compiles the training epoch a second
@@ -167,22 +179,24 @@ class BraxPatches:
     cache). Both patches are undone on exit.
     """
 
-    def __init__(self, background_first_eval: bool = False):
+    def __init__(self, background_first_eval: bool = False, evaluate_at: Callable[[int], bool] | None = None):
         self._background = bool(background_first_eval)
+        self._evaluate_at = evaluate_at or (lambda i: True)
 
     def __enter__(self):
         import functools
 
         self._saved = (ppo_train.acting.Evaluator, getattr(jax, "device_put_replicated", None),
-                       RolloutEvaluator.background_first)
+                       RolloutEvaluator.background_first, RolloutEvaluator.__dict__["evaluate_at"])
         ppo_train.acting.Evaluator = RolloutEvaluator
         RolloutEvaluator.background_first = self._background
+        RolloutEvaluator.evaluate_at = staticmethod(self._evaluate_at)
         jax.device_put_replicated = functools.partial(compat.device_put_replicated,
                                                       axis_name=ppo_train._PMAP_AXIS_NAME)
         return self
 
     def __exit__(self, *exc):
-        ppo_train.acting.Evaluator, dpr, RolloutEvaluator.background_first = self._saved
+        ppo_train.acting.Evaluator, dpr, RolloutEvaluator.background_first, RolloutEvaluator.evaluate_at = self._saved
         if dpr is None:
             try:
                 del jax.device_put_replicated

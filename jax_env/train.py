@@ -57,11 +57,13 @@ run_dir/policy.safetensors      the exported policy (docs/contracts.md), at the 
 
 Stop and resume
 ---------------
-`stop()` is polled after every epoch (and after its evaluation); brax can only be left between epochs, so
-after a stop request the current epoch finishes, a checkpoint of its parameters is written and train
-returns {"interrupted": True, ...}. The reaction time is one epoch (num_timesteps / (num_evals - 1) steps):
-raise train.num_evals for a quicker stop. With log_training_metrics=True it is also polled at training-log
-points inside an epoch, so the epoch's evaluation is skipped. A KeyboardInterrupt is handled the same way.
+`stop()` is polled between brax epochs. brax can only be left there, and an evaluation epoch
+(num_timesteps / (num_evals - 1) steps) runs as up to STOP_CHUNKS brax epochs of whole training steps
+(plan()["chunk_steps"]; the evaluator evaluates only at the last of them), so after a stop request the
+current brax epoch finishes, a checkpoint of its parameters is written and train returns
+{"interrupted": True, ...}: the reaction time is 1/16 of an evaluation epoch where its training steps
+divide so. With log_training_metrics=True it is also polled at training-log points inside an epoch. A
+KeyboardInterrupt is handled the same way.
 Resume (resume=True) restarts from the newest valid checkpoint under run_dir/checkpoints: normaliser,
 policy and value parameters through brax's `restore_params`, continuing to the same total number of steps
 with the same epoch size. brax 0.14.2 offers no way to restore the optimiser state (its checkpoints and
@@ -94,7 +96,7 @@ import jax  # noqa: E402
 from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 
 from jax_env import export, networks  # noqa: E402
-from jax_env.brax_patches import BraxPatches, PendingMetrics  # noqa: E402
+from jax_env.brax_patches import BraxPatches, PendingMetrics, SkippedEvaluation  # noqa: E402
 from jax_env.checkpoints import (BEST_CHECKPOINT, SCORE_RULES, kick_score, load_checkpoint, newest_valid_checkpoint,  # noqa: E402
                                  params_template, save_checkpoint)
 from jax_env.config import Config, PpoConfig  # noqa: E402
@@ -177,6 +179,10 @@ def ppo_settings(config: Config, devices: int | None = None) -> dict:
     return s
 
 
+# Brax epochs per evaluation epoch, at most (jax_env.train.plan): a stop waits for one of them.
+STOP_CHUNKS = 16
+
+
 def steps_per_training_step(ppo: PpoConfig) -> int:
     """Env steps of one brax training step, whatever the device count (the devices split them)."""
     return ppo.batch_size * ppo.unroll_length * ppo.num_minibatches
@@ -193,7 +199,13 @@ def plan(config: Config) -> dict:
     per_step = steps_per_training_step(config.ppo)
     epochs = max(num_evals - 1, 1)
     epoch_steps = math.ceil(total / (epochs * per_step)) * per_step
-    return {"epochs": epochs, "epoch_steps": epoch_steps, "total": epochs * epoch_steps, "per_training_step": per_step}
+    # brax is left only between its epochs: each evaluation epoch runs as up to STOP_CHUNKS brax epochs
+    # (a whole number of training steps each), so that a stop request is answered with a checkpoint
+    # within a fraction of an evaluation epoch.
+    training_steps = epoch_steps // per_step
+    chunks = max(d for d in range(1, min(STOP_CHUNKS, training_steps) + 1) if training_steps % d == 0)
+    return {"epochs": epochs, "epoch_steps": epoch_steps, "total": epochs * epoch_steps, "per_training_step": per_step,
+            "chunk_steps": epoch_steps // chunks}
 
 
 @dataclasses.dataclass
@@ -383,7 +395,8 @@ def train(
         if step == 0:
             run.initial = (params, abs_step)
         if step > 0:
-            run.epoch_index += 1
+            if abs_step % layout["epoch_steps"] == 0:
+                run.epoch_index += 1
             if run.first_epoch_at is None:
                 run.first_epoch_at = time.time()
         if step > 0 and (run.stop or stop()):
@@ -422,6 +435,22 @@ def train(
         if run.pending_first_eval is not None:
             pending, run.pending_first_eval = run.pending_first_eval, None
             progress_fn(0, pending.result())
+        if isinstance(metrics, SkippedEvaluation):
+            # A brax epoch inside an evaluation epoch: progress, and a chance to stop.
+            bad = bad_metrics(m)
+            if bad:
+                raise diverged(abs_step, "non-finite or NaN-physics training metrics " + ", ".join(bad))
+            _call_progress(progress, {
+                "phase": "train", "step": abs_step, "total": layout["total"],
+                "steps_per_sec": m.get("training/sps"), "episode_reward": run.last_eval.get("eval/episode_reward"),
+                "elapsed": elapsed,
+            })
+            if step > 0 and (run.stop or stop()):
+                run.stop = True
+                if run.last_ckpt is None or not run.last_ckpt.endswith(os.sep + str(abs_step)):
+                    write_ckpt(abs_step)
+                raise _StopRequested()
+            return
         if resumed_from is not None and step == 0 and any(
                 r.get("kind") == "eval" and num(r.get("step")) == start_step for r in log.rows):
             return  # the initial evaluation of a resumed run repeats the checkpoint's last one
@@ -473,15 +502,23 @@ def train(
 
     kwargs = dict(settings)
     num_eval_envs = kwargs.pop("num_eval_envs")
-    epochs_left = math.ceil(remaining / layout["epoch_steps"]) if remaining > 0 else 0
+    chunk = layout["chunk_steps"]
+    if remaining % chunk:
+        raise InputError(f"cannot resume from step {start_step}: it does not end one of this run's brax epochs "
+                         f"({chunk} steps each)")
+    chunks_left = remaining // chunk
+
+    def evaluate_at(i: int) -> bool:
+        """brax's i-th evaluation call evaluates where an evaluation epoch ends (step 0 included)."""
+        return (start_step + i * chunk) % layout["epoch_steps"] == 0
     interrupted = False
     result = None
     final_params = run.stash
-    if epochs_left > 0:
+    if chunks_left > 0:
         _call_progress(progress, {"phase": "compile", "step": start_step, "total": layout["total"],
                                   "elapsed": time.time() - t0})
         try:
-            with BraxPatches(background_first_eval=background_first_eval):
+            with BraxPatches(background_first_eval=background_first_eval, evaluate_at=evaluate_at):
                 result = ppo_train.train(
                     environment=env,
                     num_timesteps=remaining,
@@ -490,7 +527,7 @@ def train(
                     wrap_env_fn=functools.partial(wrap_for_training,
                                                   bootstrap_timeouts=config.ppo.bootstrap_timeouts),
                     eval_env=EvalStartWrapper(env),
-                    num_evals=epochs_left + 1,
+                    num_evals=chunks_left + 1,
                     num_eval_envs=num_eval_envs,
                     deterministic_eval=True,
                     network_factory=factory,
@@ -532,7 +569,7 @@ def train(
     compile_s = None
     if run.first_epoch_at is not None:
         first = run.first_epoch_at - t0
-        compile_s = first - (layout["epoch_steps"] / steady if steady else 0.0) - (
+        compile_s = first - (chunk / steady if steady else 0.0) - (
             float(np.median(run.eval_times[1:])) if len(run.eval_times) > 1 else 0.0)
         compile_s = max(compile_s, 0.0)
     summary = {

@@ -84,8 +84,13 @@ def run_unit(unit: dict, worker: int, cache: str, timeout: float) -> tuple[bool,
     t0 = time.monotonic()
     say(f"{tag}start (worker {worker})\n")
     # Its own process group, so that a unit past its time limit goes with everything it started.
-    p = subprocess.Popen(unit["cmd"], cwd=unit["cwd"], env=env, stdout=subprocess.PIPE,
-                         stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True)
+    try:
+        p = subprocess.Popen(unit["cmd"], cwd=unit["cwd"], env=env, stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True)
+    except OSError as e:
+        # A unit that cannot start failed (a missing interpreter must not pass as "no tests").
+        say(f"{tag}FAILED: cannot start {unit['cmd'][0]}: {e.strerror or e}\n")
+        return False, time.monotonic() - t0
     timed_out = threading.Event()
 
     def kill() -> None:
@@ -107,6 +112,12 @@ def run_unit(unit: dict, worker: int, cache: str, timeout: float) -> tuple[bool,
     return ok, dt
 
 
+def failures(units: list[dict], results: list[tuple[str, bool, float]]) -> list[str]:
+    """The units that failed or never reported: every unit must run and pass."""
+    done = {name for name, _, _ in results}
+    return [n for n, ok, _ in results if not ok] + [u["name"] for u in units if u["name"] not in done]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--jobs", type=int, default=2, help="units run at a time (default 2: one per core "
@@ -119,6 +130,8 @@ def main() -> int:
     ap.add_argument("--only", nargs="+", metavar="UNIT", help="run only these units (e.g. train_e2e "
                     "test_env.py; `doc tests`); default: all")
     args = ap.parse_args()
+    if not (os.path.isfile(args.python) and os.access(args.python, os.X_OK)):
+        raise SystemExit(f"--python {args.python}: no such interpreter (scripts/test creates .venv first)")
     units = rust_units() + python_units(args.python)
     if args.only:
         unknown = set(args.only) - {u["name"] for u in units}
@@ -135,7 +148,11 @@ def main() -> int:
                 if not queue:
                     return
                 unit = queue.pop(0)
-            ok, dt = run_unit(unit, i, args.cache, args.timeout)
+            try:
+                ok, dt = run_unit(unit, i, args.cache, args.timeout)
+            except Exception as e:  # the runner's own failure counts against the unit, never silently
+                say(f"[{unit['name']}] FAILED: the runner broke: {e!r}\n")
+                ok, dt = False, 0.0
             with lock:
                 results.append((unit["name"], ok, dt))
 
@@ -145,7 +162,7 @@ def main() -> int:
         t.start()
     for t in threads:
         t.join()
-    failed = [n for n, ok, _ in results if not ok]
+    failed = failures(units, results)
     say("\nunits, longest first:\n")
     for name, ok, dt in sorted(results, key=lambda r: -r[2]):
         say(f"  {dt:7.0f} s  {'ok    ' if ok else 'FAILED'}  {name}\n")

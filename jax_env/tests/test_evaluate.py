@@ -50,20 +50,18 @@ def hold_policy(env, config, tmp_path_factory):
     return E.write_constant_policy(env, tmp_path_factory.mktemp("hold") / "policy.safetensors")
 
 
-def test_demonstration_kicks_the_ball_and_stays_up_through_the_kick(demo, env):
+def test_the_default_demonstration_kicks_1_10_m_and_stands_as_the_readme_says(demo, env):
     assert demo["demonstration"] is True and demo["episodes"] == 1 and demo["nan_episodes"] == 0
-    assert demo["ball_distance"]["mean"] > 0.5  # about 1.04 m on this scene
-    # It may fall afterwards (it does, at about 2.7 s), but not before the kick has ended.
-    ft = demo["per_episode"]["fall_time"][0]
-    assert ft is None or ft > env.reference.duration, demo["per_episode"]
+    # README, "The learned kicks": push_robust.toml in converged MuJoCo C kicks 1.102 m, never falls and
+    # is stable after 2.433 s. Unpushed episodes are deterministic and identical, so one stands for the
+    # table's 100.
+    assert demo["ball_distance"]["mean"] == pytest.approx(1.102, abs=0.002)
+    assert demo["fall_rate"] == 0.0 and demo["per_episode"]["fall_time"][0] is None, demo["per_episode"]
     assert demo["kick_duration"] == pytest.approx(env.reference.duration)
     tts = demo["time_to_stability"]
-    assert tts["rule"] == "abs" and tts["threshold"] == 0.1
-    # Time to stability is averaged over the kicks that stayed up, as the thesis printed "-" for falls.
-    if demo["fall_rate"] == 1.0:
-        assert tts["mean"] is None and tts["episodes"] == 0
-    else:
-        assert 0.0 <= tts["mean"] <= env.horizon_s + env.dt
+    assert tts["rule"] == "abs" and tts["threshold"] == 0.1 and tts["episodes"] == 1
+    # The end of the last policy step with |w_i| > 0.1 rad/s: step 73 of 1/30 s.
+    assert tts["mean"] == pytest.approx(2.433, abs=env.dt / 2)
     # Episode bookkeeping is as before (train.py / bridge.py read these).
     for k in ("ball_distance", "fall_rate", "episode_reward", "episode_length", "per_episode"):
         assert k in demo

@@ -54,7 +54,7 @@ def test_frames_are_drawn_and_change_over_time(env, episode, filmer):
     assert moved.mean() > 0.01
 
 
-def test_ghost_is_drawn_transparent_blue(env, episode, filmer):
+def test_ghost_is_drawn_transparent_blue(env, episode, filmer, monkeypatch):
     t = 1.2
     i = int(np.searchsorted(episode["time"], t))
     q = episode["qpos"][i]
@@ -65,7 +65,12 @@ def test_ghost_is_drawn_transparent_blue(env, episode, filmer):
     # Where the ghost is drawn the picture turns bluish (GHOST_RGBA), and the robot still shows through.
     blue_shift = (ghost[..., 2] - ghost[..., 0]) - (plain[..., 2] - plain[..., 0])
     assert blue_shift[changed].mean() > 10
-    assert np.abs(ghost - plain)[changed].mean() < 200
+    # Translucent: the same ghost drawn opaque changes the picture clearly more.
+    monkeypatch.setattr(render, "GHOST_RGBA", render.GHOST_RGBA[:3] + (1.0,))
+    opaque = filmer.frame(q, render.ghost_qpos(env, t, q)).astype(int)
+    covered = np.abs(opaque - plain).max(axis=-1) > 10
+    ratio = np.abs(ghost - plain)[covered].mean() / np.abs(opaque - plain)[covered].mean()
+    assert 0.2 < ratio < 0.85, ratio  # 0.62 at alpha 0.35 (lighting and blending), 1 if opaque
 
 
 def test_ghost_is_posed_at_the_reference(env, episode):

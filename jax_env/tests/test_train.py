@@ -47,6 +47,7 @@ TINY = {
     "train": dict(num_evals=3, num_eval_envs=2, checkpoint_every=1, seed=0),
 }
 TINY_EPOCH = 128  # 256 steps over num_evals - 1 = 2 epochs of 2 training steps of 4*8*2 = 64 env steps
+TINY_CHUNK = 64  # each epoch runs as 2 brax epochs of one training step (a stop waits for one of them)
 
 
 def tiny_config() -> dict:
@@ -325,9 +326,20 @@ def test_plan_and_settings_follow_brax_batch_semantics():
 
     cfg = tiny_config()
     assert T.steps_per_training_step(Config.from_dict(cfg).ppo) == 4 * 8 * 2
-    assert T.plan(Config.from_dict(cfg)) == {"epochs": 2, "epoch_steps": TINY_EPOCH, "total": 256, "per_training_step": 64}
+    assert T.plan(Config.from_dict(cfg)) == {"epochs": 2, "epoch_steps": TINY_EPOCH, "total": 256, "per_training_step": 64,
+                                             "chunk_steps": TINY_CHUNK}
     cfg["ppo"]["num_timesteps"] = 300  # rounded up to whole training steps per epoch, as brax does
     assert T.plan(Config.from_dict(cfg))["total"] == 2 * 192
+    # A stop waits for at most 1/16 of an evaluation epoch where its training steps divide so (kick_cpu:
+    # 32 training steps of 2048 env steps per epoch), else for the largest divisor below 16.
+    cfg["ppo"]["num_timesteps"] = 2 * 32 * 64
+    assert T.plan(Config.from_dict(cfg))["chunk_steps"] == 2 * 64
+    cfg["ppo"]["num_timesteps"] = 2 * 13 * 64  # 13 training steps per epoch: each its own brax epoch
+    assert T.plan(Config.from_dict(cfg))["chunk_steps"] == 64
+    cfg["ppo"]["num_timesteps"] = 2 * 17 * 64  # 17, a prime above 16: the epoch stays whole
+    assert T.plan(Config.from_dict(cfg))["chunk_steps"] == 17 * 64
+    cfg["ppo"]["num_timesteps"] = 2 * 36 * 64
+    assert T.plan(Config.from_dict(cfg))["chunk_steps"] == 3 * 64
     bad = tiny_config()
     bad["ppo"]["num_minibatches"] = 1
     bad["ppo"]["batch_size"] = 2
@@ -406,6 +418,27 @@ def test_stop_saves_checkpoint_and_returns_cleanly(stopped_then_resumed):
         assert set(e["reward_components"]) >= {"reward_joint_pos", "reward_joint_vel", "reward_end_effector",
                                                "reward_root", "reward_imitation", "reward_task"}
         assert e["elapsed"] >= 0
+
+
+def test_a_stop_inside_an_evaluation_epoch_checkpoints_at_the_next_brax_epoch(kick, tmp_path):
+    """A stop (a study's deadline SIGINT) waits for the current brax epoch only, not for the evaluation
+    epoch's end: the run checkpoints at step 64 of its 128-step epoch, without evaluating there."""
+    from jax_env import train as T
+
+    ref, cfg, env = kick
+    events, flag = [], {"stop": False}
+
+    def progress(info):
+        events.append(info)
+        if info["phase"] == "eval":
+            flag["stop"] = True  # right after the initial evaluation, before any training
+
+    s = T.train(ref, cfg, str(tmp_path), progress=progress, stop=lambda: flag["stop"], env=env)
+    assert s["interrupted"] is True and s["step"] == TINY_CHUNK
+    assert s["checkpoint"].endswith(os.path.join("checkpoints", str(TINY_CHUNK)))
+    assert checkpoints.list_checkpoints(str(tmp_path / "checkpoints")) == [TINY_CHUNK]
+    assert max(e["step"] for e in events) == TINY_CHUNK
+    assert [e["step"] for e in events if "eval" in e] == [0]
 
 
 def test_resume_continues_from_checkpoint_to_the_same_total(stopped_then_resumed, kick):
@@ -492,13 +525,15 @@ def test_divergence_stops_naming_the_step_and_keeps_last_good_checkpoint(stopped
     calls = {"n": 0, "params": None}
     real = T.params_finite
 
-    def fail_on_second_call(params):
-        calls["n"] += 1  # call 1: the restored params at step 128, call 2: after the epoch, step 256
-        if calls["n"] == 2:
+    def fail_on_third_call(params):
+        # call 1: the restored params at step 128, call 2: after the epoch's first brax epoch (192),
+        # call 3: after the epoch, step 256
+        calls["n"] += 1
+        if calls["n"] == 3:
             calls["params"] = jax.tree_util.tree_map(np.asarray, params)
-        return real(params) and calls["n"] < 2
+        return real(params) and calls["n"] < 3
 
-    monkeypatch.setattr(T, "params_finite", fail_on_second_call)  # the name train() calls
+    monkeypatch.setattr(T, "params_finite", fail_on_third_call)  # the name train() calls
     with pytest.raises(T.TrainingDiverged, match="step 256") as e:
         T.train(ref, cfg, str(tmp_path), stop=lambda: False, resume=True, env=kick[2])
     assert e.value.step == 256
@@ -545,9 +580,11 @@ def test_evaluate_policy_and_demonstration(stopped_then_resumed, kick):
     assert res["demonstration"] is False and demo["demonstration"] is True
     for r in (res, demo):
         assert r["episodes"] == 2 and len(r["per_episode"]["ball_distance"]) == 2
-        assert 0.0 <= r["fall_rate"] <= 1.0
-        bd = r["ball_distance"]
-        assert 0.0 <= bd["min"] <= bd["mean"] <= bd["max"]
+        # The summary is what the episodes measured.
+        per = r["per_episode"]
+        assert r["fall_rate"] == pytest.approx(np.mean([f is not None for f in per["fall_time"]]))
+        bd, dist = r["ball_distance"], np.asarray(per["ball_distance"])
+        assert (bd["mean"], bd["min"], bd["max"]) == pytest.approx((dist.mean(), dist.min(), dist.max()), abs=1e-6)
         assert 1 <= r["episode_length"]["max"] <= env.episode_length
         assert np.isfinite(r["episode_reward"]["mean"]) and r["nan_episodes"] == 0
     # The synthetic reference stands still: replaying it neither falls nor moves the ball, and it earns

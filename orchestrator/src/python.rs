@@ -167,13 +167,22 @@ pub fn ensure_env(root: &Path) -> Result<PythonEnv> {
     let py = venv.join("bin").join("python");
     let spinner = indicatif::ProgressBar::new_spinner();
     spinner.enable_steady_tick(std::time::Duration::from_millis(200));
+    // Without a terminal the spinner is hidden: each step is one line instead (minutes of silence
+    // on a first run look like a hang in a CI log).
+    let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let phase = |msg: String| {
+        if !tty {
+            eprintln!("{msg}");
+        }
+        spinner.set_message(msg);
+    };
     // A marker from an older requirements file means a complete venv whose pins changed: pip
     // upgrades it in place (keeps what still fits, and processes using it keep working).
     let outdated = marker.is_file() && py.exists();
     if !outdated && (!py.exists() || !user_venv) {
         if venv.exists() && !user_venv {
             // A venv without the marker was interrupted mid-install: start over.
-            spinner.set_message(format!(
+            phase(format!(
                 "removing incomplete Python environment {}",
                 venv.display()
             ));
@@ -181,7 +190,7 @@ pub fn ensure_env(root: &Path) -> Result<PythonEnv> {
                 .with_context(|| format!("cannot remove {}", venv.display()))?;
         }
         if !py.exists() {
-            spinner.set_message(format!(
+            phase(format!(
                 "creating the Python environment {} (first run only)",
                 venv.display()
             ));
@@ -191,8 +200,8 @@ pub fn ensure_env(root: &Path) -> Result<PythonEnv> {
             )?;
         }
     }
-    spinner.set_message(format!(
-        "installing jax, mujoco-mjx, brax ... into {} (first run only; about 1 minute, 1 GB)",
+    phase(format!(
+        "installing jax, mujoco-mjx, brax ... into {} (first run only; minutes, 1.2 GB)",
         venv.display()
     ));
     let req = requirements(root);
@@ -211,7 +220,8 @@ pub fn ensure_env(root: &Path) -> Result<PythonEnv> {
     )?;
     let sp = site_packages(&venv)?;
     kick_engine::atomic::write_atomic(&marker, digest.as_bytes())?;
-    spinner.finish_with_message(format!("Python environment ready: {}", venv.display()));
+    spinner.finish_and_clear();
+    eprintln!("Python environment ready: {}", venv.display());
     Ok(PythonEnv {
         venv: Some(venv),
         site_packages: Some(sp),

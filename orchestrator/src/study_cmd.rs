@@ -265,6 +265,8 @@ fn spawn(
         .append(true)
         .open(log_path(dir))
         .with_context(|| format!("cannot open the log of {}", v.name))?;
+    // The deadline's SIGINT may come while the run is still starting: it waits for its handler.
+    crate::interrupt::block_in_child(&mut cmd);
     // Each process gets its share of the accelerator memory (jax preallocates 75 % by default).
     cmd.env("XLA_PYTHON_CLIENT_MEM_FRACTION", format!("{share:.3}"))
         .stdin(Stdio::null())

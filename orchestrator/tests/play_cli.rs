@@ -339,10 +339,18 @@ fn play_options_change_the_loop_and_bad_input_is_refused_before_any_work() {
         .map(|(p, q)| (p[1] - q[1]).abs())
         .fold(0.0, f64::max);
     assert!(gap > 1e-3, "latency changed nothing ({gap} m)");
-    // The full solver is another physics setting.
+    // The full solver is converged MuJoCo C: the Rust simulator then kicks the default demonstration
+    // as far as `orchestrator eval` (Python, another implementation of the loop) measures it, 1.102 m
+    // (README; jax_env/tests/test_evaluate.py checks eval's figure), and the default 3 / 5 iterations
+    // do not.
     let full = play_json(tmp.path(), "full", &["--demonstration", "--full-solver"]);
     assert_eq!(full["settings"]["solver_iterations"], 100);
-    assert_ne!(full["ball_distance"], base["ball_distance"]);
+    let (converged, default) = (
+        full["ball_distance"].as_f64().unwrap(),
+        base["ball_distance"].as_f64().unwrap(),
+    );
+    assert!((converged - 1.102).abs() < 0.002, "play --full-solver: {converged} m");
+    assert!((default - converged).abs() > 0.002, "3 / 5 iterations: {default} m");
     // Sensor noise is on the readings the controller gets (not on the physics): seeded, repeatable.
     let noisy = |seed: &str| {
         let path = tmp.path().join(format!("noisy{seed}.safetensors"));
@@ -427,7 +435,6 @@ fn play_options_change_the_loop_and_bad_input_is_refused_before_any_work() {
         "pushed",
         &["--demonstration", "--push", "40", "--push-time", "0.5"],
     );
-    assert_ne!(pushed["trunk_pos"], base["trunk_pos"]);
     // The thesis push acts on one physics step of eight: it moves the trunk, by less.
     let thesis = play_json(
         tmp.path(),

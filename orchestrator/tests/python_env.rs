@@ -139,6 +139,35 @@ fn missing_python_is_a_clear_error() {
     assert!(!run.exists() && !venv.exists(), "nothing left behind");
 }
 
+/// A first run in a CI log (stderr not a terminal) says each setup step as it starts, instead of
+/// minutes of silence; pip gets no package index here, so the install fails at once, clearly.
+#[test]
+fn a_first_run_without_a_terminal_says_each_setup_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    let venv = tmp.path().join("venv");
+    let run = tmp.path().join("run");
+    let o = Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+        .current_dir(root())
+        .env("VIRTUAL_ENV", &venv)
+        .env("PIP_NO_INDEX", "1")
+        .env("PIP_FIND_LINKS", tmp.path())
+        .args(["train", "--preset", "quick", "--run-dir"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    let creating = err
+        .find(&format!("creating the Python environment {}", venv.display()))
+        .unwrap_or_else(|| panic!("{err}"));
+    let installing = err
+        .find("installing jax, mujoco-mjx, brax ... into")
+        .unwrap_or_else(|| panic!("{err}"));
+    assert!(creating < installing, "{err}");
+    assert!(err.contains("pip install -r jax_env/requirements.txt failed"), "{err}");
+    assert!(!run.exists(), "no run directory without a Python environment");
+}
+
 #[test]
 fn invalid_config_fails_before_any_work() {
     let tmp = tempfile::tempdir().unwrap();

@@ -110,13 +110,14 @@ fn the_shipped_policy_runs_in_rust_and_kicks_farther_than_the_demonstration_with
         (0.9..1.2).contains(&ball),
         "the quick kick moved the ball {ball} m"
     );
-    // Its training log ships with it: there it kicked more than twice as far, in MJX at 3 / 5.
-    let shipped: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(root().join(DIR).join("eval.json")).unwrap())
-            .unwrap();
-    let trained = shipped["policy"]["ball_distance"]["mean"].as_f64().unwrap();
+    // In its training's physics (MJX at 3 / 5 iterations, evaluated here, not read from the shipped
+    // log) it kicks more than twice as far and stands: the README's 2.376 m artifact.
+    let (out, r) = eval_with(DIR, &["--episodes", "1", "--backend", "mjx"]);
+    assert!(out.contains("physics: MJX, Newton 3 / 5"), "{out}");
+    let trained = r["ball_distance"]["mean"].as_f64().unwrap();
+    assert_eq!(r["fall_rate"], 0.0, "in MJX at 3 / 5: {r}");
     assert!(
-        trained > 2.0 * ball,
+        trained > 2.0 * ball && (trained - 2.376).abs() < 0.05,
         "in training's physics {trained} m, converged {ball} m"
     );
 

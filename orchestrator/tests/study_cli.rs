@@ -107,7 +107,8 @@ best = 1
     )
     .unwrap();
     let out = tmp.path().join("out");
-    // Deadline 1 s: the run gets SIGINT during its compile, finishes its first epoch, checkpoints.
+    // Deadline 1 s: the run gets SIGINT as it starts or compiles (the study starts it with the signal
+    // blocked, so it waits for the run's handler either way), finishes its first epoch, checkpoints.
     let o = study(&spec, &out, &["--deadline", "1", "--grace", "1800"]);
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
@@ -181,10 +182,23 @@ best = 1
     // it) and 4096.
     let steps: Vec<&str> = rows.iter().map(|r| r.split(',').nth(1).unwrap()).collect();
     assert_eq!(steps, ["0", "2048", "4096"], "{csv}");
-    for r in &rows {
+    // Each row is the run's own evaluation (metrics.csv, written by the trainer), read back right.
+    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    let mut lines = metrics.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let evals: Vec<Vec<&str>> = lines
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|c| c[col("kind")] == "eval")
+        .collect();
+    assert_eq!(evals.len(), rows.len(), "{metrics}");
+    for (r, e) in rows.iter().zip(&evals) {
         let c: Vec<&str> = r.split(',').collect();
-        let (ball, fall): (f64, f64) = (c[4].parse().unwrap(), c[5].parse().unwrap());
-        assert!(ball >= 0.0 && (fall == 0.0 || fall == 1.0), "{r}");
+        let num = |s: &str| s.parse::<f64>().unwrap();
+        assert_eq!(num(c[1]), num(e[col("step")]), "{r}");
+        for (i, key) in [(4, "eval/episode_final_ball_distance"), (5, "eval/episode_fell")] {
+            assert!((num(c[i]) - num(e[col(key)])).abs() < 1e-4, "{key}: {r}");
+        }
     }
     // The untrained residual policy replays the demonstration: the ball goes about 1 m.
     let first_ball: f64 = rows[0].split(',').nth(4).unwrap().parse().unwrap();

@@ -1,5 +1,5 @@
 //! End to end on CPU: `orchestrator train --preset quick` (real MuJoCo C physics, real Brax PPO, through the
-//! pyo3 bridge), stopped by SIGTERM after its first checkpoint, then resumed past a damaged newest
+//! pyo3 bridge), stopped by a SIGTERM sent as it starts (at its first epoch), then resumed past a damaged newest
 //! checkpoint to the full step count, and resumed once more when finished (nothing to do);
 //! then the exported policy runs in Rust (kick_policy) and matches JAX, and the Rust observation builder
 //! matches the env. Slow (XLA compile): minutes.
@@ -9,7 +9,6 @@ use common::root;
 use kick_policy::{Actor, ObservationBuilder, Policy, SensorReadings};
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
 
 fn train(dir: &Path, extra: &[&str]) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_orchestrator"));
@@ -57,26 +56,28 @@ fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 
-/// Spawn `cmd`, wait until a checkpoint newer than `after` is on disk, send `signal`, and return the
-/// finished run's stdout (asserting a clean exit).
-fn interrupt_after(mut cmd: Command, dir: &Path, after: u64, signal: &str) -> String {
-    let mut child = cmd
+/// Spawn `cmd` with SIGINT and SIGTERM blocked (as `orchestrator study` starts its runs), send
+/// `signal` at once, and return the finished run's stdout (asserting a clean exit). The signal waits
+/// for the run's handler, so wherever the run is when it arrives, it stops at its first chance: the
+/// end of its first brax epoch.
+fn interrupt_at_start(mut cmd: Command, signal: &str) -> String {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: only sigprocmask between fork and exec (async-signal-safe).
+    unsafe {
+        cmd.pre_exec(|| {
+            let mut set: libc::sigset_t = std::mem::zeroed();
+            libc::sigemptyset(&mut set);
+            libc::sigaddset(&mut set, libc::SIGINT);
+            libc::sigaddset(&mut set, libc::SIGTERM);
+            libc::sigprocmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
+            Ok(())
+        });
+    }
+    let child = cmd
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
         .spawn()
         .unwrap();
-    let t0 = Instant::now();
-    while !checkpoints(dir).iter().any(|&s| s > after) {
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "training exited before a checkpoint after step {after}"
-        );
-        assert!(
-            t0.elapsed() < Duration::from_secs(1800),
-            "no checkpoint after 30 min"
-        );
-        std::thread::sleep(Duration::from_millis(500));
-    }
     let pid = child.id().to_string();
     assert!(Command::new("kill")
         .args([&format!("-{signal}"), &pid])
@@ -106,17 +107,14 @@ fn quick_training_end_to_end() {
     let total = 12_288;
 
     // 1. Train; stop it with SIGTERM (what a batch system sends; Ctrl-C's SIGINT takes the same path
-    //    and is sent by `orchestrator study`'s deadline in study_cli.rs) once the first checkpoint is
-    //    on disk.
-    interrupt_after(train(&dir, &[]), &dir, 0, "TERM");
+    //    and is sent by `orchestrator study`'s deadline in study_cli.rs) as it starts.
+    interrupt_at_start(train(&dir, &[]), "TERM");
     let s = summary(&dir);
     assert_eq!(s["interrupted"], true);
+    // Its first epoch (one training step of 2048 env steps), checkpointed, and nothing after it.
     let stopped_at = s["step"].as_u64().unwrap();
-    assert!(stopped_at < total, "interrupted at {stopped_at}");
-    assert!(
-        checkpoints(&dir).contains(&stopped_at),
-        "checkpoint at the interruption step"
-    );
+    assert_eq!(stopped_at, 2048);
+    assert_eq!(checkpoints(&dir), [stopped_at], "checkpoint at the interruption step only");
     assert!(
         !dir.join("policy.safetensors").exists(),
         "no policy from an unfinished run"

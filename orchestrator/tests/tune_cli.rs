@@ -267,8 +267,15 @@ fn a_study_is_interrupted_resumed_and_chooses_a_kick_that_the_engine_plans() {
         ch["measures"]["nominal_ball_distance"]
     );
     assert_eq!(ch["mujoco_check"]["push"]["episodes"], 3);
+    // The MJX env (float32, another implementation of the replay) kicks the same kick about as far as
+    // the study's MuJoCo C replay: where a kick is marginal the two part ways, so only a loose band.
     let ball = ch["mjx_check"]["ball_distance"].as_f64().unwrap();
-    assert!(ball.is_finite() && ball >= 0.0, "{}", ch["mjx_check"]);
+    let nominal = ch["measures"]["nominal_ball_distance"].as_f64().unwrap();
+    assert!(
+        (ball - nominal).abs() < 0.05 + 0.3 * nominal,
+        "MJX {ball} m, MuJoCo C {nominal} m: {}",
+        ch["mjx_check"]
+    );
     assert_eq!(s["mjx_candidates"].as_array().unwrap().len(), 1);
     assert_eq!(ch["mjx_check"]["number"], ch["number"]);
 
@@ -326,9 +333,18 @@ fn a_thesis_push_study_screens_its_leading_kicks() {
     assert_eq!(s["chosen"]["mujoco_check"]["push"]["mode"], "thesis");
     let screened = s["push_screening"].as_array().unwrap();
     assert_eq!(screened.len(), 3, "{s}");
+    // The screening replays each kick again (MuJoCo C is deterministic): its nominal replay is the
+    // study's measure of that trial.
+    let (head, rows) = csv(&out.join("trials.csv"));
+    let col = |name: &str| head.iter().position(|h| h == name).unwrap();
     for e in screened {
-        // 4 pushed replays and the nominal one.
-        assert!(e["falls"].as_u64().unwrap() <= 5, "{e}");
+        let row = rows
+            .iter()
+            .find(|r| r[col("number")] == e["number"].to_string())
+            .unwrap_or_else(|| panic!("trial {} not in trials.csv", e["number"]));
+        let study: f64 = row[col("nominal_ball_distance")].parse().unwrap();
+        let again = e["ball_distance"].as_f64().unwrap();
+        assert!((study - again).abs() < 1e-9, "trial {}: {study} m, screened {again} m", e["number"]);
     }
     let chosen = &s["chosen"];
     assert!(
@@ -337,6 +353,8 @@ fn a_thesis_push_study_screens_its_leading_kicks() {
     );
     let rule = chosen["rule"].as_str().unwrap();
     assert!(rule.contains("screened with 4 pushes each"), "{rule}");
+    let own = screened.iter().find(|e| e["number"] == chosen["number"]).unwrap();
+    assert!(rule.contains(&format!("(this one: {} fell)", own["falls"])), "{rule} / {own}");
     // The push mode belongs to the study: resuming it with the sustained push is refused.
     let mut c = tune(&out, &args);
     c.args(["--trials", "24", "--resume"]);
