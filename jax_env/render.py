@@ -37,7 +37,7 @@ from jax_env.errors import UserError
 GHOST_RGBA = (0.35, 0.65, 1.0, 0.35)
 FORMATS = (".mp4", ".gif")
 DEFAULT_WIDTH, DEFAULT_HEIGHT, DEFAULT_FPS = 640, 480, 30
-# Camera: in front of the robot and to its left (the kicking side of the thesis kick), looking back at it.
+# Camera: in front of the robot and to its left (the side that kicks, as in the thesis), looking back at it.
 CAMERA_AZIMUTH = -125.0
 CAMERA_ELEVATION = -15.0
 CAMERA_DISTANCE = 1.9

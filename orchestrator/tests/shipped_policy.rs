@@ -168,6 +168,20 @@ fn the_shipped_policy_runs_in_rust_and_kicks_farther_than_the_demonstration_with
         "the demonstration under the same perturbations: {demo_ball} m, falls {demo_falls}"
     );
 
+    // The README's push column: 30 N thesis pushes, 50 episodes (seed 0): the learned kick falls in 8 %,
+    // its demonstration in 24 %.
+    let push = ["--push", "30", "--thesis-push", "--episodes", "50"];
+    let (_, r) = eval_with("policies/residual-kick-converged-cpu", &push);
+    let policy_falls = r["fall_rate"].as_f64().unwrap();
+    let mut demo_push = vec!["--demonstration"];
+    demo_push.extend_from_slice(&push);
+    let (_, d) = eval_with("policies/residual-kick-converged-cpu", &demo_push);
+    let demo_falls = d["fall_rate"].as_f64().unwrap();
+    assert!(
+        (policy_falls - 0.08).abs() < 0.021 && (demo_falls - 0.24).abs() < 0.021,
+        "30 N thesis pushes: policy {policy_falls}, demonstration {demo_falls}"
+    );
+
     let (out, r) = eval("policies/residual-kick-gpu");
     assert!(out.contains("trained in MJX, Newton 5 / 5"), "{out}");
     let ball = r["ball_distance"]["mean"].as_f64().unwrap();

@@ -230,14 +230,13 @@ fn quick_training_end_to_end() {
             .is_finite());
         assert!(eval[who]["episode_reward"]["mean"].as_f64().unwrap() > 0.0);
     }
-    // The demonstration replay moves the ball (the thesis kick: about 1 m on this scene).
+    // The demonstration replay in training's physics (converged MuJoCo C): the default kick's 1.102 m
+    // without a fall, as the README's example run prints it.
+    let demo = &eval["demonstration"];
     assert!(
-        eval["demonstration"]["ball_distance"]["mean"]
-            .as_f64()
-            .unwrap()
-            > 0.3,
-        "{}",
-        eval["demonstration"]
+        (demo["ball_distance"]["mean"].as_f64().unwrap() - 1.102).abs() < 0.002
+            && demo["fall_rate"] == 0.0,
+        "{demo}"
     );
 
     // 5. Rust inference equals JAX, and Rust observations equal the env's.
