@@ -66,9 +66,10 @@ def command(fn: Callable | None = None, *, compiles: bool = True) -> Callable:
 
 
 # What the user can fix about a file or folder: it is not there, not theirs, or the disk is full or
-# read-only. Any other OSError (a bad file descriptor, a broken pipe) is a bug.
+# read-only. Any other OSError (a bad file descriptor, a broken pipe, an EEXIST or ENOTEMPTY from a
+# rename the project itself raced) is a bug.
 _USER_ERRNOS = frozenset({errno.ENOENT, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT, errno.EROFS,
-                          errno.EISDIR, errno.ENOTDIR, errno.EEXIST, errno.ENAMETOOLONG, errno.ENOTEMPTY})
+                          errno.EISDIR, errno.ENOTDIR, errno.ENAMETOOLONG})
 
 
 def user_os_error(e: OSError) -> str | None:
@@ -78,7 +79,11 @@ def user_os_error(e: OSError) -> str | None:
     what = e.strerror or str(e)
     if e.filename is None:
         return what
-    return f"{os.fsdecode(e.filename)}: {what}"
+    name = os.fsdecode(e.filename)
+    if os.path.basename(name).startswith(".tmp-"):
+        # A temporary sibling of an atomic write: the folder is what the user can act on.
+        name = os.path.dirname(name) or "."
+    return f"{name}: {what}"
 
 
 def _write_json(path: str, obj: Any) -> None:

@@ -37,6 +37,8 @@ def write_atomic(path: str | os.PathLike, data: str | bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data.encode() if isinstance(data, str) else data)
+            f.flush()
+            os.fsync(f.fileno())  # on disk before the rename, as kick_engine::atomic does
         as_plain_file(tmp)
         os.replace(tmp, path)
     except BaseException:

@@ -436,7 +436,11 @@ def train(
             pending, run.pending_first_eval = run.pending_first_eval, None
             progress_fn(0, pending.result())
         if isinstance(metrics, SkippedEvaluation):
-            # A brax epoch inside an evaluation epoch: progress, and a chance to stop.
+            # A brax epoch inside an evaluation epoch: progress, and a chance to stop. (At step 0, a
+            # resume from inside an epoch: nothing trained yet, nothing to report; the bar's ETA
+            # anchors on the first trained step.)
+            if step == 0:
+                return
             bad = bad_metrics(m)
             if bad:
                 raise diverged(abs_step, "non-finite or NaN-physics training metrics " + ", ".join(bad))
@@ -569,8 +573,10 @@ def train(
     compile_s = None
     if run.first_epoch_at is not None:
         first = run.first_epoch_at - t0
+        # The first brax epoch's end came after the compile, its training and (where step 0 is an
+        # evaluation) the initial evaluation.
         compile_s = first - (chunk / steady if steady else 0.0) - (
-            float(np.median(run.eval_times[1:])) if len(run.eval_times) > 1 else 0.0)
+            float(np.median(run.eval_times[1:])) if len(run.eval_times) > 1 and evaluate_at(0) else 0.0)
         compile_s = max(compile_s, 0.0)
     summary = {
         "interrupted": interrupted,

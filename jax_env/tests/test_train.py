@@ -318,6 +318,28 @@ def test_export_rejects_bad_input_and_leaves_no_file(tmp_path):
         export.load_policy(tmp_path / "missing.safetensors")
 
 
+def test_the_reference_digest_is_what_docs_contracts_md_says():
+    """A reader with the contract alone recomputes a shipped policy's reference_digest from its run's
+    reference.safetensors (numpy, hashlib and json only; no project code)."""
+    import hashlib
+
+
+    run = os.path.join(os.path.dirname(__file__), "..", "..", "policies", "residual-kick-converged-cpu")
+    path = os.path.join(run, "reference", "reference.safetensors")
+    arrays = load_file(path)
+    with safe_open(path, framework="numpy") as f:
+        meta = json.loads(f.metadata()["deepkick"])
+    h = hashlib.sha256()
+    for name in ("time", "progress", "phase", "joint_pos", "joint_vel", "trunk_pos", "trunk_quat", "left_sole_pos",
+                 "right_sole_pos", "left_sole_quat", "right_sole_quat", "ball_start"):
+        a = np.ascontiguousarray(arrays[name].astype(np.int32 if name == "phase" else np.float32))
+        h.update(f"{name}:{a.dtype}:{a.shape}".encode())
+        h.update(a.astype(a.dtype.newbyteorder("<")).tobytes())
+    h.update(json.dumps(meta, sort_keys=True).encode())
+    recorded = export.load_policy(os.path.join(run, "policy.safetensors")).metadata["reference_digest"]
+    assert h.hexdigest() == recorded
+
+
 # ------------------------------------------------------------------------------------------- training
 
 

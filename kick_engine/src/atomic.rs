@@ -40,8 +40,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 /// Write several files as one: every temporary sibling is written and flushed first, then all are
-/// renamed into place, so a failure while writing (a full disk) leaves the old set as it was and no
-/// mix of new and old files.
+/// renamed into place, so a failure while writing (a full disk, the likely one) leaves the old set as
+/// it was and no temporary behind. (A rename that fails after others succeeded, which takes the
+/// folder changing under the command, leaves the files renamed so far new.)
 pub fn write_atomic_all(files: &[(&Path, &[u8])]) -> Result<()> {
     let mut written: Vec<(PathBuf, &Path)> = Vec::new();
     let cleanup = |written: &[(PathBuf, &Path)]| {

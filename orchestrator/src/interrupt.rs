@@ -21,32 +21,39 @@ pub fn install(first: &'static str) {
             eprintln!("\ninterrupt: {first} (Ctrl-C again to quit now)");
         });
         // The handler is in place: a signal held back since the start (block_in_child) arrives now.
-        let _ = set_mask(libc::SIG_UNBLOCK);
+        // pthread_sigmask: this process has threads by now (sigprocmask's effect there is unspecified);
+        // threads started later inherit the unblocked mask.
+        // SAFETY: plain libc calls on a local, initialised signal set.
+        unsafe {
+            let set = signal_set();
+            libc::pthread_sigmask(libc::SIG_UNBLOCK, &set, std::ptr::null_mut());
+        }
     });
 }
 
-fn set_mask(how: libc::c_int) -> std::io::Result<()> {
-    // SAFETY: plain libc calls on a local, initialised signal set; sigprocmask is async-signal-safe
-    // (block_in_child calls this between fork and exec).
-    unsafe {
-        let mut set: libc::sigset_t = std::mem::zeroed();
-        libc::sigemptyset(&mut set);
-        libc::sigaddset(&mut set, libc::SIGINT);
-        libc::sigaddset(&mut set, libc::SIGTERM);
-        if libc::sigprocmask(how, &set, std::ptr::null_mut()) != 0 {
-            return Err(std::io::Error::last_os_error());
-        }
-    }
-    Ok(())
+/// SIGINT and SIGTERM.
+unsafe fn signal_set() -> libc::sigset_t {
+    let mut set: libc::sigset_t = std::mem::zeroed();
+    libc::sigemptyset(&mut set);
+    libc::sigaddset(&mut set, libc::SIGINT);
+    libc::sigaddset(&mut set, libc::SIGTERM);
+    set
 }
 
 /// Start `cmd`'s process with SIGINT and SIGTERM blocked, so that one sent before its handler is
 /// installed waits for it instead of killing the process without a checkpoint.
 pub fn block_in_child(cmd: &mut std::process::Command) {
     use std::os::unix::process::CommandExt;
-    // SAFETY: the closure only calls sigprocmask, which is async-signal-safe after fork.
+    // SAFETY: between fork and exec the child has one thread; the closure only builds a signal set
+    // and calls sigprocmask, both async-signal-safe.
     unsafe {
-        cmd.pre_exec(|| set_mask(libc::SIG_BLOCK));
+        cmd.pre_exec(|| {
+            let set = signal_set();
+            if libc::sigprocmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
     }
 }
 

@@ -92,8 +92,11 @@ pub fn run(cmd: &Cmd) -> Result<()> {
                 );
             }
             println!(
-                "rates          physics {} Hz, control {} Hz",
-                m.rates.physics_hz, m.rates.control_hz
+                "rates          physics {} Hz (timestep {:.4} ms), control {} Hz ({} physics steps each)",
+                m.rates.physics_hz,
+                1000.0 / m.rates.physics_hz,
+                m.rates.control_hz,
+                (m.rates.physics_hz / m.rates.control_hz).round()
             );
             match &m.physics {
                 Some(p) => println!("trained in     {} (tolerance {:e})", p.label(), p.tolerance),
@@ -102,6 +105,7 @@ pub fn run(cmd: &Cmd) -> Result<()> {
                 }
             }
             println!("config digest  {}", m.config_digest);
+            println!("reference      sha256 {} (docs/contracts.md)", m.reference_digest);
             println!("created by     {}", m.created_by);
             Ok(())
         }

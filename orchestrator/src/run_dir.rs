@@ -32,7 +32,7 @@ impl Kind {
 
 /// The owner of `dir` by its marker; directories made before the marker existed are recognised
 /// by the files only that command wrote (train: config.digest and config.json; tune-kick:
-/// config.digest and trials.jsonl; study: last_call.json or study.csv).
+/// config.digest and trials.jsonl; study: last_call.json, study.csv or a train run inside).
 pub fn kind_of(dir: &Path) -> Option<Kind> {
     if let Ok(text) = std::fs::read_to_string(dir.join(MARKER)) {
         return [Kind::Train, Kind::TuneKick, Kind::Study]
@@ -44,65 +44,86 @@ pub fn kind_of(dir: &Path) -> Option<Kind> {
         Some(Kind::Train)
     } else if has("config.digest") && has("trials.jsonl") {
         Some(Kind::TuneKick)
-    } else if has("last_call.json") || has("study.csv") {
+    } else if has("last_call.json")
+        || has("study.csv")
+        || std::fs::read_dir(dir).is_ok_and(|d| {
+            d.filter_map(|e| e.ok())
+                .any(|e| e.path().is_dir() && kind_of(&e.path()) == Some(Kind::Train))
+        })
+    {
+        // (An older study stopped before its first report: its variants' run directories.)
         Some(Kind::Study)
     } else {
         None
     }
 }
 
-/// An exclusive lock on a run directory, released on drop.
+/// An exclusive lock on a run directory: an OS file lock (flock) on its `.lock`, held while the
+/// file is open, so a process that dies loses it at once (no stale locks, no pid reuse); the file
+/// holds the owner's pid for the message others get. Released on drop.
 #[derive(Debug)]
 pub struct RunLock {
     path: PathBuf,
+    file: std::fs::File,
 }
 
 impl Drop for RunLock {
     fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.path);
+        // Remove the file only while it is still ours: after a failed run's folder was removed, the
+        // path may hold another process's lock by now.
+        if same_file(&self.file, &self.path) {
+            let _ = std::fs::remove_file(&self.path);
+        }
+        let _ = self.file.unlock();
     }
 }
 
-fn pid_alive(pid: u32) -> bool {
-    Path::new(&format!("/proc/{pid}")).exists()
+fn same_file(file: &std::fs::File, path: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (file.metadata(), std::fs::metadata(path)) {
+        (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+        _ => false,
+    }
 }
 
-/// Take the lock of `dir` (which must exist). A lock left by a dead process is taken over.
+/// Take the lock of `dir` (which must exist).
 pub fn lock(dir: &Path) -> Result<RunLock> {
     let path = dir.join(".lock");
-    for _ in 0..2 {
-        match std::fs::OpenOptions::new()
+    loop {
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
             .write(true)
-            .create_new(true)
+            .create(true)
+            .truncate(false)
             .open(&path)
-        {
-            Ok(mut f) => {
-                use std::io::Write;
-                writeln!(f, "{}", std::process::id())?;
-                return Ok(RunLock { path });
+            .with_context(|| format!("cannot lock {}", path.display()))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let owner = std::fs::read_to_string(&path).unwrap_or_default();
+                let owner = owner.trim();
+                bail!(
+                    "run directory {} is in use by process {} (lock {})",
+                    dir.display(),
+                    if owner.is_empty() { "?" } else { owner },
+                    path.display()
+                )
             }
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                let owner = std::fs::read_to_string(&path)
-                    .ok()
-                    .and_then(|s| s.trim().parse::<u32>().ok());
-                match owner {
-                    Some(pid) if pid_alive(pid) && pid != std::process::id() => {
-                        bail!(
-                            "run directory {} is in use by process {pid} (lock {})",
-                            dir.display(),
-                            path.display()
-                        )
-                    }
-                    _ => {
-                        tracing::warn!("removing a stale lock in {}", dir.display());
-                        std::fs::remove_file(&path)?;
-                    }
-                }
+            Err(std::fs::TryLockError::Error(e)) => {
+                return Err(e).with_context(|| format!("cannot lock {}", path.display()))
             }
-            Err(e) => return Err(e).with_context(|| format!("cannot lock {}", path.display())),
         }
+        // The previous owner may have removed the file between our open and our lock: then this
+        // lock is on a file nobody else can see; start again on the one at the path.
+        if !same_file(&file, &path) {
+            continue;
+        }
+        use std::io::{Seek, Write};
+        file.set_len(0)?;
+        file.rewind()?;
+        writeln!(file, "{}", std::process::id())?;
+        return Ok(RunLock { path, file });
     }
-    bail!("cannot lock {}", path.display())
 }
 
 /// What to do with the run directory.
@@ -127,9 +148,10 @@ pub struct Prepared {
     pub resumed: bool,
 }
 
+/// Whether `dir` holds anything but a lock file.
 fn non_empty(dir: &Path) -> bool {
     std::fs::read_dir(dir)
-        .map(|mut d| d.next().is_some())
+        .map(|d| d.filter_map(|e| e.ok()).any(|e| e.file_name() != ".lock"))
         .unwrap_or(false)
 }
 
@@ -156,13 +178,12 @@ pub fn check(dir: &Path, kind: Kind, mode: Mode) -> Result<()> {
 pub fn prepare(dir: &Path, kind: Kind, mode: Mode, digest: &str, force: bool) -> Result<Prepared> {
     // Checked before the lock too: no lock file goes into somebody else's folder.
     check(dir, kind, mode)?;
-    let existed = non_empty(dir);
     std::fs::create_dir_all(dir)
         .with_context(|| format!("cannot create run directory {}", dir.display()))?;
     let lock = lock(dir)?;
-    if existed {
-        check_owner(dir, kind, mode)?;
-    }
+    // Under the lock, as the folder is now: what another process did before we held it counts.
+    let existed = non_empty(dir);
+    check(dir, kind, mode)?;
     match mode {
         Mode::Force if existed => clear(dir)?,
         Mode::Resume => {
@@ -207,11 +228,12 @@ fn check_owner(dir: &Path, kind: Kind, mode: Mode) -> Result<()> {
     }
 }
 
-/// Everything in `dir` but its lock.
+/// Everything in `dir` but its lock and its marker (so that a clear that fails half way leaves a
+/// folder `--force` still recognises).
 fn clear(dir: &Path) -> Result<()> {
     for entry in std::fs::read_dir(dir).with_context(|| format!("cannot clear {}", dir.display()))? {
         let entry = entry?;
-        if entry.file_name() == ".lock" {
+        if entry.file_name() == ".lock" || entry.file_name() == MARKER {
             continue;
         }
         let path = entry.path();

@@ -188,7 +188,7 @@ fn own_reference(
     })?;
     let own = kick_engine::reference::ReferenceTrajectory::from_safetensors(&bytes)
         .map_err(|e| anyhow::anyhow!("--resume: {}: {e:#}", path.display()))?;
-    if planned.to_safetensors()? != bytes {
+    if !same_plan(&planned, &own) {
         if !force {
             anyhow::bail!(
                 "--resume: the kick parameters (kick.params) now plan another demonstration than \
@@ -204,6 +204,38 @@ fn own_reference(
         );
     }
     Ok(own)
+}
+
+/// Whether two plans are the same kick: equal metadata and arrays, numbers within 1e-9 (a rebuild
+/// may move the last bits of a float, which is not another kick).
+fn same_plan(
+    a: &kick_engine::reference::ReferenceTrajectory,
+    b: &kick_engine::reference::ReferenceTrajectory,
+) -> bool {
+    fn close(x: &serde_json::Value, y: &serde_json::Value) -> bool {
+        use serde_json::Value::*;
+        match (x, y) {
+            (Number(p), Number(q)) => match (p.as_f64(), q.as_f64()) {
+                (Some(p), Some(q)) => (p - q).abs() <= 1e-9 * p.abs().max(q.abs()).max(1.0),
+                _ => p == q,
+            },
+            (Array(p), Array(q)) => p.len() == q.len() && p.iter().zip(q).all(|(p, q)| close(p, q)),
+            (Object(p), Object(q)) => {
+                p.len() == q.len() && p.iter().all(|(k, v)| q.get(k).is_some_and(|w| close(v, w)))
+            }
+            _ => x == y,
+        }
+    }
+    let meta = |t: &kick_engine::reference::ReferenceTrajectory| {
+        serde_json::from_str::<serde_json::Value>(&t.meta_json()).unwrap_or_default()
+    };
+    close(&meta(a), &meta(b))
+        && a.phase_indices() == b.phase_indices()
+        && a.arrays().iter().zip(b.arrays()).all(|(x, y)| {
+            x.0 == y.0
+                && x.1 == y.1
+                && x.2.iter().zip(&y.2).all(|(u, v)| (u - v).abs() <= 1e-9)
+        })
 }
 
 fn train_in(

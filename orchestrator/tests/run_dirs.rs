@@ -20,6 +20,15 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// Hold `dir`'s lock as another orchestrator process would (an OS file lock on `.lock`, which
+/// holds the owner's pid); released when the returned file is dropped.
+fn hold_lock(dir: &Path) -> std::fs::File {
+    let f = std::fs::File::create(dir.join(".lock")).unwrap();
+    f.lock().unwrap();
+    std::fs::write(dir.join(".lock"), format!("{}\n", std::process::id())).unwrap();
+    f
+}
+
 /// The names in `dir`, sorted.
 fn listing(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
@@ -69,12 +78,12 @@ fn force_does_not_clear_a_run_that_another_process_is_writing() {
     std::fs::write(run.join(".deepkick-run"), "train\n").unwrap();
     std::fs::write(run.join("config.toml"), "# the other process's run\n").unwrap();
     // The lock of a live process: this test's own.
-    std::fs::write(run.join(".lock"), format!("{}\n", std::process::id())).unwrap();
+    let _held = hold_lock(&run);
     let before = listing(&run);
     let o = orchestrator(&["train", "--preset", "quick", "--force", "--run-dir"], &run);
     let err = stderr(&o);
     assert!(!o.status.success(), "a locked run was cleared");
-    assert!(err.contains("is in use by process"), "{err}");
+    assert!(err.contains(&format!("is in use by process {}", std::process::id())), "{err}");
     assert_eq!(listing(&run), before);
     assert!(run.join("checkpoints").join("65536").is_dir());
 }
@@ -88,11 +97,17 @@ fn a_study_locks_its_folder_and_refuses_a_train_run() {
     let out = tmp.path().join("study");
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join(".deepkick-run"), "study\n").unwrap();
-    std::fs::write(out.join(".lock"), format!("{}\n", std::process::id())).unwrap();
+    let held = hold_lock(&out);
     let o = orchestrator(&["study", "--spec", spec, "--out"], &out);
     assert!(!o.status.success(), "two studies shared one folder");
     assert!(stderr(&o).contains("is in use by process"), "{}", stderr(&o));
     assert_eq!(listing(&out), [".deepkick-run", ".lock"]);
+    // A released lock (its process ended, or let go) holds nothing: the folder is free again (the study runs
+    // its report only here).
+    drop(held);
+    let o = orchestrator(&["study", "--report-only", "--spec", spec, "--out"], &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!out.join(".lock").exists(), "the study's lock goes with it");
     // A train run is not a study's folder (its variants would be made inside it).
     let run = tmp.path().join("run");
     std::fs::create_dir_all(&run).unwrap();

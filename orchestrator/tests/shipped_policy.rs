@@ -1,5 +1,6 @@
 //! The shipped policies as a user without a GPU meets them: loaded in the Rust runtime and evaluated
-//! by `orchestrator eval`, which runs converged MuJoCo C. policies/residual-kick-gpu stands and kicks
+//! by `orchestrator eval`, which runs converged MuJoCo C (and, for the README's "in training's
+//! physics" column, MJX at their training solver). policies/residual-kick-gpu stands and kicks
 //! farther than its demonstration (1.036 m) there; policies/residual-kick-quick, whose 2.4 m in MJX at
 //! 3 solver iterations came from an unconverged ball contact, kicks about as far as its demonstration
 //! and falls: the output says which physics trained each and which ran it.
@@ -34,6 +35,19 @@ fn the_shipped_policy_runs_in_rust_and_kicks_farther_than_the_demonstration_with
     let info = ok(&cli(&["policy", "info", &policy]));
     assert!(
         info.contains("PhaseState") && info.contains("residual"),
+        "{info}"
+    );
+    // The physics that trained a policy, from its file: simulator, solver and timestep (this file
+    // predates the record; the converged one has it).
+    assert!(info.contains("a file written before the physics was recorded"), "{info}");
+    let info = ok(&cli(&[
+        "policy",
+        "info",
+        "policies/residual-kick-converged-cpu/policy.safetensors",
+    ]));
+    assert!(
+        info.contains("trained in     MuJoCo C, Newton 100 / 50")
+            && info.contains("physics 240 Hz (timestep 4.1667 ms), control 30 Hz (8 physics steps each)"),
         "{info}"
     );
 
@@ -192,5 +206,13 @@ fn the_shipped_policy_runs_in_rust_and_kicks_farther_than_the_demonstration_with
     assert!(
         ball > 1.04,
         "the GPU kick moved the ball {ball} m (its demonstration 1.036 m)"
+    );
+    // And in its training's physics (MJX at 5 / 5), the README's 1.120 m, standing.
+    let (out, r) = eval_with("policies/residual-kick-gpu", &["--episodes", "1", "--backend", "mjx"]);
+    assert!(out.contains("physics: MJX, Newton 5 / 5"), "{out}");
+    let trained = r["ball_distance"]["mean"].as_f64().unwrap();
+    assert!(
+        r["fall_rate"] == 0.0 && (trained - 1.120).abs() < 0.01,
+        "the GPU kick in MJX at 5 / 5: {trained} m, {r}"
     );
 }
