@@ -416,7 +416,10 @@ pub fn format_sweep(r: &Value) -> String {
 /// Where a sweep goes without --out: into the policy's own run directory when `orchestrator train`
 /// made it (marked as a train run), else runs/push-<folder of the policy> (a shipped policy's folder
 /// under policies/ stays as it shipped), or runs/push-demonstration for the demonstration alone.
-fn default_sweep_dir(policy: Option<&std::path::Path>, run_dir: Option<&std::path::Path>) -> PathBuf {
+fn default_sweep_dir(
+    policy: Option<&std::path::Path>,
+    run_dir: Option<&std::path::Path>,
+) -> PathBuf {
     match (policy, run_dir) {
         (Some(_), Some(run)) if run.join(crate::run_dir::MARKER).is_file() => run.to_path_buf(),
         (Some(p), run) => {

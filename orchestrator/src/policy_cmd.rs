@@ -105,7 +105,10 @@ pub fn run(cmd: &Cmd) -> Result<()> {
                 }
             }
             println!("config digest  {}", m.config_digest);
-            println!("reference      sha256 {} (docs/contracts.md)", m.reference_digest);
+            println!(
+                "reference      sha256 {} (docs/contracts.md)",
+                m.reference_digest
+            );
             println!("created by     {}", m.created_by);
             Ok(())
         }

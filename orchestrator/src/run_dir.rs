@@ -231,7 +231,9 @@ fn check_owner(dir: &Path, kind: Kind, mode: Mode) -> Result<()> {
 /// Everything in `dir` but its lock and its marker (so that a clear that fails half way leaves a
 /// folder `--force` still recognises).
 fn clear(dir: &Path) -> Result<()> {
-    for entry in std::fs::read_dir(dir).with_context(|| format!("cannot clear {}", dir.display()))? {
+    for entry in
+        std::fs::read_dir(dir).with_context(|| format!("cannot clear {}", dir.display()))?
+    {
         let entry = entry?;
         if entry.file_name() == ".lock" || entry.file_name() == MARKER {
             continue;

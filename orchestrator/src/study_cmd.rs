@@ -633,6 +633,23 @@ mod tests {
     use std::path::Path;
 
     #[test]
+    fn every_shipped_study_loads_with_every_variant_valid() {
+        let dir = crate::project_root().join("configs/studies");
+        let mut n = 0;
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let path = e.unwrap().path();
+            if path.extension().and_then(|x| x.to_str()) != Some("toml") {
+                continue;
+            }
+            let spec =
+                super::load_spec(&path).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+            assert!(!spec.variant.is_empty(), "{}", path.display());
+            n += 1;
+        }
+        assert!(n >= 10, "{n} studies");
+    }
+
+    #[test]
     fn every_variant_logs_to_its_own_file_whatever_dots_its_name_holds() {
         let out = Path::new("runs/study");
         let a = log_path(&out.join("res0.25"));

@@ -232,9 +232,7 @@ fn same_plan(
     close(&meta(a), &meta(b))
         && a.phase_indices() == b.phase_indices()
         && a.arrays().iter().zip(b.arrays()).all(|(x, y)| {
-            x.0 == y.0
-                && x.1 == y.1
-                && x.2.iter().zip(&y.2).all(|(u, v)| (u - v).abs() <= 1e-9)
+            x.0 == y.0 && x.1 == y.1 && x.2.iter().zip(&y.2).all(|(u, v)| (u - v).abs() <= 1e-9)
         })
 }
 
@@ -482,7 +480,9 @@ mod tests {
         let same = own_reference(tmp.path(), plan(&[]), false).unwrap();
         assert!(same_kick(&same, &own));
         // The kick parameters now plan another kick: refused, naming the run's reference ...
-        let err = own_reference(tmp.path(), edited, false).unwrap_err().to_string();
+        let err = own_reference(tmp.path(), edited, false)
+            .unwrap_err()
+            .to_string();
         assert!(
             err.contains("now plan another demonstration") && err.contains("reference.safetensors"),
             "{err}"
@@ -493,7 +493,9 @@ mod tests {
         assert!(!same_kick(&plan(&["kick.speed=0.5"]), &own));
         // A run without its reference cannot be resumed.
         std::fs::remove_dir_all(tmp.path().join("reference")).unwrap();
-        let err = own_reference(tmp.path(), own, false).unwrap_err().to_string();
+        let err = own_reference(tmp.path(), own, false)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("cannot read the run's demonstration"), "{err}");
     }
 

@@ -97,7 +97,10 @@ fn bench_measures_every_variant_and_its_figures_agree() {
         assert!(f(k) > 0.0, "{k}");
         implied += f(k);
     }
-    assert!(implied <= wall, "the figures imply {implied} s of a {wall} s command");
+    assert!(
+        implied <= wall,
+        "the figures imply {implied} s of a {wall} s command"
+    );
     for variant in ["env", "train_env"] {
         let sps = f(&format!("{variant}_steps_per_s"));
         assert!(sps > 0.0 && sps.is_finite(), "{variant}: {sps}");

@@ -349,8 +349,14 @@ fn play_options_change_the_loop_and_bad_input_is_refused_before_any_work() {
         full["ball_distance"].as_f64().unwrap(),
         base["ball_distance"].as_f64().unwrap(),
     );
-    assert!((converged - 1.102).abs() < 0.002, "play --full-solver: {converged} m");
-    assert!((default - converged).abs() > 0.002, "3 / 5 iterations: {default} m");
+    assert!(
+        (converged - 1.102).abs() < 0.002,
+        "play --full-solver: {converged} m"
+    );
+    assert!(
+        (default - converged).abs() > 0.002,
+        "3 / 5 iterations: {default} m"
+    );
     // Sensor noise is on the readings the controller gets (not on the physics): seeded, repeatable.
     let noisy = |seed: &str| {
         let path = tmp.path().join(format!("noisy{seed}.safetensors"));

@@ -158,14 +158,23 @@ fn a_first_run_without_a_terminal_says_each_setup_step() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success());
     let creating = err
-        .find(&format!("creating the Python environment {}", venv.display()))
+        .find(&format!(
+            "creating the Python environment {}",
+            venv.display()
+        ))
         .unwrap_or_else(|| panic!("{err}"));
     let installing = err
         .find("installing jax, mujoco-mjx, brax ... into")
         .unwrap_or_else(|| panic!("{err}"));
     assert!(creating < installing, "{err}");
-    assert!(err.contains("pip install -r jax_env/requirements.txt failed"), "{err}");
-    assert!(!run.exists(), "no run directory without a Python environment");
+    assert!(
+        err.contains("pip install -r jax_env/requirements.txt failed"),
+        "{err}"
+    );
+    assert!(
+        !run.exists(),
+        "no run directory without a Python environment"
+    );
 }
 
 #[test]

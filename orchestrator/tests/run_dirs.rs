@@ -58,15 +58,25 @@ fn force_refuses_to_delete_a_folder_this_project_did_not_make() {
             "{args:?}: {err}"
         );
         assert_eq!(listing(&mine), before, "{args:?} touched the folder");
-        assert_eq!(std::fs::read_to_string(mine.join("notes.txt")).unwrap(), "my notes");
+        assert_eq!(
+            std::fs::read_to_string(mine.join("notes.txt")).unwrap(),
+            "my notes"
+        );
     }
     // Nor does one command clear another's directory: a study folder is not a train run.
     let study = tmp.path().join("study");
     std::fs::create_dir_all(study.join("variant")).unwrap();
     std::fs::write(study.join(".deepkick-run"), "study\n").unwrap();
-    let o = orchestrator(&["train", "--preset", "quick", "--force", "--run-dir"], &study);
+    let o = orchestrator(
+        &["train", "--preset", "quick", "--force", "--run-dir"],
+        &study,
+    );
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("is a study directory, not a train one"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("is a study directory, not a train one"),
+        "{}",
+        stderr(&o)
+    );
     assert!(study.join("variant").is_dir());
 }
 
@@ -80,10 +90,16 @@ fn force_does_not_clear_a_run_that_another_process_is_writing() {
     // The lock of a live process: this test's own.
     let _held = hold_lock(&run);
     let before = listing(&run);
-    let o = orchestrator(&["train", "--preset", "quick", "--force", "--run-dir"], &run);
+    let o = orchestrator(
+        &["train", "--preset", "quick", "--force", "--run-dir"],
+        &run,
+    );
     let err = stderr(&o);
     assert!(!o.status.success(), "a locked run was cleared");
-    assert!(err.contains(&format!("is in use by process {}", std::process::id())), "{err}");
+    assert!(
+        err.contains(&format!("is in use by process {}", std::process::id())),
+        "{err}"
+    );
     assert_eq!(listing(&run), before);
     assert!(run.join("checkpoints").join("65536").is_dir());
 }
@@ -100,7 +116,11 @@ fn a_study_locks_its_folder_and_refuses_a_train_run() {
     let held = hold_lock(&out);
     let o = orchestrator(&["study", "--spec", spec, "--out"], &out);
     assert!(!o.status.success(), "two studies shared one folder");
-    assert!(stderr(&o).contains("is in use by process"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("is in use by process"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(listing(&out), [".deepkick-run", ".lock"]);
     // A released lock (its process ended, or let go) holds nothing: the folder is free again (the study runs
     // its report only here).
@@ -114,6 +134,10 @@ fn a_study_locks_its_folder_and_refuses_a_train_run() {
     std::fs::write(run.join(".deepkick-run"), "train\n").unwrap();
     let o = orchestrator(&["study", "--report-only", "--spec", spec, "--out"], &run);
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("is a train directory, not a study one"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("is a train directory, not a study one"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(listing(&run), [".deepkick-run"]);
 }

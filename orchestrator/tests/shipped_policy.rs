@@ -39,7 +39,10 @@ fn the_shipped_policy_runs_in_rust_and_kicks_farther_than_the_demonstration_with
     );
     // The physics that trained a policy, from its file: simulator, solver and timestep (this file
     // predates the record; the converged one has it).
-    assert!(info.contains("a file written before the physics was recorded"), "{info}");
+    assert!(
+        info.contains("a file written before the physics was recorded"),
+        "{info}"
+    );
     let info = ok(&cli(&[
         "policy",
         "info",
@@ -47,7 +50,9 @@ fn the_shipped_policy_runs_in_rust_and_kicks_farther_than_the_demonstration_with
     ]));
     assert!(
         info.contains("trained in     MuJoCo C, Newton 100 / 50")
-            && info.contains("physics 240 Hz (timestep 4.1667 ms), control 30 Hz (8 physics steps each)"),
+            && info.contains(
+                "physics 240 Hz (timestep 4.1667 ms), control 30 Hz (8 physics steps each)"
+            ),
         "{info}"
     );
 
@@ -208,7 +213,10 @@ fn the_shipped_policy_runs_in_rust_and_kicks_farther_than_the_demonstration_with
         "the GPU kick moved the ball {ball} m (its demonstration 1.036 m)"
     );
     // And in its training's physics (MJX at 5 / 5), the README's 1.120 m, standing.
-    let (out, r) = eval_with("policies/residual-kick-gpu", &["--episodes", "1", "--backend", "mjx"]);
+    let (out, r) = eval_with(
+        "policies/residual-kick-gpu",
+        &["--episodes", "1", "--backend", "mjx"],
+    );
     assert!(out.contains("physics: MJX, Newton 5 / 5"), "{out}");
     let trained = r["ball_distance"]["mean"].as_f64().unwrap();
     assert!(

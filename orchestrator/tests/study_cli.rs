@@ -196,7 +196,10 @@ best = 1
         let c: Vec<&str> = r.split(',').collect();
         let num = |s: &str| s.parse::<f64>().unwrap();
         assert_eq!(num(c[1]), num(e[col("step")]), "{r}");
-        for (i, key) in [(4, "eval/episode_final_ball_distance"), (5, "eval/episode_fell")] {
+        for (i, key) in [
+            (4, "eval/episode_final_ball_distance"),
+            (5, "eval/episode_fell"),
+        ] {
             assert!((num(c[i]) - num(e[col(key)])).abs() < 1e-4, "{key}: {r}");
         }
     }

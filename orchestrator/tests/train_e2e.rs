@@ -114,7 +114,11 @@ fn quick_training_end_to_end() {
     // Its first epoch (one training step of 2048 env steps), checkpointed, and nothing after it.
     let stopped_at = s["step"].as_u64().unwrap();
     assert_eq!(stopped_at, 2048);
-    assert_eq!(checkpoints(&dir), [stopped_at], "checkpoint at the interruption step only");
+    assert_eq!(
+        checkpoints(&dir),
+        [stopped_at],
+        "checkpoint at the interruption step only"
+    );
     assert!(
         !dir.join("policy.safetensors").exists(),
         "no policy from an unfinished run"

@@ -344,7 +344,11 @@ fn a_thesis_push_study_screens_its_leading_kicks() {
             .unwrap_or_else(|| panic!("trial {} not in trials.csv", e["number"]));
         let study: f64 = row[col("nominal_ball_distance")].parse().unwrap();
         let again = e["ball_distance"].as_f64().unwrap();
-        assert!((study - again).abs() < 1e-9, "trial {}: {study} m, screened {again} m", e["number"]);
+        assert!(
+            (study - again).abs() < 1e-9,
+            "trial {}: {study} m, screened {again} m",
+            e["number"]
+        );
     }
     let chosen = &s["chosen"];
     assert!(
@@ -353,8 +357,14 @@ fn a_thesis_push_study_screens_its_leading_kicks() {
     );
     let rule = chosen["rule"].as_str().unwrap();
     assert!(rule.contains("screened with 4 pushes each"), "{rule}");
-    let own = screened.iter().find(|e| e["number"] == chosen["number"]).unwrap();
-    assert!(rule.contains(&format!("(this one: {} fell)", own["falls"])), "{rule} / {own}");
+    let own = screened
+        .iter()
+        .find(|e| e["number"] == chosen["number"])
+        .unwrap();
+    assert!(
+        rule.contains(&format!("(this one: {} fell)", own["falls"])),
+        "{rule} / {own}"
+    );
     // The push mode belongs to the study: resuming it with the sustained push is refused.
     let mut c = tune(&out, &args);
     c.args(["--trials", "24", "--resume"]);
