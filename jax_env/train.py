@@ -377,6 +377,15 @@ def train(
         run.last_ckpt = path
         return path
 
+    def stop_if_asked(abs_step):
+        """After a brax epoch (not step 0): on a stop request, checkpoint `abs_step` unless the newest
+        checkpoint is that step's, and leave brax."""
+        if run.stop or stop():
+            run.stop = True
+            if run.last_ckpt is None or not run.last_ckpt.endswith(os.sep + str(abs_step)):
+                write_ckpt(abs_step)
+            raise _StopRequested()
+
     def diverged(step, what):
         msg = (f"training diverged at step {step}: {what}; "
                f"last good checkpoint: {run.last_ckpt or 'none'}")
@@ -449,11 +458,7 @@ def train(
                 "steps_per_sec": m.get("training/sps"), "episode_reward": run.last_eval.get("eval/episode_reward"),
                 "elapsed": elapsed,
             })
-            if step > 0 and (run.stop or stop()):
-                run.stop = True
-                if run.last_ckpt is None or not run.last_ckpt.endswith(os.sep + str(abs_step)):
-                    write_ckpt(abs_step)
-                raise _StopRequested()
+            stop_if_asked(abs_step)
             return
         if resumed_from is not None and step == 0 and any(
                 r.get("kind") == "eval" and num(r.get("step")) == start_step for r in log.rows):
@@ -498,11 +503,8 @@ def train(
             "reward_components": rewards, "elapsed": elapsed,
             "checkpoint": run.last_ckpt,
         })
-        if step > 0 and (run.stop or stop()):
-            run.stop = True
-            if run.last_ckpt is None or not run.last_ckpt.endswith(os.sep + str(abs_step)):
-                write_ckpt(abs_step)
-            raise _StopRequested()
+        if step > 0:
+            stop_if_asked(abs_step)
 
     kwargs = dict(settings)
     num_eval_envs = kwargs.pop("num_eval_envs")

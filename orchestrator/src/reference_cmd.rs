@@ -89,18 +89,16 @@ pub fn build(
 /// atomically, so a failure leaves no partial file behind.
 pub fn write_all(traj: &ReferenceTrajectory, dir: &Path) -> anyhow::Result<()> {
     let files = [
-        ("reference.safetensors", traj.to_safetensors()?),
-        ("reference.csv", traj.to_csv().into_bytes()),
-        ("reference.png", crate::plot::reference_png(traj)?),
+        (dir.join("reference.safetensors"), traj.to_safetensors()?),
+        (dir.join("reference.csv"), traj.to_csv().into_bytes()),
+        (dir.join("reference.png"), crate::plot::reference_png(traj)?),
     ];
     std::fs::create_dir_all(dir)
         .with_context(|| format!("cannot create output folder {}", dir.display()))?;
     // All three or none: a failure never leaves a new .safetensors beside an old .csv and .png.
-    let paths: Vec<std::path::PathBuf> = files.iter().map(|(n, _)| dir.join(n)).collect();
-    let set: Vec<(&Path, &[u8])> = paths
+    let set: Vec<(&Path, &[u8])> = files
         .iter()
-        .zip(&files)
-        .map(|(p, (_, b))| (p.as_path(), b.as_slice()))
+        .map(|(p, b)| (p.as_path(), b.as_slice()))
         .collect();
     kick_engine::atomic::write_atomic_all(&set)?;
     Ok(())

@@ -180,14 +180,8 @@ fn own_reference(
     force: bool,
 ) -> Result<kick_engine::reference::ReferenceTrajectory> {
     let path = dir.join("reference").join("reference.safetensors");
-    let bytes = std::fs::read(&path).map_err(|e| {
-        anyhow::anyhow!(
-            "--resume: cannot read the run's demonstration {}: {e}",
-            path.display()
-        )
-    })?;
-    let own = kick_engine::reference::ReferenceTrajectory::from_safetensors(&bytes)
-        .map_err(|e| anyhow::anyhow!("--resume: {}: {e:#}", path.display()))?;
+    let own = kick_engine::reference::ReferenceTrajectory::read_safetensors(&path)
+        .map_err(|e| anyhow::anyhow!("--resume: cannot read the run's demonstration: {e}"))?;
     if !same_plan(&planned, &own) {
         if !force {
             anyhow::bail!(
