@@ -179,7 +179,8 @@ def train(reference, config: Config, run_dir: str, progress: Callable | None = N
     compiling = None
     if episodes != config.train.num_eval_envs:
         blank = export.loaded_from_params(
-            params_template(int(env.observation_size), int(env.action_size), config.ppo, env.walkready_bias()),
+            params_template(int(env.observation_size), int(env.action_size), config.ppo, env.walkready_bias(),
+                            int(env.policy_observation_size)),
             config)
         compiling = Background(ev.lower_with_demonstration(env, blank, episodes,
                                                            config.perturb.evaluation).compile,

@@ -37,10 +37,14 @@ def _flatten(tree) -> dict[str, np.ndarray]:
     return {jax.tree_util.keystr(p): np.asarray(v) for p, v in leaves}
 
 
-def params_template(env_obs_size: int, action_size: int, ppo: PpoConfig, action_bias) -> tuple:
+def params_template(env_obs_size: int, action_size: int, ppo: PpoConfig, action_bias,
+                    policy_obs_size: int | None = None) -> tuple:
     """A params tuple (normaliser, policy, value) of the right structure, shapes and dtypes: to restore
-    checkpoints into, or to compile code for a policy before one is trained."""
-    factory = networks.network_factory(ppo, 0.0, action_bias)  # the observation clip shapes no parameter
+    checkpoints into, or to compile code for a policy before one is trained. `env_obs_size` is the
+    length of the env's observation vector, `policy_obs_size` how many of its values the policy reads
+    (KickEnv.observation_size / policy_observation_size; None: all)."""
+    # The observation clip shapes no parameter.
+    factory = networks.network_factory(ppo, 0.0, action_bias, policy_obs_size)
     net = factory(env_obs_size, action_size, preprocess_observations_fn=running_statistics.normalize)
     key = jax.random.PRNGKey(0)
     norm = running_statistics.init_state(specs.Array((env_obs_size,), jnp.dtype("float32")), std_eps=np.float32(0.0))

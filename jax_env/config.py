@@ -160,6 +160,7 @@ class PpoConfig:
     normalize_observations: bool
     reward_scaling: float
     bootstrap_timeouts: bool
+    critic_obs: Literal["policy", "privileged"]
 
 
 @dataclass(frozen=True)

@@ -209,6 +209,14 @@ PUSH_MODES = ("window", "thesis")
 RSI_BALL_OFFSET = 0.25
 
 
+
+def _push_on(info: dict):
+    """Whether the push scheduled in `info` acts on the policy step that starts there (KickEnv.push_active)."""
+    t0 = info["time"] + info["ref_offset"]
+    p = info["push_time"]
+    return (t0 >= p - 1e-5) & (t0 < p + PUSH_WINDOW_S - 1e-5)
+
+
 class KickEnv(Env):
     """See the module docstring for the interface."""
 
@@ -246,6 +254,10 @@ class KickEnv(Env):
         self.action_type = envc.action
         self.thesis_foot_frame = envc.thesis_foot_frame
         self.observation = observations.build(envc.observation, thesis_foot_frame=self.thesis_foot_frame)
+        # An asymmetric actor-critic: the value network also sees the simulator's state (observations.PRIVILEGED),
+        # appended after the policy's observation; the policy network reads only the first
+        # policy_observation_size values (jax_env.networks).
+        self.privileged_critic = config.ppo.critic_obs == "privileged"
 
         self.mj_model = scene.build_model(sim)
         m = self.mj_model
@@ -322,6 +334,12 @@ class KickEnv(Env):
     # ----- brax Env properties -----
     @property
     def observation_size(self) -> int:
+        """The length of State.obs: the policy's observation, then the privileged critic's inputs."""
+        return self.observation.size + (observations.PRIVILEGED_SIZE if self.privileged_critic else 0)
+
+    @property
+    def policy_observation_size(self) -> int:
+        """How many of State.obs's values the policy reads (the first ones): the state's size."""
         return self.observation.size
 
     @property
@@ -589,9 +607,7 @@ class KickEnv(Env):
     def push_active(self, state: State):
         """Whether the scheduled push acts on the policy step that starts at `state` (its start kick time
         inside [push_time, push_time + PUSH_WINDOW_S))."""
-        t0 = state.info["time"] + state.info["ref_offset"]
-        p = state.info["push_time"]
-        return (t0 >= p - 1e-5) & (t0 < p + PUSH_WINDOW_S - 1e-5)
+        return _push_on(state.info)
 
     # ----- step -----
     def step(self, state: State, action: jax.Array) -> State:
@@ -700,7 +716,9 @@ class KickEnv(Env):
         # r_foot) origin, the frame the thesis read by mistake (env.thesis_foot_frame).
         self._foot_bodies = np.asarray([m.site_bodyid[i] for i in self._sole_sites])
         # Sensor noise of perturbed episodes acts on every component but the phase (a clock, not a sensor).
-        mask = np.ones(self.observation.size, np.float32)
+        # The privileged critic's inputs are the simulator's truth: no noise either.
+        mask = np.zeros(self.observation_size, np.float32)
+        mask[:self.observation.size] = 1.0
         mask[self.observation.layout().get("phase", slice(0, 0))] = 0.0
         self._noise_mask = jnp.asarray(mask)
         # The pressure readings are the normal forces of the cleat-sphere / floor contacts (the physics
@@ -744,7 +762,22 @@ class KickEnv(Env):
             extra["pressure"] = info["pressure"]
         # Free-joint angular velocity is expressed in the trunk frame, as the IMU gyro reads it.
         inp = ObsInputs(progress=progress, trunk_quat=data.qpos[3:7], gyro=data.qvel[3:6], **extra)
-        return obs(inp), info
+        if not self.privileged_critic:
+            return obs(inp), info
+        return jnp.concatenate([obs(inp), self._privileged(data, info)]), info
+
+    def _privileged(self, data, info: dict):
+        """The privileged critic's inputs (observations.PRIVILEGED) of a state; `info` is the new state's."""
+        a, d = self._ball_qadr, self._ball_dadr
+        ball = data.qpos[a:a + 3]
+        push = info["push_force"] * _push_on(info).astype(jnp.float32)
+        latency = info.get("latency", jnp.float32(0.0))
+        parts = [data.qpos[2:3], data.qpos[3:7], data.qvel[0:3], data.qvel[3:6],
+                 data.qpos[self._leg_qadr], data.qvel[self._leg_dadr],
+                 ball - data.qpos[0:3], data.qvel[d:d + 3], ball[:2] - info["ball_start_xy"],
+                 jnp.reshape(info["time"] + info["ref_offset"], (1,)), jnp.reshape(info["fallen"], (1,)),
+                 push, jnp.reshape(latency, (1,))]
+        return jnp.concatenate([jnp.asarray(x, jnp.float32).reshape(-1) for x in parts])
 
     def _substeps(self, data, info: dict, force):
         """The physics substeps of one policy step (the backend's, jax_env.physics), with `force` (3,) on

@@ -102,13 +102,14 @@ def policy_from_loaded(policy: export.LoadedPolicy) -> Callable[[jax.Array], jax
     """The exported file's computation (docs/contracts.md) in jnp, so it runs inside the jitted rollout."""
     arrays = _loaded_arrays(policy)
     apply = _loaded_apply(policy.activation, policy.obs_clip)
-    return lambda obs: apply(arrays, obs)
+    n_obs = int(policy.obs_mean.shape[0])  # the policy's part of the observation comes first
+    return lambda obs: apply(arrays, obs[..., :n_obs])
 
 
 def _check_loaded(env, policy: export.LoadedPolicy) -> None:
     n_obs = policy.obs_mean.shape[0]
-    if n_obs != env.observation_size:
-        raise InputError(f"policy expects {n_obs} observations, the env gives {env.observation_size}")
+    if n_obs != env.policy_observation_size:
+        raise InputError(f"policy expects {n_obs} observations, the env gives {env.policy_observation_size}")
     n_act = policy.layers[-1][0].shape[1]
     if n_act != env.action_size:
         raise InputError(f"policy gives {n_act} actions, the env takes {env.action_size}")
@@ -149,7 +150,9 @@ def _actor(env, policy, demonstration):
         _check_loaded(env, policy)
         apply = _loaded_apply(policy.activation, policy.obs_clip)
         # The weights are an argument: one compilation per (activation, clip), whatever the values.
-        return ("loaded", policy.activation, float(policy.obs_clip)), (lambda p, s: apply(p, s.obs)), \
+        # A file's policy reads the policy's part of the observation (a privileged critic's follows it).
+        n_obs = int(env.policy_observation_size)
+        return ("loaded", policy.activation, float(policy.obs_clip)), (lambda p, s: apply(p, s.obs[..., :n_obs])), \
             _loaded_arrays(policy)
     fn = _resolve_policy(env, policy)
     return None, (lambda _p, s: fn(s.obs)), ()
@@ -623,11 +626,12 @@ def write_constant_policy(env, path: str | os.PathLike, action=None,
     the walkready pose in action scale): the do-nothing baseline that only holds its stance."""
     from types import SimpleNamespace
 
-    n_obs, n_act = int(env.observation_size), int(env.action_size)
+    n_obs, n_act = int(env.policy_observation_size), int(env.action_size)
+    n_norm = int(env.observation_size)  # a privileged critic's inputs are normalised too
     bias = np.asarray(env.walkready_bias() if action is None else action, np.float32).reshape(n_act)
     params = {"params": {
         "hidden_0": {"kernel": np.zeros((n_obs, hidden), np.float32), "bias": np.zeros(hidden, np.float32)},
         "hidden_1": {"kernel": np.zeros((hidden, n_act), np.float32), "bias": bias},
     }}
-    norm = SimpleNamespace(mean=np.zeros(n_obs, np.float32), std=np.ones(n_obs, np.float32))
+    norm = SimpleNamespace(mean=np.zeros(n_norm, np.float32), std=np.ones(n_norm, np.float32))
     return export.export_policy((norm, params, None), env.config, env.observation_spec, env.action.spec(), path)

@@ -19,7 +19,7 @@ import numpy as np
 from safetensors import safe_open
 from safetensors.numpy import save_file
 
-from jax_env import files, networks
+from jax_env import files, networks, observations
 from jax_env.config import Config
 from jax_env.errors import InputError
 
@@ -36,15 +36,25 @@ def _json_default(o):
     raise TypeError(f"config value of type {type(o).__name__} is not JSON-serialisable")
 
 
-def normalizer_arrays(normalizer_params: Any, n_obs: int, normalize: bool) -> tuple[np.ndarray, np.ndarray]:
-    """(mean, std) the network divides by; identity (0, 1) when normalisation is off."""
+def normalizer_arrays(normalizer_params: Any, n_obs: int, normalize: bool,
+                      critic_inputs: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(mean, std) the policy network divides by; identity (0, 1) when normalisation is off. With a
+    privileged critic the normaliser also covers the `critic_inputs` values after the policy's `n_obs`,
+    which the policy does not read (jax_env.networks)."""
     if not normalize:
         return np.zeros(n_obs, np.float32), np.ones(n_obs, np.float32)
     mean = np.asarray(normalizer_params.mean, np.float32).reshape(-1)
     std = np.asarray(normalizer_params.std, np.float32).reshape(-1)
-    if mean.shape != (n_obs,) or std.shape != (n_obs,):
-        raise InputError(f"normaliser has shapes {mean.shape}/{std.shape}, the policy input has {n_obs}")
-    return mean, std
+    total = n_obs + int(critic_inputs)
+    if mean.shape != (total,) or std.shape != (total,):
+        raise InputError(f"normaliser has shapes {mean.shape}/{std.shape}, the policy input has {n_obs} "
+                         f"values and the critic {int(critic_inputs)} more")
+    return mean[:n_obs], std[:n_obs]
+
+
+def critic_inputs(config: Config) -> int:
+    """How many values the privileged critic reads after the policy's observation (0 without one)."""
+    return observations.PRIVILEGED_SIZE if config.ppo.critic_obs == "privileged" else 0
 
 
 def _check_obs_layout(obs_layout: Mapping[str, Any], n_obs: int) -> dict:
@@ -151,7 +161,7 @@ def export_policy(
         if not (np.all(np.isfinite(k)) and np.all(np.isfinite(b))):
             raise InputError(f"policy layer {i} contains non-finite values; refusing to export")
     ppo = config.ppo
-    mean, std = normalizer_arrays(normalizer_params, n_obs, ppo.normalize_observations)
+    mean, std = normalizer_arrays(normalizer_params, n_obs, ppo.normalize_observations, critic_inputs(config))
     if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(std)) and np.all(std > 0)):
         raise InputError("observation normaliser has non-finite or non-positive std; refusing to export")
 
@@ -206,7 +216,8 @@ def loaded_from_params(params: Sequence[Any], config: Config) -> LoadedPolicy:
     """The arrays export_policy would write for `params`, as a LoadedPolicy (no file, no metadata, no
     checks): for code that needs a policy of the exported shapes before one is trained."""
     layers = networks.policy_layers(params[1])
-    mean, std = normalizer_arrays(params[0], layers[0][0].shape[0], config.ppo.normalize_observations)
+    mean, std = normalizer_arrays(params[0], layers[0][0].shape[0], config.ppo.normalize_observations,
+                                  critic_inputs(config))
     return LoadedPolicy(mean, std, layers, config.ppo.activation, config.env.obs_clip, {})
 
 
@@ -280,9 +291,10 @@ def deterministic_action_fn(params: Sequence[Any], config: Config):
     layers = networks.policy_layers(params[1])
     n_obs, n_act = layers[0][0].shape[0], layers[-1][0].shape[1]
     normalize = config.ppo.normalize_observations
-    factory = networks.network_factory(config.ppo, config.env.obs_clip, action_bias=None)
+    extra = critic_inputs(config)
+    factory = networks.network_factory(config.ppo, config.env.obs_clip, action_bias=None, policy_obs_size=n_obs)
     ppo_net = factory(
-        n_obs,
+        n_obs + extra,
         n_act,
         preprocess_observations_fn=running_statistics.normalize if normalize else types.identity_observation_preprocessor,
     )

@@ -11,6 +11,10 @@
   the untrained policy already stands in the pose the kick starts from.
 * Network input: `clip((obs - mean) / std, -obs_clip, obs_clip)` (no clip when obs_clip <= 0), the
   layout written by export.py and recomputed by kick_policy (docs/contracts.md).
+* An asymmetric actor-critic (`ppo.critic_obs = "privileged"`): the observation vector is the policy's
+  observation followed by the privileged critic's inputs (observations.PRIVILEGED); the value network
+  reads all of it, the policy network its first `policy_obs_size` values, so the exported policy and
+  its normaliser are the policy's part alone.
 
 Parameter tree of the policy: {'params': {'hidden_0': {'kernel', 'bias'}, ..., 'hidden_{L-1}': ...}},
 hidden_i is dense layer i (the last one linear, its output the action mean); with a learned std also
@@ -206,6 +210,7 @@ def make_kick_networks(
     value_hidden: Sequence[int] = (512, 512),
     activation: str = "relu",
     obs_clip: float = 0.0,
+    policy_obs_size: int | None = None,
 ) -> ppo_networks.PPONetworks:
     """Brax network factory (signature as brax's `make_ppo_networks`, extra options keyword-only)."""
     if isinstance(observation_size, dict):
@@ -223,6 +228,9 @@ def make_kick_networks(
     for name, sizes in (("policy_hidden", policy_hidden), ("value_hidden", value_hidden)):
         if len(sizes) == 0 or any(int(s) <= 0 for s in sizes):
             raise InputError(f"{name} must be a non-empty list of positive layer sizes, got {list(sizes)}")
+    n_policy = obs_size if policy_obs_size is None else int(policy_obs_size)
+    if not 0 < n_policy <= obs_size:
+        raise InputError(f"the policy reads {n_policy} of the {obs_size} observation values")
     act = activation_fn(activation)
     preprocess = _clipped(preprocess_observations_fn, float(obs_clip))
 
@@ -247,10 +255,11 @@ def make_kick_networks(
     )
 
     def policy_apply(normalizer_params, policy_params, obs):
-        return module.apply(policy_params, preprocess(obs, normalizer_params))
+        # Normalising all values then keeping the policy's equals normalising its part by its statistics.
+        return module.apply(policy_params, preprocess(obs, normalizer_params)[..., :n_policy])
 
     def policy_init(key):
-        return module.init(key, jnp.zeros((1, obs_size)))
+        return module.init(key, jnp.zeros((1, n_policy)))
 
     def value_apply(normalizer_params, value_params, obs):
         return jnp.squeeze(value_module.apply(value_params, preprocess(obs, normalizer_params)), axis=-1)
@@ -267,9 +276,10 @@ def make_kick_networks(
     )
 
 
-def network_factory(ppo: PpoConfig, obs_clip: float,
-                    action_bias: Sequence[float] | None) -> Callable[..., ppo_networks.PPONetworks]:
-    """The factory brax.ppo.train receives, bound to the config's [ppo] and env.obs_clip."""
+def network_factory(ppo: PpoConfig, obs_clip: float, action_bias: Sequence[float] | None,
+                    policy_obs_size: int | None = None) -> Callable[..., ppo_networks.PPONetworks]:
+    """The factory brax.ppo.train receives, bound to the config's [ppo] and env.obs_clip; the policy
+    reads the first `policy_obs_size` observation values (None: all; KickEnv.policy_observation_size)."""
     return functools.partial(
         make_kick_networks,
         action_bias=None if action_bias is None else tuple(float(b) for b in action_bias),
@@ -279,6 +289,7 @@ def network_factory(ppo: PpoConfig, obs_clip: float,
         value_hidden=ppo.value_hidden,
         activation=ppo.activation,
         obs_clip=float(obs_clip),
+        policy_obs_size=policy_obs_size,
     )
 
 

@@ -27,6 +27,17 @@ FOOT_ANGULAR_VELOCITY_SCALE = 8.0 * math.pi  # [rad/s] / (4 tau)
 PRESSURE_SCALE = 100.0  # [N] / 100
 PRESSURE_CUTOFF_HZ = 1.0  # first-order Butterworth low-pass, run at the physics rate
 
+# What a privileged critic (ppo.critic_obs = "privileged") sees after the policy's observation, in this
+# order: trunk height, orientation (w, x, y, z), linear velocity (world), angular velocity (trunk); the
+# leg joints' positions and velocities (reference order); the ball's position relative to the trunk
+# and its velocity (world); its travel from its start (x, y); the kick time, whether the robot has
+# fallen, the push force acting on this step (world) and the latency flag of a perturbed episode.
+# KickEnv._privileged fills them; the policy file holds the policy's part alone.
+PRIVILEGED = (("trunk_z", 1), ("trunk_quat", 4), ("trunk_lin_vel", 3), ("trunk_ang_vel", 3),
+              ("joint_pos", 12), ("joint_vel", 12), ("ball_rel_pos", 3), ("ball_lin_vel", 3),
+              ("ball_travel", 2), ("kick_time", 1), ("fallen", 1), ("push_force", 3), ("latency", 1))
+PRIVILEGED_SIZE = sum(n for _, n in PRIVILEGED)
+
 
 @dataclasses.dataclass(frozen=True)
 class ObsInputs:

@@ -37,7 +37,8 @@ def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16
     ref = load_reference(os.path.join(run_dir, "reference", "reference.safetensors"))
     env = KickEnv(ref, config)
     template = checkpoints.params_template(int(env.observation_size), int(env.action_size), config.ppo,
-                                           np.asarray(env.walkready_bias(), np.float32))
+                                           np.asarray(env.walkready_bias(), np.float32),
+                                           int(env.policy_observation_size))
     found = checkpoints.newest_valid_checkpoint(os.path.join(run_dir, "checkpoints"), template)
     if found is None:
         raise InputError(f"{run_dir} has no checkpoint")
@@ -58,7 +59,7 @@ def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16
         gyros.append(np.asarray(d.qvel[:, 3:6]))
         # Kick time = env clock + offset (the offset is 0 unless the thesis RSI clock is on).
         times.append(np.asarray(state.info["time"] + state.info["ref_offset"]))
-        obs_env.append(np.asarray(state.obs))
+        obs_env.append(np.asarray(state.obs[:, :env.policy_observation_size]))
         a = jax.random.uniform(jax.random.PRNGKey(100 + k), (n_envs, env.action_size), minval=-0.3, maxval=0.3)
         state = step(state, jnp.asarray(env.walkready_bias())[None, :] + a)
     cases = {

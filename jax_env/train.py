@@ -325,8 +325,9 @@ def train(
         # Resets become gathers from precomputed states: no mjx.forward inside the training epoch.
         env.precompute_resets()
     action_bias = np.asarray(env.walkready_bias(), np.float32)
-    factory = networks.network_factory(config.ppo, config.env.obs_clip, action_bias)
-    template = params_template(int(env.observation_size), int(env.action_size), config.ppo, action_bias)
+    n_policy = int(env.policy_observation_size)
+    factory = networks.network_factory(config.ppo, config.env.obs_clip, action_bias, n_policy)
+    template = params_template(int(env.observation_size), int(env.action_size), config.ppo, action_bias, n_policy)
     action_meta = _action_meta(env, reference, config)
     obs_layout = dict(env.observation_spec)
     ref_digest = _reference_digest(reference)

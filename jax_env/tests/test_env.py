@@ -671,3 +671,50 @@ def test_perturbed_episodes_draw_their_perturbations_and_nominal_ones_are_unchan
         plain.perturbed_reset(keys[0])
     with pytest.raises(Exception, match="perturb.latency"):
         KickEnv(ref, dict(base, perturb=dict(config["perturb"], latency=1.5)))
+
+
+def test_a_privileged_critic_sees_the_simulator_state_after_the_policys_observation(ref, config):
+    # ppo.critic_obs = "privileged": State.obs is the policy's observation, bit for bit as without it,
+    # then the simulator's state in observations.PRIVILEGED's order; perturbed episodes' sensor noise
+    # leaves the privileged part alone.
+    base = dict(config, sim=dict(config["sim"], backend="mujoco"),
+                env=dict(config["env"], observation="GyroState", rsi=False),
+                perturb=dict(config["perturb"], evaluation=True, obs_noise=0.05))
+    priv = dict(base, ppo=dict(config["ppo"], critic_obs="privileged"))
+    e, plain = KickEnv(ref, priv), KickEnv(ref, base)
+    n = plain.observation_size
+    assert e.policy_observation_size == n and e.observation_size == n + observations.PRIVILEGED_SIZE
+    keys = jax.random.split(jax.random.PRNGKey(5), 2)
+    x, y = jax.vmap(e.reset)(keys), jax.vmap(plain.reset)(keys)
+    # A push acting from the first step on: the critic sees its force while it acts.
+    force = jnp.asarray([[12.0, -5.0, 0.0], [0.0, 0.0, 0.0]], jnp.float32)
+    x = jax.vmap(e.with_push)(x, jnp.zeros(2), force)
+    y = jax.vmap(plain.with_push)(y, jnp.zeros(2), force)
+    step_e, step_p = jax.jit(jax.vmap(e.step)), jax.jit(jax.vmap(plain.step))
+    act = jnp.full((2, 12), 0.2, jnp.float32)
+    for _ in range(3):
+        x, y = step_e(x, act), step_p(y, act)
+    np.testing.assert_array_equal(np.asarray(x.obs)[:, :n], np.asarray(y.obs))
+    d, info = x.pipeline_state, x.info
+    qpos, qvel = np.asarray(d.qpos), np.asarray(d.qvel)
+    a, v = e._ball_qadr, e._ball_dadr
+    expect = {
+        "trunk_z": qpos[:, 2:3], "trunk_quat": qpos[:, 3:7], "trunk_lin_vel": qvel[:, 0:3],
+        "trunk_ang_vel": qvel[:, 3:6], "joint_pos": qpos[:, np.asarray(e._leg_qadr)],
+        "joint_vel": qvel[:, np.asarray(e._leg_dadr)], "ball_rel_pos": qpos[:, a:a + 3] - qpos[:, 0:3],
+        "ball_lin_vel": qvel[:, v:v + 3], "ball_travel": qpos[:, a:a + 2] - np.asarray(info["ball_start_xy"]),
+        "kick_time": np.asarray(info["time"])[:, None] + np.asarray(info["ref_offset"])[:, None],
+        "fallen": np.asarray(info["fallen"])[:, None], "push_force": np.asarray(force),
+        "latency": np.zeros((2, 1)),
+    }
+    got, i = np.asarray(x.obs), n
+    for name, size in observations.PRIVILEGED:
+        np.testing.assert_allclose(got[:, i:i + size], expect[name], rtol=1e-6, atol=1e-6, err_msg=name)
+        i += size
+    assert i == e.observation_size
+    # Noise of a perturbed episode: on the gyro and orientation, never on the privileged part.
+    pk = jax.random.split(jax.random.PRNGKey(6), 8)
+    noisy, clean = jax.vmap(e.perturbed_reset)(pk), jax.vmap(e.eval_reset)(pk)
+    diff = np.asarray(noisy.obs) - np.asarray(clean.obs)
+    assert np.abs(diff[:, 1:n]).min() > 0.0
+    assert np.all(diff[:, n:] == 0.0)

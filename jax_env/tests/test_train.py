@@ -903,20 +903,52 @@ def test_training_exports_the_best_evaluated_kick(best_run):
 def test_perturbed_evaluations_choose_the_export_on_episodes_that_differ(kick, tmp_path):
     """perturb.evaluation: every periodic evaluation runs perturbed episodes (they differ: the reward
     has a spread, which the deterministic evaluation of identical episodes has not) and the best of them
-    is exported; perturb.training perturbs the training episodes in the same run."""
+    is exported; perturb.training perturbs the training episodes in the same run. The run also has a
+    privileged critic (ppo.critic_obs): its value network reads the whole observation, the policy and
+    the exported file the policy's part, and the file acts as the trained parameters do."""
+    from jax_env import evaluate as ev
     from jax_env import train as T
+    from jax_env.env import KickEnv
+    from jax_env.observations import PRIVILEGED_SIZE
 
     ref = kick[0]
     cfg = tiny_config()
     cfg["perturb"] = dict(cfg["perturb"], evaluation=True, training=True, push_force=20.0)
     cfg["train"] = dict(cfg["train"], export="best", num_eval_envs=4)
-    s = T.train(ref, cfg, str(tmp_path))
+    cfg["ppo"] = dict(cfg["ppo"], critic_obs="privileged")
+    env = KickEnv(ref, cfg)
+    n_policy = env.policy_observation_size
+    assert env.observation_size == n_policy + PRIVILEGED_SIZE
+    s = T.train(ref, cfg, str(tmp_path), env=env)
     with open(os.path.join(str(tmp_path), "metrics.csv"), newline="") as f:
         evals = [r for r in csv.DictReader(f) if r["kind"] == "eval"]
     assert len(evals) == 3
     for r in evals:
         assert float(r["eval/episode_reward_std"]) > 1e-3, r["eval/episode_reward_std"]
     assert s["exported_step"] in [int(r["step"]) for r in evals] and s["policy"]
+
+    template = checkpoints.params_template(env.observation_size, 12, env.config.ppo, env.walkready_bias(), n_policy)
+    params, _ = checkpoints.load_checkpoint(os.path.join(str(tmp_path), "checkpoints", checkpoints.BEST_CHECKPOINT),
+                                            template)
+    assert np.shape(params[2]["params"]["hidden_0"]["kernel"])[0] == n_policy + PRIVILEGED_SIZE
+    assert np.shape(params[0].mean) == (n_policy + PRIVILEGED_SIZE,)
+    pol = export.load_policy(s["policy"])
+    assert pol.metadata["layers"][0] == n_policy and pol.obs_mean.shape == (n_policy,)
+    np.testing.assert_array_equal(pol.obs_mean, np.asarray(params[0].mean)[:n_policy])
+    # The file, fed the policy's part, acts as the parameters fed the whole observation: the critic's
+    # inputs do not reach the policy.
+    full = np.random.default_rng(1).normal(size=(64, env.observation_size)).astype(np.float32)
+    mixed = full.copy()
+    mixed[:, n_policy:] *= 100.0
+    jax_action = np.asarray(export.deterministic_action(params, full, env.config))
+    np.testing.assert_allclose(jax_action, np.asarray(export.deterministic_action(params, mixed, env.config)), atol=0)
+    np.testing.assert_allclose(export.act(pol, full[:, :n_policy], clip=False), jax_action, atol=1e-5, rtol=0)
+    # The evaluation runs the file on the env's observations (the policy's part of them), in the
+    # program of the periodic evaluations; the exported step's evaluation had the same episodes.
+    mine, _demo = ev.evaluate_with_demonstration(env, pol, episodes=4, perturbed=True)
+    exported = [r for r in evals if int(r["step"]) == s["exported_step"]][0]
+    np.testing.assert_allclose(mine["ball_distance"]["mean"], float(exported["eval/episode_final_ball_distance"]),
+                               atol=1e-4)
 
 
 def test_the_export_score_rules_read_their_own_kick():

@@ -246,6 +246,15 @@ pub struct PpoSection {
     pub reward_scaling: f64,
     /// Episodes ended by the clock are truncations for PPO's targets (see configs/default.toml).
     pub bootstrap_timeouts: bool,
+    /// What the value network sees: "policy" (the policy's observation, the thesis) or "privileged"
+    /// (also the simulator's state: trunk, leg joints, ball, kick time, push). Training only; the
+    /// exported policy is the same either way.
+    #[serde(default = "default_critic_obs")]
+    pub critic_obs: String,
+}
+
+fn default_critic_obs() -> String {
+    "policy".into()
 }
 
 /// `[train]`: run control.
@@ -351,6 +360,8 @@ const NUMBER_OR_LIST: &[&str] = &["env.residual_scale"];
 pub const ACTIONS: &[&str] = &["joint", "cartesian", "residual"];
 /// How the action std is set.
 pub const STD_MODES: &[&str] = &["fixed", "learned"];
+/// Values of `ppo.critic_obs` (what the value network sees).
+pub const CRITIC_OBS: &[&str] = &["policy", "privileged"];
 /// Keys with their default values as `to_json` writes them, left out of the digest (see `digest`).
 const ADDED_LATER: &[&str] = &[
     ",\"learning_rate_schedule\":\"constant\"",
@@ -358,6 +369,7 @@ const ADDED_LATER: &[&str] = &[
     ",\"push_force\":0.0,\"push_mode\":\"window\"",
     ",\"swing_imitation_scale\":1.0,\"swing_start_s\":-0.3,\"swing_end_s\":0.2",
     ",\"export_score\":\"distance\"",
+    ",\"critic_obs\":\"policy\"",
     ",\"perturb\":{\"evaluation\":false,\"training\":false,\"ball_offset_m\":0.01,\"obs_noise\":0.01,\"latency\":0.5,\"push_force\":20.0}",
 ];
 
@@ -791,6 +803,7 @@ pub fn validate(c: &Config) -> Check {
     range("ppo.max_grad_norm", p.max_grad_norm, 0.0, 1e6)?;
     range("ppo.action_std", p.action_std, 1e-4, 10.0)?;
     one_of("ppo.std", &p.std, STD_MODES)?;
+    one_of("ppo.critic_obs", &p.critic_obs, CRITIC_OBS)?;
     if p.std == "learned" {
         // The learned std is kept in [1e-3, 1] (jax_env/networks.py): it must start inside.
         range("ppo.action_std", p.action_std, 1e-3, 1.0)?;

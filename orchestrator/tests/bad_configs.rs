@@ -60,6 +60,7 @@ fn every_bad_config_is_rejected_with_a_clear_message() {
         ("env.residual_scale=0", "`env.residual_scale` = 0 is outside the allowed range [0.001, 3.2]"),
         ("env.residual_scale=[0.1, 0.2]", "`env.residual_scale` has 2 values; give one number or 12"),
         ("ppo.std=wide", "`ppo.std` = \"wide\" is not one of fixed, learned"),
+        ("ppo.critic_obs=full", "`ppo.critic_obs` = \"full\" is not one of policy, privileged"),
         ("train.export=first", "`train.export` = \"first\" is not one of last, best"),
         ("cartesian.angle_range_deg=120", "`cartesian.angle_range_deg` = 120 is outside the allowed range [0.1, 89]"),
         ("cartesian.left_half_extent=[0.2, 0, 0.1]", "`cartesian.left_half_extent` = 0 is outside the allowed range [0.001, 0.5]"),
