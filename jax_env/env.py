@@ -174,7 +174,7 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from jax_env import observations, physics, replay, rewards, scene, traced
+from jax_env import observations, physics, pushes, replay, rewards, scene, traced
 from jax_env.actions import CartesianAction, JointAction, ResidualAction
 from jax_env.config import Config, ConfigError  # noqa: F401  (ConfigError re-exported)
 from jax_env.errors import InputError
@@ -200,10 +200,9 @@ def unstable(w, rule: str = "abs"):
         return jnp.any(w > STABLE_THRESHOLD, axis=-1)
     raise InputError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {rule!r}")
 
-# A push lasts this long [s] (1/3 s = 10 policy steps; the thesis push test).
-PUSH_WINDOW_S = 1.0 / 3.0
-# How a push acts: "window" on every physics substep of its policy steps, "thesis" on the first only.
-PUSH_MODES = ("window", "thesis")
+# The push test's window and modes (jax_env.pushes), under the names the env's users know.
+PUSH_WINDOW_S = pushes.WINDOW_S
+PUSH_MODES = pushes.MODES
 
 # Thesis: with RSI after t_k the ball starts this far ahead in x ("the ball distance of the reference kick").
 RSI_BALL_OFFSET = 0.25
@@ -212,9 +211,7 @@ RSI_BALL_OFFSET = 0.25
 
 def _push_on(info: dict):
     """Whether the push scheduled in `info` acts on the policy step that starts there (KickEnv.push_active)."""
-    t0 = info["time"] + info["ref_offset"]
-    p = info["push_time"]
-    return (t0 >= p - 1e-5) & (t0 < p + PUSH_WINDOW_S - 1e-5)
+    return pushes.acts(info["time"] + info["ref_offset"], info["push_time"])
 
 
 class KickEnv(Env):

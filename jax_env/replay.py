@@ -28,14 +28,11 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from jax_env import scene
+from jax_env import pushes, scene
 from jax_env.errors import InputError
 
-# Push window [s] (1/3 s = 10 policy steps; the thesis push test).
-PUSH_WINDOW_S = 1.0 / 3.0
-# "window": the force on every substep of the window; "thesis": on the first substep of each control step.
-# The env's definitions (jax_env.env), repeated so that the MuJoCo C tools need not import jax.
-PUSH_MODES = ("window", "thesis")
+PUSH_WINDOW_S = pushes.WINDOW_S
+PUSH_MODES = pushes.MODES
 # The ball has left when it is this far from its start [m]; its launch direction is measured there.
 LAUNCH_DISTANCE = 0.10
 
@@ -103,7 +100,7 @@ def _push_rows(m: mujoco.MjModel, n_steps: int, control_hz: float, push) -> np.n
         return f
     force, time, theta = (float(v) for v in push)
     t0 = np.arange(n_steps) / float(control_hz)
-    hit = (t0 >= time - 1e-5) & (t0 < time + PUSH_WINDOW_S - 1e-5)
+    hit = pushes.acts(t0, time)
     f[hit] = [force * math.cos(theta), force * math.sin(theta), 0.0]
     return f
 

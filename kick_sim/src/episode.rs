@@ -28,11 +28,23 @@ pub struct Push {
     pub start: f64,
     /// Direction in the horizontal plane [rad] (0 = +x).
     pub direction: f64,
-    /// Duration [s] (the thesis's push test: 1/3 s).
+    /// Duration [s] (the thesis's push test: [`Push::THESIS_WINDOW_S`]).
     pub window: f64,
     /// The thesis code's push: the force acts on the first physics step of each control step only
     /// (1/8 of the impulse at 240/30 Hz; `eval --thesis-push`).
     pub thesis: bool,
+}
+
+impl Push {
+    /// The push test's window [s]: 1/3 s = 10 control steps (docs/contracts.md, "Episode"; the
+    /// Python side's `jax_env.pushes.WINDOW_S`).
+    pub const THESIS_WINDOW_S: f64 = 1.0 / 3.0;
+
+    /// Whether the push acts on the control step that starts at kick time `t` [s]: `t` in
+    /// [start, start + window), with the Python side's 1e-5 s slack on both ends.
+    pub fn acts_at(&self, t: f64) -> bool {
+        t >= self.start - 1e-5 && t < self.start + self.window - 1e-5
+    }
 }
 
 /// How an episode is run.
@@ -245,7 +257,7 @@ pub fn run_episode(
         let runtime_us = tick.elapsed().as_secs_f64() * 1e6;
         pending.push_back((physics + options.latency_steps, targets));
         let force = match options.push {
-            Some(p) if t >= p.start - 1e-5 && t < p.start + p.window - 1e-5 => [
+            Some(p) if p.acts_at(t) => [
                 p.force * p.direction.cos(),
                 p.force * p.direction.sin(),
                 0.0,

@@ -266,7 +266,7 @@ mod imp {
                 force,
                 start: args.push_time.unwrap_or(1.0),
                 direction: args.push_direction.unwrap_or(0.0).to_radians(),
-                window: 1.0 / 3.0,
+                window: kick_sim::Push::THESIS_WINDOW_S,
                 thesis: args.thesis_push,
             }),
             record_states: args.states.is_some() || args.video.is_some(),
