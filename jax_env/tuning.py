@@ -1,7 +1,7 @@
 """The Optuna side of `orchestrator tune-kick`: a multi-objective study (NSGA-II or TPE) over kick-engine
 parameters.
 
-Rust owns the loop (orchestrator/src/tune_cmd.rs): it asks this study for a batch of parameter sets, plans
+Rust owns the loop (orchestrator/src/cmd/tune.rs): it asks this study for a batch of parameter sets, plans
 each one with kick_engine, hands the planned references back for one batched replay, and reads the trials
 back to compute the Pareto front and choose a kick. This module only samples (Optuna), replays (MuJoCo C,
 jax_env.replay) and stores (trials.jsonl in the run directory: one line per finished trial, made durable

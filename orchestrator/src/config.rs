@@ -846,7 +846,7 @@ pub fn project_path(p: &str) -> PathBuf {
     if path.is_absolute() || path.exists() {
         return path;
     }
-    crate::project_root().join(path)
+    crate::paths::project_root().join(path)
 }
 
 #[cfg(test)]

@@ -45,12 +45,12 @@ impl ConfigArgs {
             b.layer_file(c)?;
         }
         if let Some(p) = &self.preset {
-            let path = crate::project_root()
+            let path = crate::paths::project_root()
                 .join("configs/presets")
                 .join(format!("{p}.toml"));
             if !path.exists() {
                 let known: Vec<String> =
-                    std::fs::read_dir(crate::project_root().join("configs/presets"))
+                    std::fs::read_dir(crate::paths::project_root().join("configs/presets"))
                         .map(|d| {
                             d.filter_map(|e| e.ok())
                                 .filter_map(|e| {
@@ -92,7 +92,7 @@ pub fn reference_for(cfg: &Resolved) -> Result<kick_engine::reference::Reference
         speed: k.speed,
     };
     // `build` resolves the project-relative parameter path itself.
-    crate::reference_cmd::build(
+    crate::demonstration::build(
         &k.params,
         &goal,
         cfg.config.sim.control_hz as f64,
@@ -309,7 +309,7 @@ pub fn call_python(
     args: &[Value],
     kwargs: &serde_json::Map<String, Value>,
 ) -> Result<Value> {
-    let root = crate::project_root();
+    let root = crate::paths::project_root();
     let env = python::ensure_env(&root)?;
     python::start(&env, &root)?;
     let value = Python::attach(|py| -> Result<Value, python::PythonError> {

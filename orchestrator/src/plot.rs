@@ -420,7 +420,7 @@ fn hline(name: &str, x0: f64, x1: f64, y: f64) -> (String, Vec<(f64, f64)>, bool
 /// environment steps (top row) and wall time (bottom row); `demo` = the demonstration's (ball
 /// distance, fall rate, reward) as dashed lines.
 pub fn learning_png(
-    points: &[crate::report::EvalPoint],
+    points: &[crate::curves::EvalPoint],
     demo: Option<(f64, f64, f64)>,
     path: &Path,
 ) -> Result<()> {
@@ -430,7 +430,7 @@ pub fn learning_png(
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         root.fill(&WHITE)?;
         let panels = root.split_evenly((2, 3));
-        type Get = fn(&crate::report::EvalPoint) -> Option<f64>;
+        type Get = fn(&crate::curves::EvalPoint) -> Option<f64>;
         let metrics: [(&str, &str, Get, Option<f64>); 3] = [
             (
                 "episode reward",
@@ -449,9 +449,9 @@ pub fn learning_png(
         for (row, (x_label, x_of)) in [
             (
                 "environment steps",
-                (|p: &crate::report::EvalPoint| p.step) as fn(&crate::report::EvalPoint) -> f64,
+                (|p: &crate::curves::EvalPoint| p.step) as fn(&crate::curves::EvalPoint) -> f64,
             ),
-            ("wall time [s]", |p: &crate::report::EvalPoint| p.elapsed_s),
+            ("wall time [s]", |p: &crate::curves::EvalPoint| p.elapsed_s),
         ]
         .into_iter()
         .enumerate()
@@ -480,10 +480,10 @@ pub fn learning_png(
     Ok(())
 }
 
-type PointGet = fn(&crate::report::EvalPoint) -> Option<f64>;
+type PointGet = fn(&crate::curves::EvalPoint) -> Option<f64>;
 
 /// study.png: final ball distance and fall rate against environment steps, one line per variant.
-pub fn study_png(curves: &[(String, Vec<crate::report::EvalPoint>)], path: &Path) -> Result<()> {
+pub fn study_png(curves: &[(String, Vec<crate::curves::EvalPoint>)], path: &Path) -> Result<()> {
     panels_png(
         curves,
         &[
@@ -499,11 +499,11 @@ pub fn study_png(curves: &[(String, Vec<crate::report::EvalPoint>)], path: &Path
     )
 }
 
-/// The results' learning curves (crate::results): one row of panels per group (the action space),
+/// The results report's learning curves: one row of panels per group (the action space),
 /// episode reward and standing ball distance (a fall counting 0) against environment steps, one line
 /// per table row of the group.
 pub fn rows_png(
-    groups: &[(String, Vec<(String, Vec<crate::report::EvalPoint>)>)],
+    groups: &[(String, Vec<(String, Vec<crate::curves::EvalPoint>)>)],
     path: &Path,
 ) -> Result<()> {
     let (w, h) = (1400u32, 520 * groups.len().max(1) as u32);
@@ -550,7 +550,7 @@ pub fn rows_png(
 
 /// Panels side by side, one per metric (title, unit, value, fixed y range), one line per curve.
 fn panels_png(
-    curves: &[(String, Vec<crate::report::EvalPoint>)],
+    curves: &[(String, Vec<crate::curves::EvalPoint>)],
     metrics: &[(&str, &str, PointGet, Option<(f64, f64)>)],
     path: &Path,
 ) -> Result<()> {

@@ -8,87 +8,14 @@
 //! Everything here reads the study's own files (each run's trials.json and metrics.csv, the
 //! demonstration's trials, the push sweeps' push.json), so the report regenerates from them alone
 //! (`study --report-only`). The evaluations themselves are `orchestrator eval` processes, which
-//! `study_cmd` starts; this module only says which ones are missing.
+//! `cmd::study` starts; this module only says which ones are missing.
 
-use crate::report::{eval_points, EvalPoint};
-use crate::study_cmd::{Axis, Variant};
+use crate::curves::{eval_points, EvalPoint};
+use crate::study_spec::{ResultsSpec, Variant};
 use anyhow::{bail, Context, Result};
 use kick_engine::atomic::write_atomic;
-use serde::Deserialize;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-
-/// The `[results]` table of a study file.
-#[derive(Debug, Deserialize, Clone)]
-#[serde(deny_unknown_fields)]
-pub struct ResultsSpec {
-    /// The axis keys that make one table row, e.g. ["env.observation", "env.action"]; the runs that
-    /// differ only in the other axes (the seed) are its repeats.
-    pub rows: Vec<String>,
-    /// Evaluation episodes per trained policy (the thesis: ten trials).
-    #[serde(default = "default_trials")]
-    pub trials: u32,
-    /// Whether those episodes are perturbed ([perturb] of the run's config, `eval --perturbed`).
-    /// Deterministic episodes of a deterministic policy are all the same, so without perturbation
-    /// "falls out of ten" can only be 0 or 10.
-    #[serde(default = "default_true")]
-    pub perturbed: bool,
-    /// Forces of the push curves, START:STOP:STEP [N] (Figure 5.2: 0 to 250 N in steps of 10 N).
-    #[serde(default = "default_sweep")]
-    pub push_sweep: String,
-    /// Pushed episodes per force (Figure 5.2: 50).
-    #[serde(default = "default_push_episodes")]
-    pub push_episodes: u32,
-    /// How many of the best rows are pushed (Figure 5.2: three).
-    #[serde(default = "default_best")]
-    pub best: usize,
-}
-
-fn default_trials() -> u32 {
-    10
-}
-fn default_true() -> bool {
-    true
-}
-fn default_sweep() -> String {
-    "0:250:10".into()
-}
-fn default_push_episodes() -> u32 {
-    50
-}
-fn default_best() -> usize {
-    3
-}
-
-impl ResultsSpec {
-    /// Refuse a table whose rows name no axis, or counts that make no table.
-    pub fn check(&self, axes: &[Axis]) -> Result<()> {
-        if self.rows.is_empty() {
-            bail!("rows is empty: name the axis keys of a row, e.g. [\"env.observation\", \"env.action\"]");
-        }
-        for r in &self.rows {
-            if !axes.iter().any(|a| &a.key == r) {
-                let keys: Vec<&str> = axes.iter().map(|a| a.key.as_str()).collect();
-                bail!("rows names {r:?}, which is no [[axis]] key (axes: {keys:?})");
-            }
-        }
-        if !(1..=1000).contains(&self.trials) {
-            bail!("trials = {} is outside [1, 1000]", self.trials);
-        }
-        if !(1..=1000).contains(&self.push_episodes) {
-            bail!(
-                "push_episodes = {} is outside [1, 1000]",
-                self.push_episodes
-            );
-        }
-        if self.best > 10 {
-            bail!("best = {} is outside [0, 10]", self.best);
-        }
-        crate::eval_cmd::parse_sweep(&self.push_sweep)
-            .map_err(|e| anyhow::anyhow!("push_sweep: {e}"))?;
-        Ok(())
-    }
-}
 
 /// A run's evaluation over the trials (`eval --json`), in the run's folder.
 pub const TRIALS: &str = "trials.json";
@@ -666,7 +593,7 @@ pub fn write(
                 .map(|a| a.iter().map(|v| v.as_f64().unwrap_or(f64::NAN)).collect())
                 .unwrap_or_default()
         };
-        for c in crate::eval_cmd::sweep_curves(&p) {
+        for c in crate::sweep::sweep_curves(&p) {
             let is_demo = c.dashed;
             if is_demo && i > 0 {
                 continue; // the demonstration once (every sweep pushes it with the same draws)

@@ -353,7 +353,7 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
     );
     assert_eq!(r["timesteps_to_reward"]["step"], 3000);
     assert_eq!(r["run_dir"].as_str(), Some(s(&run)));
-    // (A threshold never reached prints "not reached": eval_cmd's unit tests and test_evaluate.py.)
+    // (A threshold never reached prints "not reached": cmd::eval's unit tests and test_evaluate.py.)
 
     // 3. A broken policy file in a good run directory: Python's loader names it.
     let broken = run.join("broken.safetensors");

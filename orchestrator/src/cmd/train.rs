@@ -129,7 +129,7 @@ pub fn run(args: &Args) -> Result<()> {
     // A folder that is not this run's is refused before minutes of setup; the Python environment is
     // checked before the run directory exists.
     run_dir::check(&dir, run_dir::Kind::Train, mode)?;
-    let root = crate::project_root();
+    let root = crate::paths::project_root();
     let env = python::ensure_env(&root)?;
     python::start(&env, &root)?;
     let run_dir::Prepared {
@@ -241,7 +241,7 @@ fn train_in(
         write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
         write_atomic(&dir.join("config.json"), cfg.to_json().as_bytes())?;
         write_atomic(&dir.join("config.digest"), cfg.digest().as_bytes())?;
-        crate::reference_cmd::write_all(traj, &dir.join("reference"))?;
+        crate::demonstration::write_all(traj, &dir.join("reference"))?;
     }
     let total = cfg.config.ppo.num_timesteps;
     let bar = progress_bar(total);
@@ -413,7 +413,7 @@ mod tests {
 
     #[test]
     fn every_preset_resolves_and_kick_cpu_is_the_shipped_policy_recipe() {
-        let dir = crate::project_root().join("configs/presets");
+        let dir = crate::paths::project_root().join("configs/presets");
         let mut n = 0;
         for e in std::fs::read_dir(&dir).unwrap() {
             let path = e.unwrap().path();
@@ -431,7 +431,7 @@ mod tests {
         // export's evaluations: the shipped run chose on one deterministic episode, the preset on 64
         // perturbed ones.
         let shipped =
-            crate::project_root().join("policies/residual-kick-converged-cpu/config.toml");
+            crate::paths::project_root().join("policies/residual-kick-converged-cpu/config.toml");
         let mut a = args(Some(shipped), None);
         a.set = vec![
             "perturb.evaluation=true".into(),
@@ -443,7 +443,7 @@ mod tests {
         assert_eq!(a.to_json(), b.to_json());
         // The earlier recipe (residual_quick) reproduces residual-kick-quick, but for the physics: that
         // policy trained on MJX, the preset trains on MuJoCo C.
-        let quick = crate::project_root().join("policies/residual-kick-quick/config.toml");
+        let quick = crate::paths::project_root().join("policies/residual-kick-quick/config.toml");
         let a = args(Some(quick), None).resolve(None).unwrap();
         let mut on_mjx = args(None, Some("residual_quick"));
         on_mjx.backend = Some("mjx".into());
@@ -469,7 +469,7 @@ mod tests {
         let own = plan(&[]);
         let edited = plan(&["kick.speed=0.5"]);
         let tmp = tempfile::tempdir().unwrap();
-        crate::reference_cmd::write_all(&own, &tmp.path().join("reference")).unwrap();
+        crate::demonstration::write_all(&own, &tmp.path().join("reference")).unwrap();
         // The same plan: the run's own.
         let same = own_reference(tmp.path(), plan(&[]), false).unwrap();
         assert!(same_kick(&same, &own));

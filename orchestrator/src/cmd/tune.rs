@@ -536,7 +536,7 @@ pub fn run(args: &Args) -> Result<()> {
     let (space, base, space_text) = load_space(&project_path(&args.space))?;
     let k = &cfg.config.kick;
     let model = RobotModel::load_default()?;
-    let start = crate::reference_cmd::start_pose(&model, &k.walkready)?;
+    let start = crate::demonstration::start_pose(&model, &k.walkready)?;
     let planner = Planner {
         model,
         opts: SamplingOptions {
@@ -573,7 +573,7 @@ pub fn run(args: &Args) -> Result<()> {
         crate::run_dir::Mode::Fresh
     };
     crate::run_dir::check(&args.out, crate::run_dir::Kind::TuneKick, mode)?;
-    let env = python::ensure_env(&crate::project_root())?;
+    let env = python::ensure_env(&crate::paths::project_root())?;
     let dig = digest(&space_text, &cfg, args);
     let crate::run_dir::Prepared {
         lock: _lock,
@@ -620,7 +620,7 @@ fn study(
     let out = &args.out;
     kick_engine::atomic::write_atomic(&out.join("config.digest"), dig.as_bytes())?;
     kick_engine::atomic::write_atomic(&out.join("config.toml"), cfg.to_toml().as_bytes())?;
-    python::start(env, &crate::project_root())?;
+    python::start(env, &crate::paths::project_root())?;
     crate::interrupt::install("stopping after this batch; its finished trials are kept");
     let t0 = Instant::now();
     let space_json = json!({

@@ -2,7 +2,8 @@
 //! (Table 5.1: time to stability, ball distance, falls, timesteps until the reward reached 35), with the
 //! optional push test of its section 5.2. The episodes run in `jax_env.evaluate` (batched MJX).
 
-use crate::inputs::{call_python, parse_force, PushArgs, Source, SourceArgs};
+use crate::inputs::{call_python, PushArgs, Source, SourceArgs};
+use crate::sweep::{parse_sweep, sweep_curves, ForceSweep};
 use anyhow::{Context, Result};
 use serde_json::Value;
 use std::path::PathBuf;
@@ -80,38 +81,6 @@ fn parse_std(s: &str) -> std::result::Result<f64, String> {
         Ok(v) if v.is_finite() && (0.0..=10.0).contains(&v) => Ok(v),
         _ => Err(format!("{s:?}: expected a std in [0, 10] (action units)")),
     }
-}
-
-/// The forces [N] of `--push-sweep`, in increasing order.
-#[derive(Debug, Clone)]
-pub struct ForceSweep(pub Vec<f64>);
-
-/// Forces of a sweep `START:STOP:STEP` (STOP included when the steps reach it).
-pub(crate) fn parse_sweep(s: &str) -> std::result::Result<ForceSweep, String> {
-    let parts: Vec<&str> = s.split(':').collect();
-    if parts.len() != 3 {
-        return Err(format!(
-            "{s:?}: expected START:STOP:STEP in newtons, e.g. 0:250:25"
-        ));
-    }
-    let v: Vec<f64> = parts
-        .iter()
-        .map(|p| parse_force(p))
-        .collect::<std::result::Result<_, _>>()?;
-    let (start, stop, step) = (v[0], v[1], v[2]);
-    if step <= 0.0 || stop < start {
-        return Err(format!(
-            "{s:?}: needs STEP > 0 and STOP >= START (got start {start}, stop {stop}, step {step})"
-        ));
-    }
-    let steps = ((stop - start) / step + 1e-9).floor();
-    if !(steps < 64.0) {
-        return Err(format!("{s:?} gives {} forces; at most 64", steps + 1.0));
-    }
-    let n = steps as usize + 1;
-    Ok(ForceSweep(
-        (0..n).map(|i| start + step * i as f64).collect(),
-    ))
 }
 
 fn num(v: &Value, digits: usize) -> String {
@@ -344,44 +313,6 @@ pub fn run(args: &Args) -> Result<()> {
     Ok(())
 }
 
-/// The curves of a sweep result for push.png and the printed table: (source, mode, curve).
-pub(crate) fn sweep_curves(r: &Value) -> Vec<crate::plot::PushCurve> {
-    let forces: Vec<f64> = r["forces"]
-        .as_array()
-        .map(|a| a.iter().filter_map(Value::as_f64).collect())
-        .unwrap_or_default();
-    let col = |c: &Value, k: &str| -> Vec<f64> {
-        c[k].as_array()
-            .map(|a| a.iter().map(|v| v.as_f64().unwrap_or(f64::NAN)).collect())
-            .unwrap_or_default()
-    };
-    let mut out = Vec::new();
-    for (src, dashed) in [("policy", false), ("demonstration", true)] {
-        for (mode, how) in [("window", "sustained push"), ("thesis", "thesis push")] {
-            let c = &r["curves"][src][mode];
-            if c.is_null() {
-                continue;
-            }
-            let (p, se) = (col(c, "fall_rate"), col(c, "fall_rate_se"));
-            let (b, bs) = (col(c, "ball_distance_mean"), col(c, "ball_distance_std"));
-            let zip3 = |a: &[f64], e: &[f64]| -> Vec<(f64, f64, f64)> {
-                forces
-                    .iter()
-                    .zip(a.iter().zip(e))
-                    .map(|(&f, (&v, &e))| (f, v, e))
-                    .collect()
-            };
-            out.push(crate::plot::PushCurve {
-                name: format!("{src}, {how}"),
-                dashed,
-                fall: zip3(&p, &se),
-                ball: zip3(&b, &bs),
-            });
-        }
-    }
-    out
-}
-
 /// The sweep as a table: one row per force, fall rate and ball distance per curve.
 pub fn format_sweep(r: &Value) -> String {
     let curves = sweep_curves(r);
@@ -511,7 +442,7 @@ mod tests {
         let policy = run.join("policy.safetensors");
         assert_eq!(default_sweep_dir(Some(&policy), Some(&run)), run);
         // A shipped policy's folder (no marker: made by hand from a run) stays as it shipped.
-        let shipped = crate::project_root().join("policies/residual-kick-converged-cpu");
+        let shipped = crate::paths::project_root().join("policies/residual-kick-converged-cpu");
         let p = shipped.join("policy.safetensors");
         assert_eq!(
             default_sweep_dir(Some(&p), Some(&shipped)),

@@ -10,9 +10,9 @@
 //! thesis's nine states x three actions x three seeds), run a few at a time (`--jobs`), and, with a
 //! `[results]` table, turned into the thesis's tables by `crate::results`.
 
+use crate::study_spec::{load_spec, Spec, Variant};
 use anyhow::{bail, Context, Result};
 use kick_engine::atomic::write_atomic;
-use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -56,160 +56,6 @@ pub struct Args {
     /// OUT/results.md.
     #[arg(long, value_name = "FILE")]
     pub results: Option<PathBuf>,
-}
-
-/// A study file.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Spec {
-    /// Preset every variant starts from.
-    #[serde(default)]
-    pub preset: Option<String>,
-    /// `--set` overrides for every variant (before the variant's own).
-    #[serde(default)]
-    pub set: Vec<String>,
-    /// The variants (may be none when axes make them).
-    #[serde(default)]
-    pub variant: Vec<Variant>,
-    /// Grid axes: the variants are every [[variant]] (or one empty one) crossed with every value
-    /// of every axis, in file order.
-    #[serde(default)]
-    pub axis: Vec<Axis>,
-    /// The thesis-style report of a grid study (crate::results).
-    #[serde(default)]
-    pub results: Option<crate::results::ResultsSpec>,
-}
-
-/// One axis of a grid study.
-#[derive(Debug, Deserialize, Clone)]
-#[serde(deny_unknown_fields)]
-pub struct Axis {
-    /// The config key it varies, e.g. "env.observation".
-    pub key: String,
-    /// Its values (strings, numbers or booleans, as `--set key=value` takes them).
-    pub values: Vec<toml::Value>,
-    /// How each value appears in the variant names (default: the value itself).
-    #[serde(default)]
-    pub names: Vec<String>,
-}
-
-/// A value as `--set` and a variant name take it: strings bare, the rest as TOML writes them.
-fn value_text(v: &toml::Value) -> String {
-    match v {
-        toml::Value::String(s) => s.clone(),
-        other => other.to_string(),
-    }
-}
-
-/// One training of a study.
-#[derive(Debug, Deserialize, Clone)]
-#[serde(deny_unknown_fields)]
-pub struct Variant {
-    /// Name = run directory under --out.
-    pub name: String,
-    /// Its `--set` overrides.
-    #[serde(default)]
-    pub set: Vec<String>,
-    /// A short description for the table.
-    #[serde(default)]
-    pub note: String,
-    /// The (key, value) of each grid axis that made it (empty for a listed variant).
-    #[serde(skip)]
-    pub axes: Vec<(String, String)>,
-}
-
-/// The variants of a grid: every listed variant (or one unnamed one) crossed with every axis value.
-fn expand(spec: &Spec, path: &Path) -> Result<Vec<Variant>> {
-    let mut out = if spec.variant.is_empty() {
-        vec![Variant {
-            name: String::new(),
-            set: vec![],
-            note: String::new(),
-            axes: vec![],
-        }]
-    } else {
-        spec.variant.clone()
-    };
-    for a in &spec.axis {
-        if a.values.is_empty() {
-            bail!("study {}: axis {:?} has no values", path.display(), a.key);
-        }
-        if !a.names.is_empty() && a.names.len() != a.values.len() {
-            bail!(
-                "study {}: axis {:?} has {} names for {} values",
-                path.display(),
-                a.key,
-                a.names.len(),
-                a.values.len()
-            );
-        }
-        let mut next = Vec::new();
-        for v in &out {
-            for (i, value) in a.values.iter().enumerate() {
-                let text = value_text(value);
-                let label = a.names.get(i).cloned().unwrap_or_else(|| text.clone());
-                let mut w = v.clone();
-                w.name = if w.name.is_empty() {
-                    label
-                } else {
-                    format!("{}-{label}", w.name)
-                };
-                w.set.push(format!("{}={text}", a.key));
-                w.axes.push((a.key.clone(), text));
-                next.push(w);
-            }
-        }
-        out = next;
-    }
-    Ok(out)
-}
-
-/// Read and check a study file: names unique and usable as folder names, every variant's config
-/// valid (so that no run starts when one would fail at once).
-pub fn load_spec(path: &Path) -> Result<Spec> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read study {}", path.display()))?;
-    let mut spec: Spec =
-        toml::from_str(&text).with_context(|| format!("study {}", path.display()))?;
-    if spec.variant.is_empty() && spec.axis.is_empty() {
-        bail!("study {}: no [[variant]] and no [[axis]]", path.display());
-    }
-    spec.variant = expand(&spec, path)?;
-    if let Some(r) = &spec.results {
-        r.check(&spec.axis)
-            .with_context(|| format!("study {}: [results]", path.display()))?;
-    }
-    let mut seen = std::collections::HashSet::new();
-    for v in &spec.variant {
-        let ok = !v.name.is_empty()
-            && v.name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
-            && !v.name.starts_with('.');
-        if !ok {
-            bail!(
-                "study {}: variant name {:?} must be letters, digits, '-', '_' or '.'",
-                path.display(),
-                v.name
-            );
-        }
-        if !seen.insert(v.name.clone()) {
-            bail!(
-                "study {}: variant {:?} appears twice",
-                path.display(),
-                v.name
-            );
-        }
-        let args = crate::inputs::ConfigArgs {
-            config: None,
-            preset: spec.preset.clone(),
-            set: spec.set.iter().chain(&v.set).cloned().collect(),
-            backend: None,
-        };
-        args.resolve(None)
-            .with_context(|| format!("study {}: variant {:?}", path.display(), v.name))?;
-    }
-    Ok(spec)
 }
 
 fn finished(dir: &Path) -> bool {
@@ -318,7 +164,7 @@ fn policy_eval(dir: &Path, name: &str, args: &[&str]) -> Option<EvalJob> {
 fn sweep_job(
     run: &Path,
     dir: &Path,
-    r: &crate::results::ResultsSpec,
+    r: &crate::study_spec::ResultsSpec,
     label: &str,
 ) -> Option<EvalJob> {
     let policy = run.join("policy.safetensors");
@@ -503,7 +349,7 @@ fn eval_jobs(spec: &Spec, names: &[String], out: &Path) -> Vec<EvalJob> {
 }
 
 /// The push sweeps of the best rows (once every run of the study is evaluated) and the report.
-fn results(spec: &Spec, r: &crate::results::ResultsSpec, args: &Args, n: usize) -> Result<()> {
+fn results(spec: &Spec, r: &crate::study_spec::ResultsSpec, args: &Args, n: usize) -> Result<()> {
     let path = args
         .results
         .clone()
@@ -631,23 +477,6 @@ fn run_variants(spec: &Spec, variants: &[Variant], args: &Args) -> Result<()> {
 mod tests {
     use super::log_path;
     use std::path::Path;
-
-    #[test]
-    fn every_shipped_study_loads_with_every_variant_valid() {
-        let dir = crate::project_root().join("configs/studies");
-        let mut n = 0;
-        for e in std::fs::read_dir(&dir).unwrap() {
-            let path = e.unwrap().path();
-            if path.extension().and_then(|x| x.to_str()) != Some("toml") {
-                continue;
-            }
-            let spec =
-                super::load_spec(&path).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
-            assert!(!spec.variant.is_empty(), "{}", path.display());
-            n += 1;
-        }
-        assert!(n >= 10, "{n} studies");
-    }
 
     #[test]
     fn every_variant_logs_to_its_own_file_whatever_dots_its_name_holds() {

@@ -33,7 +33,7 @@ pub fn run(args: &Args) -> Result<()> {
         kick_engine::atomic::check_writable(p).context("--json: cannot write the result")?;
     }
     let traj = reference_for(&cfg)?;
-    let root = crate::project_root();
+    let root = crate::paths::project_root();
     let env = python::ensure_env(&root)?;
     python::start(&env, &root)?;
     let envs = args.envs.unwrap_or(cfg.config.ppo.num_envs);

@@ -45,7 +45,7 @@ fn dir_size(p: &std::path::Path) -> (u64, u64) {
 
 /// Run the diagnosis; fails when something needs fixing.
 pub fn run() -> Result<()> {
-    let root = crate::project_root();
+    let root = crate::paths::project_root();
     let mut problems = Vec::new();
     println!("project root      {}", root.display());
     println!("embedded Python   {}", python::EMBEDDED_VERSION);

@@ -248,7 +248,7 @@ mod imp {
         let scene_path = args
             .scene
             .clone()
-            .unwrap_or_else(|| crate::project_root().join("assets/wolfgang/scene.xml"));
+            .unwrap_or_else(|| crate::paths::project_root().join("assets/wolfgang/scene.xml"));
         let mut scene = Scene::load(&scene_path, settings)?;
         let noise = SensorNoise {
             orientation: args.noise_orientation.to_radians(),
