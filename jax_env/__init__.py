@@ -1,15 +1,15 @@
 """DeepKick-RS Python side: the MJX kick environment (scene, reference, env, rewards, observations,
 actions) and its Brax PPO training, evaluation and export. Submodules are imported explicitly
-(`from jax_env.env import KickEnv`); importing the package pulls in only mujoco.mjx (and jax), silenced."""
+(`from jax_env.env.kick import KickEnv`); importing the package pulls in only mujoco.mjx (and jax), silenced."""
 
 # mujoco.mjx prints "Failed to import warp: ..." on stdout when its optional Warp backend is missing; the
 # project does not use it, and stdout carries the commands' results: import it once here, silenced.
 import contextlib as _contextlib
 import io as _io
 
-from jax_env import xla_options as _xla_options
+from jax_env.support import xla_options as _xla_options
 
-# XLA's CPU flags for training (jax_env.xla_options), before anything in the process compiles.
+# XLA's CPU flags for training (jax_env.support.xla_options), before anything in the process compiles.
 _xla_options.configure_cpu_flags()
 
 try:

@@ -2,7 +2,7 @@
 
 Rust hands over the reference trajectory (numpy arrays + metadata, already validated; `reference` wraps
 them) and the resolved config as a plain dict, which the `command` wrapper parses once into the typed,
-frozen jax_env.config.Config that the modules read; nothing here reads TOML or re-plans the kick. Each
+frozen jax_env.support.config.Config that the modules read; nothing here reads TOML or re-plans the kick. Each
 command function runs with Python's stdout sent to stderr (libraries print notes on import and
 compile, and a command's stdout is for its result), and raises `UserError` for what the user caused:
 the project's own errors derive from it (bad input its checks found is an errors.InputError), and an
@@ -26,9 +26,9 @@ import os
 import sys
 from typing import Any, Callable
 
-from jax_env import files
-from jax_env.config import Config
-from jax_env.errors import InputError, UserError
+from jax_env.support import files
+from jax_env.support.config import Config
+from jax_env.support.errors import InputError, UserError
 
 __all__ = ["UserError", "reference", "train", "evaluate", "push_sweep", "render", "render_states", "bench",
            "tune_study", "tune_mjx_check", "versions", "doctor"]
@@ -37,7 +37,7 @@ __all__ = ["UserError", "reference", "train", "evaluate", "push_sweep", "render"
 def command(fn: Callable | None = None, *, compiles: bool = True) -> Callable:
     """A command's entry point: stdout to stderr during the call; bad input as UserError; the `config`
     argument (the mapping Rust sends) parsed once into a Config; for a command that `compiles`, the
-    shared compile cache set up first (jax_env.compile_cache)."""
+    shared compile cache set up first (jax_env.support.compile_cache)."""
     if fn is None:
         return functools.partial(command, compiles=compiles)
     signature = inspect.signature(fn)
@@ -46,7 +46,7 @@ def command(fn: Callable | None = None, *, compiles: bool = True) -> Callable:
     def wrapper(*args, **kwargs):
         with contextlib.redirect_stdout(sys.stderr):
             if compiles:
-                from jax_env import compile_cache
+                from jax_env.support import compile_cache
 
                 compile_cache.configure()
             try:
@@ -92,7 +92,7 @@ def _write_json(path: str, obj: Any) -> None:
 
 
 def _reference(ref):
-    from jax_env.reference import as_reference
+    from jax_env.env.reference import as_reference
 
     return as_reference(ref)
 
@@ -109,7 +109,7 @@ def _describe(loaded) -> dict:
 @command(compiles=False)
 def reference(arrays: dict, metadata: dict | str):
     """The Rust kick engine's reference (numpy arrays + metadata) as a validated jax_env Reference."""
-    from jax_env.reference import reference_from_arrays
+    from jax_env.env.reference import reference_from_arrays
 
     return reference_from_arrays(arrays, metadata)
 
@@ -120,7 +120,7 @@ def reference(arrays: dict, metadata: dict | str):
 def _evaluation_env(reference, config: Config):
     """A KickEnv with its reset table: as in training, the rollouts gather their first state instead of
     holding an mjx.forward (a second copy of the collision and solver code to compile)."""
-    from jax_env.env import KickEnv
+    from jax_env.env.kick import KickEnv
 
     env = KickEnv(_reference(reference), config)
     env.precompute_resets()
@@ -132,8 +132,8 @@ def evaluate_policy_file(reference, config: Config, policy_path: str, episodes: 
     """Evaluate an exported policy and the demonstration replay through the same env and code
     (`env`: a KickEnv of this reference and config to reuse, with its compiled rollouts), in the
     episodes training's evaluations ran (perturbed with perturb.evaluation)."""
-    from jax_env import evaluate as ev
-    from jax_env import export
+    from jax_env.evaluation import evaluate as ev
+    from jax_env.training import export
 
     if env is None:
         env = _evaluation_env(reference, config)
@@ -152,22 +152,22 @@ def evaluate_policy_file(reference, config: Config, policy_path: str, episodes: 
 def train(reference, config: Config, run_dir: str, progress: Callable | None = None,
           stop: Callable | None = None, resume: bool = False, eval_episodes: int | None = None,
           devices: int | None = None, config_digest: str = "") -> dict:
-    """`orchestrator train`: train (jax_env.train), then evaluate the exported policy next to the
+    """`orchestrator train`: train (jax_env.training.train), then evaluate the exported policy next to the
     demonstration (eval.json) in `eval_episodes` episodes each (default: train.num_eval_envs).
     config_digest: Rust's digest of the config (run_dir/config.digest), which the checkpoints and the
     policy file record.
 
     Training and the evaluation share one env (one reset table) and, with the default episode count,
     one compiled program: the periodic evaluations run the final evaluation's rollout
-    (jax_env.brax_patches.RolloutEvaluator). Another count compiles its own program, in a background
+    (jax_env.training.brax_patches.RolloutEvaluator). Another count compiles its own program, in a background
     thread while training runs, so that it only runs at the end."""
-    from jax_env import evaluate as ev
-    from jax_env import export
-    from jax_env import train as tr
-    from jax_env.brax_patches import Background
-    from jax_env.checkpoints import params_template
-    from jax_env.compat import install
-    from jax_env.env import KickEnv
+    from jax_env.evaluation import evaluate as ev
+    from jax_env.training import export
+    from jax_env.training import train as tr
+    from jax_env.training.brax_patches import Background
+    from jax_env.training.checkpoints import params_template
+    from jax_env.support.compat import install
+    from jax_env.env.kick import KickEnv
 
     install()
     reference = _reference(reference)
@@ -215,7 +215,7 @@ def evaluate(reference, config: Config, policy_path: str | None, episodes: int, 
     through evaluate.evaluate(), plus the row of the thesis Table 5.1 (state, action, timesteps to the
     reward). perturbed: the config's [perturb] episodes (`eval --perturbed`); action_noise: Gaussian noise
     of this std on every action (`eval --action-noise`)."""
-    from jax_env import evaluate as ev
+    from jax_env.evaluation import evaluate as ev
 
     demonstration = policy_path is None
     loaded = None if demonstration else ev.load_policy(policy_path)  # a broken file fails before the env is built
@@ -244,7 +244,7 @@ def push_sweep(reference, config: Config, policy_path: str | None, forces, episo
                stable_rule: str = "abs") -> dict:
     """`orchestrator eval --push-sweep`: evaluate.push_sweep of the policy file (None: the demonstration
     only) with the demonstration beside it."""
-    from jax_env import evaluate as ev
+    from jax_env.evaluation import evaluate as ev
 
     loaded = None if policy_path is None else ev.load_policy(policy_path)
     env = _evaluation_env(reference, config)
@@ -263,8 +263,8 @@ def render(reference, config: Config, policy_path: str | None, out: str, **kwarg
     """`orchestrator render`: film the policy file (or, with policy_path None, the demonstration);
     kwargs as render.render_episode takes them (width, height, fps, duration, ghost, push, push_mode,
     seed, camera)."""
-    from jax_env import evaluate as ev
-    from jax_env import render as rd
+    from jax_env.evaluation import evaluate as ev
+    from jax_env.evaluation import render as rd
 
     rd.check_output(out, kwargs.get("width", rd.DEFAULT_WIDTH), kwargs.get("height", rd.DEFAULT_HEIGHT),
                     kwargs.get("fps", rd.DEFAULT_FPS))
@@ -281,8 +281,8 @@ def render_states(reference, config: Config, policy_path: str | None, qpos, time
                   **kwargs) -> dict:
     """`orchestrator play --video`: film given states (qpos (S, nq) at kick times `time` (S,), e.g. a kick
     played in MuJoCo C by the Rust loop) with the reference ghost; nothing is simulated."""
-    from jax_env import render as rd
-    from jax_env.env import KickEnv
+    from jax_env.evaluation import render as rd
+    from jax_env.env.kick import KickEnv
 
     return rd.render_states(KickEnv(_reference(reference), config), qpos, time, out, **kwargs)
 
@@ -293,8 +293,8 @@ def render_states(reference, config: Config, policy_path: str | None, qpos, time
 @command
 def bench(reference, config: Config, num_envs: int, steps: int, seed: int = 0,
           repeats: int = 5) -> dict:
-    """`orchestrator bench`: physics, env and training-env throughput (jax_env.bench)."""
-    from jax_env import bench as bn
+    """`orchestrator bench`: physics, env and training-env throughput (jax_env.evaluation.bench)."""
+    from jax_env.evaluation import bench as bn
 
     return bn.throughput(_reference(reference), config, num_envs, steps, seed=seed, repeats=repeats)
 
@@ -305,8 +305,8 @@ def bench(reference, config: Config, num_envs: int, steps: int, seed: int = 0,
 @command
 def tune_study(config: Config, space: dict, log_path: str, **kwargs):
     """`orchestrator tune-kick`: the study object Rust drives (ask, fail, measure, verify, trials; see
-    jax_env.tuning.KickStudy). Its methods are called on the object, outside this wrapper."""
-    from jax_env import tuning
+    jax_env.evaluation.tuning.KickStudy). Its methods are called on the object, outside this wrapper."""
+    from jax_env.evaluation import tuning
 
     return tuning.KickStudy(config, space, log_path, **kwargs)
 
@@ -314,7 +314,7 @@ def tune_study(config: Config, space: dict, log_path: str, **kwargs):
 @command
 def tune_mjx_check(reference, config: Config) -> dict:
     """`orchestrator tune-kick`'s check of a chosen kick in the MJX env that training uses."""
-    from jax_env import tuning
+    from jax_env.evaluation import tuning
 
     return tuning.mjx_check(_reference(reference), config)
 

@@ -7,7 +7,7 @@ from its package folder), the doc tests, or one Python test file (its own interp
 CPU was seen to segfault in its compile-cache (de)serialisation after many compilations in one
 process). The longest units start first. All units share one JAX compile cache, so a program compiled
 by one unit is loaded by the others; JAX reads and writes its entries under a file lock (the size limit
-that jax_env.compile_cache and the tests' conftest set turns the lock on; the runner sets it too).
+that jax_env.support.compile_cache and the tests' conftest set turns the lock on; the runner sets it too).
 
 Standard library only (it runs before anything else is known to work).
 """
@@ -77,7 +77,7 @@ def python_units(python: str) -> list[dict]:
 
 def run_unit(unit: dict, worker: int, cache: str, timeout: float) -> tuple[bool, float]:
     env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=cache)
-    # = jax_env.compile_cache.MAX_BYTES: the limit turns jax's lock on (importing jax_env here would
+    # = jax_env.support.compile_cache.MAX_BYTES: the limit turns jax's lock on (importing jax_env here would
     # import jax, and this runner uses the standard library only).
     env.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(16 * 2**30))
     tag = f"[{unit['name']}] "

@@ -18,7 +18,7 @@ os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(REPO / ".jax_cache"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "-1")
-# The test workers share one cache folder (scripts/test_units.py): locked, with jax_env.compile_cache.MAX_BYTES
+# The test workers share one cache folder (scripts/test_units.py): locked, with jax_env.support.compile_cache.MAX_BYTES
 # (written out: importing jax_env would import jax before the settings above).
 if importlib.util.find_spec("filelock") is not None:
     os.environ.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(16 * 2**30))
@@ -33,6 +33,6 @@ def config() -> dict:
 @pytest.fixture(scope="session")
 def ref():
     """The real demonstration (target/test-data/ref/reference.safetensors; scripts/test writes it first)."""
-    from jax_env import reference
+    from jax_env.env import reference
 
     return reference.load_reference(real_reference_path())

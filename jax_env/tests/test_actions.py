@@ -13,9 +13,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jax_env import actions, export, ik
-from jax_env.config import Config
-from jax_env.env import ConfigError, KickEnv
+from jax_env.env import actions, ik
+from jax_env.training import export
+from jax_env.support.config import Config
+from jax_env.env.kick import ConfigError, KickEnv
 
 
 def _quat_mat(q):

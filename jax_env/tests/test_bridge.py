@@ -13,13 +13,14 @@ import os
 import numpy as np
 import pytest
 
-from jax_env import bridge, compile_cache, errors
-from jax_env.env import ConfigError
-from jax_env.ik import IkModelError
-from jax_env.reference import ReferenceError
-from jax_env.render import RenderError
-from jax_env.scene import SceneError
-from jax_env.train import TrainingDiverged
+from jax_env import bridge
+from jax_env.support import compile_cache, errors
+from jax_env.env.kick import ConfigError
+from jax_env.env.ik import IkModelError
+from jax_env.env.reference import ReferenceError
+from jax_env.evaluation.render import RenderError
+from jax_env.env.scene import SceneError
+from jax_env.training.train import TrainingDiverged
 
 # The functions orchestrator/src calls by name (python::call / call_json / inputs::call_python).
 RUST_CALLS = {"reference", "train", "evaluate", "push_sweep", "render", "render_states", "bench", "tune_study",
@@ -29,7 +30,7 @@ RUST_CALLS = {"reference", "train", "evaluate", "push_sweep", "render", "render_
 def test_every_function_rust_calls_is_a_bridge_command():
     here = os.path.dirname(__file__)
     src = os.path.join(here, "..", "..", "orchestrator", "src")
-    text = "".join(open(os.path.join(src, f)).read() for f in os.listdir(src) if f.endswith(".rs"))
+    text = "".join(open(os.path.join(d, f)).read() for d, _, fs in os.walk(src) for f in fs if f.endswith(".rs"))
     for name in RUST_CALLS:
         assert f'"{name}"' in text, f"Rust no longer calls bridge.{name}: update RUST_CALLS"
         fn = getattr(bridge, name)
@@ -152,7 +153,8 @@ def test_a_command_that_compiles_shares_a_locked_cache_and_the_others_do_not_tou
 
     script = """
 import json, sys
-from jax_env import bridge, compile_cache
+from jax_env import bridge
+from jax_env.support import compile_cache
 import jax
 seen = {"before": jax.config.jax_compilation_cache_dir}
 bridge.doctor([])
@@ -215,7 +217,7 @@ def test_a_process_that_compiled_before_the_cache_was_configured_keeps_every_ent
     script = """
 import jax, jax.numpy as jnp
 jax.block_until_ready(jax.jit(lambda x: x + 1.0)(jnp.ones(3)))  # compiled before configure()
-from jax_env import compile_cache
+from jax_env.support import compile_cache
 compile_cache.configure()
 jax.block_until_ready(jax.jit(lambda x: x * 3.0)(jnp.ones(5)))
 """
@@ -241,9 +243,9 @@ jax.block_until_ready(jax.jit(lambda x: x * 3.0)(jnp.ones(5)))
 
 
 def test_cpu_flags_are_added_only_where_they_were_measured_and_never_over_the_users():
-    """jax_env.xla_options.cpu_flags: the process-wide XLA flags of a CPU-only process (BENCHMARKS.md,
+    """jax_env.support.xla_options.cpu_flags: the process-wide XLA flags of a CPU-only process (BENCHMARKS.md,
     "XLA's older emitters for the whole training"), and every case that must leave XLA_FLAGS alone."""
-    from jax_env.xla_options import cpu_flags
+    from jax_env.support.xla_options import cpu_flags
 
     ours = "--xla_cpu_use_fusion_emitters=false --xla_disable_hlo_passes=tree_reduction_rewriter"
     assert cpu_flags({}, "0.9.2", False, False) == ours

@@ -1,4 +1,4 @@
-"""The typed config (jax_env.config) against the files and the Rust side that define the config's shape.
+"""The typed config (jax_env.support.config) against the files and the Rust side that define the config's shape.
 
 Nothing here compiles: configs/default.toml, the presets and the study specs are parsed, and the
 choices of each `Literal` field are compared with the tables the Python modules dispatch on and with
@@ -14,7 +14,7 @@ import typing
 import pytest
 
 from _common import REPO, default_config
-from jax_env import config as C
+from jax_env.support import config as C
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -66,8 +66,12 @@ def _choices(cls, name):
 
 
 def test_the_literal_choices_are_what_the_modules_dispatch_on():
-    from jax_env import env, networks, observations, train
+    from jax_env.env import actions, kick as env, observations
+    from jax_env.training import networks, train
 
+    assert _choices(C.EnvConfig, "action") == set(actions.ACTIONS)
+    with pytest.raises(ValueError, match="env.action must be one of joint, cartesian, residual"):
+        actions.make_action("polar", None, (), None, None)
     assert _choices(C.PpoConfig, "activation") == set(networks.ACTIVATIONS)
     assert _choices(C.PpoConfig, "learning_rate_schedule") == set(train.LR_SCHEDULES)
     assert _choices(C.EnvConfig, "push_mode") == set(env.PUSH_MODES)
@@ -87,7 +91,7 @@ def test_the_literal_choices_are_the_rust_configs():
     assert _choices(C.PpoConfig, "learning_rate_schedule") == _rust_list(source, "LR_SCHEDULES")
     assert _choices(C.PpoConfig, "activation") == _rust_list(source, "ACTIVATIONS")
     assert _choices(C.KickConfig, "walkready") == _rust_list(source, "START_POSES")
-    from jax_env import observations
+    from jax_env.env import observations
 
     assert set(observations.STATES) == _rust_list(source, "OBSERVATIONS")
 
@@ -113,7 +117,7 @@ def test_a_config_that_does_not_fit_names_the_key():
             C.Config.from_dict(bad)
     # A ConfigError is a user error (Rust shows its message alone) and a ValueError.
     assert issubclass(C.ConfigError, ValueError)
-    from jax_env.errors import UserError
+    from jax_env.support.errors import UserError
 
     assert issubclass(C.ConfigError, UserError)
 

@@ -16,9 +16,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from jax_env import actions, observations, reference, rewards, scene, xla_options
-from jax_env.config import Config
-from jax_env.env import METRIC_NAMES, KickEnv
+from jax_env.env import actions, observations, reference, rewards, scene
+from jax_env.support import xla_options
+from jax_env.support.config import Config
+from jax_env.env.kick import METRIC_NAMES, KickEnv
 
 
 @pytest.fixture(scope="session")
@@ -54,7 +55,7 @@ def fns(env):
 def test_scene_file_is_up_to_date():
     written = scene.SCENE_PATH.read_text()
     assert written == scene.scene_xml(), (
-        "assets/wolfgang/scene.xml is stale: run python -m jax_env.scene --write assets/wolfgang/scene.xml")
+        "assets/wolfgang/scene.xml is stale: run python -m jax_env.env.scene --write assets/wolfgang/scene.xml")
     m = mujoco.MjModel.from_xml_path(str(scene.SCENE_PATH))
     ref_m = scene.build_model()
     assert (m.nq, m.nv, m.nu, m.ngeom, m.nsite, m.nsensor) == (
@@ -310,7 +311,7 @@ def test_replaying_the_demonstration_earns_imitation_reward(env, fns, ref):
 
 
 def test_env_programs_compiled_with_the_cpu_options_step_the_same(env, fns):
-    # Evaluation rollouts are compiled with jax_env.xla_options (other fusion emitters on the CPU): the
+    # Evaluation rollouts are compiled with jax_env.support.xla_options (other fusion emitters on the CPU): the
     # same physics as XLA's defaults, to float32 noise, over a second of the demonstration.
     opts = xla_options.env_program_options()
     assert opts == ({"xla_cpu_use_fusion_emitters": False} if jax.default_backend() == "cpu" else {})
@@ -483,7 +484,7 @@ def _operations(jaxpr) -> list:
 
 def test_the_step_is_traced_once_and_replayed_as_the_same_operations(ref, config):
     # With the reset table the env step is traced once and its jaxpr replayed in every program
-    # (jax_env.traced): the replay must be the step itself, operation for operation, and one trace must
+    # (jax_env.env.traced): the replay must be the step itself, operation for operation, and one trace must
     # serve a jitted program and a pmap'd one (whose avals name the mesh axis), with the wrappers' info
     # and metric keys passed by. (On the MuJoCo C backend: the tracing is the env's, whatever steps the
     # physics, and MJX's step would take half a minute to trace.)

@@ -1,4 +1,4 @@
-"""Tests of the thesis evaluation (jax_env.evaluate): scripted cases through the real env on the real
+"""Tests of the thesis evaluation (jax_env.evaluation.evaluate): scripted cases through the real env on the real
 demonstration (target/test-data/ref/reference.safetensors, written by scripts/test), in
 converged MuJoCo C, the physics `orchestrator eval` gives its figures in (the evaluation code is the
 same for either backend; test_physics.py checks that the backends' envs agree).
@@ -16,8 +16,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jax_env import evaluate as E
-from jax_env.env import KickEnv
+from jax_env.evaluation import evaluate as E
+from jax_env.env.kick import KickEnv
 
 PUSH_EPISODES = 4
 
@@ -248,7 +248,7 @@ def test_a_precompiled_side_by_side_evaluation_only_runs(hold_policy, env, confi
     # result as one compiled for the real policy.
     import jax
 
-    from jax_env import export
+    from jax_env.training import export
 
     loaded = export.load_policy(hold_policy)
     blank = export.LoadedPolicy(np.zeros_like(loaded.obs_mean), np.ones_like(loaded.obs_std),

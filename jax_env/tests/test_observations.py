@@ -19,8 +19,8 @@ import pytest
 from mujoco import mjx
 
 from _common import default_config
-from jax_env import observations, scene
-from jax_env.env import KickEnv
+from jax_env.env import observations, scene
+from jax_env.env.kick import KickEnv
 
 scipy_signal = pytest.importorskip("scipy.signal")
 Rotation = pytest.importorskip("scipy.spatial.transform").Rotation

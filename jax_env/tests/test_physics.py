@@ -1,4 +1,4 @@
-"""The physics backends (jax_env.physics): MuJoCo C worlds behind the same kick env as MJX.
+"""The physics backends (jax_env.env.physics): MuJoCo C worlds behind the same kick env as MJX.
 
 Parity: on recorded actions (the demonstration, the shipped residual-kick-gpu policy, a random policy,
 and the demonstration under both kinds of push), the MJX env and the MuJoCo C env give the same
@@ -19,10 +19,11 @@ import numpy as np
 import pytest
 
 from _common import REPO, default_config
-from jax_env import export, physics, scene
-from jax_env.config import Config
-from jax_env.env import KickEnv
-from jax_env.reference import load_reference
+from jax_env.training import export
+from jax_env.env import physics, scene
+from jax_env.support.config import Config
+from jax_env.env.kick import KickEnv
+from jax_env.env.reference import load_reference
 
 SHIPPED = REPO / "policies" / "residual-kick-gpu"
 STEPS = 35  # past the 30 control steps the contract asks for; the foot reaches the ball at about 35

@@ -1,4 +1,4 @@
-"""Tests of the kick video (jax_env.render): headless MuJoCo rendering of the real demonstration with the
+"""Tests of the kick video (jax_env.evaluation.render): headless MuJoCo rendering of the real demonstration with the
 reference ghost, and the mp4 / gif files it writes. Needs headless OpenGL (EGL or OSMesa; scripts/test
 installs Mesa's when missing). The episode is simulated once per module, in converged MuJoCo C as the
 command does; frames are small.
@@ -11,8 +11,8 @@ import os
 import numpy as np
 import pytest
 
-from jax_env import render
-from jax_env.env import KickEnv
+from jax_env.evaluation import render
+from jax_env.env.kick import KickEnv
 
 W, H = 96, 72
 
@@ -160,7 +160,7 @@ def test_kick_camera_keeps_the_rolled_ball_in_view(env, episode):
     """The ball 2.5 m ahead of the robot: the "kick" camera shows it, the trunk-following "robot" camera
     does not. The ball's pixels are those that change when only the ball is hidden (same camera pose:
     the camera depends on the state, not on what is drawn)."""
-    from jax_env import scene
+    from jax_env.env import scene
 
     m = env.mj_model
     q = np.array(episode["qpos"][-1], np.float64)

@@ -1,4 +1,4 @@
-"""The batched MuJoCo C replay (jax_env.replay) and the tuning study's storage (jax_env.tuning.KickStudy):
+"""The batched MuJoCo C replay (jax_env.env.replay) and the tuning study's storage (jax_env.evaluation.tuning.KickStudy):
 the batch reproduces the step-by-step replay the env uses, pushes act as the push test defines them, and a
 study's log re-creates its trials after a restart (a torn last line dropped). No XLA compile: fast."""
 
@@ -10,9 +10,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from jax_env import replay, scene
-from jax_env.config import Config
-from jax_env.env import replay_demonstration
+from jax_env.env import replay, scene
+from jax_env.support.config import Config
+from jax_env.env.kick import replay_demonstration
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +65,7 @@ def _space():
 
 
 def test_study_log_recreates_the_trials_and_drops_a_torn_line(config, ref, tmp_path):
-    from jax_env.tuning import KickStudy
+    from jax_env.evaluation.tuning import KickStudy
 
     cfg = Config.from_dict(config).replace(sim={"horizon_s": 1.0})  # a short replay: the storage is under test
     log = tmp_path / "trials.jsonl"

@@ -26,8 +26,9 @@ from brax.training.acme import running_statistics, specs  # noqa: E402
 from safetensors import safe_open  # noqa: E402
 from safetensors.numpy import load_file  # noqa: E402
 
-from jax_env import brax_patches, checkpoints, compat, export, metrics_log, networks, wrappers  # noqa: E402
-from jax_env.config import Config  # noqa: E402
+from jax_env.training import brax_patches, checkpoints, export, metrics_log, networks, wrappers  # noqa: E402
+from jax_env.support import compat
+from jax_env.support.config import Config  # noqa: E402
 
 
 def _default_config() -> dict:
@@ -344,7 +345,7 @@ def test_the_reference_digest_is_what_docs_contracts_md_says():
 
 
 def test_plan_and_settings_follow_brax_batch_semantics():
-    from jax_env import train as T
+    from jax_env.training import train as T
 
     cfg = tiny_config()
     assert T.steps_per_training_step(Config.from_dict(cfg).ppo) == 4 * 8 * 2
@@ -390,9 +391,9 @@ def test_divergence_detection_helpers():
 @pytest.fixture(scope="module")
 def kick():
     """The real KickEnv on the synthetic (stand still) reference, with the tiny config."""
-    from jax_env import scene
-    from jax_env.env import KickEnv
-    from jax_env.reference import synthetic_reference
+    from jax_env.env import scene
+    from jax_env.env.kick import KickEnv
+    from jax_env.env.reference import synthetic_reference
 
     cfg = tiny_config()
     ref = synthetic_reference(scene.build_model(Config.from_dict(cfg).sim))
@@ -402,7 +403,7 @@ def kick():
 @pytest.fixture(scope="module")
 def stopped_then_resumed(kick, tmp_path_factory):
     """Run 1 stops after the first epoch (stop() turns True); run 2 resumes it to the end."""
-    from jax_env import train as T
+    from jax_env.training import train as T
 
     ref, cfg, env = kick  # one env for every in-process training: one reset table, the same programs
     run_dir = str(tmp_path_factory.mktemp("run"))
@@ -445,7 +446,7 @@ def test_stop_saves_checkpoint_and_returns_cleanly(stopped_then_resumed):
 def test_a_stop_inside_an_evaluation_epoch_checkpoints_at_the_next_brax_epoch(kick, tmp_path):
     """A stop (a study's deadline SIGINT) waits for the current brax epoch only, not for the evaluation
     epoch's end: the run checkpoints at step 64 of its 128-step epoch, without evaluating there."""
-    from jax_env import train as T
+    from jax_env.training import train as T
 
     ref, cfg, env = kick
     events, flag = [], {"stop": False}
@@ -538,7 +539,7 @@ def test_divergence_stops_naming_the_step_and_keeps_last_good_checkpoint(stopped
                                                                         monkeypatch):
     import shutil
 
-    from jax_env import train as T
+    from jax_env.training import train as T
 
     ref, cfg, _ = kick
     # Start from a copy of the stopped run's checkpoint (one cheap epoch) and make the next epoch diverge.
@@ -592,7 +593,7 @@ def test_resume_refuses_checkpoints_that_do_not_fit(stopped_then_resumed, kick, 
 
 
 def test_evaluate_policy_and_demonstration(stopped_then_resumed, kick):
-    from jax_env.evaluate import evaluate, evaluate_with_demonstration
+    from jax_env.evaluation.evaluate import evaluate, evaluate_with_demonstration
 
     ref, cfg, env = kick
     path = os.path.join(stopped_then_resumed["run_dir"], "policy.safetensors")
@@ -622,9 +623,10 @@ def test_evaluate_policy_and_demonstration(stopped_then_resumed, kick):
 
 _TRAIN_SCRIPT = """
 import json, sys
-from jax_env import scene, train
-from jax_env.config import Config
-from jax_env.reference import synthetic_reference
+from jax_env.env import scene
+from jax_env.training import train
+from jax_env.support.config import Config
+from jax_env.env.reference import synthetic_reference
 cfg = json.loads(sys.argv[1])
 ref = synthetic_reference(scene.build_model(Config.from_dict(cfg).sim))
 s = train.train(ref, cfg, sys.argv[2], stop=lambda: False, resume=sys.argv[3] == "1")
@@ -688,7 +690,7 @@ def test_periodic_evaluations_report_what_brax_reports_from_the_final_evaluation
     from brax.training import acting
     from brax.training.agents.ppo import networks as ppo_networks
 
-    from jax_env.evaluate import _side_by_side, evaluate_with_demonstration
+    from jax_env.evaluation.evaluate import _side_by_side, evaluate_with_demonstration
 
     _, _, env = kick  # the module's env and reset table, as the trainings here use: the same programs
     if not env.has_reset_table:
@@ -726,7 +728,7 @@ def test_periodic_evaluations_report_what_brax_reports_from_the_final_evaluation
     # the trainer its result; the next evaluation waits for it. On an env of its own (its own compiled
     # rollouts) the program is compiled exactly once, in the thread (jax's compile log is a per-thread
     # setting: set for the process here).
-    from jax_env.env import KickEnv
+    from jax_env.env.kick import KickEnv
 
     fresh = KickEnv(env.reference, env.config)
     fresh.precompute_resets()
@@ -785,7 +787,7 @@ def test_training_state_is_replicated_onto_the_pmap_mesh_so_the_epoch_compiles_o
 
 
 def test_finished_envs_restart_from_a_fresh_rsi_draw_and_push_with_or_without_the_cond(kick):
-    from jax_env.env import KickEnv
+    from jax_env.env.kick import KickEnv
 
     ref, cfg, _ = kick
     # With training pushes, so that the auto-reset is seen to redraw the push of a finished env too.
@@ -852,7 +854,7 @@ def test_clock_ended_episodes_are_truncations_only_with_bootstrap_timeouts(kick)
 def best_run(kick, tmp_path_factory):
     """A TINY run with train.export = best (the export changes no program: they all come from the compile
     cache)."""
-    from jax_env import train as T
+    from jax_env.training import train as T
 
     ref, _, env = kick  # the module's env (its reset table): train.export changes no env program
     cfg = tiny_config()
@@ -906,10 +908,10 @@ def test_perturbed_evaluations_choose_the_export_on_episodes_that_differ(kick, t
     is exported; perturb.training perturbs the training episodes in the same run. The run also has a
     privileged critic (ppo.critic_obs): its value network reads the whole observation, the policy and
     the exported file the policy's part, and the file acts as the trained parameters do."""
-    from jax_env import evaluate as ev
-    from jax_env import train as T
-    from jax_env.env import KickEnv
-    from jax_env.observations import PRIVILEGED_SIZE
+    from jax_env.evaluation import evaluate as ev
+    from jax_env.training import train as T
+    from jax_env.env.kick import KickEnv
+    from jax_env.env.observations import PRIVILEGED_SIZE
 
     ref = kick[0]
     cfg = tiny_config()

@@ -37,7 +37,7 @@ pub struct Push {
 
 impl Push {
     /// The push test's window [s]: 1/3 s = 10 control steps (docs/contracts.md, "Episode"; the
-    /// Python side's `jax_env.pushes.WINDOW_S`).
+    /// Python side's `jax_env.env.pushes.WINDOW_S`).
     pub const THESIS_WINDOW_S: f64 = 1.0 / 3.0;
 
     /// Whether the push acts on the control step that starts at kick time `t` [s]: `t` in

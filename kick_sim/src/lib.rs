@@ -1,6 +1,6 @@
 //! The kick in MuJoCo C, driven from Rust: a deployment rehearsal with no Python in the loop.
 //!
-//! The project's scene (`assets/wolfgang/scene.xml`, written by `jax_env.scene`) runs in MuJoCo C
+//! The project's scene (`assets/wolfgang/scene.xml`, written by `jax_env.env.scene`) runs in MuJoCo C
 //! through the `mujoco-rs` binding; a [`Controller`] closes the loop at the control rate on the
 //! sensors a robot has (the IMU's orientation and gyro, the joint encoders, the cleat force sensors
 //! at the physics rate):

@@ -13,7 +13,7 @@ use crate::error::SimError;
 /// The MuJoCo release this crate is built for (mujoco-rs 7.0.0+mj-3.17.0, the pinned wheel's).
 pub const MUJOCO_VERSION: &str = "3.17.0";
 
-/// Names in the scene written by `jax_env.scene` (kept in step with it by the scene test there).
+/// Names in the scene written by `jax_env.env.scene` (kept in step with it by the scene test there).
 const ROOT_BODY: &str = "base_link";
 const BALL_JOINT: &str = "ball";
 const HEAD_SITE: &str = "head";
@@ -31,7 +31,7 @@ pub struct SimSettings {
     pub solver_iterations: i32,
     /// Line-search iterations (training 5; MuJoCo's default 50).
     pub ls_iterations: i32,
-    /// Factor on the 12 leg servos' position gain kp (1 = the scene's; jax_env.scene explains it).
+    /// Factor on the 12 leg servos' position gain kp (1 = the scene's; jax_env.env.scene explains it).
     pub leg_gain_scale: f64,
 }
 

@@ -4,7 +4,7 @@ use anyhow::Result;
 use std::path::Path;
 
 /// metrics.csv columns of the kick's learning curves (episode sums of the env's end-of-episode
-/// metrics over the deterministic evaluation episodes from kick time 0; jax_env/env.py).
+/// metrics over the deterministic evaluation episodes from kick time 0; jax_env/env/kick.py).
 pub const BALL_COLUMN: &str = "eval/episode_final_ball_distance";
 /// The fall rate column (mean of a 0/1 per episode).
 pub const FALL_COLUMN: &str = "eval/episode_fell";

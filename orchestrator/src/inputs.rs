@@ -117,7 +117,7 @@ pub struct PushArgs {
 }
 
 impl PushArgs {
-    /// The push mode name `jax_env.evaluate` uses.
+    /// The push mode name `jax_env.evaluation.evaluate` uses.
     pub fn mode(&self) -> &'static str {
         if self.thesis_push {
             "thesis"

@@ -303,7 +303,7 @@ pub fn format_py_err(e: &PyErr) -> String {
 /// What went wrong in a call into Python.
 #[derive(Debug)]
 pub enum PythonError {
-    /// Something the user caused (`jax_env.errors.UserError`, the base of the project's own errors):
+    /// Something the user caused (`jax_env.support.errors.UserError`, the base of the project's own errors):
     /// its message, shown as is.
     User(String),
     /// Anything else is a bug: what was called, and the traceback.

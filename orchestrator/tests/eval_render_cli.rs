@@ -1,6 +1,6 @@
 //! `orchestrator eval` and `orchestrator render` as a user runs them: the real binary on the
 //! demonstration and on a tiny policy run directory (a policy that holds walkready, written by
-//! jax_env.evaluate.write_constant_policy, with a hand-written metrics.csv), through real MJX physics.
+//! jax_env.evaluation.evaluate.write_constant_policy, with a hand-written metrics.csv), through real MJX physics.
 //! Slow (XLA compile of the evaluation rollout: about a minute per variant on 2 cores; the persistent
 //! cache in .jax_cache is shared by the invocations), so the Python runs sit in one sequential test.
 mod common;
@@ -56,8 +56,9 @@ fn tiny_run(dir: &Path) {
     .unwrap();
     let code = format!(
         "import tomllib\n\
-         from jax_env import evaluate, reference\n\
-         from jax_env.env import KickEnv\n\
+         from jax_env.evaluation import evaluate\n\
+         from jax_env.env import reference\n\
+         from jax_env.env.kick import KickEnv\n\
          cfg = tomllib.load(open('configs/default.toml', 'rb'))\n\
          env = KickEnv(reference.load_reference({:?}), cfg)\n\
          evaluate.write_constant_policy(env, {:?})\n",

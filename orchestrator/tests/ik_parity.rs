@@ -1,9 +1,9 @@
-//! The JAX leg IK (jax_env.ik, used by the Cartesian action in training) against the Rust IK
+//! The JAX leg IK (jax_env.env.ik, used by the Cartesian action in training) against the Rust IK
 //! (kick_engine::ik, used by kick_policy on the robot), and the Cartesian action decoding of both.
 //!
 //! Rust makes random reachable sole poses (FK of random joint configurations within the limits
 //! around walkready), solves them, writes poses and solutions to a safetensors file and runs the
-//! project venv's python with jax_env.ik on them (one batched, jitted call per leg and dtype).
+//! project venv's python with jax_env.env.ik on them (one batched, jitted call per leg and dtype).
 mod common;
 
 use common::{python, root};
@@ -70,7 +70,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp
 import numpy as np
 from safetensors.numpy import load_file, save_file
-from jax_env import ik
+from jax_env.env import ik
 
 src, dst = sys.argv[1], sys.argv[2]
 t = load_file(src)
@@ -232,8 +232,8 @@ import jax
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp
 import numpy as np
-from jax_env import actions, ik
-from jax_env.config import load_default
+from jax_env.env import actions, ik
+from jax_env.support.config import load_default
 
 src, dst = sys.argv[1], sys.argv[2]
 inp = json.load(open(src))
@@ -265,7 +265,7 @@ fn cartesian_action_decodes_in_rust_as_in_jax() {
 
     // The Python spec is what export writes into the policy file; Rust must accept it as is.
     let spec: ActionSpec = serde_json::from_value(out["spec"].clone()).unwrap();
-    // jax_env.ik reads the joint order from the URDF chains: it is the canonical one.
+    // jax_env.env.ik reads the joint order from the URDF chains: it is the canonical one.
     assert_eq!(spec.joint_order, LEG_JOINTS);
     let mut dec = ActionDecoder::new(&spec, walkready).unwrap();
     assert_eq!(dec.kind(), ActionKind::Cartesian);
@@ -329,9 +329,9 @@ import json, sys
 import jax, jax.numpy as jnp, numpy as np
 sys.path.insert(0, "jax_env/tests")
 from _common import real_reference_path
-from jax_env import reference, scene
-from jax_env.actions import ResidualAction
-from jax_env.config import load_default
+from jax_env.env import reference, scene
+from jax_env.env.actions import ResidualAction
+from jax_env.support.config import load_default
 src, dst = sys.argv[1], sys.argv[2]
 inp = json.load(open(src))
 ref = reference.load_reference(real_reference_path())

@@ -2,7 +2,7 @@
 //! env states (IMU, kick time, leg joint positions, the raw cleat force of every physics substep),
 //! reproduces the env's observation for all nine states (sole frames: one ComprehensiveState
 //! simulation, observed by an env of each state) and for OrientationFootState with the thesis foot
-//! frame (ankle positions). The states come from `jax_env.parity.write_observation_cases` (RSI resets,
+//! frame (ankle positions). The states come from `jax_env.evaluation.parity.write_observation_cases` (RSI resets,
 //! then random actions), run with the project's venv on a fresh reference from `orchestrator reference`.
 mod common;
 
@@ -157,7 +157,7 @@ fn rust_observations_equal_the_env_s() {
         .iter()
         .map(|st| format!("{st:?}: {:?}", derived_file(st).to_string_lossy()))
         .collect();
-    let mut script = String::from("from jax_env import parity\nimport sys\n");
+    let mut script = String::from("from jax_env.evaluation import parity\nimport sys\n");
     for (k, (state, ankle, _)) in CASES.iter().enumerate() {
         script.push_str(&format!(
             "print(parity.write_observation_cases(sys.argv[1], {state:?}, sys.argv[{}], \

@@ -247,7 +247,7 @@ fn the_observation_play_builds_equals_the_envs_at_every_step() {
 
     // The env (MJX) observes the same recorded states as ComprehensiveState (every component).
     let cases = tmp.path().join("env_obs.safetensors");
-    let script = "import sys\nfrom jax_env import parity\nprint(parity.play_observation_cases(sys.argv[1], sys.argv[2], 'ComprehensiveState', sys.argv[3]))\n";
+    let script = "import sys\nfrom jax_env.evaluation import parity\nprint(parity.play_observation_cases(sys.argv[1], sys.argv[2], 'ComprehensiveState', sys.argv[3]))\n";
     let o = Command::new(python())
         .current_dir(root())
         .env("PYTHONPATH", root())

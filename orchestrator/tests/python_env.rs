@@ -46,7 +46,7 @@ fn rust_fk_equals_mujoco_scene() {
     let script = r#"
 import json, sys
 import mujoco, numpy as np
-from jax_env import scene
+from jax_env.env import scene
 spec = json.loads(sys.stdin.read())
 m = scene.build_model(None)
 d = mujoco.MjData(m)

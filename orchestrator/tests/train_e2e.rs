@@ -262,7 +262,7 @@ fn quick_training_end_to_end() {
     assert_eq!(state["config_digest"], digest.as_str());
     let cases = dir.join("parity.safetensors");
     let code = format!(
-        "from jax_env.parity import write_cases; print(write_cases({:?}, {:?}))",
+        "from jax_env.evaluation.parity import write_cases; print(write_cases({:?}, {:?}))",
         dir.to_string_lossy(),
         cases.to_string_lossy()
     );

@@ -90,7 +90,7 @@ pub fn run() -> Result<()> {
                 }
                 Some(_) if name == "jax" || name == "jaxlib" => {
                     format!(
-                        "differs from the pin {want} (newer jax works through jax_env/compat.py)"
+                        "differs from the pin {want} (newer jax works through jax_env/support/compat.py)"
                     )
                 }
                 // Other libraries with a stable API (e.g. the GPU image's own numpy, flax, optax):

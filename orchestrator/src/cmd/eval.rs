@@ -1,6 +1,6 @@
 //! `orchestrator eval`: evaluate a trained policy (or the demonstration replay) the way the thesis did
 //! (Table 5.1: time to stability, ball distance, falls, timesteps until the reward reached 35), with the
-//! optional push test of its section 5.2. The episodes run in `jax_env.evaluate` (batched MJX).
+//! optional push test of its section 5.2. The episodes run in `jax_env.evaluation.evaluate` (batched MJX).
 
 use crate::inputs::{call_python, PushArgs, Source, SourceArgs};
 use crate::sweep::{parse_sweep, sweep_curves, ForceSweep};
@@ -19,7 +19,7 @@ pub enum StableRule {
 }
 
 impl StableRule {
-    /// The name `jax_env.evaluate` uses.
+    /// The name `jax_env.evaluation.evaluate` uses.
     pub fn as_str(self) -> &'static str {
         match self {
             StableRule::Abs => "abs",

@@ -95,7 +95,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
     /// Film the played kick (.mp4 or .gif, 640x480 at 30 fps, the reference as a ghost) through
-    /// the project's renderer (jax_env.render, Python; after the loop, which stays Python-free).
+    /// the project's renderer (jax_env.evaluation.render, Python; after the loop, which stays Python-free).
     #[arg(long, value_name = "FILE")]
     pub video: Option<PathBuf>,
     /// Write the measures and settings as JSON to this file.

@@ -1,5 +1,5 @@
 //! `orchestrator render`: film one kick (policy or demonstration) with MuJoCo's renderer, headless, with
-//! the reference motion drawn as a transparent ghost robot; writes an mp4 or gif (`jax_env.render`).
+//! the reference motion drawn as a transparent ghost robot; writes an mp4 or gif (`jax_env.evaluation.render`).
 
 use crate::inputs::{call_python, PushArgs, SourceArgs};
 use anyhow::{bail, Context, Result};

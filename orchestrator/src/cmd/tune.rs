@@ -1,7 +1,7 @@
 //! `orchestrator tune-kick`: multi-objective optimisation of the kick-engine parameters (Optuna's
 //! TPE) against batched MuJoCo C replays of the planned kicks, as the Bit-Bots tuned this engine.
 //!
-//! Rust owns the loop: it asks the study (`jax_env.tuning`: Optuna, its trials kept in the run
+//! Rust owns the loop: it asks the study (`jax_env.evaluation.tuning`: Optuna, its trials kept in the run
 //! directory) for a batch of parameter sets, plans each with `kick_engine` (a set the engine or the
 //! IK rejects is a failed trial with its reason), hands the batch's references to one batched
 //! replay (nominal + pushed draws on all CPU threads), and after the study computes the Pareto
@@ -482,7 +482,7 @@ fn digest(space_text: &str, cfg: &Resolved, args: &Args) -> String {
     format!("{:x}", h.finalize())
 }
 
-/// The push mode name of jax_env.replay.
+/// The push mode name of jax_env.env.replay.
 fn push_mode(args: &Args) -> &'static str {
     if args.thesis_push {
         "thesis"

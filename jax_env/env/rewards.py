@@ -1,5 +1,5 @@
 """The thesis reward (DeepMimic-style imitation plus ball velocity), weights and factors from the config's
-[reward] (jax_env.config.RewardConfig).
+[reward] (jax_env.support.config.RewardConfig).
 
 r = task_weight r_T + imitation_weight r_I,
 r_I = root_weight r_root + end_effector_weight r_ee + joint_pos_weight r_q + joint_vel_weight r_qd,
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from jax_env.config import RewardConfig
+from jax_env.support.config import RewardConfig
 
 
 def imitation(cfg: RewardConfig, q, q_ref, qd, qd_ref, feet, feet_ref, root, root_ref) -> dict:

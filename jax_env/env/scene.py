@@ -1,8 +1,8 @@
 """The MuJoCo/MJX kick scene: Wolfgang-OP from the project's URDF, a floor and the ball.
 
-`build_model(sim)` returns a compiled `mujoco.MjModel` for the config's [sim] (a jax_env.config.SimConfig);
+`build_model(sim)` returns a compiled `mujoco.MjModel` for the config's [sim] (a jax_env.support.config.SimConfig);
 `build_spec(sim)` the `mujoco.MjSpec` behind it.
-`python -m jax_env.scene --write assets/wolfgang/scene.xml [--config resolved.json]` writes the scene as
+`python -m jax_env.env.scene --write assets/wolfgang/scene.xml [--config resolved.json]` writes the scene as
 MJCF for inspection (a test checks that the committed file matches the generator).
 
 What the generator does, and why
@@ -67,10 +67,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from jax_env.config import Config, SimConfig, load_default
-from jax_env.errors import UserError
+from jax_env.support.config import Config, SimConfig, load_default
+from jax_env.support.errors import UserError
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 URDF_PATH = REPO_ROOT / "assets" / "wolfgang" / "wolfgang.urdf"
 SCENE_PATH = REPO_ROOT / "assets" / "wolfgang" / "scene.xml"
 
@@ -129,7 +129,7 @@ def _sim_section(sim: SimConfig | None) -> SimConfig:
     # No [sim] given: configs/default.toml's (the committed scene.xml is the thesis setup).
     sim = load_default().sim if sim is None else sim
     if not isinstance(sim, SimConfig):
-        raise TypeError(f"the scene takes a jax_env.config.SimConfig, got {type(sim).__name__}")
+        raise TypeError(f"the scene takes a jax_env.support.config.SimConfig, got {type(sim).__name__}")
     if sim.physics_hz <= 0:
         raise SceneError(f"sim.physics_hz must be positive, got {sim.physics_hz}")
     return sim

@@ -33,9 +33,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jax_env.errors import UserError
+from jax_env.support.errors import UserError
 
-URDF_PATH = Path(__file__).resolve().parent.parent / "assets" / "wolfgang" / "wolfgang.urdf"
+URDF_PATH = Path(__file__).resolve().parents[2] / "assets" / "wolfgang" / "wolfgang.urdf"
 
 SIDES = ("left", "right")
 SOLE_FRAMES = {"left": "l_sole", "right": "r_sole"}

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Union
 
-from jax_env.errors import UserError
+from jax_env.support.errors import UserError
 
 
 class ConfigError(UserError, ValueError):
@@ -114,7 +114,7 @@ class CartesianConfig:
 
 @dataclass(frozen=True)
 class RewardConfig:
-    """[reward]: the thesis reward's weights and factors (jax_env.rewards)."""
+    """[reward]: the thesis reward's weights and factors (jax_env.env.rewards)."""
     imitation_weight: float
     task_weight: float
     root_weight: float
@@ -222,7 +222,7 @@ class Config:
         return Config.from_dict(data)
 
 
-DEFAULT_TOML = Path(__file__).resolve().parent.parent / "configs" / "default.toml"
+DEFAULT_TOML = Path(__file__).resolve().parents[2] / "configs" / "default.toml"
 
 
 @functools.cache

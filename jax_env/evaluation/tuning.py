@@ -4,7 +4,7 @@ parameters.
 Rust owns the loop (orchestrator/src/cmd/tune.rs): it asks this study for a batch of parameter sets, plans
 each one with kick_engine, hands the planned references back for one batched replay, and reads the trials
 back to compute the Pareto front and choose a kick. This module only samples (Optuna), replays (MuJoCo C,
-jax_env.replay) and stores (trials.jsonl in the run directory: one line per finished trial, made durable
+jax_env.env.replay) and stores (trials.jsonl in the run directory: one line per finished trial, made durable
 after every batch; a resumed study re-creates them in Optuna and continues).
 
     study = KickStudy(config, space, log_path, seed=0, pushes=2, push_force=10.0, threads=None,
@@ -36,9 +36,10 @@ import warnings
 
 import numpy as np
 
-from jax_env import files, replay, scene
-from jax_env.config import Config
-from jax_env.errors import InputError
+from jax_env.support import files
+from jax_env.env import replay, scene
+from jax_env.support.config import Config
+from jax_env.support.errors import InputError
 
 OBJECTIVES = ("ball_distance", "instability", "direction_error")
 SAMPLERS = ("tpe", "nsga2")
@@ -283,8 +284,8 @@ def mjx_check(reference, config: Config) -> dict:
     """The demonstration replayed in the MJX env that training uses (KickEnv, evaluation from kick time 0):
     ball distance, launch-direction error and fall, to compare with the MuJoCo C measures the study
     optimised (float32 MJX and float64 MuJoCo C part ways where a kick is marginal)."""
-    from jax_env import evaluate
-    from jax_env.env import KickEnv
+    from jax_env.evaluation import evaluate
+    from jax_env.env.kick import KickEnv
 
     env = KickEnv(reference, config)
     env.precompute_resets()  # the rollout gathers its first state: no mjx.forward to compile

@@ -3,7 +3,7 @@ thesis's Fig. 4.3 showed it).
 
     info = render_episode(env, policy, out="kick.mp4")               # or demonstration=True; .gif works too
 
-The episode is simulated first with the env (the same jitted rollout as jax_env.evaluate, one episode from
+The episode is simulated first with the env (the same jitted rollout as jax_env.evaluation.evaluate, one episode from
 kick time 0, deterministic unless pushed); then every video frame is drawn with MuJoCo's OpenGL renderer:
 the simulated robot and ball, plus the robot's visual geoms posed at the reference (a second MjData, added
 to the scene with mjv_addGeoms and recoloured semi-transparent). The camera follows the trunk from the
@@ -15,7 +15,7 @@ Headless OpenGL: MUJOCO_GL=egl|osmesa if set; otherwise EGL is probed (a GPU dri
 renderer), then OSMesa. Debian packages: libegl1 libegl-mesa0 libgl1-mesa-dri libgl1 (EGL) or libosmesa6
 (OSMesa). Encoding: imageio with imageio-ffmpeg (bundles ffmpeg) for .mp4, imageio's pillow plugin for .gif.
 
-`python -m jax_env.render --check-gl` says which backend would be used and exits 1 if none works (scripts/test
+`python -m jax_env.evaluation.render --check-gl` says which backend would be used and exits 1 if none works (scripts/test
 uses it to install the system libraries when they are missing). Only the standard library is imported at
 module level, so this check runs before any heavy dependency is installed.
 """
@@ -31,8 +31,8 @@ import tempfile
 import warnings
 from typing import Any, Iterable, Iterator, Mapping
 
-from jax_env import files
-from jax_env.errors import UserError
+from jax_env.support import files
+from jax_env.support.errors import UserError
 
 GHOST_RGBA = (0.35, 0.65, 1.0, 0.35)
 FORMATS = (".mp4", ".gif")
@@ -48,7 +48,7 @@ CAMERA_HEIGHT = 0.3
 CAMERAS = ("kick", "robot")
 # Frames narrower than this get the smaller font and a caption of one item per line.
 NARROW_WIDTH = 480
-# Visual geoms of the robot are group 2 (jax_env.scene.GROUP_VISUAL); the ball and floor are group 0.
+# Visual geoms of the robot are group 2 (jax_env.env.scene.GROUP_VISUAL); the ball and floor are group 0.
 _VISUAL_GROUP = 2
 
 APT_EGL = "libegl1 libegl-mesa0 libgl1-mesa-dri libgl1"
@@ -230,11 +230,11 @@ def write_video(frames: Iterable, out: str | os.PathLike, fps: float) -> int:
 
 def simulate(env, policy=None, demonstration: bool = False,
              push: float | None = None, push_mode: str = "window", seed: int = 0) -> dict:
-    """One evaluation episode (jax_env.evaluate.rollout); qpos (S, nq) and kick time (S,) of its states
+    """One evaluation episode (jax_env.evaluation.evaluate.rollout); qpos (S, nq) and kick time (S,) of its states
     (the reset state, then one per policy step until the episode ended), plus its evaluation values."""
     import numpy as np
 
-    from jax_env import evaluate
+    from jax_env.evaluation import evaluate
 
     r = evaluate.rollout(env, policy, episodes=1, seed=seed, demonstration=demonstration,
                          push=push, push_mode=push_mode)
@@ -270,7 +270,7 @@ class Filmer:
         self.narrow = self.width < NARROW_WIDTH
         scale = mujoco.mjtFontScale.mjFONTSCALE_100 if self.narrow else mujoco.mjtFontScale.mjFONTSCALE_150
         self._con = mujoco.MjrContext(m, scale)
-        from jax_env import scene
+        from jax_env.env import scene
 
         self._ball = m.body(scene.BALL_BODY).id
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
@@ -347,7 +347,7 @@ def ghost_qpos(env, t: float, template):
     their fixed targets as in the env; the ball where `template` has it, it is not drawn)."""
     import numpy as np
 
-    from jax_env import scene
+    from jax_env.env import scene
 
     m = env.mj_model
     ref = {k: np.asarray(v, np.float64) for k, v in env.reference.at(float(t)).items()}

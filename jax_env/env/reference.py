@@ -19,7 +19,7 @@ from typing import Any, Mapping
 import jax.numpy as jnp
 import numpy as np
 
-from jax_env.errors import UserError
+from jax_env.support.errors import UserError
 
 FORMAT = "deepkick.reference"
 VERSION = 1
@@ -255,7 +255,7 @@ def synthetic_reference(mj_model, duration: float = 1.64, rate_hz: float = 30.0,
     Trunk and sole poses come from MuJoCo FK of the pose, so the file is self-consistent."""
     import mujoco
 
-    from jax_env import scene
+    from jax_env.env import scene
 
     if walkready is None:
         # DeepKick's walkready (wolfgang_model.md sec. 5), leg joints only.

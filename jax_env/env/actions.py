@@ -7,7 +7,7 @@ CartesianAction (the thesis's default action): a = [left xyz, left rpy, right xy
 pose in the trunk (base_link) frame. Coordinate i = centre_i + half_range_i * clip(a_i, -1, 1): a box around
 each foot ([cartesian] centre / half_extent per foot; z is inverted as in the thesis code, a_z = +1 is the
 lowest sole) and roll/pitch/yaw in +-angle_range, R = Rz(yaw) Ry(pitch) Rx(roll) (static xyz, transforms3d
-euler2quat as the thesis). The leg IK (jax_env.ik, the twin of kick_engine::ik) turns the poses into joint
+euler2quat as the thesis). The leg IK (jax_env.env.ik, the twin of kick_engine::ik) turns the poses into joint
 targets; when either leg's IK fails (out of reach, joint limit) both legs keep their previous targets, as the
 thesis applied BioIK's result only when both legs succeeded.
 
@@ -31,15 +31,17 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from jax_env import ik as ik_mod
-from jax_env.config import CartesianConfig
-from jax_env.errors import InputError
+from jax_env.env import ik as ik_mod
+from jax_env.support.config import CartesianConfig
+from jax_env.support.errors import InputError
 
 
 class JointAction:
     """Maps policy outputs onto leg-joint position targets (order = the reference's joint_order)."""
 
     name = "joint"
+    # Whether to_targets adds to the reference targets of the next control instant (the env looks them up).
+    needs_reference = False
 
     def __init__(self, joint_names, low, high):
         self.joint_names = tuple(joint_names)
@@ -50,6 +52,11 @@ class JointAction:
         if np.any(self.high <= self.low):
             bad = [n for n, lo, hi in zip(self.joint_names, self.low, self.high) if hi <= lo]
             raise InputError(f"JointAction: joints without a positive range: {bad}")
+
+    @classmethod
+    def build(cls, mj_model, joint_names, config, reference) -> "JointAction":
+        """The action of `config` (a jax_env Config) for the env's scene and reference (ACTIONS)."""
+        return cls.from_model(mj_model, joint_names)
 
     @classmethod
     def from_model(cls, mj_model, joint_names) -> "JointAction":
@@ -119,6 +126,7 @@ class CartesianAction:
     joints). box: the [cartesian] config section (CARTESIAN_KEYS)."""
 
     name = "cartesian"
+    needs_reference = False
 
     def __init__(self, joint_names, box: dict, robot_ik: ik_mod.RobotIK | None = None):
         self.ik = robot_ik if robot_ik is not None else ik_mod.RobotIK()
@@ -155,6 +163,11 @@ class CartesianAction:
         # Joint target range: the IK's joint limits (URDF), in target order.
         self.low = self.ik.lower[self._perm]
         self.high = self.ik.upper[self._perm]
+
+    @classmethod
+    def build(cls, mj_model, joint_names, config, reference) -> "CartesianAction":
+        """The action of `config` for the env (ACTIONS): the box of config.cartesian."""
+        return cls.from_config(joint_names, config.cartesian)
 
     @classmethod
     def from_config(cls, joint_names, cartesian: CartesianConfig, robot_ik=None) -> "CartesianAction":
@@ -249,6 +262,7 @@ class ResidualAction:
     spec() ships in the policy file; the env passes the looked-up targets to to_targets itself."""
 
     name = "residual"
+    needs_reference = True
 
     def __init__(self, joint_names, low, high, scale, ref_time, ref_joint_pos):
         self._joint = JointAction(joint_names, low, high)
@@ -263,6 +277,11 @@ class ResidualAction:
         if self.ref_joint_pos.shape != (self.ref_time.shape[0], n) or self.ref_time.shape[0] < 2:
             raise InputError(f"ResidualAction: reference table of shape {self.ref_joint_pos.shape} for "
                              f"{self.ref_time.shape[0]} times and {n} joints")
+
+    @classmethod
+    def build(cls, mj_model, joint_names, config, reference) -> "ResidualAction":
+        """The action of `config` for the env (ACTIONS): env.residual_scale around the reference."""
+        return cls.from_model(mj_model, joint_names, config.env.residual_scale, reference)
 
     @classmethod
     def from_model(cls, mj_model, joint_names, scale, reference) -> "ResidualAction":
@@ -305,10 +324,24 @@ class ResidualAction:
                              "time": f32(self.ref_time), "joint_pos": f32(self.ref_joint_pos)}}
 
 
+# The action spaces by their config name (env.action): each builds itself from the env's scene, joint
+# order, config and reference.
+ACTIONS = {a.name: a for a in (JointAction, CartesianAction, ResidualAction)}
+
+
+def make_action(name: str, mj_model, joint_names, config, reference):
+    """The env.action `name` for the env's scene, joint order, config and reference."""
+    try:
+        kind = ACTIONS[name]
+    except KeyError:
+        raise InputError(f"env.action must be one of {', '.join(ACTIONS)}, got {name!r}") from None
+    return kind.build(mj_model, joint_names, config, reference)
+
+
 def walkready_bias(reference, mj_model=None) -> np.ndarray:
     """The reference's walkready pose in JointAction scale (uses the project scene when no model is given)."""
     if mj_model is None:
-        from jax_env import scene
+        from jax_env.env import scene
 
         mj_model = scene.build_model()
     return JointAction.from_model(mj_model, reference.joint_order).walkready_bias(reference.walkready)

@@ -1,4 +1,4 @@
-"""What jax_env.train changes in brax's PPO while it runs, to compile each program once: an Evaluator
+"""What jax_env.training.train changes in brax's PPO while it runs, to compile each program once: an Evaluator
 that runs the final evaluation's program, its first evaluation in a background thread
 (RolloutEvaluator, PendingMetrics, Background), and the initial training state replicated onto a mesh
 named like brax's pmap axis. BraxPatches applies both and undoes them on exit."""
@@ -8,7 +8,7 @@ from __future__ import annotations
 import time
 from typing import Any, Callable
 
-from jax_env import compat
+from jax_env.support import compat
 
 compat.install()
 
@@ -57,13 +57,13 @@ class Background:
 
 class SkippedEvaluation(dict):
     """What brax gets from an evaluation call at a brax epoch that does not end an evaluation epoch
-    (jax_env.train runs each evaluation epoch as several brax epochs, so that a stop is answered
+    (jax_env.training.train runs each evaluation epoch as several brax epochs, so that a stop is answered
     quickly): the training metrics alone, nothing evaluated."""
 
 
 class RolloutEvaluator(acting.Evaluator):
     """Stands in for brax's Evaluator: the periodic evaluations run the final evaluation's program
-    (jax_env.evaluate._side_by_side, evaluate_with_demonstration's rollout, with the policy in every
+    (jax_env.evaluation.evaluate._side_by_side, evaluate_with_demonstration's rollout, with the policy in every
     episode) and report what brax's Evaluator reports, under its names.
 
     One program: brax's Evaluator compiles an evaluation of its own (a whole env step, ~25 s of XLA on
@@ -77,7 +77,7 @@ class RolloutEvaluator(acting.Evaluator):
     over the episodes (eval/episode_<name>, eval/episode_<name>_std; a name ending in "per_step"
     divided by the episode's length first), eval/avg_episode_length and std_episode_length,
     eval/epoch_eval_time, eval/sps and the cumulative eval/walltime, as brax's EvalWrapper and
-    Evaluator compute them. Only the deterministic policy is evaluated (jax_env.train asks brax for
+    Evaluator compute them. Only the deterministic policy is evaluated (jax_env.training.train asks brax for
     deterministic_eval), and the evaluation starts carry no randomness (or, with perturb.evaluation,
     the perturbed episodes of seed 0: the same draws at every evaluation), so brax's key is not used.
 
@@ -113,7 +113,8 @@ class RolloutEvaluator(acting.Evaluator):
 
     def _program(self, policy_params):
         """(jitted rollout, its arguments) for these brax parameters."""
-        from jax_env import evaluate, export
+        from jax_env.evaluation import evaluate
+        from jax_env.training import export
 
         host = jax.tree_util.tree_map(np.asarray, policy_params)
         loaded = export.loaded_from_params(host, self._env.config)

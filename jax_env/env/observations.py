@@ -2,7 +2,7 @@
 the table of components, sizes, scales, cleat order and states is docs/observations.toml).
 
 Each component maps an `ObsInputs` to a fixed-size vector; a state is an ordered tuple of component names
-(the thesis's key order). The env (jax_env/env.py) fills `ObsInputs` from the simulation; the helpers below
+(the thesis's key order). The env (jax_env/env/kick.py) fills `ObsInputs` from the simulation; the helpers below
 (foot poses, finite-difference foot velocities, the pressure filter) are pure jnp functions so that the env
 can carry their state in `State.info`, and so that the Rust builder (kick_policy/src/observation.rs) can be
 checked against them number for number.
@@ -18,7 +18,7 @@ import math
 from typing import Any, Callable
 
 import jax.numpy as jnp
-from jax_env.errors import InputError
+from jax_env.support.errors import InputError
 
 # Scaling of the thesis (deepkick.md sec. 4).
 ANGULAR_VELOCITY_SCALE = 10.0  # gyro [rad/s] / 10

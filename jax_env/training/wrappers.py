@@ -2,11 +2,11 @@
 (EvalStartWrapper), a fresh RSI draw for every finished env (FreshResetWrapper, instead of brax's
 AutoResetWrapper, which would restart each env from the state of its first reset), and the metric keys
 outer wrappers add carried through the env's step (KeepMetricKeysWrapper). `wrap_for_training` is the
-`wrap_env_fn` jax_env.train hands to brax."""
+`wrap_env_fn` jax_env.training.train hands to brax."""
 
 from __future__ import annotations
 
-from jax_env import compat
+from jax_env.support import compat
 
 compat.install()
 

@@ -1,7 +1,7 @@
 """Throughput of the scene, for BENCHMARKS.md: physics alone and the full env step, same envs.
 
 Physics alone = `num_envs` worlds of the config's backend (sim.backend), each advanced by the env's
-substeps per policy step through the env's physics service (jax_env.physics: MJX's substeps inside the
+substeps per policy step through the env's physics service (jax_env.env.physics: MJX's substeps inside the
 program, or MuJoCo C worlds on the CPU's threads behind a callback), with the controls held, measured twice: from the kick-start state (every env
 the same standing robot: `physics_*`) and from RSI draws, the states training starts its episodes from
 (`physics_rsi_*`). The two differ because MJX's constraint solver stops iterating when every env of the
@@ -10,7 +10,7 @@ With the MuJoCo C backend, env_over_physics is what the callback boundary and th
 (observation, reward, termination) leave of the physics' throughput.
 Env step = KickEnv.step (physics + observation + reward + termination) with a constant action, from the
 same RSI draws; training env step = the same inside the wrappers the trainer uses
-(jax_env.wrappers.wrap_for_training: episode bookkeeping and a fresh RSI reset of every finished env,
+(jax_env.training.wrappers.wrap_for_training: episode bookkeeping and a fresh RSI reset of every finished env,
 gathered from the env's precomputed reset states as in training), i.e. what a PPO rollout costs without
 the policy network. All loop `steps` policy steps inside one jit, so Python dispatch is not measured.
 Compile time is reported separately. Each figure is timed `repeats` times after a warm-up run: the
@@ -26,8 +26,8 @@ import time
 import jax
 import jax.numpy as jnp
 
-from jax_env.config import Config
-from jax_env.errors import InputError
+from jax_env.support.config import Config
+from jax_env.support.errors import InputError
 
 
 def _timed(fn, *args, repeats: int = 1):
@@ -54,7 +54,7 @@ def _rate(n: float, times: list[float]) -> tuple[float, list[float]]:
 
 
 def throughput(reference, config: Config, num_envs: int, steps: int, seed: int = 0, repeats: int = 5) -> dict:
-    from jax_env.env import KickEnv
+    from jax_env.env.kick import KickEnv
 
     if num_envs < 1 or steps < 1 or repeats < 1:
         raise InputError(f"num_envs, steps and repeats must be >= 1, got {num_envs}, {steps}, {repeats}")
@@ -79,7 +79,7 @@ def throughput(reference, config: Config, num_envs: int, steps: int, seed: int =
         s, _ = jax.lax.scan(lambda s, _: (jax.vmap(env.step)(s, action), None), s, None, length=steps)
         return s.reward
 
-    from jax_env.wrappers import wrap_for_training
+    from jax_env.training.wrappers import wrap_for_training
 
     wrapped = wrap_for_training(env, episode_length=int(env.episode_length))
 

@@ -1,4 +1,4 @@
-"""The push test's definitions, shared by the env (jax_env.env), the MuJoCo C replays (jax_env.replay) and,
+"""The push test's definitions, shared by the env (jax_env.env.kick), the MuJoCo C replays (jax_env.env.replay) and,
 through docs/contracts.md ("Episode", pushes), the Rust loop (kick_sim::Push): a horizontal force on the
 trunk's centre of mass acts on the control steps whose start kick time lies in [start, start + WINDOW_S).
 Plain arithmetic, so it serves numpy and jax arrays alike and the MuJoCo C tools need not import jax."""

@@ -32,7 +32,7 @@ LoadedPolicy from export.load_policy; or a path to a policy.safetensors file. Ex
 to the compiled rollout as arguments, so every policy of the same shapes reuses one compilation.
 
 The rollout also returns the qpos of every episode after every policy step (`rollout`), which
-jax_env.render films. `orchestrator eval` calls it through jax_env.bridge; `first_step_reaching` reads the
+jax_env.evaluation.render films. `orchestrator eval` calls it through jax_env.bridge; `first_step_reaching` reads the
 thesis's "timesteps until the episode reward reached 35" from a run's metrics.csv.
 """
 
@@ -48,16 +48,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jax_env import export
-from jax_env.config import Config
-from jax_env.xla_options import jit_env_program
+from jax_env.training import export
+from jax_env.support.config import Config
+from jax_env.support.xla_options import jit_env_program
 # Thesis: the robot is stable once no trunk angular velocity component exceeds STABLE_THRESHOLD [rad/s];
 # one rule for the training curves (the env's metrics) and the evaluation.
-from jax_env.env import STABLE_RULES, STABLE_THRESHOLD, unstable  # noqa: F401  (re-exported)
+from jax_env.env.kick import STABLE_RULES, STABLE_THRESHOLD, unstable  # noqa: F401  (re-exported)
 # Thesis: "a force is exerted to the robot from a random direction for a third of a second" (the env
 # applies it: KickEnv.with_push).
-from jax_env.env import PUSH_MODES, PUSH_WINDOW_S  # noqa: F401  (re-exported)
-from jax_env.errors import InputError
+from jax_env.env.kick import PUSH_MODES, PUSH_WINDOW_S  # noqa: F401  (re-exported)
+from jax_env.support.errors import InputError
 
 # Thesis: the first training step at which the episode reward reached this "corresponds to a solid kick".
 REWARD_THRESHOLD = 35.0
@@ -80,7 +80,7 @@ def _loaded_arrays(policy: export.LoadedPolicy) -> dict:
 
 def _loaded_apply(activation: str, clip: float) -> Callable[[dict, jax.Array], jax.Array]:
     """The exported file's computation (docs/contracts.md) in jnp, weights as an argument."""
-    from jax_env.networks import activation_fn
+    from jax_env.training.networks import activation_fn
 
     act = activation_fn(activation)
 
@@ -206,7 +206,7 @@ def _make_rollout(env, act, episodes: int, pushed: bool, draws: int | None = Non
                      # direction against the kick's goal.
                      ball_xy=state.info["ball_start_xy"], ball_start_xy=state.info["ball_start_xy"],
                      # Each env metric summed over the episode's steps, as brax's EvalWrapper sums them
-                     # (jax_env.brax_patches reports training's periodic evaluations from these).
+                     # (jax_env.training.brax_patches reports training's periodic evaluations from these).
                      sums=jax.tree_util.tree_map(jnp.zeros_like, state.metrics))
 
         def body(c, k):
@@ -357,7 +357,7 @@ def _perturbation(env) -> dict:
 
 def _side_by_side(env, policy, episodes: int, perturbed: bool = False):
     """(jitted rollout, policy arguments) of the program evaluate_with_demonstration and the periodic
-    evaluations of training (jax_env.brax_patches.RolloutEvaluator) run: `episodes` episodes, each
+    evaluations of training (jax_env.training.brax_patches.RolloutEvaluator) run: `episodes` episodes, each
     replaying the demonstration or running the policy as a mask (an argument) says. One program for
     both halves and for every policy of these shapes (exported policies: weights as arguments)."""
     key, act, params = _actor(env, policy, False)
@@ -383,7 +383,7 @@ def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
     The program runs `episodes` episodes and takes a mask: once with the policy, once with the
     demonstration replay (every env step computes both actions, each episode takes its own). One
     program instead of two halves the compile time (a whole env step per program), and training's
-    periodic evaluations run the same program (jax_env.brax_patches.RolloutEvaluator), so a final
+    periodic evaluations run the same program (jax_env.training.brax_patches.RolloutEvaluator), so a final
     evaluation of as many episodes as they have compiles nothing."""
     _check_stable_rule(stable_rule)
     episodes = int(episodes)

@@ -33,8 +33,8 @@ from brax.training import distribution, networks, types
 from brax.training.agents.ppo import networks as ppo_networks
 from flax import linen
 
-from jax_env.config import PpoConfig
-from jax_env.errors import InputError
+from jax_env.support.config import PpoConfig
+from jax_env.support.errors import InputError
 
 ACTIVATIONS: dict[str, Callable[[jax.Array], jax.Array]] = {
     "relu": linen.relu,

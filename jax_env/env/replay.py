@@ -1,19 +1,19 @@
 """Open-loop replay of a demonstration in MuJoCo C, with the env's control semantics: batched rollouts.
 
-    from jax_env import replay
+    from jax_env.env import replay
     d = replay.initial_data(mj_model, reference)            # robot on the reference at kick time 0, ball at rest
     q = replay.control_targets(reference, control_hz, n)   # (n, 12) targets of control steps 1..n
     out = replay.rollout(mj_model, [(reference, push), ...], control_hz, n_substeps, horizon_s, threads=2)
 
-The env (jax_env.env) steps the same scene in MJX: the robot starts on the reference; each control step
+The env (jax_env.env.kick) steps the same scene in MJX: the robot starts on the reference; each control step
 commands the reference joint targets of the *next* control instant for n_substeps physics steps; after the
-kick the last sample is held. `replay_demonstration` in jax_env.env (one episode, step by step) and
+kick the last sample is held. `replay_demonstration` in jax_env.env.kick (one episode, step by step) and
 `rollout` here (many episodes through `mujoco.rollout` on the CPU threads, one physics step = 59 us on this
-scene) share these definitions, so the kick-parameter tuning (jax_env.tuning) measures exactly what the env
+scene) share these definitions, so the kick-parameter tuning (jax_env.evaluation.tuning) measures exactly what the env
 replays. The fall rule is the env's: roll or pitch beyond 90 degrees, or the head below the trunk's starting
 height.
 
-A push (the evaluation's push test, jax_env.evaluate) is a horizontal force of `force` newtons on the trunk's
+A push (the evaluation's push test, jax_env.evaluation.evaluate) is a horizontal force of `force` newtons on the trunk's
 centre of mass during the PUSH_WINDOW_S that starts at `time`, applied on every physics substep of the control
 steps that start inside the window (push_mode "window"), or on the first substep of each of them only
 (push_mode "thesis": what the thesis code did, 1/8 of the impulse at 240/30 Hz).
@@ -28,8 +28,8 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from jax_env import pushes, scene
-from jax_env.errors import InputError
+from jax_env.env import pushes, scene
+from jax_env.support.errors import InputError
 
 PUSH_WINDOW_S = pushes.WINDOW_S
 PUSH_MODES = pushes.MODES

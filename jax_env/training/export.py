@@ -19,13 +19,15 @@ import numpy as np
 from safetensors import safe_open
 from safetensors.numpy import save_file
 
-from jax_env import files, networks, observations
-from jax_env.config import Config
-from jax_env.errors import InputError
+from jax_env.support import files
+from jax_env.training import networks
+from jax_env.env import observations
+from jax_env.support.config import Config
+from jax_env.support.errors import InputError
 
 FORMAT = "deepkick.policy"
 VERSION = 1
-CREATED_BY = "jax_env.export"
+CREATED_BY = "jax_env.training.export"
 
 
 def _json_default(o):
@@ -40,7 +42,7 @@ def normalizer_arrays(normalizer_params: Any, n_obs: int, normalize: bool,
                       critic_inputs: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """(mean, std) the policy network divides by; identity (0, 1) when normalisation is off. With a
     privileged critic the normaliser also covers the `critic_inputs` values after the policy's `n_obs`,
-    which the policy does not read (jax_env.networks)."""
+    which the policy does not read (jax_env.training.networks)."""
     if not normalize:
         return np.zeros(n_obs, np.float32), np.ones(n_obs, np.float32)
     mean = np.asarray(normalizer_params.mean, np.float32).reshape(-1)
@@ -95,7 +97,7 @@ def _check_action_meta(action_meta: Mapping[str, Any], n_act: int) -> dict:
 
 
 def _check_residual_meta(res: Any, n_act: int) -> dict:
-    """The `residual` entry of a residual action (jax_env.actions.ResidualAction.spec())."""
+    """The `residual` entry of a residual action (jax_env.env.actions.ResidualAction.spec())."""
     keys = ("scale", "clock", "interpolation", "time", "joint_pos")
     if not isinstance(res, Mapping) or any(k not in res for k in keys):
         raise InputError(f"a residual action_meta needs a 'residual' entry with {list(keys)}")
@@ -113,7 +115,7 @@ def _check_residual_meta(res: Any, n_act: int) -> dict:
 
 
 def _check_cartesian_meta(cart: Any, n_act: int, n_joints: int) -> dict:
-    """The `cartesian` entry of a Cartesian action (written by jax_env.actions.CartesianAction.spec())."""
+    """The `cartesian` entry of a Cartesian action (written by jax_env.env.actions.CartesianAction.spec())."""
     keys = ("frame", "sole_frames", "coordinates", "centre", "half_range", "euler", "on_ik_failure",
             "ik_accept", "urdf_digest")
     if not isinstance(cart, Mapping) or any(k not in cart for k in keys):

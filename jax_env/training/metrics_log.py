@@ -12,13 +12,13 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from jax_env import compat
+from jax_env.support import compat
 
 compat.install()
 
 import jax  # noqa: E402
 
-from jax_env import files  # noqa: E402
+from jax_env.support import files  # noqa: E402
 
 
 class MetricsLog:

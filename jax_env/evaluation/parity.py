@@ -23,14 +23,14 @@ import jax.numpy as jnp
 import numpy as np
 from safetensors.numpy import save_file
 
-from jax_env.config import Config, load_default
-from jax_env.errors import InputError
+from jax_env.support.config import Config, load_default
+from jax_env.support.errors import InputError
 
 
 def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16, n_steps: int = 6, seed: int = 0) -> dict:
-    from jax_env import checkpoints, export
-    from jax_env.env import KickEnv
-    from jax_env.reference import load_reference
+    from jax_env.training import checkpoints, export
+    from jax_env.env.kick import KickEnv
+    from jax_env.env.reference import load_reference
 
     with open(os.path.join(run_dir, "config.json")) as f:
         config = Config.from_dict(json.load(f))
@@ -90,8 +90,8 @@ def write_observation_cases(reference_path: str, observation: str, out_path: str
     `cleat_forces` (n_substeps, 8: the raw forces filtered during the step; at reset the reset sample
     repeated, which leaves the filter at rest), all F64 from the env's float32; `obs` (n_obs) F32.
     Metadata: observation spec JSON, joint order, rates, duration. Returns the tensor shapes."""
-    from jax_env.env import KickEnv
-    from jax_env.reference import load_reference
+    from jax_env.env.kick import KickEnv
+    from jax_env.env.reference import load_reference
 
     # By default on the MuJoCo C backend: the observations are the env's whatever steps the physics.
     config = (load_default().replace(sim={"backend": "mujoco"}) if config is None else Config.of(config)).replace(
@@ -164,9 +164,9 @@ def play_observation_cases(states_path: str, reference_path: str, observation: s
     from mujoco import mjx
     from safetensors.numpy import load_file
 
-    from jax_env import observations
-    from jax_env.env import KickEnv
-    from jax_env.reference import load_reference
+    from jax_env.env import observations
+    from jax_env.env.kick import KickEnv
+    from jax_env.env.reference import load_reference
 
     config = (load_default() if config is None else Config.of(config)).replace(
         env={"observation": observation, "thesis_foot_frame": bool(thesis_foot_frame)})

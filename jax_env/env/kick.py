@@ -1,165 +1,7 @@
-"""The DeepKick kick environment over raw MJX (thesis semantics, see DESIGN.md "Environment").
-
-PUBLIC INTERFACE (binding for jax_env.train / evaluate / export; written first, implementation below)
-======================================================================================================
-
-    from jax_env.reference import load_reference, reference_from_arrays, Reference
-    from jax_env.env import KickEnv
-
-    ref = load_reference("runs/ref/reference.safetensors")     # or reference_from_arrays(arrays, metadata)
-    env = KickEnv(ref, config)      # config: jax_env.config.Config (or the full config mapping, parsed)
-
-KickEnv(reference: Reference, config: Config | Mapping)  -- a brax.envs.base.Env (not PipelineEnv)
-    env.reset(rng) -> brax State          RSI per config.env.rsi, and a training push per
-                                          config.env.push_force (see "Pushes"); pure, jit/vmap-able
-    env.eval_reset(rng) -> brax State     always starts at kick time 0, no RSI, no push (thesis evaluation)
-    env.perturbed_reset(rng) -> brax State
-                                          eval_reset with the [perturb] draws of rng (see "Perturbations")
-    env.reset_at(rng, t) -> brax State    starts at kick time t (as RSI would at that sample); tests, evaluation
-    env.precompute_resets()               computes the reset states of kick time 0 and of every RSI sample
-                                          once (forward passes in MuJoCo C); reset / eval_reset then gather
-                                          from them (the same states to float32 precision, no mjx.forward in
-                                          the compiled programs; training, evaluation and rendering call it)
-    env.step(state, action) -> brax State action: (12,) float in [-1, 1] (clipped); config env.action = "joint"
-                                          (joint targets, reference joint order) or "cartesian" (sole poses
-                                          [left xyz rpy, right xyz rpy] in the trunk frame, leg IK; when either
-                                          leg's IK fails both legs keep the previous targets = the current ctrl)
-    env.observation_size -> int           the state's size: PhaseState 1, OrientationState 3, GyroState 6,
-                                          FootState 13, FootVelocityState 25, OrientationFootState 15,
-                                          PressureState 9, PressureFootState 21, ComprehensiveState 38
-    env.action_size -> int                12
-    env.backend -> "mjx"
-    env.dt -> float                       policy step, 1 / control_hz (1/30 s)
-    env.episode_length -> int             max policy steps of an episode = round(horizon_s * control_hz) (90);
-                                          pass it to brax as episode_length (the env also ends episodes itself
-                                          when its clock reaches horizon_s; see "clock" below)
-    env.mj_model / env.mjx_model          the mujoco.MjModel and its mjx.Model
-    env.action_space_low / _high          (12,) numpy joint target range [rad] (the joint limits)
-    env.joint_order (= env.joint_names)   the 12 leg joint names, the reference's order (actions, metrics)
-    env.action                            the JointAction or CartesianAction (jax_env.actions: to_targets /
-                                          from_targets / walkready_bias / spec())
-    env.walkready_bias() -> np (12,)      walkready pose in action scale: use as the policy mean output bias
-    env.demo_action(state) -> (12,)       action that commands the reference joint targets at the state's
-                                          next control instant (replays the demonstration through the env)
-    env.reference_action(t) -> (12,)      same for an explicit kick time t [s] (jnp scalar ok)
-    env.observation_spec -> dict          {"name", "components": [{"name","size"}], "size"} for the policy file
-    env.demo_replay -> dict | None        the constructor's MuJoCo C replay of the demonstration (see below)
-    env.with_push(state, time, force, every_substep=True) -> brax State
-                                          the state with a push scheduled (see "Pushes"); vmap-able
-    env.push_active(state) -> bool        whether the scheduled push acts on the step that starts at state
-    env.n_substeps, env.horizon_s, env.rsi, env.early_termination, env.thesis_rsi_clock   resolved settings
-
-    replay_demonstration(mj_model, reference, n_substeps, control_hz, horizon_s=None) -> dict
-                                          MuJoCo C replay with the env's control semantics (ball_qpos/qvel and
-                                          trunk_pos at the reference samples; time, ball_xy, fallen per control
-                                          step; first_ball_contact_time)
-
-config.env.observation: one of the nine thesis states (observations.STATES, docs/observations.toml).
-config.env.thesis_foot_frame: foot_pose reports the ankle (foot link origin) position instead of the sole, the
-thesis quirk (the component is then named foot_pose_ankle). config.env.rsi_ball: "replay" | "thesis", see
-"Ball under RSI".
-
-State (brax.envs.base.State):
-    pipeline_state : mjx.Data with the position and velocity stages of its own qpos and qvel computed (as
-                     mjx.forward leaves them; reset and step keep it so): step reads them for the first
-                     substep's solve, so a state edited by hand needs a forward pass before it is stepped
-    obs            : (observation_size,) float32, NOT normalised (brax PPO normalises)
-    reward         : ()  thesis reward (0 on a terminating step)
-    done           : ()  1.0 when fallen (early termination on), NaN physics, or clock >= horizon_s
-    metrics        : per-step values (brax's EpisodeWrapper sums them per episode):
-        reward_joint_pos, reward_joint_vel, reward_end_effector, reward_root   each in [0, 1]
-        reward_imitation   r_I = sum of the weighted four above (weights from config.reward)
-        reward_task        r_T (ball velocity reward, 0 outside [t_k, t_k + ball_window_s])
-        ball_velocity      |planar ball displacement| / dt [m/s]
-        ball_distance      planar distance of the ball from the reference's ball start [m] (with
-                           eval_reset this is the thesis's ball distance)
-      episode outcomes, non-zero only on the step that ends the episode, so that the episode sums brax
-      reports (eval/episode_<name>, mean over the evaluation episodes) are the learning curves of the kick:
-        final_ball_distance  ball_distance at the episode's end [m]
-        fell               1.0 if the robot fell in the episode (its mean is the fall rate)
-        stable_time_standing the time to stability (last env-clock time with a trunk angular velocity
-                           component over STABLE_THRESHOLD) if the robot did not fall, else 0: divided by
-                           (1 - fall rate) it is the mean time to stability of the standing episodes
-        standing_ball_distance final_ball_distance if the robot did not fall, else 0: its mean is the
-                           kick the robot survives (train.export = "best" chooses on it)
-        standing_goal_distance the ball's travel along the kick direction less its travel across it if the
-                           robot did not fall, else 0 (train.export_score = "goal")
-        fallen             1.0 on the step the robot is judged fallen (roll/pitch > 90 deg or head below
-                           the episode's starting trunk height), whether or not early termination is on
-        nan                1.0 if the physics state became non-finite this step (the step's physics is then
-                           discarded, the previous state kept, reward 0, done=1; training should stop with a
-                           message)
-        time               env clock after the step [s] (kick time when thesis_rsi_clock is false)
-    info (dict of arrays; brax wrappers add steps/truncation/first_pipeline_state/first_obs):
-        rng                PRNG key carried for the env's own randomness
-        time               env clock [s]; with thesis_rsi_clock=false it equals the reference (kick) time
-        ref_offset         kick time minus env clock (0, or the RSI start time when thesis_rsi_clock=true)
-        start_time         kick time at which the episode started [s]
-        start_trunk_z      trunk height at reset (the fall threshold for the head) [m]
-        ball_start_xy      (2,) the reference's ball start (commanded position) [m]; ball_distance is from it
-        ball_prev_xy       (2,) ball position at the previous policy step [m]
-        fallen             1.0 once the robot has fallen in this episode (sticky)
-        timeout            1.0 on the step that ends the episode by the clock (horizon_s), not by a fall or
-                           NaN physics: the trainer may treat it as a truncation (ppo.bootstrap_timeouts)
-        unstable_time      the last env-clock time at which the trunk was not stable (STABLE_THRESHOLD)
-        push_time          kick time at which the scheduled push starts [s] (see "Pushes")
-        push_force         (3,) its force on the trunk's centre of mass, world frame [N] (zeros: no push)
-        push_every_substep 1.0: the force acts on every physics substep of the pushed policy steps; 0.0:
-                           on the first substep of each only (the thesis code's push, 1/8 of the impulse)
-      only when the observation has foot_velocity:
-        foot_pos_prev      (2, 3) left, right sole positions in the trunk frame at the previous policy step [m]
-        foot_rot_prev      (2, 3, 3) their orientations (the foot velocities are finite differences of these)
-      only when the observation has pressure:
-        pressure_state     (8,) state of the cleat-force low-pass (first-order Butterworth, 1 Hz, run every
-                           physics substep; set at reset to rest on the reset's raw sample)
-        pressure           (8,) its output, the filtered cleat normal forces [N], thesis order (scene.CLEATS)
-        cleat_forces       (n_substeps, 8) the raw cleat normal forces (clipped >= 0) of each substep of the
-                           last step, in the order filtered [N]; at reset every row is the reset's sample
-
-Clock: with env.thesis_rsi_clock = false (default, the fix) the env clock starts at the RSI sample's kick
-time; the reward window [t_k, t_k + ball_window_s], the phase observation and the reference lookup all use it,
-and the episode ends when it reaches horizon_s (so RSI episodes are shorter than 90 steps). With
-thesis_rsi_clock = true the env clock restarts at 0 under RSI (as the thesis code), the reference is looked up
-at clock + start_time, the reward window and the 90-step horizon use the env clock.
-
-Ball under RSI: config env.rsi_ball ("replay" in configs/default.toml): when the RSI sample lies after t_k the ball
-gets the position and velocity it had at that time when the demonstration was replayed through this very
-scene (`replay_demonstration`, MuJoCo C, run once in the constructor; `env.demo_replay` keeps the result).
-"thesis" places it at rest RSI_BALL_OFFSET = 0.25 m further in x, as the thesis code did. The replay is
-preferred because the foot reaches the ball only at about 1.17 s, after t_k = 1.09 s: the thesis rule moved
-the ball away before the kick for RSI starts in between, and the replayed ball is still rolling later.
-
-Pushes: the env owns its external force, as MuJoCo Playground's envs do: a push is a schedule in the
-state's info (push_time, push_force, push_every_substep; eval_reset schedules none, `with_push` sets one) that
-`step` applies inside its substeps (data.xfrc_applied of the trunk) on the policy steps whose start kick time
-lies in [push_time, push_time + PUSH_WINDOW_S). Evaluation's push test uses it, and so does training: with
-config env.push_force = F > 0, `reset` schedules one push per episode (force U(0, F), start time
-U(episode start, kick end) in kick time, direction U(-pi, pi); env.push_mode "window" or "thesis").
-With a zero force the step is the unpushed step.
-
-Perturbations ([perturb], not in the thesis): `perturbed_reset(rng)` is eval_reset with the ball start moved
-by up to perturb.ball_offset_m (uniform over a disc; the distance is measured from the moved start), the
-episode's servo targets one policy step late with probability perturb.latency (info "latency", the step
-applies info "prev_targets"), Gaussian noise of std perturb.obs_noise on every observation value but the
-phase (info "obs_noise", drawn from info "rng" at every step) and one thesis push of U(0, perturb.push_force)
-N. With perturb.training `reset` perturbs the training episodes the same way, without the push. The env
-carries these keys (env.perturbable) only when perturb.evaluation or perturb.training is set; its nominal
-episodes then have latency and noise 0 and run as in an env without them.
-
-Note for training: brax's AutoResetWrapper restarts every env at the state of its *first* reset, so RSI start
-times would never be redrawn; re-randomise by resetting (e.g. a wrapper that calls env.reset with a fresh key
-on done).
-
-The MJX model (env.mjx_model) has MuJoCo's sensor stage disabled: the
-env reads the trunk pose from qpos and the gyro from the free joint's angular velocity (identical to the IMU
-sensors, see the tests), and the foot poses from the sole sites, so pipeline_state.sensordata stays zero.
-The pressure component reads the normal forces of the cleat-floor contacts from the constraint solve after
-every substep (equal to MuJoCo C's `<cleat>_force` sensors, see jax_env/tests/test_observations.py); only
-observations with pressure pay for it. env.mj_model keeps the sensors (rendering, MuJoCo C tools).
-
-Measured figures of this env (demonstration replays, compile times, the Cartesian replay): BENCHMARKS.md,
-"Figures of the env and the trainer".
-"""
+"""The DeepKick kick environment (a brax Env): reset and step of the thesis's kick task over the physics
+service (jax_env.env.physics: MJX or MuJoCo C), with its actions, observations, rewards, pushes,
+perturbations and termination. The interface (state layout, metrics, info keys, RSI, pushes, perturbed
+episodes) is docs/env.md; the episode as a contract is docs/contracts.md, "Episode"."""
 
 from __future__ import annotations
 
@@ -174,12 +16,12 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from jax_env import observations, physics, pushes, replay, rewards, scene, traced
-from jax_env.actions import CartesianAction, JointAction, ResidualAction
-from jax_env.config import Config, ConfigError  # noqa: F401  (ConfigError re-exported)
-from jax_env.errors import InputError
-from jax_env.observations import ObsInputs, roll_pitch
-from jax_env.reference import Reference
+from jax_env.env import observations, physics, pushes, replay, rewards, scene, traced
+from jax_env.env.actions import make_action
+from jax_env.support.config import Config, ConfigError  # noqa: F401  (ConfigError re-exported)
+from jax_env.support.errors import InputError
+from jax_env.env.observations import ObsInputs, roll_pitch
+from jax_env.env.reference import Reference
 
 METRIC_NAMES = ("reward_joint_pos", "reward_joint_vel", "reward_end_effector", "reward_root",
                 "reward_imitation", "reward_task", "ball_velocity", "ball_distance", "fallen", "nan", "time",
@@ -200,7 +42,7 @@ def unstable(w, rule: str = "abs"):
         return jnp.any(w > STABLE_THRESHOLD, axis=-1)
     raise InputError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {rule!r}")
 
-# The push test's window and modes (jax_env.pushes), under the names the env's users know.
+# The push test's window and modes (jax_env.env.pushes), under the names the env's users know.
 PUSH_WINDOW_S = pushes.WINDOW_S
 PUSH_MODES = pushes.MODES
 
@@ -253,14 +95,14 @@ class KickEnv(Env):
         self.observation = observations.build(envc.observation, thesis_foot_frame=self.thesis_foot_frame)
         # An asymmetric actor-critic: the value network also sees the simulator's state (observations.PRIVILEGED),
         # appended after the policy's observation; the policy network reads only the first
-        # policy_observation_size values (jax_env.networks).
+        # policy_observation_size values (jax_env.training.networks).
         self.privileged_critic = config.ppo.critic_obs == "privileged"
 
         self.mj_model = scene.build_model(sim)
         m = self.mj_model
         if m.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER:  # MJX's substep integrates as Euler does
             raise ConfigError(f"the env steps with the Euler integrator; the scene has {m.opt.integrator}")
-        # The physics is the one thing the backends differ in (jax_env.physics); the scene's opt holds
+        # The physics is the one thing the backends differ in (jax_env.env.physics); the scene's opt holds
         # the backend's solver (sim.solver).
         try:
             self.physics = physics.make_physics(m, sim.backend, self.n_substeps)
@@ -289,18 +131,10 @@ class KickEnv(Env):
         self._site_l = m.site("l_sole").id
         self._site_r = m.site("r_sole").id
         self._site_head = m.site(scene.HEAD_SITE).id
-        if self.action_type == "cartesian":
-            try:
-                self.action = CartesianAction.from_config(names, config.cartesian)
-            except ValueError as e:
-                raise ConfigError(str(e)) from None
-        elif self.action_type == "residual":
-            try:
-                self.action = ResidualAction.from_model(m, names, envc.residual_scale, reference)
-            except ValueError as e:
-                raise ConfigError(str(e)) from None
-        else:
-            self.action = JointAction.from_model(m, names)
+        try:
+            self.action = make_action(self.action_type, m, names, config, reference)
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
         self.action_space_low = self.action.low
         self.action_space_high = self.action.high
         # Samples RSI may start from: all but the last (thesis: U(0, duration - 0.01)).
@@ -387,7 +221,7 @@ class KickEnv(Env):
         adds to the reference of the next control instant, the kick time at the end of this step)."""
         previous = state.pipeline_state.ctrl[self._leg_act]
         ref_next = None
-        if self.action_type == "residual":
+        if self.action.needs_reference:
             ref_next = self.reference.at(state.info["time"] + state.info["ref_offset"] + self._dt)["joint_pos"]
         return self.action.to_targets(action, previous, ref_next)
 
@@ -612,7 +446,7 @@ class KickEnv(Env):
         metrics and the next observation.
 
         With the reset table (training and the evaluations), the step is traced once per env and input
-        shape and replayed from its jaxpr in every program that holds it (jax_env.traced): tracing it is
+        shape and replayed from its jaxpr in every program that holds it (jax_env.env.traced): tracing it is
         about 7 s of Python on a 2-core CPU, once for the evaluation rollout and once more for the
         training epoch. Only the env's own info keys go in; the wrappers' bookkeeping keys pass by."""
         if self._reset_table is None:
@@ -777,7 +611,7 @@ class KickEnv(Env):
         return jnp.concatenate([jnp.asarray(x, jnp.float32).reshape(-1) for x in parts])
 
     def _substeps(self, data, info: dict, force):
-        """The physics substeps of one policy step (the backend's, jax_env.physics), with `force` (3,) on
+        """The physics substeps of one policy step (the backend's, jax_env.env.physics), with `force` (3,) on
         the trunk (on the first substep only unless info's push_every_substep); with pressure the cleat
         forces of every substep's solve go through the filter, substep by substep."""
         pressure = self.observation.uses_pressure

@@ -14,7 +14,7 @@ from typing import Mapping
 
 import numpy as np
 
-from jax_env import compat
+from jax_env.support import compat
 
 compat.install()
 
@@ -23,9 +23,10 @@ import jax.numpy as jnp  # noqa: E402
 from brax.training.acme import running_statistics, specs  # noqa: E402
 from safetensors.numpy import load_file, save_file  # noqa: E402
 
-from jax_env import export, files, networks  # noqa: E402
-from jax_env.config import PpoConfig  # noqa: E402
-from jax_env.errors import InputError
+from jax_env.training import export, networks  # noqa: E402
+from jax_env.support import files
+from jax_env.support.config import PpoConfig  # noqa: E402
+from jax_env.support.errors import InputError
 
 CHECKPOINT_FORMAT = "deepkick.checkpoint"
 CHECKPOINT_VERSION = 1
