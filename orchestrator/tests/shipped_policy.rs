@@ -224,3 +224,55 @@ fn the_shipped_policy_runs_in_rust_and_kicks_farther_than_the_demonstration_with
         "the GPU kick in MJX at 5 / 5: {trained} m, {r}"
     );
 }
+
+/// The headline policy against the learning issue's goals, in converged MuJoCo C on the CPU: a kick
+/// at least 1.3x its demonstration's (1.43 m against 1.102 m) from kick time 0 and over 100 perturbed
+/// episodes, none of which falls; the Rust runtime in the Rust MuJoCo C loop (`play --full-solver`:
+/// the ComprehensiveState observation built from simulated sensors) kicks the same kick.
+#[test]
+fn the_headline_kick_is_1_3x_its_demonstration_with_no_fall_in_100_perturbed_episodes() {
+    const HEADLINE: &str = "policies/residual-kick-comprehensive-cpu";
+    let policy = format!("{HEADLINE}/policy.safetensors");
+    let info = ok(&cli(&["policy", "info", &policy]));
+    assert!(
+        info.contains("ComprehensiveState")
+            && info.contains("residual")
+            && info.contains("trained in     MuJoCo C, Newton 100 / 50"),
+        "{info}"
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let eval = |name: &str, extra: &[&str]| -> serde_json::Value {
+        let json = tmp.path().join(format!("{name}.json"));
+        let mut args = vec!["eval", "--policy", &policy, "--json", json.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let out = ok(&cli(&args));
+        assert!(out.contains("physics: MuJoCo C, Newton 100 / 50 (as in training)"), "{out}");
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
+    };
+    let goal = 1.3 * 1.102;
+    let r = eval("kick", &["--episodes", "1"]);
+    let ball = r["ball_distance"]["mean"].as_f64().unwrap();
+    assert!(
+        r["fall_rate"] == 0.0 && ball >= goal,
+        "from kick time 0: {ball} m (goal {goal} m), {r}"
+    );
+    // README: 1.898 ± 0.210 m, no fall, 19.1 ± 10.6 deg off the goal (2026-12-22).
+    let r = eval("perturbed", &["--perturbed", "--episodes", "100"]);
+    let (mean, min) = (
+        r["ball_distance"]["mean"].as_f64().unwrap(),
+        r["ball_distance"]["min"].as_f64().unwrap(),
+    );
+    assert_eq!(r["fall_rate"], 0.0, "a perturbed episode fell: {r}");
+    assert!(mean >= goal && min > 1.1, "perturbed: mean {mean} m, min {min} m");
+    let off = r["launch_direction"]["abs_error_deg"]["mean"].as_f64().unwrap();
+    assert!((off - 19.1).abs() < 1.0, "perturbed: {off} deg off the goal");
+
+    let json = tmp.path().join("play.json");
+    ok(&cli(&["play", "--policy", &policy, "--full-solver", "--json", json.to_str().unwrap()]));
+    let p: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let played = p["ball_distance"].as_f64().unwrap();
+    assert!(
+        p["fell"] == false && (played - ball).abs() < 0.02,
+        "play --full-solver: {played} m (eval {ball} m), {p}"
+    );
+}

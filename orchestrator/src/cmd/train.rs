@@ -412,7 +412,7 @@ mod tests {
     }
 
     #[test]
-    fn every_preset_resolves_and_kick_cpu_is_the_shipped_policy_recipe() {
+    fn every_preset_resolves_and_the_kick_cpu_presets_are_the_shipped_policies_recipes() {
         let dir = crate::paths::project_root().join("configs/presets");
         let mut n = 0;
         for e in std::fs::read_dir(&dir).unwrap() {
@@ -427,19 +427,23 @@ mod tests {
             n += 1;
         }
         assert!(n >= 5, "{n} presets");
-        // The preset reproduces the headline policy's resolved configuration key for key, but for the
-        // export's evaluations: the shipped run chose on one deterministic episode, the preset on 64
-        // perturbed ones.
-        let shipped =
-            crate::paths::project_root().join("policies/residual-kick-converged-cpu/config.toml");
+        // kick_cpu reproduces the headline policy's resolved configuration key for key.
+        let root = crate::paths::project_root();
+        let headline = root.join("policies/residual-kick-comprehensive-cpu/config.toml");
+        let a = args(Some(headline), None).resolve(None).unwrap();
+        let b = args(None, Some("kick_cpu")).resolve(None).unwrap();
+        assert_eq!(b.config.sim.backend, "mujoco");
+        assert_eq!(a.to_json(), b.to_json());
+        // kick_cpu_phase the earlier phase-only one's, but for the export's evaluations: the shipped
+        // run chose on one deterministic episode, the preset on 64 perturbed ones.
+        let shipped = root.join("policies/residual-kick-converged-cpu/config.toml");
         let mut a = args(Some(shipped), None);
         a.set = vec![
             "perturb.evaluation=true".into(),
             "train.num_eval_envs=64".into(),
         ];
         let a = a.resolve(None).unwrap();
-        let b = args(None, Some("kick_cpu")).resolve(None).unwrap();
-        assert_eq!(b.config.sim.backend, "mujoco");
+        let b = args(None, Some("kick_cpu_phase")).resolve(None).unwrap();
         assert_eq!(a.to_json(), b.to_json());
         // The earlier recipe (residual_quick) reproduces residual-kick-quick, but for the physics: that
         // policy trained on MJX, the preset trains on MuJoCo C.
