@@ -233,22 +233,25 @@ def evaluate(reference, config: Config, policy_path: str | None, episodes: int, 
     res["policy"] = os.fspath(policy_path)
     run_dir = os.path.dirname(os.path.abspath(policy_path))
     csv_path = metrics_csv or os.path.join(run_dir, "metrics.csv")
-    threshold = ev.REWARD_THRESHOLD if reward_threshold is None else reward_threshold
-    res["timesteps_to_reward"] = ev.first_step_reaching(csv_path, threshold)
-    res["steps_to_kick"] = ev.first_kick(csv_path, ev.run_demo_ball(run_dir))
+    from jax_env.evaluation import run_metrics
+
+    threshold = run_metrics.REWARD_THRESHOLD if reward_threshold is None else reward_threshold
+    res["timesteps_to_reward"] = run_metrics.first_step_reaching(csv_path, threshold)
+    res["steps_to_kick"] = run_metrics.first_kick(csv_path, run_metrics.run_demo_ball(run_dir))
     return res
 
 
 @command
 def push_sweep(reference, config: Config, policy_path: str | None, forces, episodes: int, seed: int = 0,
                stable_rule: str = "abs") -> dict:
-    """`orchestrator eval --push-sweep`: evaluate.push_sweep of the policy file (None: the demonstration
-    only) with the demonstration beside it."""
+    """`orchestrator eval --push-sweep`: the push sweep (jax_env.evaluation.push_sweep) of the policy file
+    (None: the demonstration only) with the demonstration beside it."""
     from jax_env.evaluation import evaluate as ev
+    from jax_env.evaluation.push_sweep import push_sweep as push_sweep_curves
 
     loaded = None if policy_path is None else ev.load_policy(policy_path)
     env = _evaluation_env(reference, config)
-    res = ev.push_sweep(env, loaded, forces, episodes=episodes, seed=seed, stable_rule=stable_rule)
+    res = push_sweep_curves(env, loaded, forces, episodes=episodes, seed=seed, stable_rule=stable_rule)
     if loaded is not None:
         res["policy"] = os.fspath(policy_path)
         res.update(_describe(loaded))

@@ -319,3 +319,24 @@ def synthetic_reference(mj_model, duration: float = 1.64, rate_hz: float = 30.0,
         "synthetic": True,
     }
     return reference_from_arrays(arrays, metadata)
+
+
+def reference_digest(reference) -> str:
+    """sha256 over the reference's arrays (name, dtype, shape, bytes) and its metadata JSON: the policy
+    file's `reference_digest` (docs/contracts.md, "Policy file")."""
+    import hashlib
+
+    from jax_env.support import files
+
+    h = hashlib.sha256()
+    if dataclasses.is_dataclass(reference):
+        for f in dataclasses.fields(reference):
+            v = getattr(reference, f.name)
+            if hasattr(v, "shape"):
+                a = np.ascontiguousarray(np.asarray(v))
+                h.update(f"{f.name}:{a.dtype}:{a.shape}".encode())
+                h.update(a.tobytes())
+    meta = getattr(reference, "metadata", None)
+    if isinstance(meta, Mapping):
+        h.update(json.dumps(meta, sort_keys=True, default=files.json_default).encode())
+    return h.hexdigest()

@@ -61,12 +61,12 @@ import json
 import math
 import os
 import sys
-import tempfile
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from jax_env.support import files
 from jax_env.support.config import Config, SimConfig, load_default
 from jax_env.support.errors import UserError
 
@@ -301,18 +301,7 @@ def scene_xml(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF_
 
 
 def write_scene(path: str | os.PathLike, sim: SimConfig | None = None) -> None:
-    text = scene_xml(sim)
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    files.write_atomic(path, scene_xml(sim))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -32,14 +32,13 @@ LoadedPolicy from export.load_policy; or a path to a policy.safetensors file. Ex
 to the compiled rollout as arguments, so every policy of the same shapes reuses one compilation.
 
 The rollout also returns the qpos of every episode after every policy step (`rollout`), which
-jax_env.evaluation.render films. `orchestrator eval` calls it through jax_env.bridge; `first_step_reaching` reads the
-thesis's "timesteps until the episode reward reached 35" from a run's metrics.csv.
+jax_env.evaluation.render films. `orchestrator eval` calls it through jax_env.bridge. Beside it: the
+push sweep (jax_env.evaluation.push_sweep) and what a run's metrics.csv says of its learning
+(jax_env.evaluation.run_metrics: the thesis's "timesteps until the episode reward reached 35").
 """
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import os
 from typing import Callable
@@ -59,8 +58,6 @@ from jax_env.env.kick import STABLE_RULES, STABLE_THRESHOLD, unstable  # noqa: F
 from jax_env.env.kick import PUSH_MODES, PUSH_WINDOW_S  # noqa: F401  (re-exported)
 from jax_env.support.errors import InputError
 
-# Thesis: the first training step at which the episode reward reached this "corresponds to a solid kick".
-REWARD_THRESHOLD = 35.0
 # A ball that moved less than this [m] has no launch direction (it was not kicked).
 LAUNCH_MIN_DISTANCE = 0.05
 
@@ -401,75 +398,6 @@ def evaluate_with_demonstration(env, policy, episodes: int = 100, seed: int = 0,
     return results[0], results[1]
 
 
-SWEEP_SOURCES = ("policy", "demonstration")
-
-
-def push_sweep(env, policy, forces, episodes: int = 100, seed: int = 0,
-               modes=PUSH_MODES, stable_rule: str = "abs") -> dict:
-    """The push-robustness curve: fall rate and ball distance against push force, for the policy (None:
-    only the demonstration) and the demonstration, in every push mode, from one batched rollout.
-
-    All (source, mode, force, episode) combinations run side by side; every force and mode sees the
-    same `episodes` push times and directions (draws from `seed`), so the curves differ by the force
-    alone. A force of 0 is the unpushed kick. Returns {"forces", "episodes", "seed", "modes",
-    "window_s", "curves": {source: {mode: {"fall_rate", "fall_rate_se", "ball_distance_mean",
-    "ball_distance_std", "time_to_stability_mean", "impulse_mean"}}}} with one value per force;
-    fall_rate_se is the binomial standard error sqrt(p (1 - p) / episodes)."""
-    _check_stable_rule(stable_rule)
-    forces = [float(f) for f in forces]
-    if not forces:
-        raise InputError("the push sweep needs at least one force")
-    for f in forces:
-        _check_push(f, "window")
-    modes = tuple(modes)
-    for m in modes:
-        _check_push(0.0, m)
-    episodes = int(episodes)
-    if episodes <= 0:
-        raise InputError(f"episodes must be positive, got {episodes}")
-    sources = SWEEP_SOURCES if policy is not None else ("demonstration",)
-    grid = [(src, m, f) for src in sources for m in modes for f in forces]
-    n = len(grid) * episodes
-    force = np.repeat(np.asarray([g[2] for g in grid], np.float32), episodes)
-    full = np.repeat(np.asarray([1.0 if g[1] == "window" else 0.0 for g in grid], np.float32), episodes)
-    is_demo = jnp.asarray(np.repeat([g[0] == "demonstration" for g in grid], episodes))
-    if policy is None:
-        key, act, params = _actor(env, None, True)
-        name = "sweep_demonstration"
-    else:
-        key, inner, arrays = _actor(env, policy, False)
-
-        def act(p, s):
-            a, demo = p
-            return jnp.where(demo[:, None], jax.vmap(env.demo_action)(s), inner(a, s))
-
-        params, name = (arrays, is_demo), "sweep"
-    fn = _cached_rollout(env, None if key is None else (name,) + key + (n, episodes), act, n, True, episodes)
-    c, _, _ = jax.tree_util.tree_map(np.asarray, fn(params, jax.random.PRNGKey(int(seed)), force, full))
-    n_sub = int(env.n_substeps)
-    curves: dict = {src: {m: {k: [] for k in ("fall_rate", "fall_rate_se", "ball_distance_mean",
-                                               "ball_distance_std", "time_to_stability_mean", "impulse_mean")}
-                          for m in modes} for src in sources}
-    stable_key = "stable_abs" if stable_rule == "abs" else "stable_thesis"
-    for i, (src, m, f) in enumerate(grid):
-        sl = slice(i * episodes, (i + 1) * episodes)
-        fallen = c["fallen"][sl] > 0
-        p = float(np.mean(fallen))
-        dist = c["dist"][sl]
-        stable = c[stable_key][sl][~fallen]
-        per_step_s = env.dt if m == "window" else env.dt / n_sub
-        cur = curves[src][m]
-        cur["fall_rate"].append(p)
-        cur["fall_rate_se"].append(float(np.sqrt(p * (1.0 - p) / episodes)))
-        cur["ball_distance_mean"].append(float(np.mean(dist)))
-        cur["ball_distance_std"].append(float(np.std(dist)))
-        cur["time_to_stability_mean"].append(float(np.mean(stable)) if stable.size else None)
-        cur["impulse_mean"].append(float(np.mean(f * c["push_steps"][sl] * per_step_s)))
-    return {"forces": forces, "episodes": episodes, "seed": int(seed), "modes": list(modes),
-            "window_s": PUSH_WINDOW_S, "stable_rule": stable_rule, "kick_duration": float(env.reference.duration),
-            "nan_episodes": int(np.sum(c["nan"] > 0)), "curves": curves}
-
-
 def lower_with_demonstration(env, policy: export.LoadedPolicy, episodes: int, perturbed: bool = False):
     """evaluate_with_demonstration's program for policies of `policy`'s shapes (its values are not
     used), traced and lowered (jax's Lowered): `.compile()` compiles it, after which a
@@ -547,77 +475,6 @@ def _summarise(env, out: dict, episodes: int, seed: int, demonstration: bool, pu
         res["per_episode"]["push_time"] = out["push_time"].tolist()
         res["per_episode"]["push_direction"] = out["push_direction"].tolist()
     return res
-
-
-def first_step_reaching(metrics_csv: str | os.PathLike, threshold: float = REWARD_THRESHOLD,
-                        column: str = "eval/episode_reward") -> dict:
-    """The first training step whose evaluation reward reached `threshold`, from a run's metrics.csv
-    (rows of kind "eval"). {"threshold", "step" (None if never), "source", "note"}."""
-    path = os.fspath(metrics_csv)
-    res = {"threshold": float(threshold), "step": None, "source": path, "note": None}
-    if not os.path.isfile(path):
-        res["note"] = f"no {os.path.basename(path)}"
-        return res
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if rows and column not in rows[0]:
-        raise InputError(f"{path}: no column {column!r}")
-    found = []
-    for r in rows:
-        if r.get("kind", "eval") != "eval":
-            continue
-        try:
-            step, value = int(float(r["step"])), float(r[column])
-        except (TypeError, ValueError):
-            continue  # an eval row without a reward (empty cell)
-        if math.isfinite(value) and value >= threshold:
-            found.append(step)
-    if found:
-        res["step"] = min(found)
-    else:
-        res["note"] = "not reached"
-    return res
-
-
-KICK_FRACTION = 0.8
-
-
-def first_kick(metrics_csv: str | os.PathLike, demo_ball: float | None, fraction: float = KICK_FRACTION) -> dict:
-    """"Steps to a kick": the first evaluation in a run's metrics.csv whose final ball distance is at
-    least `fraction` x the demonstration's (`demo_ball`) with no fall. {"fraction", "demo_ball", "step"
-    (None if never), "ball", "note"}."""
-    path = os.fspath(metrics_csv)
-    res = {"fraction": float(fraction), "demo_ball": demo_ball, "step": None, "ball": None, "note": None}
-    if demo_ball is None:
-        res["note"] = "no demonstration distance (the run's eval.json)"
-        return res
-    if not os.path.isfile(path):
-        res["note"] = f"no {os.path.basename(path)}"
-        return res
-    with open(path, newline="") as f:
-        rows = [r for r in csv.DictReader(f) if r.get("kind", "eval") == "eval"]
-    if rows and "eval/episode_final_ball_distance" not in rows[0]:
-        res["note"] = "metrics.csv has no ball distance (a run of an older version)"
-        return res
-    for r in sorted(rows, key=lambda r: float(r["step"])):
-        try:
-            ball, fell = float(r["eval/episode_final_ball_distance"]), float(r["eval/episode_fell"])
-        except (KeyError, TypeError, ValueError):
-            continue
-        if fell == 0.0 and ball >= fraction * demo_ball:
-            res["step"], res["ball"] = int(float(r["step"])), ball
-            return res
-    res["note"] = "not reached"
-    return res
-
-
-def run_demo_ball(run_dir: str) -> float | None:
-    """The demonstration's ball distance in a run's eval.json (None when there is none)."""
-    try:
-        with open(os.path.join(run_dir, "eval.json")) as f:
-            return float(json.load(f)["demonstration"]["ball_distance"]["mean"])
-    except (OSError, KeyError, TypeError, ValueError):
-        return None
 
 
 def write_constant_policy(env, path: str | os.PathLike, action=None,

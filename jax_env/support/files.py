@@ -1,4 +1,4 @@
-"""Modes of atomically written files.
+"""Atomically written files, their modes, and numpy values in JSON.
 
 tempfile.mkstemp / mkdtemp create private entries (0600 / 0700) on purpose; a run directory's files are
 ordinary user files, so before the final rename they get the mode a plain open()/mkdir would have given
@@ -45,3 +45,14 @@ def write_atomic(path: str | os.PathLike, data: str | bytes) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def json_default(o):
+    """`json.dumps(..., default=json_default)`: numpy scalars and arrays as plain numbers and lists."""
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"config value of type {type(o).__name__} is not JSON-serialisable")

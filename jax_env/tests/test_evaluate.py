@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from jax_env.evaluation import evaluate as E
+from jax_env.evaluation import push_sweep, run_metrics
 from jax_env.env.kick import KickEnv
 
 PUSH_EPISODES = 4
@@ -195,20 +196,20 @@ def test_first_step_reaching_35_from_metrics_csv(tmp_path):
         "4000,eval,5.0,20.0,\n"
         "5000,eval,6.0,41.0,\n"
     )
-    r = E.first_step_reaching(p)
+    r = run_metrics.first_step_reaching(p)
     assert r["step"] == 3000 and r["threshold"] == 35.0 and r["note"] is None
-    assert E.first_step_reaching(p, threshold=40)["step"] == 5000
+    assert run_metrics.first_step_reaching(p, threshold=40)["step"] == 5000
     # A train row with a high value in the column does not count: only evaluations do.
     q = tmp_path / "train_only.csv"
     q.write_text("step,kind,eval/episode_reward\n100,train,50\n200,eval,3\n")
-    r = E.first_step_reaching(q)
+    r = run_metrics.first_step_reaching(q)
     assert r["step"] is None and r["note"] == "not reached"
-    r = E.first_step_reaching(tmp_path / "none.csv")
+    r = run_metrics.first_step_reaching(tmp_path / "none.csv")
     assert r["step"] is None and "no none.csv" in r["note"]
     bad = tmp_path / "bad.csv"
     bad.write_text("step,kind,reward\n1,eval,40\n")
     with pytest.raises(ValueError, match="eval/episode_reward"):
-        E.first_step_reaching(bad)
+        run_metrics.first_step_reaching(bad)
 
 
 def test_errors_are_clear(env, tmp_path, config):
@@ -273,7 +274,7 @@ def test_push_sweep_is_the_single_push_tests_side_by_side(env, hold_policy, demo
     """One batched sweep (policy and demonstration x both push modes x 3 forces x 4 episodes) gives
     what the separate push evaluations give: the same draws for every force, force 0 = no push."""
     forces = [0.0, 30.0, 150.0]
-    sw = E.push_sweep(env, hold_policy, forces, episodes=PUSH_EPISODES, seed=3)
+    sw = push_sweep.push_sweep(env, hold_policy, forces, episodes=PUSH_EPISODES, seed=3)
     assert sw["forces"] == forces and sw["episodes"] == PUSH_EPISODES and sw["nan_episodes"] == 0
     assert set(sw["curves"]) == {"policy", "demonstration"}
     for src in sw["curves"].values():
@@ -307,13 +308,13 @@ def test_push_sweep_is_the_single_push_tests_side_by_side(env, hold_policy, demo
     assert pol["ball_distance_mean"][0] == pytest.approx(hold["ball_distance"]["mean"], abs=0.02)
     assert pol["ball_distance_mean"][0] < 0.5 * demo_w["ball_distance_mean"][0]
     # The demonstration alone (no policy) gives the same demonstration curves.
-    alone = E.push_sweep(env, None, forces[:1], episodes=1, seed=3, modes=("window",))
+    alone = push_sweep.push_sweep(env, None, forces[:1], episodes=1, seed=3, modes=("window",))
     assert set(alone["curves"]) == {"demonstration"}
     assert alone["curves"]["demonstration"]["window"]["fall_rate"][0] == demo["fall_rate"]
     with pytest.raises(ValueError, match="at least one force"):
-        E.push_sweep(env, None, [], episodes=1)
+        push_sweep.push_sweep(env, None, [], episodes=1)
     with pytest.raises(ValueError, match="push must be a force"):
-        E.push_sweep(env, None, [10.0, -1.0], episodes=1)
+        push_sweep.push_sweep(env, None, [10.0, -1.0], episodes=1)
 
 
 def test_action_noise_gives_each_episode_its_own_noise_and_the_seed_repeats_it(env):

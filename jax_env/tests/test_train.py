@@ -345,7 +345,7 @@ def test_the_reference_digest_is_what_docs_contracts_md_says():
 
 
 def test_plan_and_settings_follow_brax_batch_semantics():
-    from jax_env.training import train as T
+    from jax_env.training import plan as T
 
     cfg = tiny_config()
     assert T.steps_per_training_step(Config.from_dict(cfg).ppo) == 4 * 8 * 2

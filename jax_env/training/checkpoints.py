@@ -92,7 +92,7 @@ def save_checkpoint(ckpt_root: str, step: int, params, meta: dict, name: str | N
         files.as_plain_file(os.path.join(tmp, "params.safetensors"))  # safetensors writes 0600
         state = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "step": int(step), **meta}
         with open(os.path.join(tmp, "state.json"), "w") as f:
-            json.dump(state, f, indent=1, default=export._json_default)
+            json.dump(state, f, indent=1, default=files.json_default)
         files.as_plain_dir(tmp)
         if os.path.exists(final):
             # Same step written twice (stop right after a periodic checkpoint): replace it whole.

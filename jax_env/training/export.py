@@ -12,12 +12,11 @@ import dataclasses
 import errno
 import json
 import os
-import tempfile
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 from safetensors import safe_open
-from safetensors.numpy import save_file
+from safetensors.numpy import save
 
 from jax_env.support import files
 from jax_env.training import networks
@@ -28,14 +27,6 @@ from jax_env.support.errors import InputError
 FORMAT = "deepkick.policy"
 VERSION = 1
 CREATED_BY = "jax_env.training.export"
-
-
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"config value of type {type(o).__name__} is not JSON-serialisable")
 
 
 def normalizer_arrays(normalizer_params: Any, n_obs: int, normalize: bool,
@@ -189,19 +180,27 @@ def export_policy(
         "created_by": CREATED_BY,
     }
     path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".policy-", suffix=".tmp", dir=folder)
-    os.close(fd)
-    try:
-        save_file(tensors, tmp, metadata={"deepkick": json.dumps(meta)})
-        files.as_plain_file(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    files.write_atomic(path, save(tensors, metadata={"deepkick": json.dumps(meta)}))
     return path
+
+
+def action_meta(env, reference, config) -> dict:
+    """The policy file's `action` entry for an env (its action space's spec, docs/contracts.md)."""
+    action = getattr(env, "action", None)
+    if hasattr(action, "spec"):
+        # The env's action space describes itself (joint or cartesian, docs/contracts.md).
+        return action.spec()
+    order = getattr(env, "joint_order", None) or getattr(reference, "joint_order", None)
+    if order is None:
+        meta = getattr(reference, "metadata", None) or getattr(reference, "meta", None) or {}
+        order = meta.get("joint_order")
+    if order is None:
+        raise InputError("cannot find the joint order (env.joint_order or reference metadata 'joint_order')")
+    low = np.asarray(env.action_space_low, np.float64)
+    high = np.asarray(env.action_space_high, np.float64)
+    return {"type": config.env.action, "size": int(env.action_size),
+            "joint_order": list(order), "low": low.tolist(), "high": high.tolist()}
 
 
 @dataclasses.dataclass

@@ -7,7 +7,7 @@ from __future__ import annotations
 import csv
 import math
 import os
-import tempfile
+import io
 from typing import Any, Mapping
 
 import numpy as np
@@ -51,18 +51,11 @@ class MetricsLog:
             for k in r:
                 if k not in cols:
                     cols.append(k)
-        fd, tmp = tempfile.mkstemp(prefix=".metrics-", suffix=".tmp", dir=os.path.dirname(self.path))
-        try:
-            with os.fdopen(fd, "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=cols, restval="")
-                w.writeheader()
-                w.writerows(self.rows)
-            files.as_plain_file(tmp)
-            os.replace(tmp, self.path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        text = io.StringIO(newline="")
+        w = csv.DictWriter(text, fieldnames=cols, restval="")
+        w.writeheader()
+        w.writerows(self.rows)
+        files.write_atomic(self.path, text.getvalue())
         if self.tb is not None:
             step = int(row["step"])
             for k, v in row.items():

@@ -4,56 +4,19 @@ runs (jax_env.training.brax_patches), checkpoints (jax_env.training.checkpoints)
 
     summary = train(reference, config, run_dir, progress=None, stop=None, resume=False)
 
-Config mapping (config.ppo, config.train of jax_env.support.config.Config -> brax.training.agents.ppo.train.train)
-----------------------------------------------------------------------------------------------------------
-ppo.num_timesteps -> num_timesteps (total env/policy steps over the whole run, resumes included)
-ppo.num_envs, unroll_length, batch_size, num_minibatches, num_updates_per_batch -> same names
-ppo.learning_rate, discounting, gae_lambda, clipping_epsilon, entropy_cost, vf_loss_coefficient,
-    reward_scaling, normalize_observations, desired_kl -> same names
-ppo.learning_rate_schedule ("constant" | "adaptive_kl") -> learning_rate_schedule (NONE | ADAPTIVE_KL)
-ppo.max_grad_norm -> max_grad_norm (<= 0 means no clipping)
-ppo.action_std, policy_hidden, value_hidden, activation, env.obs_clip -> network_factory (networks.py)
-train.seed -> seed; train.num_evals -> num_evals; train.num_eval_envs -> num_eval_envs
-train.checkpoint_every -> one checkpoint every that many evaluations (the last one is always kept)
-episode_length = env.episode_length (horizon_s * control_hz = 90); action_repeat = 1 (the env substeps).
-Evaluation is deterministic (the action mean) and starts every episode at kick time 0 (env.eval_reset, no
-RSI), as the thesis evaluated; its reward is the `episode_reward` reported.
+The config's mapping onto brax's ppo.train and brax's batch semantics: jax_env.training.plan.
 
-Brax batch semantics: one training step collects batch_size * num_minibatches segments of unroll_length
-consecutive steps (so batch_size * unroll_length * num_minibatches env steps; each of the num_envs envs
-runs batch_size * num_minibatches / num_envs segments in a row), then makes num_updates_per_batch passes
-over it, each split into num_minibatches minibatches of batch_size whole segments. GAE is computed inside
-each segment, bootstrapped with the value at its end.
-The thesis (SB3) collected 8 envs x 256 steps = 2048 samples, then 5 epochs of minibatches of 32 samples
-(64 gradient steps per epoch, GAE over the whole 256 steps). Brax minibatches are whole segments, so it
-cannot have both the 256-step GAE horizon and 32-sample minibatches. configs/presets/thesis.toml keeps the
-sample count, minibatch size and number of gradient steps: num_envs 8, unroll_length 32, batch_size 1,
-num_minibatches 64, num_updates_per_batch 5 (2048 samples per training step, 64 minibatches of 32 samples,
-5 passes). The shorter GAE horizon is immaterial at gamma*lambda = 0.784 (0.784^32 = 4e-4). Remaining
-differences: a minibatch is 32 consecutive steps of one env instead of 32 shuffled samples; rewards are
-scaled by a constant (reward_scaling) instead of SB3's running return normalisation; Adam eps is optax's
-1e-8 instead of SB3's 1e-5.
+Auto-reset: `FreshResetWrapper` (jax_env.training.wrappers) resets a finished env with a new key, so RSI
+start times are redrawn for every episode (brax's own wrapper would replay the first reset); the resets
+gather from the env's precomputed reset table (KickEnv.precompute_resets, called here when missing).
+Compile time: brax's PPO runs inside `BraxPatches` (jax_env.training.brax_patches): the periodic
+evaluations run the final evaluation's rollout program (the first one in a background thread while the
+training epoch compiles), and the initial training state is replicated onto brax's pmap mesh (one
+compile of the training epoch).
 
-Auto-reset: brax's default AutoResetWrapper restarts a finished env from the state of its first reset,
-which would freeze each env's RSI start time; training here uses `FreshResetWrapper` (jax_env.training.wrappers), which calls
-env.reset with a new key whenever an env is done, so RSI start times are redrawn for every episode.
-train() first calls env.precompute_resets() (unless the env it is given has its table), so such a reset
-is a gather from the precomputed states of the reference samples (forward passes in MuJoCo C, the same
-states to float32 precision, see KickEnv.precompute_resets), not an mjx.forward per env.
-
-Compile time: brax's PPO is run inside `BraxPatches` (jax_env.training.brax_patches), which (1) swaps its Evaluator for
-RolloutEvaluator (the periodic evaluations run jax_env.evaluation.evaluate's rollout, the program of the final
-evaluation, compiled once; the first evaluation in a background thread, so that it compiles while brax
-compiles the training epoch) and (2) replicates the initial training state onto a mesh named like brax's
-pmap axis (one compile of the training epoch). Both are undone on exit.
-
-Run directory
--------------
-run_dir/metrics.csv             one row per evaluation ("eval") and per training-log point ("train")
-run_dir/tb/                     TensorBoard events (tensorboardX) with the same scalars
-run_dir/checkpoints/<step>/     params.safetensors (normaliser + policy + value trees) and state.json;
-                                written to a temporary folder and renamed; the newest 3 are kept
-run_dir/policy.safetensors      the exported policy (docs/contracts.md), at the end of a complete run
+Run directory: metrics.csv (one row per evaluation, "eval", and per training-log point, "train"), tb/
+(TensorBoard), checkpoints/<step>/ (normaliser, policy and value trees; the newest 3 kept) and, at the
+end of a complete run, policy.safetensors (docs/contracts.md, "Run directories" and "Policy file").
 
 Stop and resume
 ---------------
@@ -80,7 +43,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
-import math
 import os
 import sys
 import time
@@ -99,10 +61,11 @@ from jax_env.training import export, networks  # noqa: E402
 from jax_env.training.brax_patches import BraxPatches, PendingMetrics, SkippedEvaluation  # noqa: E402
 from jax_env.training.checkpoints import (BEST_CHECKPOINT, SCORE_RULES, kick_score, load_checkpoint, newest_valid_checkpoint,  # noqa: E402
                                  params_template, save_checkpoint)
-from jax_env.support.config import Config, PpoConfig  # noqa: E402
+from jax_env.support.config import Config  # noqa: E402
 from jax_env.support.errors import InputError, UserError  # noqa: E402
 from jax_env.training.metrics_log import MetricsLog, bad_metrics, num, params_finite, scalars  # noqa: E402
-from jax_env.env.reference import as_reference  # noqa: E402,F401  (train() accepts what it accepts)
+from jax_env.env.reference import as_reference, reference_digest  # noqa: E402
+from jax_env.training.plan import plan, ppo_settings, resolve_devices  # noqa: E402
 from jax_env.training.wrappers import EvalStartWrapper, wrap_for_training  # noqa: E402
 
 class TrainingDiverged(UserError, RuntimeError):
@@ -116,96 +79,6 @@ class TrainingDiverged(UserError, RuntimeError):
 
 class _StopRequested(Exception):
     """Raised from a brax callback to leave ppo.train after a stop request (checkpoint already written)."""
-
-
-# ----------------------------------------------------------------------------------------- config map
-
-
-def resolve_devices(devices: int | None) -> int:
-    """The number of local accelerators to train on: all of them by default, else `devices` (checked)."""
-    available = jax.local_device_count()
-    if devices is None:
-        return available
-    devices = int(devices)
-    if devices < 1 or devices > available:
-        raise InputError(f"--devices {devices}: this host has {available} local "
-                         f"{jax.default_backend().upper()} device(s) ({', '.join(str(d) for d in jax.local_devices())})")
-    return devices
-
-
-# ppo.learning_rate_schedule -> brax's LRSchedule name.
-LR_SCHEDULES = {"constant": "NONE", "adaptive_kl": "ADAPTIVE_KL"}
-
-
-def ppo_settings(config: Config, devices: int | None = None) -> dict:
-    """The brax ppo.train keyword arguments that come straight from the config (see module docstring).
-
-    `devices`: how many local devices share the envs (default all); brax's pmap gives each device
-    num_envs / devices envs and batch_size / devices segments of every minibatch."""
-    p = config.ppo
-    s = dict(
-        num_envs=p.num_envs,
-        unroll_length=p.unroll_length,
-        batch_size=p.batch_size,
-        num_minibatches=p.num_minibatches,
-        num_updates_per_batch=p.num_updates_per_batch,
-        learning_rate=p.learning_rate,
-        learning_rate_schedule=LR_SCHEDULES[p.learning_rate_schedule],
-        desired_kl=p.desired_kl,
-        discounting=p.discounting,
-        gae_lambda=p.gae_lambda,
-        clipping_epsilon=p.clipping_epsilon,
-        entropy_cost=p.entropy_cost,
-        vf_loss_coefficient=p.vf_loss_coefficient,
-        max_grad_norm=p.max_grad_norm if p.max_grad_norm > 0 else None,
-        normalize_observations=p.normalize_observations,
-        reward_scaling=p.reward_scaling,
-        num_eval_envs=config.train.num_eval_envs,
-    )
-    # brax's own preconditions (Rust checks the same; a library caller gets the reason, not brax's assert).
-    for k in ("num_envs", "unroll_length", "batch_size", "num_minibatches", "num_updates_per_batch", "num_eval_envs"):
-        if s[k] <= 0:
-            raise InputError(f"ppo/train setting {k} must be positive, got {s[k]}")
-    if (s["batch_size"] * s["num_minibatches"]) % s["num_envs"] != 0:
-        raise InputError(
-            f"ppo.batch_size * ppo.num_minibatches ({s['batch_size']} * {s['num_minibatches']}) must be a "
-            f"multiple of ppo.num_envs ({s['num_envs']}): brax fills each minibatch with whole env segments"
-        )
-    ndev = resolve_devices(devices)
-    for k in ("num_envs", "batch_size"):
-        if s[k] % ndev != 0:
-            raise InputError(f"ppo.{k} ({s[k]}) must be a multiple of the number of devices ({ndev}): "
-                             f"every device takes an equal share")
-    return s
-
-
-# Brax epochs per evaluation epoch, at most (jax_env.training.train.plan): a stop waits for one of them.
-STOP_CHUNKS = 16
-
-
-def steps_per_training_step(ppo: PpoConfig) -> int:
-    """Env steps of one brax training step, whatever the device count (the devices split them)."""
-    return ppo.batch_size * ppo.unroll_length * ppo.num_minibatches
-
-
-def plan(config: Config) -> dict:
-    """Epoch layout brax will use: epochs, env steps per epoch and the total it actually trains (>= asked)."""
-    total = config.ppo.num_timesteps
-    num_evals = config.train.num_evals
-    if total <= 0:
-        raise InputError(f"ppo.num_timesteps must be positive, got {total}")
-    if num_evals < 1:
-        raise InputError(f"train.num_evals must be >= 1, got {num_evals}")
-    per_step = steps_per_training_step(config.ppo)
-    epochs = max(num_evals - 1, 1)
-    epoch_steps = math.ceil(total / (epochs * per_step)) * per_step
-    # brax is left only between its epochs: each evaluation epoch runs as up to STOP_CHUNKS brax epochs
-    # (a whole number of training steps each), so that a stop request is answered with a checkpoint
-    # within a fraction of an evaluation epoch.
-    training_steps = epoch_steps // per_step
-    chunks = max(d for d in range(1, min(STOP_CHUNKS, training_steps) + 1) if training_steps % d == 0)
-    return {"epochs": epochs, "epoch_steps": epoch_steps, "total": epochs * epoch_steps, "per_training_step": per_step,
-            "chunk_steps": epoch_steps // chunks}
 
 
 @dataclasses.dataclass
@@ -228,42 +101,6 @@ class _RunState:
 
 
 # --------------------------------------------------------------------------------------------- helpers
-
-
-def _action_meta(env, reference, config) -> dict:
-    action = getattr(env, "action", None)
-    if hasattr(action, "spec"):
-        # The env's action space describes itself (joint or cartesian, docs/contracts.md).
-        return action.spec()
-    order = getattr(env, "joint_order", None) or getattr(reference, "joint_order", None)
-    if order is None:
-        meta = getattr(reference, "metadata", None) or getattr(reference, "meta", None) or {}
-        order = meta.get("joint_order")
-    if order is None:
-        raise InputError("cannot find the joint order (env.joint_order or reference metadata 'joint_order')")
-    low = np.asarray(env.action_space_low, np.float64)
-    high = np.asarray(env.action_space_high, np.float64)
-    return {"type": config.env.action, "size": int(env.action_size),
-            "joint_order": list(order), "low": low.tolist(), "high": high.tolist()}
-
-
-def _reference_digest(reference) -> str:
-    """sha256 over the reference's arrays (name, dtype, shape, bytes) and its metadata JSON."""
-    import dataclasses
-    import hashlib
-
-    h = hashlib.sha256()
-    if dataclasses.is_dataclass(reference):
-        for f in dataclasses.fields(reference):
-            v = getattr(reference, f.name)
-            if hasattr(v, "shape"):
-                a = np.ascontiguousarray(np.asarray(v))
-                h.update(f"{f.name}:{a.dtype}:{a.shape}".encode())
-                h.update(a.tobytes())
-    meta = getattr(reference, "metadata", None)
-    if isinstance(meta, Mapping):
-        h.update(json.dumps(meta, sort_keys=True, default=export._json_default).encode())
-    return h.hexdigest()
 
 
 def _call_progress(progress, info: dict):
@@ -342,9 +179,9 @@ class _Training:
         self.factory = networks.network_factory(config.ppo, config.env.obs_clip, action_bias, n_policy)
         self.template = params_template(int(env.observation_size), int(env.action_size), config.ppo, action_bias,
                                         n_policy)
-        self.action_meta = _action_meta(env, reference, config)
+        self.action_meta = export.action_meta(env, reference, config)
         self.obs_layout = dict(env.observation_spec)
-        self.ref_digest = _reference_digest(reference)
+        self.ref_digest = reference_digest(reference)
         self.cfg_digest = str(config_digest)
         self.score_rule = SCORE_RULES[config.train.export_score]
         self.start_step, self.restore_params, self.resumed_from, self.skipped, self.wall_before = 0, None, None, [], 0.0
