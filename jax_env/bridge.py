@@ -133,7 +133,7 @@ def evaluate_policy_file(reference, config: Config, policy_path: str, episodes: 
     (`env`: a KickEnv of this reference and config to reuse, with its compiled rollouts), in the
     episodes training's evaluations ran (perturbed with perturb.evaluation)."""
     from jax_env.evaluation import evaluate as ev
-    from jax_env.training import export
+    from jax_env.policy import export
 
     if env is None:
         env = _evaluation_env(reference, config)
@@ -162,10 +162,10 @@ def train(reference, config: Config, run_dir: str, progress: Callable | None = N
     (jax_env.training.brax_patches.RolloutEvaluator). Another count compiles its own program, in a background
     thread while training runs, so that it only runs at the end."""
     from jax_env.evaluation import evaluate as ev
-    from jax_env.training import export
+    from jax_env.policy import export
     from jax_env.training import train as tr
     from jax_env.training.brax_patches import Background
-    from jax_env.training.checkpoints import params_template
+    from jax_env.policy.checkpoints import params_template
     from jax_env.support.compat import install
     from jax_env.env.kick import KickEnv
 
@@ -296,8 +296,8 @@ def render_states(reference, config: Config, policy_path: str | None, qpos, time
 @command
 def bench(reference, config: Config, num_envs: int, steps: int, seed: int = 0,
           repeats: int = 5) -> dict:
-    """`orchestrator bench`: physics, env and training-env throughput (jax_env.evaluation.bench)."""
-    from jax_env.evaluation import bench as bn
+    """`orchestrator bench`: physics, env and training-env throughput (jax_env.training.bench)."""
+    from jax_env.training import bench as bn
 
     return bn.throughput(_reference(reference), config, num_envs, steps, seed=seed, repeats=repeats)
 

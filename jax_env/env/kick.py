@@ -95,7 +95,7 @@ class KickEnv(Env):
         self.observation = observations.build(envc.observation, thesis_foot_frame=self.thesis_foot_frame)
         # An asymmetric actor-critic: the value network also sees the simulator's state (observations.PRIVILEGED),
         # appended after the policy's observation; the policy network reads only the first
-        # policy_observation_size values (jax_env.training.networks).
+        # policy_observation_size values (jax_env.policy.networks).
         self.privileged_critic = config.ppo.critic_obs == "privileged"
 
         self.mj_model = scene.build_model(sim)

@@ -47,7 +47,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jax_env.training import export
+from jax_env.policy import export
 from jax_env.support.config import Config
 from jax_env.support.xla_options import jit_env_program
 # Thesis: the robot is stable once no trunk angular velocity component exceeds STABLE_THRESHOLD [rad/s];
@@ -77,7 +77,7 @@ def _loaded_arrays(policy: export.LoadedPolicy) -> dict:
 
 def _loaded_apply(activation: str, clip: float) -> Callable[[dict, jax.Array], jax.Array]:
     """The exported file's computation (docs/contracts.md) in jnp, weights as an argument."""
-    from jax_env.training.networks import activation_fn
+    from jax_env.policy.networks import activation_fn
 
     act = activation_fn(activation)
 

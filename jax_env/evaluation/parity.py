@@ -28,7 +28,8 @@ from jax_env.support.errors import InputError
 
 
 def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16, n_steps: int = 6, seed: int = 0) -> dict:
-    from jax_env.training import checkpoints, export
+    from jax_env.policy import checkpoints
+    from jax_env.policy import export
     from jax_env.env.kick import KickEnv
     from jax_env.env.reference import load_reference
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from jax_env.env import actions, ik
-from jax_env.training import export
+from jax_env.policy import export
 from jax_env.support.config import Config
 from jax_env.env.kick import ConfigError, KickEnv
 

@@ -67,7 +67,8 @@ def _choices(cls, name):
 
 def test_the_literal_choices_are_what_the_modules_dispatch_on():
     from jax_env.env import actions, kick as env, observations
-    from jax_env.training import networks, plan as train
+    from jax_env.training import plan as train
+    from jax_env.policy import networks
 
     assert _choices(C.EnvConfig, "action") == set(actions.ACTIONS)
     with pytest.raises(ValueError, match="env.action must be one of joint, cartesian, residual"):

@@ -249,7 +249,7 @@ def test_a_precompiled_side_by_side_evaluation_only_runs(hold_policy, env, confi
     # result as one compiled for the real policy.
     import jax
 
-    from jax_env.training import export
+    from jax_env.policy import export
 
     loaded = export.load_policy(hold_policy)
     blank = export.LoadedPolicy(np.zeros_like(loaded.obs_mean), np.ones_like(loaded.obs_std),

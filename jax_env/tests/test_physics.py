@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from _common import REPO, default_config
-from jax_env.training import export
+from jax_env.policy import export
 from jax_env.env import physics, scene
 from jax_env.support.config import Config
 from jax_env.env.kick import KickEnv

@@ -26,7 +26,9 @@ from brax.training.acme import running_statistics, specs  # noqa: E402
 from safetensors import safe_open  # noqa: E402
 from safetensors.numpy import load_file  # noqa: E402
 
-from jax_env.training import brax_patches, checkpoints, export, metrics_log, networks, wrappers  # noqa: E402
+from jax_env.training import brax_patches, metrics_log, wrappers  # noqa: E402
+from jax_env.policy import checkpoints
+from jax_env.policy import export, networks
 from jax_env.support import compat
 from jax_env.support.config import Config  # noqa: E402
 

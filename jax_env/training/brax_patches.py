@@ -114,7 +114,7 @@ class RolloutEvaluator(acting.Evaluator):
     def _program(self, policy_params):
         """(jitted rollout, its arguments) for these brax parameters."""
         from jax_env.evaluation import evaluate
-        from jax_env.training import export
+        from jax_env.policy import export
 
         host = jax.tree_util.tree_map(np.asarray, policy_params)
         loaded = export.loaded_from_params(host, self._env.config)

@@ -1,6 +1,6 @@
 """Brax PPO training of the kick policy on the MJX KickEnv, with progress, metrics, checkpoints, stop/resume.
 The parts it drives live beside it: the training wrappers (jax_env.training.wrappers), the changes to brax while it
-runs (jax_env.training.brax_patches), checkpoints (jax_env.training.checkpoints) and the metrics log (jax_env.training.metrics_log).
+runs (jax_env.training.brax_patches), checkpoints (jax_env.policy.checkpoints) and the metrics log (jax_env.training.metrics_log).
 
     summary = train(reference, config, run_dir, progress=None, stop=None, resume=False)
 
@@ -57,9 +57,9 @@ compat.install()
 import jax  # noqa: E402
 from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 
-from jax_env.training import export, networks  # noqa: E402
+from jax_env.policy import export, networks  # noqa: E402
 from jax_env.training.brax_patches import BraxPatches, PendingMetrics, SkippedEvaluation  # noqa: E402
-from jax_env.training.checkpoints import (BEST_CHECKPOINT, SCORE_RULES, kick_score, load_checkpoint, newest_valid_checkpoint,  # noqa: E402
+from jax_env.policy.checkpoints import (BEST_CHECKPOINT, SCORE_RULES, kick_score, load_checkpoint, newest_valid_checkpoint,  # noqa: E402
                                  params_template, save_checkpoint)
 from jax_env.support.config import Config  # noqa: E402
 from jax_env.support.errors import InputError, UserError  # noqa: E402

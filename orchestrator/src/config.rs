@@ -805,7 +805,7 @@ pub fn validate(c: &Config) -> Check {
     one_of("ppo.std", &p.std, STD_MODES)?;
     one_of("ppo.critic_obs", &p.critic_obs, CRITIC_OBS)?;
     if p.std == "learned" {
-        // The learned std is kept in [1e-3, 1] (jax_env/training/networks.py): it must start inside.
+        // The learned std is kept in [1e-3, 1] (jax_env/policy/networks.py): it must start inside.
         range("ppo.action_std", p.action_std, 1e-3, 1.0)?;
     }
     range("ppo.reward_scaling", p.reward_scaling, 1e-6, 1e6)?;

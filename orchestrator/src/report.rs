@@ -208,7 +208,7 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
             );
         }
         let last = points.last();
-        // The export rule's score (jax_env.training.checkpoints.kick_score); older runs: the farthest fall-free.
+        // The export rule's score (jax_env.policy.checkpoints.kick_score); older runs: the farthest fall-free.
         let standing = |p: &EvalPoint| {
             p.standing
                 .or_else(|| (p.fall == Some(0.0)).then_some(p.ball).flatten())

@@ -19,21 +19,21 @@ from safetensors import safe_open
 from safetensors.numpy import save
 
 from jax_env.support import files
-from jax_env.training import networks
+from jax_env.policy import networks
 from jax_env.env import observations
 from jax_env.support.config import Config
 from jax_env.support.errors import InputError
 
 FORMAT = "deepkick.policy"
 VERSION = 1
-CREATED_BY = "jax_env.training.export"
+CREATED_BY = "jax_env.policy.export"
 
 
 def normalizer_arrays(normalizer_params: Any, n_obs: int, normalize: bool,
                       critic_inputs: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """(mean, std) the policy network divides by; identity (0, 1) when normalisation is off. With a
     privileged critic the normaliser also covers the `critic_inputs` values after the policy's `n_obs`,
-    which the policy does not read (jax_env.training.networks)."""
+    which the policy does not read (jax_env.policy.networks)."""
     if not normalize:
         return np.zeros(n_obs, np.float32), np.ones(n_obs, np.float32)
     mean = np.asarray(normalizer_params.mean, np.float32).reshape(-1)

@@ -23,7 +23,7 @@ import jax.numpy as jnp  # noqa: E402
 from brax.training.acme import running_statistics, specs  # noqa: E402
 from safetensors.numpy import load_file, save_file  # noqa: E402
 
-from jax_env.training import export, networks  # noqa: E402
+from jax_env.policy import export, networks  # noqa: E402
 from jax_env.support import files
 from jax_env.support.config import PpoConfig  # noqa: E402
 from jax_env.support.errors import InputError
