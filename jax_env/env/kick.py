@@ -153,7 +153,7 @@ class KickEnv(Env):
         ball_qvel = np.zeros((T, 6))
         after = np.asarray(reference.time) > reference.t_kick
         if self.rsi_ball == "replay":
-            self.demo_replay = replay_demonstration(m, reference, self.n_substeps, control_hz)
+            self.demo_replay = replay.replay_demonstration(m, reference, self.n_substeps, control_hz)
             ball_qpos[after] = self.demo_replay["ball_qpos"][after]
             ball_qvel[after] = self.demo_replay["ball_qvel"][after]
         else:
@@ -627,53 +627,3 @@ class KickEnv(Env):
 
         (z, y), _ = jax.lax.scan(filtered, (info["pressure_state"], info["pressure"]), raw)
         return data, {"pressure_state": z, "pressure": y, "cleat_forces": raw}
-
-
-def replay_demonstration(mj_model: mujoco.MjModel, reference: Reference, n_substeps: int,
-                         control_hz: float, horizon_s: float | None = None) -> dict:
-    """Replays the demonstration (reference joint targets as servo commands) from kick time 0 with MuJoCo C,
-    with the env's control semantics: the robot starts on the reference, then each control step commands
-    the reference joint targets of the next control instant for `n_substeps` physics steps.
-
-    Returns numpy arrays at the reference's sample times: ball_qpos (T, 7), ball_qvel (T, 6), trunk_pos
-    (T, 3); and over the control steps up to `horizon_s` (default: the reference's end): time, ball_xy,
-    fallen (the env's fall test); plus first_ball_contact_time (None if the robot never touches the ball)."""
-    m = mj_model
-    d = replay.initial_data(m, reference)
-    acts = [m.actuator(n).id for n in reference.joint_order]
-    bq = m.jnt_qposadr[m.joint(scene.BALL_BODY).id]
-    bd = m.jnt_dofadr[m.joint(scene.BALL_BODY).id]
-    ref_t = np.asarray(reference.time, np.float64)
-    start_z = d.qpos[2]
-    ball_geom = m.geom(scene.BALL_BODY).id
-    floor_geom = m.geom(scene.FLOOR_GEOM).id
-    horizon = float(ref_t[-1] if horizon_s is None else horizon_s)
-    n_steps = int(round(horizon * control_hz))
-    targets = replay.control_targets(reference, control_hz, n_steps)
-    times, balls, trunks, fallen, ball_vel = [0.0], [d.qpos[bq:bq + 7].copy()], [d.qpos[0:3].copy()], [0.0], \
-        [d.qvel[bd:bd + 6].copy()]
-    first_contact = None
-    for n in range(n_steps):
-        t = (n + 1) / control_hz
-        d.ctrl[acts] = targets[n]
-        for _ in range(n_substeps):
-            mujoco.mj_step(m, d)
-            if first_contact is None:
-                for c in d.contact[:d.ncon]:
-                    pair = {c.geom1, c.geom2}
-                    if ball_geom in pair and floor_geom not in pair:
-                        first_contact = t
-                        break
-        mujoco.mj_kinematics(m, d)
-        _tilt, fell = replay.tilt_and_fallen(m, d, start_z)
-        times.append(t)
-        balls.append(d.qpos[bq:bq + 7].copy())
-        ball_vel.append(d.qvel[bd:bd + 6].copy())
-        trunks.append(d.qpos[0:3].copy())
-        fallen.append(float(fell))
-    times = np.asarray(times)
-    idx = np.clip(np.searchsorted(times, ref_t - 1e-6), 0, len(times) - 1)
-    balls, ball_vel, trunks = np.asarray(balls), np.asarray(ball_vel), np.asarray(trunks)
-    return {"ball_qpos": balls[idx], "ball_qvel": ball_vel[idx], "trunk_pos": trunks[idx],
-            "time": times, "ball_xy": balls[:, :2], "fallen": np.asarray(fallen),
-            "first_ball_contact_time": first_contact}

@@ -7,7 +7,7 @@
 
 The env (jax_env.env.kick) steps the same scene in MJX: the robot starts on the reference; each control step
 commands the reference joint targets of the *next* control instant for n_substeps physics steps; after the
-kick the last sample is held. `replay_demonstration` in jax_env.env.kick (one episode, step by step) and
+kick the last sample is held. `replay_demonstration` (one episode, step by step; the env runs it once) and
 `rollout` here (many episodes through `mujoco.rollout` on the CPU threads, one physics step = 59 us on this
 scene) share these definitions, so the kick-parameter tuning (jax_env.evaluation.tuning) measures exactly what the env
 replays. The fall rule is the env's: roll or pitch beyond 90 degrees, or the head below the trunk's starting
@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -30,6 +31,9 @@ from mujoco import rollout as mj_rollout
 
 from jax_env.env import pushes, scene
 from jax_env.support.errors import InputError
+
+if TYPE_CHECKING:
+    from jax_env.env.reference import Reference
 
 PUSH_WINDOW_S = pushes.WINDOW_S
 PUSH_MODES = pushes.MODES
@@ -188,3 +192,53 @@ def rollout(m: mujoco.MjModel, episodes: list[tuple], control_hz: float, n_subst
                     "ball_distance": float(dist[-1]), "launch_dir": launch, "end_dir": end,
                     "ball_xy": [float(v) for v in q[-1, bq:bq + 2]], "diverged": False})
     return out
+
+
+def replay_demonstration(mj_model: mujoco.MjModel, reference: Reference, n_substeps: int,
+                         control_hz: float, horizon_s: float | None = None) -> dict:
+    """Replays the demonstration (reference joint targets as servo commands) from kick time 0 with MuJoCo C,
+    with the env's control semantics: the robot starts on the reference, then each control step commands
+    the reference joint targets of the next control instant for `n_substeps` physics steps.
+
+    Returns numpy arrays at the reference's sample times: ball_qpos (T, 7), ball_qvel (T, 6), trunk_pos
+    (T, 3); and over the control steps up to `horizon_s` (default: the reference's end): time, ball_xy,
+    fallen (the env's fall test); plus first_ball_contact_time (None if the robot never touches the ball)."""
+    m = mj_model
+    d = initial_data(m, reference)
+    acts = [m.actuator(n).id for n in reference.joint_order]
+    bq = m.jnt_qposadr[m.joint(scene.BALL_BODY).id]
+    bd = m.jnt_dofadr[m.joint(scene.BALL_BODY).id]
+    ref_t = np.asarray(reference.time, np.float64)
+    start_z = d.qpos[2]
+    ball_geom = m.geom(scene.BALL_BODY).id
+    floor_geom = m.geom(scene.FLOOR_GEOM).id
+    horizon = float(ref_t[-1] if horizon_s is None else horizon_s)
+    n_steps = int(round(horizon * control_hz))
+    targets = control_targets(reference, control_hz, n_steps)
+    times, balls, trunks, fallen, ball_vel = [0.0], [d.qpos[bq:bq + 7].copy()], [d.qpos[0:3].copy()], [0.0], \
+        [d.qvel[bd:bd + 6].copy()]
+    first_contact = None
+    for n in range(n_steps):
+        t = (n + 1) / control_hz
+        d.ctrl[acts] = targets[n]
+        for _ in range(n_substeps):
+            mujoco.mj_step(m, d)
+            if first_contact is None:
+                for c in d.contact[:d.ncon]:
+                    pair = {c.geom1, c.geom2}
+                    if ball_geom in pair and floor_geom not in pair:
+                        first_contact = t
+                        break
+        mujoco.mj_kinematics(m, d)
+        _tilt, fell = tilt_and_fallen(m, d, start_z)
+        times.append(t)
+        balls.append(d.qpos[bq:bq + 7].copy())
+        ball_vel.append(d.qvel[bd:bd + 6].copy())
+        trunks.append(d.qpos[0:3].copy())
+        fallen.append(float(fell))
+    times = np.asarray(times)
+    idx = np.clip(np.searchsorted(times, ref_t - 1e-6), 0, len(times) - 1)
+    balls, ball_vel, trunks = np.asarray(balls), np.asarray(ball_vel), np.asarray(trunks)
+    return {"ball_qpos": balls[idx], "ball_qvel": ball_vel[idx], "trunk_pos": trunks[idx],
+            "time": times, "ball_xy": balls[:, :2], "fallen": np.asarray(fallen),
+            "first_ball_contact_time": first_contact}

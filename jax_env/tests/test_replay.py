@@ -12,7 +12,7 @@ import pytest
 
 from jax_env.env import replay, scene
 from jax_env.support.config import Config
-from jax_env.env.kick import replay_demonstration
+from jax_env.env.replay import replay_demonstration
 
 
 @pytest.fixture(scope="module")
