@@ -243,10 +243,19 @@ fn the_headline_kick_is_1_3x_its_demonstration_with_no_fall_in_100_perturbed_epi
     let tmp = tempfile::tempdir().unwrap();
     let eval = |name: &str, extra: &[&str]| -> serde_json::Value {
         let json = tmp.path().join(format!("{name}.json"));
-        let mut args = vec!["eval", "--policy", &policy, "--json", json.to_str().unwrap()];
+        let mut args = vec![
+            "eval",
+            "--policy",
+            &policy,
+            "--json",
+            json.to_str().unwrap(),
+        ];
         args.extend_from_slice(extra);
         let out = ok(&cli(&args));
-        assert!(out.contains("physics: MuJoCo C, Newton 100 / 50 (as in training)"), "{out}");
+        assert!(
+            out.contains("physics: MuJoCo C, Newton 100 / 50 (as in training)"),
+            "{out}"
+        );
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
     };
     let goal = 1.3 * 1.102;
@@ -263,13 +272,29 @@ fn the_headline_kick_is_1_3x_its_demonstration_with_no_fall_in_100_perturbed_epi
         r["ball_distance"]["min"].as_f64().unwrap(),
     );
     assert_eq!(r["fall_rate"], 0.0, "a perturbed episode fell: {r}");
-    assert!(mean >= goal && min > 1.1, "perturbed: mean {mean} m, min {min} m");
-    let off = r["launch_direction"]["abs_error_deg"]["mean"].as_f64().unwrap();
-    assert!((off - 19.1).abs() < 1.0, "perturbed: {off} deg off the goal");
+    assert!(
+        mean >= goal && min > 1.1,
+        "perturbed: mean {mean} m, min {min} m"
+    );
+    let off = r["launch_direction"]["abs_error_deg"]["mean"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        (off - 19.1).abs() < 1.0,
+        "perturbed: {off} deg off the goal"
+    );
 
     let json = tmp.path().join("play.json");
-    ok(&cli(&["play", "--policy", &policy, "--full-solver", "--json", json.to_str().unwrap()]));
-    let p: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    ok(&cli(&[
+        "play",
+        "--policy",
+        &policy,
+        "--full-solver",
+        "--json",
+        json.to_str().unwrap(),
+    ]));
+    let p: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let played = p["ball_distance"].as_f64().unwrap();
     assert!(
         p["fell"] == false && (played - ball).abs() < 0.02,
