@@ -10,6 +10,7 @@ must not depend on the Rust kick engine.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -19,6 +20,7 @@ from typing import Any, Mapping
 import jax.numpy as jnp
 import numpy as np
 
+from jax_env.support import files
 from jax_env.support.errors import UserError
 
 FORMAT = "deepkick.reference"
@@ -324,10 +326,6 @@ def synthetic_reference(mj_model, duration: float = 1.64, rate_hz: float = 30.0,
 def reference_digest(reference) -> str:
     """sha256 over the reference's arrays (name, dtype, shape, bytes) and its metadata JSON: the policy
     file's `reference_digest` (docs/contracts.md, "Policy file")."""
-    import hashlib
-
-    from jax_env.support import files
-
     h = hashlib.sha256()
     if dataclasses.is_dataclass(reference):
         for f in dataclasses.fields(reference):

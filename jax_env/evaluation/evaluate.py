@@ -82,6 +82,9 @@ def _loaded_apply(activation: str, clip: float) -> Callable[[dict, jax.Array], j
     act = activation_fn(activation)
 
     def fn(arrays, obs):
+        # The file reads the policy's part of the observation, which comes first (a privileged
+        # critic's inputs follow it in training's observation).
+        obs = obs[..., :arrays["mean"].shape[0]]
         x = (obs - arrays["mean"]) / arrays["std"]
         if clip > 0:
             x = jnp.clip(x, -clip, clip)
@@ -99,8 +102,7 @@ def policy_from_loaded(policy: export.LoadedPolicy) -> Callable[[jax.Array], jax
     """The exported file's computation (docs/contracts.md) in jnp, so it runs inside the jitted rollout."""
     arrays = _loaded_arrays(policy)
     apply = _loaded_apply(policy.activation, policy.obs_clip)
-    n_obs = int(policy.obs_mean.shape[0])  # the policy's part of the observation comes first
-    return lambda obs: apply(arrays, obs[..., :n_obs])
+    return lambda obs: apply(arrays, obs)
 
 
 def _check_loaded(env, policy: export.LoadedPolicy) -> None:
@@ -147,9 +149,7 @@ def _actor(env, policy, demonstration):
         _check_loaded(env, policy)
         apply = _loaded_apply(policy.activation, policy.obs_clip)
         # The weights are an argument: one compilation per (activation, clip), whatever the values.
-        # A file's policy reads the policy's part of the observation (a privileged critic's follows it).
-        n_obs = int(env.policy_observation_size)
-        return ("loaded", policy.activation, float(policy.obs_clip)), (lambda p, s: apply(p, s.obs[..., :n_obs])), \
+        return ("loaded", policy.activation, float(policy.obs_clip)), (lambda p, s: apply(p, s.obs)), \
             _loaded_arrays(policy)
     fn = _resolve_policy(env, policy)
     return None, (lambda _p, s: fn(s.obs)), ()
