@@ -63,6 +63,7 @@ def write_cases(run_dir: str, out_path: str, n_obs: int = 1000, n_envs: int = 16
         obs_env.append(np.asarray(state.obs[:, :env.policy_observation_size]))
         a = jax.random.uniform(jax.random.PRNGKey(100 + k), (n_envs, env.action_size), minval=-0.3, maxval=0.3)
         state = step(state, jnp.asarray(env.walkready_bias())[None, :] + a)
+    jax.block_until_ready(state)  # the last step's result is unused: let it finish before the caller exits
     cases = {
         "obs": obs,
         "action": action,

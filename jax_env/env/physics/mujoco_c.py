@@ -3,6 +3,7 @@ jitted env step through a `jax.pure_callback`."""
 
 from __future__ import annotations
 
+import atexit
 import functools
 import threading
 
@@ -30,6 +31,20 @@ class MjState:
 
 _BAD_PHYSICS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                 mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+def _finish_pending_steps():
+    """Waits for every dispatched computation whose result is still held. A step left running at exit
+    would re-enter Python from XLA's thread (the `pure_callback`) while the interpreter finalises, which
+    aborts the process ("PyGILState_Release: thread state must be current")."""
+    try:
+        jax.block_until_ready(jax.live_arrays())
+    except Exception:  # noqa: BLE001 - at exit a failed computation has nothing left to report to
+        pass
+
+
+# Registered after jax's own exit handlers, so it runs before them (atexit runs last-in first-out).
+atexit.register(_finish_pending_steps)
 
 
 class MujocoPhysics:
