@@ -16,44 +16,37 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from jax_env.env import observations, physics, pushes, replay, rewards, scene, traced
+from jax_env.env import metrics, observations, perturbations, physics, pushes, resets, rewards, scene, traced
 from jax_env.env.actions import make_action
+from jax_env.env.metrics import METRIC_NAMES, STABLE_RULES, STABLE_THRESHOLD, unstable  # noqa: F401  (re-exported)
 from jax_env.support.config import Config, ConfigError  # noqa: F401  (ConfigError re-exported)
 from jax_env.support.errors import InputError
-from jax_env.env.observations import ObsInputs, roll_pitch
+from jax_env.env.observations import ObsInputs
 from jax_env.env.reference import Reference
-
-METRIC_NAMES = ("reward_joint_pos", "reward_joint_vel", "reward_end_effector", "reward_root",
-                "reward_imitation", "reward_task", "ball_velocity", "ball_distance", "fallen", "nan", "time",
-                "final_ball_distance", "fell", "stable_time_standing", "standing_ball_distance",
-                "standing_goal_distance")
-# A trunk angular velocity component above this [rad/s] counts as "not stable" (thesis: time to stability).
-STABLE_THRESHOLD = 0.1
-# How a step is judged "not stable": "abs" = some |w_i| above the threshold; "thesis" = the thesis code's
-# signed comparison w_i > threshold (a fast negative rotation does not count).
-STABLE_RULES = ("abs", "thesis")
-
-
-def unstable(w, rule: str = "abs"):
-    """Whether trunk angular velocities w (..., 3) [rad/s] count as "not stable" on a step (STABLE_RULES)."""
-    if rule == "abs":
-        return jnp.any(jnp.abs(w) > STABLE_THRESHOLD, axis=-1)
-    if rule == "thesis":
-        return jnp.any(w > STABLE_THRESHOLD, axis=-1)
-    raise InputError(f"stable_rule must be one of {', '.join(STABLE_RULES)}, got {rule!r}")
 
 # The push test's window and modes (jax_env.env.pushes), under the names the env's users know.
 PUSH_WINDOW_S = pushes.WINDOW_S
 PUSH_MODES = pushes.MODES
 
-# Thesis: with RSI after t_k the ball starts this far ahead in x ("the ball distance of the reference kick").
-RSI_BALL_OFFSET = 0.25
-
-
 
 def _push_on(info: dict):
     """Whether the push scheduled in `info` acts on the policy step that starts there (KickEnv.push_active)."""
     return pushes.acts(info["time"] + info["ref_offset"], info["push_time"])
+
+
+def _check(config: Config) -> None:
+    """What the env refuses in a config that the config's types allow."""
+    sim = config.sim
+    if sim.physics_hz <= 0 or sim.control_hz <= 0 or sim.physics_hz % sim.control_hz:
+        raise ConfigError(f"sim.physics_hz ({sim.physics_hz}) must be a positive multiple of "
+                          f"sim.control_hz ({sim.control_hz})")
+    f = config.env.push_force
+    if not (math.isfinite(f) and f >= 0.0):
+        raise ConfigError(f"env.push_force must be a force >= 0 [N], got {f}")
+    for key in ("ball_offset_m", "obs_noise", "latency", "push_force"):
+        v = getattr(config.perturb, key)
+        if not (math.isfinite(v) and v >= 0.0) or (key == "latency" and v > 1.0):
+            raise ConfigError(f"perturb.{key} = {v} is out of range")
 
 
 class KickEnv(Env):
@@ -66,10 +59,8 @@ class KickEnv(Env):
         self.reference = reference
         self.config = config
 
+        _check(config)
         physics_hz, control_hz = sim.physics_hz, sim.control_hz
-        if physics_hz <= 0 or control_hz <= 0 or physics_hz % control_hz:
-            raise ConfigError(f"sim.physics_hz ({physics_hz}) must be a positive multiple of "
-                              f"sim.control_hz ({control_hz})")
         self.n_substeps = sim.n_substeps
         self._dt = 1.0 / control_hz
         self.horizon_s = sim.horizon_s
@@ -80,15 +71,9 @@ class KickEnv(Env):
         # Training pushes (reset draws one per episode; eval_reset none).
         self.train_push_force = envc.push_force
         self.train_push_mode = envc.push_mode
-        if not (math.isfinite(self.train_push_force) and self.train_push_force >= 0.0):
-            raise ConfigError(f"env.push_force must be a force >= 0 [N], got {self.train_push_force}")
         # Perturbed episodes ([perturb], see "Perturbations"): the step carries their latency and noise
         # only where some episodes are perturbed, so the thesis's programs stay as they were.
         self.perturb = config.perturb
-        for key in ("ball_offset_m", "obs_noise", "latency", "push_force"):
-            v = getattr(self.perturb, key)
-            if not (math.isfinite(v) and v >= 0.0) or (key == "latency" and v > 1.0):
-                raise ConfigError(f"perturb.{key} = {v} is out of range")
         self.perturbable = bool(self.perturb.evaluation or self.perturb.training)
         self.action_type = envc.action
         self.thesis_foot_frame = envc.thesis_foot_frame
@@ -112,11 +97,35 @@ class KickEnv(Env):
         self._init_observation_inputs(m, physics_hz)
 
         names = reference.joint_order
+        self.joint_names = tuple(names)
+        self._index_scene(m, names)
+        try:
+            self.action = make_action(self.action_type, m, names, config, reference)
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+        self.action_space_low = self.action.low
+        self.action_space_high = self.action.high
+        # Samples RSI may start from: all but the last (thesis: U(0, duration - 0.01)).
+        self.rsi_times = jnp.asarray(np.asarray(reference.time)[:-1], jnp.float32)
+        self._reset_table = None  # see precompute_resets
+        self._step_jaxprs: dict = {}  # the traced step (see step)
+        self._ball_start = jnp.asarray(reference.ball_start, jnp.float32)
+        # The kick direction in the world (the robot starts facing +x): the progress reward's goal.
+        d = float(config.kick.direction)
+        self._goal = jnp.asarray([math.cos(d), math.sin(d)], jnp.float32)
+        # Where RSI after t_k puts the ball (env.rsi_ball, see "Ball under RSI").
+        self.rsi_ball = envc.rsi_ball
+        ball_qpos, ball_qvel, self.demo_replay = resets.rsi_ball_states(m, reference, self.rsi_ball,
+                                                                         self.n_substeps, control_hz)
+        self._rsi_ball_qpos = jnp.asarray(ball_qpos, jnp.float32)
+        self._rsi_ball_qvel = jnp.asarray(ball_qvel, jnp.float32)
+
+    def _index_scene(self, m: mujoco.MjModel, names) -> None:
+        """The scene's addresses the step reads and writes; `names` = the reference's leg joint order."""
         leg_acts = [m.actuator(i).name for i in range(12)]
         if sorted(names) != sorted(leg_acts):
             raise ConfigError(f"reference joint_order {list(names)} does not name the scene's leg joints "
                               f"{leg_acts}")
-        self.joint_names = tuple(names)
         jids = [m.joint(n).id for n in names]
         self._leg_qadr = jnp.asarray([m.jnt_qposadr[j] for j in jids])
         self._leg_dadr = jnp.asarray([m.jnt_dofadr[j] for j in jids])
@@ -131,36 +140,6 @@ class KickEnv(Env):
         self._site_l = m.site("l_sole").id
         self._site_r = m.site("r_sole").id
         self._site_head = m.site(scene.HEAD_SITE).id
-        try:
-            self.action = make_action(self.action_type, m, names, config, reference)
-        except ValueError as e:
-            raise ConfigError(str(e)) from None
-        self.action_space_low = self.action.low
-        self.action_space_high = self.action.high
-        # Samples RSI may start from: all but the last (thesis: U(0, duration - 0.01)).
-        self._rsi_times = jnp.asarray(np.asarray(reference.time)[:-1], jnp.float32)
-        self._reset_table = None  # see precompute_resets
-        self._step_jaxprs: dict = {}  # the traced step (see step)
-        self._ball_start = jnp.asarray(reference.ball_start, jnp.float32)
-        # The kick direction in the world (the robot starts facing +x): the progress reward's goal.
-        d = float(config.kick.direction)
-        self._goal = jnp.asarray([math.cos(d), math.sin(d)], jnp.float32)
-        # Where RSI after t_k puts the ball: "replay" (default) = the ball state of the demonstration
-        # replayed through this scene (MuJoCo C, once here), "thesis" = at rest RSI_BALL_OFFSET ahead.
-        self.rsi_ball = envc.rsi_ball
-        T = reference.num_samples
-        ball_qpos = np.tile(np.r_[np.asarray(reference.ball_start), 1.0, 0, 0, 0], (T, 1))
-        ball_qvel = np.zeros((T, 6))
-        after = np.asarray(reference.time) > reference.t_kick
-        if self.rsi_ball == "replay":
-            self.demo_replay = replay.replay_demonstration(m, reference, self.n_substeps, control_hz)
-            ball_qpos[after] = self.demo_replay["ball_qpos"][after]
-            ball_qvel[after] = self.demo_replay["ball_qvel"][after]
-        else:
-            self.demo_replay = None
-            ball_qpos[after, 0] += RSI_BALL_OFFSET
-        self._rsi_ball_qpos = jnp.asarray(ball_qpos, jnp.float32)
-        self._rsi_ball_qvel = jnp.asarray(ball_qvel, jnp.float32)
 
     # ----- brax Env properties -----
     @property
@@ -239,10 +218,10 @@ class KickEnv(Env):
     def _reset(self, rng: jax.Array) -> State:
         rng, key = jax.random.split(rng)
         if self.rsi:
-            idx = jax.random.randint(key, (), 0, self._rsi_times.shape[0])
+            idx = jax.random.randint(key, (), 0, self.rsi_times.shape[0])
             if self._reset_table is not None:
                 return self._reset_from_table(idx + 1, rng)
-            start = self._rsi_times[idx]
+            start = self.rsi_times[idx]
         else:
             if self._reset_table is not None:
                 return self._reset_from_table(0, rng)
@@ -250,19 +229,13 @@ class KickEnv(Env):
         return self._reset_at(rng, start)
 
     def _draw_push(self, state: State, rng: jax.Array) -> State:
-        """The training push of a new episode (env.push_force > 0): force U(0, push_force) in a direction
-        U(-pi, pi), starting at a kick time drawn uniformly between the episode's start (RSI) and the
-        kick's end (an episode that starts after the kick is pushed at once), from its own stream of
-        `rng` (so the reset itself draws what it drew without pushes). Every episode is pushed."""
+        """The training push of a new episode (env.push_force > 0), between the episode's start (RSI) and
+        the kick's end (an episode that starts after the kick is pushed at once). Every episode is pushed."""
         if self.train_push_force <= 0.0:
             return state
-        k_f, k_t, k_d = jax.random.split(jax.random.fold_in(rng, 0x9E57), 3)
-        f = jax.random.uniform(k_f, (), minval=0.0, maxval=self.train_push_force)
         start = state.info["time"] + state.info["ref_offset"]
         end = jnp.maximum(jnp.float32(self.reference.duration), start)
-        t = start + jax.random.uniform(k_t, (), minval=0.0, maxval=1.0) * (end - start)
-        th = jax.random.uniform(k_d, (), minval=-math.pi, maxval=math.pi)
-        force = f * jnp.stack([jnp.cos(th), jnp.sin(th), jnp.zeros_like(th)])
+        t, force = perturbations.training_push(rng, self.train_push_force, start, end)
         return self.with_push(state, t, force, self.train_push_mode == "window")
 
     def eval_reset(self, rng: jax.Array) -> State:
@@ -275,33 +248,24 @@ class KickEnv(Env):
         return self._perturbed(self.eval_reset(rng), rng, push=True)
 
     def _perturbed(self, state: State, rng: jax.Array, push: bool) -> State:
-        """`state` (a reset) with the [perturb] draws of `rng`'s own stream: ball offset, latency, noise
-        and (push) the thesis push."""
+        """`state` (a reset) with the [perturb] draws of `rng` (jax_env.env.perturbations): ball offset,
+        latency, noise and (push) the thesis push."""
         if not self.perturbable:
             raise InputError("perturbed episodes need an env made with perturb.evaluation or perturb.training")
-        p = self.perturb
-        k_dir, k_rad, k_lat, k_f, k_t, k_pd = jax.random.split(jax.random.fold_in(rng, 0x7E27), 6)
-        th = jax.random.uniform(k_dir, (), minval=-math.pi, maxval=math.pi)
-        # Uniform over the disc: radius ~ r sqrt(U).
-        rad = p.ball_offset_m * jnp.sqrt(jax.random.uniform(k_rad, ()))
-        offset = (rad * jnp.stack([jnp.cos(th), jnp.sin(th)])).astype(jnp.float32)
+        p = perturbations.draw(rng, self.perturb, float(self.reference.duration))
         data = state.pipeline_state
         a = self._ball_qadr
         # Both backends' steps start from qpos (mj_step / mjx.step run the forward pass first).
-        data = data.replace(qpos=data.qpos.at[a:a + 2].add(offset))
+        data = data.replace(qpos=data.qpos.at[a:a + 2].add(p.ball_offset))
         info = dict(state.info)
-        info["ball_start_xy"] = state.info["ball_start_xy"] + offset
-        info["ball_prev_xy"] = state.info["ball_prev_xy"] + offset
-        info["latency"] = jax.random.bernoulli(k_lat, p.latency).astype(jnp.float32)
-        info["obs_noise"] = jnp.float32(p.obs_noise)
+        info["ball_start_xy"] = state.info["ball_start_xy"] + p.ball_offset
+        info["ball_prev_xy"] = state.info["ball_prev_xy"] + p.ball_offset
+        info["latency"] = p.latency
+        info["obs_noise"] = jnp.float32(self.perturb.obs_noise)
         obs, info["rng"] = self._noisy(state.obs, info)
         state = state.replace(pipeline_state=data, obs=obs, info=info)
-        if push and p.push_force > 0.0:
-            f = jax.random.uniform(k_f, (), minval=0.0, maxval=p.push_force)
-            t = jax.random.uniform(k_t, (), minval=0.0, maxval=float(self.reference.duration))
-            d = jax.random.uniform(k_pd, (), minval=-math.pi, maxval=math.pi)
-            force = f * jnp.stack([jnp.cos(d), jnp.sin(d), jnp.zeros_like(d)])
-            state = self.with_push(state, t, force, False)
+        if push and self.perturb.push_force > 0.0:
+            state = self.with_push(state, p.push_time, p.push_force, False)
         return state
 
     def _noisy(self, obs, info: dict):
@@ -317,51 +281,9 @@ class KickEnv(Env):
 
     def precompute_resets(self) -> None:
         """Compute the initial state of kick time 0 and of every RSI start sample once, so that `reset`
-        and `eval_reset` become a gather from this table instead of an `mjx.forward`.
-
-        Every reset state is a function of its start sample alone (the key only goes into info["rng"]),
-        so a table holds them all. Training resets finished envs inside the jitted epoch: without the
-        table every such step runs a batched forward pass, and the training epoch's and the evaluation's
-        XLA programs hold a second copy of the collision and constraint code; with it their compile time
-        halves (BENCHMARKS.md). The table is small (one state per reference sample, 67 KB each) and is
-        embedded in the compiled programs as a constant.
-
-        The forward passes run in MuJoCo C (`mj_forward`, float64; with put_data 11 ms a sample) and enter
-        MJX through `mjx.put_data`: an `mjx.forward` of the table was an XLA program of its own, about
-        21 s of compile on a 2-core CPU in every process that trained (the whole table now takes 2.5 s).
-        The fields agree with MJX's forward pass to float32 precision, except that put_data lists only
-        the contacts MuJoCo C keeps (distance below margin) in its own order, with their constraint rows:
-        an episode's first substep solves on those (the same constraints; the step computes its own from
-        the first substep on, see _substeps). The values are deterministic, so the programs that embed
-        the table keep their persistent-cache keys from run to run.
-        """
-        times = np.concatenate([np.zeros((1,), np.float32), np.asarray(self._rsi_times)])
-        keys = np.asarray(jax.random.split(jax.random.PRNGKey(0), times.shape[0]))
-        try:
-            # On the CPU also where an accelerator is the default: the table's bits are the constants of
-            # the programs that embed it, so they must not depend on a GPU's rounding from run to run.
-            device = jax.devices("cpu")[0]
-        except RuntimeError:  # an accelerator-only jax build
-            device = jax.devices()[0]
-        with jax.default_device(device):
-            qpos, qvel, ctrl = (np.asarray(x, np.float64) for x in jax.jit(jax.vmap(self._start_pose))(times))
-            m = self.physics.mj_model
-            d = mujoco.MjData(m)
-            datas = []
-            try:
-                for i in range(times.shape[0]):
-                    mujoco.mj_resetData(m, d)
-                    d.qpos[:], d.qvel[:], d.ctrl[:] = qpos[i], qvel[i], ctrl[i]
-                    mujoco.mj_forward(m, d)
-                    datas.append(jax.tree_util.tree_map(np.asarray, self.physics.from_mj_data(d, device=device)))
-            except ValueError:
-                # put_data refuses more MuJoCo C contacts of one kind than MJX has slots for (a scene
-                # other than the default one): the forward passes in MJX then, compiled as before.
-                table = jax.jit(jax.vmap(self._reset_at))(keys, times)
-            else:
-                data = jax.tree_util.tree_map(lambda *x: np.stack(x), *datas)
-                table = jax.jit(jax.vmap(self._state_from_data))(keys, times, data)
-            self._reset_table = jax.tree_util.tree_map(np.asarray, table)
+        and `eval_reset` become a gather from this table instead of a forward pass (jax_env.env.resets
+        says why and how)."""
+        self._reset_table = resets.reset_table(self)
 
     def _reset_from_table(self, index, rng) -> State:
         state = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[index], self._reset_table)
@@ -374,10 +296,10 @@ class KickEnv(Env):
         return self._reset_at(rng, jnp.asarray(start_time, jnp.float32))
 
     def _reset_at(self, rng, start):
-        qpos, qvel, ctrl = self._start_pose(start)
-        return self._state_from_data(rng, start, self.physics.forward(qpos, qvel, ctrl))
+        qpos, qvel, ctrl = self.start_pose(start)
+        return self.state_from_data(rng, start, self.physics.forward(qpos, qvel, ctrl))
 
-    def _start_pose(self, start):
+    def start_pose(self, start):
         """(qpos, qvel, ctrl) of a reset at kick time `start`: trunk and leg joints on the reference, the
         fixed joints on their targets, the ball as RSI places it (see "Ball under RSI")."""
         ref = self.reference.at(start)
@@ -394,7 +316,7 @@ class KickEnv(Env):
         ctrl = ctrl.at[self._leg_act].set(ref["joint_pos"]).at[self._fixed_act].set(self._fixed_q)
         return qpos, qvel, ctrl
 
-    def _state_from_data(self, rng, start, data) -> State:
+    def state_from_data(self, rng, start, data) -> State:
         """The reset State at kick time `start` from `data`, the forward pass of its _start_pose."""
         qpos = data.qpos
         ball = qpos[self._ball_qadr:self._ball_qadr + 3]
@@ -419,10 +341,8 @@ class KickEnv(Env):
             info.update(latency=jnp.float32(0.0), obs_noise=jnp.float32(0.0),
                         prev_targets=data.ctrl[self._leg_act].astype(jnp.float32))
         obs, info = self._observe(data, ref["progress"], info, prev=None)
-        metrics = {k: jnp.float32(0.0) for k in METRIC_NAMES}
-        metrics["time"] = clock
         return State(pipeline_state=data, obs=obs, reward=jnp.float32(0.0), done=jnp.float32(0.0),
-                     metrics=metrics, info=info)
+                     metrics=metrics.zeros(clock), info=info)
 
     # ----- pushes -----
     def with_push(self, state: State, time, force, every_substep=True) -> State:
@@ -436,8 +356,7 @@ class KickEnv(Env):
         return state.replace(info=info)
 
     def push_active(self, state: State):
-        """Whether the scheduled push acts on the policy step that starts at `state` (its start kick time
-        inside [push_time, push_time + PUSH_WINDOW_S))."""
+        """Whether the scheduled push acts on the policy step that starts at `state` (jax_env.env.pushes)."""
         return _push_on(state.info)
 
     # ----- step -----
@@ -491,10 +410,7 @@ class KickEnv(Env):
         speed = jnp.linalg.norm(velocity)
         r_task = rewards.task(self._reward_cfg, velocity, self._goal, t, self.reference.t_kick)
 
-        roll, pitch = roll_pitch(data.qpos[3:7])
-        tilted = (jnp.abs(roll) > 0.5 * math.pi) | (jnp.abs(pitch) > 0.5 * math.pi)
-        head_low = data.site_xpos[self._site_head, 2] < state.info["start_trunk_z"]
-        fallen = (tilted | head_low).astype(jnp.float32)
+        fallen = metrics.fallen(data.qpos[3:7], data.site_xpos[self._site_head, 2], state.info["start_trunk_z"])
         terminate = (fallen > 0) & self.early_termination
         nan = (~finite).astype(jnp.float32)
         timeout = t >= self.horizon_s - 1e-4
@@ -509,35 +425,14 @@ class KickEnv(Env):
         # The episode ends by the clock, not by a fall or NaN physics (a truncation for PPO's targets).
         info["timeout"] = (timeout & ~terminate & (nan == 0)).astype(jnp.float32)
         info["unstable_time"] = jnp.where(unstable(data.qvel[3:6]), t, state.info["unstable_time"]).astype(jnp.float32)
-        travel = ball_xy - state.info["ball_start_xy"]
-        distance = jnp.linalg.norm(travel)
-        # Towards the goal, less across it: the progress task's geometry (lateral weight 1).
-        along = travel @ self._goal
-        across = self._goal[0] * travel[1] - self._goal[1] * travel[0]
-        ends = done > 0
-        metrics = dict(terms)
-        metrics.update({
-            "reward_task": r_task,
-            "ball_velocity": speed,
-            "ball_distance": distance,
-            "fallen": fallen,
-            "nan": nan,
-            "time": t,
-            "final_ball_distance": jnp.where(ends, distance, 0.0),
-            "fell": jnp.where(ends, info["fallen"], 0.0),
-            "stable_time_standing": jnp.where(ends & (info["fallen"] == 0), info["unstable_time"], 0.0),
-            # The kick the robot survives: the ball distance of an episode that ended standing, else 0.
-            "standing_ball_distance": jnp.where(ends & (info["fallen"] == 0), distance, 0.0),
-            # The same kick scored by where it goes (train.export_score = "goal").
-            "standing_goal_distance": jnp.where(ends & (info["fallen"] == 0), along - jnp.abs(across), 0.0),
-        })
-        metrics = {k: jnp.asarray(metrics[k], jnp.float32) for k in METRIC_NAMES}
+        step_metrics = metrics.step_metrics(terms, r_task, speed, ball_xy - state.info["ball_start_xy"], self._goal,
+                                            fallen, nan, t, done, info)
         obs, info = self._observe(data, ref["progress"], info, prev=state.info)
         if self.perturbable:
             info["prev_targets"] = targets
             obs, info["rng"] = self._noisy(obs, info)
         return state.replace(pipeline_state=data, obs=obs, reward=reward.astype(jnp.float32), done=done,
-                             metrics=metrics, info=info)
+                             metrics=step_metrics, info=info)
 
     # ----- observation -----
     def _init_observation_inputs(self, m: mujoco.MjModel, physics_hz: int):
@@ -546,27 +441,16 @@ class KickEnv(Env):
         # The soles are fused into the foot links: the site's body frame is the ankle-roll link (l_foot,
         # r_foot) origin, the frame the thesis read by mistake (env.thesis_foot_frame).
         self._foot_bodies = np.asarray([m.site_bodyid[i] for i in self._sole_sites])
-        # Sensor noise of perturbed episodes acts on every component but the phase (a clock, not a sensor).
-        # The privileged critic's inputs are the simulator's truth: no noise either.
-        mask = np.zeros(self.observation_size, np.float32)
-        mask[:self.observation.size] = 1.0
-        mask[self.observation.layout().get("phase", slice(0, 0))] = 0.0
-        self._noise_mask = jnp.asarray(mask)
+        self._noise_mask = observations.noise_mask(self.observation, self.observation_size)
         # The pressure readings are the normal forces of the cleat-sphere / floor contacts (the physics
         # service's raw_pressure: the scene's `<cleat>_force` sensors, or the same from MJX's contacts).
         self._pressure_coeffs = observations.butterworth_lowpass_1(observations.PRESSURE_CUTOFF_HZ,
                                                                    float(physics_hz))
 
-    def _feet(self, data):
-        """Sole positions (2, 3) and orientations (2, 3, 3) in the trunk frame (left, right), and the
-        positions foot_pose reports (the soles, or the ankles with env.thesis_foot_frame)."""
-        p0, q0 = data.qpos[0:3], data.qpos[3:7]
-        pos, rot = observations.relative_pose(p0, q0, data.site_xpos[self._sole_sites],
-                                              data.site_xmat[self._sole_sites])
-        shown = pos
-        if self.observation.ankle_frame:
-            shown = (data.xpos[self._foot_bodies] - p0) @ observations.quat_to_mat(q0)
-        return pos, rot, shown
+    def feet(self, data):
+        """observations.feet of a state: soles (positions, orientations) and the positions foot_pose reports."""
+        return observations.feet(data.qpos, data.site_xpos, data.site_xmat, data.xpos, self._sole_sites,
+                                 self._foot_bodies, self.observation.ankle_frame)
 
     def _observe(self, data, progress, info: dict, prev: dict | None):
         """(observation, info with the observation's state updated). `prev` is the info of the previous
@@ -575,7 +459,7 @@ class KickEnv(Env):
         info = dict(info)
         extra = {}
         if obs.uses_feet:
-            pos, rot, shown = self._feet(data)
+            pos, rot, shown = self.feet(data)
             extra.update(foot_pos=shown, foot_rot=rot)
             if obs.uses_foot_velocity:
                 if prev is None:
@@ -599,16 +483,10 @@ class KickEnv(Env):
 
     def _privileged(self, data, info: dict):
         """The privileged critic's inputs (observations.PRIVILEGED) of a state; `info` is the new state's."""
-        a, d = self._ball_qadr, self._ball_dadr
-        ball = data.qpos[a:a + 3]
         push = info["push_force"] * _push_on(info).astype(jnp.float32)
-        latency = info.get("latency", jnp.float32(0.0))
-        parts = [data.qpos[2:3], data.qpos[3:7], data.qvel[0:3], data.qvel[3:6],
-                 data.qpos[self._leg_qadr], data.qvel[self._leg_dadr],
-                 ball - data.qpos[0:3], data.qvel[d:d + 3], ball[:2] - info["ball_start_xy"],
-                 jnp.reshape(info["time"] + info["ref_offset"], (1,)), jnp.reshape(info["fallen"], (1,)),
-                 push, jnp.reshape(latency, (1,))]
-        return jnp.concatenate([jnp.asarray(x, jnp.float32).reshape(-1) for x in parts])
+        return observations.privileged(data.qpos, data.qvel, self._leg_qadr, self._leg_dadr, self._ball_qadr,
+                                       self._ball_dadr, info["ball_start_xy"], info["time"] + info["ref_offset"],
+                                       info["fallen"], push, info.get("latency", jnp.float32(0.0)))
 
     def _substeps(self, data, info: dict, force):
         """The physics substeps of one policy step (the backend's, jax_env.env.physics), with `force` (3,) on
@@ -618,12 +496,5 @@ class KickEnv(Env):
         data, raw = self.physics.step(data, force, info["push_every_substep"], pressure)
         if not pressure:
             return data, {}
-        coeffs = self._pressure_coeffs
-
-        def filtered(carry, x):
-            z, _y = carry
-            z, y = observations.filter_step(coeffs, z, x)
-            return (z, y), None
-
-        (z, y), _ = jax.lax.scan(filtered, (info["pressure_state"], info["pressure"]), raw)
+        z, y = observations.filter_samples(self._pressure_coeffs, info["pressure_state"], info["pressure"], raw)
         return data, {"pressure_state": z, "pressure": y, "cleat_forces": raw}

@@ -17,7 +17,9 @@ import dataclasses
 import math
 from typing import Any, Callable
 
+import jax
 import jax.numpy as jnp
+import numpy as np
 from jax_env.support.errors import InputError
 
 # Scaling of the thesis (deepkick.md sec. 4).
@@ -37,6 +39,17 @@ PRIVILEGED = (("trunk_z", 1), ("trunk_quat", 4), ("trunk_lin_vel", 3), ("trunk_a
               ("joint_pos", 12), ("joint_vel", 12), ("ball_rel_pos", 3), ("ball_lin_vel", 3),
               ("ball_travel", 2), ("kick_time", 1), ("fallen", 1), ("push_force", 3), ("latency", 1))
 PRIVILEGED_SIZE = sum(n for _, n in PRIVILEGED)
+
+
+def privileged(qpos, qvel, leg_qadr, leg_dadr, ball_qadr: int, ball_dadr: int, ball_start_xy, kick_time,
+               fallen, push_force, latency):
+    """The privileged critic's inputs (PRIVILEGED, PRIVILEGED_SIZE values) of a simulator state: `push_force`
+    is the push acting on the step that starts there (0 when none)."""
+    ball = qpos[ball_qadr:ball_qadr + 3]
+    parts = [qpos[2:3], qpos[3:7], qvel[0:3], qvel[3:6], qpos[leg_qadr], qvel[leg_dadr],
+             ball - qpos[0:3], qvel[ball_dadr:ball_dadr + 3], ball[:2] - ball_start_xy,
+             jnp.reshape(kick_time, (1,)), jnp.reshape(fallen, (1,)), push_force, jnp.reshape(latency, (1,))]
+    return jnp.concatenate([jnp.asarray(x, jnp.float32).reshape(-1) for x in parts])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,6 +145,26 @@ def butterworth_lowpass_1(cutoff_hz: float, sample_hz: float) -> tuple[float, fl
     return b0, b0, (k - 1.0) / (k + 1.0)
 
 
+def feet(qpos, site_xpos, site_xmat, xpos, sole_sites, foot_bodies, ankle_frame: bool):
+    """Sole positions (2, 3) and orientations (2, 3, 3) in the trunk frame (left, right), and the positions
+    foot_pose reports: the soles, or with `ankle_frame` the ankle-roll links' origins (`foot_bodies`,
+    the frame the thesis read by mistake, env.thesis_foot_frame)."""
+    p0, q0 = qpos[0:3], qpos[3:7]
+    pos, rot = relative_pose(p0, q0, site_xpos[sole_sites], site_xmat[sole_sites])
+    shown = (xpos[foot_bodies] - p0) @ quat_to_mat(q0) if ankle_frame else pos
+    return pos, rot, shown
+
+
+def noise_mask(observation, total_size: int):
+    """Where perturbed episodes' sensor noise acts in State.obs (1.0): every component of `observation`
+    but the phase (a clock, not a sensor); not on the privileged critic's inputs after it (the
+    simulator's truth)."""
+    mask = np.zeros(total_size, np.float32)
+    mask[:observation.size] = 1.0
+    mask[observation.layout().get("phase", slice(0, 0))] = 0.0
+    return jnp.asarray(mask)
+
+
 def filter_init(coeffs, x):
     """(state, output) of the filter at rest on input x (scipy's lfilter_zi(b, a) * x): output x."""
     b0, _, _ = coeffs
@@ -143,6 +176,17 @@ def filter_step(coeffs, state, x):
     b0, b1, a1 = coeffs
     y = b0 * x + state
     return b1 * x - a1 * y, y
+
+
+def filter_samples(coeffs, state, output, xs):
+    """The samples xs (n, ...) through the filter in turn from (state, output); returns the last
+    (state, output)."""
+    def one(carry, x):
+        z, y = filter_step(coeffs, carry[0], x)
+        return (z, y), None
+
+    (z, y), _ = jax.lax.scan(one, (state, output), xs)
+    return z, y
 
 
 # ------------------------------------------------------------------------------------ components

@@ -122,6 +122,27 @@ def _fail(msg: str):
 
 def reference_from_arrays(arrays: dict, metadata: dict | str) -> Reference:
     """Validate and wrap a reference given as numpy arrays plus its metadata (dict or JSON string)."""
+    metadata = _checked_metadata(metadata)
+    out = _checked_tensors(arrays)
+    rate, duration = _check_clock(out, metadata)
+    order, walkready, phase_ends, t_kick, side = _checked_kick(metadata, duration)
+    f32 = {k: jnp.asarray(v, jnp.float32) for k, v in out.items() if k != "phase"}
+    return Reference(
+        **f32,
+        phase=jnp.asarray(out["phase"], jnp.int32),
+        rate_hz=rate,
+        duration=duration,
+        t_kick=t_kick,
+        phase_ends=phase_ends,
+        kicking_side=side,
+        joint_order=tuple(order),
+        walkready=tuple(float(v) for v in walkready),
+        metadata=dict(metadata),
+    )
+
+
+def _checked_metadata(metadata: dict | str) -> dict:
+    """The metadata as a dict with every key, of this format and version."""
     if isinstance(metadata, str):
         try:
             metadata = json.loads(metadata)
@@ -136,7 +157,11 @@ def reference_from_arrays(arrays: dict, metadata: dict | str) -> Reference:
         _fail(f"format is '{metadata['format']}', expected '{FORMAT}'")
     if metadata["version"] != VERSION:
         _fail(f"format version {metadata['version']} is not supported (this reader knows {VERSION})")
+    return metadata
 
+
+def _checked_tensors(arrays: dict) -> dict:
+    """The tensors as numpy arrays of the contract's shapes, finite, with valid phase indices."""
     missing = [k for k in _TENSORS if k not in arrays]
     if missing:
         _fail(f"missing tensors {missing}")
@@ -160,7 +185,11 @@ def reference_from_arrays(arrays: dict, metadata: dict | str) -> Reference:
         out[name] = a
     if T < 2:
         _fail(f"needs at least 2 samples, got {T}")
+    return out
 
+
+def _check_clock(out: dict, metadata: dict) -> tuple[float, float]:
+    """(rate_hz, duration), after checking the samples' times, progress and quaternions against them."""
     rate = float(metadata["rate_hz"])
     duration = float(metadata["duration"])
     if not rate > 0:
@@ -180,7 +209,11 @@ def reference_from_arrays(arrays: dict, metadata: dict | str) -> Reference:
         norms = np.linalg.norm(out[name], axis=1)
         if np.max(np.abs(norms - 1.0)) > 1e-5:
             _fail(f"'{name}' holds non-unit quaternions (|q| in [{norms.min()}, {norms.max()}])")
+    return rate, duration
 
+
+def _checked_kick(metadata: dict, duration: float):
+    """(joint order, walkready, phase ends, t_kick, kicking side) of the metadata, checked."""
     order = metadata["joint_order"]
     if (not isinstance(order, (list, tuple)) or len(order) != NUM_JOINTS
             or not all(isinstance(n, str) for n in order) or len(set(order)) != NUM_JOINTS):
@@ -199,20 +232,7 @@ def reference_from_arrays(arrays: dict, metadata: dict | str) -> Reference:
     side = metadata["kicking_side"]
     if side not in ("left", "right"):
         _fail(f"kicking_side must be 'left' or 'right', got {side!r}")
-
-    f32 = {k: jnp.asarray(v, jnp.float32) for k, v in out.items() if k != "phase"}
-    return Reference(
-        **f32,
-        phase=jnp.asarray(out["phase"], jnp.int32),
-        rate_hz=rate,
-        duration=duration,
-        t_kick=t_kick,
-        phase_ends=phase_ends,
-        kicking_side=side,
-        joint_order=tuple(order),
-        walkready=tuple(float(v) for v in walkready),
-        metadata=dict(metadata),
-    )
+    return order, walkready, phase_ends, t_kick, side
 
 
 def load_reference(path: str | Path) -> Reference:

@@ -158,40 +158,39 @@ def rollout(m: mujoco.MjModel, episodes: list[tuple], control_hz: float, n_subst
     threads = max(1, int(threads or os.cpu_count() or 1))
     datas = [mujoco.MjData(m) for _ in range(min(threads, len(episodes)))]
     state, _ = mj_rollout.rollout(m, datas, np.stack(states), np.stack(controls), control_spec=ctrl_spec)
-    qpos = state[:, :, 1:1 + m.nq]
+    return [_outcome(m, state[b], nsub, control_hz, *meta[b]) for b in range(len(meta))]
+
+
+def _outcome(m: mujoco.MjModel, state: np.ndarray, nsub: int, control_hz: float, a: dict, start_z: float,
+             ball0) -> dict:
+    """One episode's dict of `rollout` from its full-physics states (physics steps, state size)."""
+    q = state[nsub - 1::nsub, 1:1 + m.nq]  # the state after each control step
+    # MuJoCo C resets a diverging simulation to qpos0 (with a warning) instead of carrying NaNs on:
+    # both show as a jump of the time stamp back to 0 or a non-finite state.
+    if not np.all(np.isfinite(state)) or np.any(np.diff(state[:, 0]) <= 0):
+        return {"fell": True, "fall_time": 1.0 / float(control_hz), "max_tilt": 0.5 * math.pi,
+                "ball_distance": 0.0, "launch_dir": None, "end_dir": None, "ball_xy": [0.0, 0.0],
+                "diverged": True}
     d = mujoco.MjData(m)
     head = m.site(scene.HEAD_SITE).id
-    out = []
-    for b, (a, start_z, ball0) in enumerate(meta):
-        q = qpos[b, nsub - 1::nsub]  # the state after each control step
-        # MuJoCo C resets a diverging simulation to qpos0 (with a warning) instead of carrying NaNs on:
-        # both show as a jump of the time stamp back to 0 or a non-finite state.
-        times = state[b, :, 0]
-        diverged = bool(not np.all(np.isfinite(state[b])) or np.any(np.diff(times) <= 0))
-        if diverged:
-            out.append({"fell": True, "fall_time": 1.0 / float(control_hz), "max_tilt": 0.5 * math.pi,
-                        "ball_distance": 0.0, "launch_dir": None, "end_dir": None, "ball_xy": [0.0, 0.0],
-                        "diverged": True})
-            continue
-        fall_time, max_tilt = None, 0.0
-        for k in range(q.shape[0]):
-            d.qpos[:] = q[k]
-            mujoco.mj_kinematics(m, d)
-            tilt, fell = tilt_and_fallen(m, d, start_z, head)
-            if fell:
-                fall_time = (k + 1) / float(control_hz)
-                break
-            max_tilt = max(max_tilt, tilt)
-        bq = a["ball_q"]
-        disp = q[:, bq:bq + 2] - ball0
-        dist = np.linalg.norm(disp, axis=1)
-        far = np.nonzero(dist >= LAUNCH_DISTANCE)[0]
-        launch = None if far.size == 0 else math.atan2(disp[far[0], 1], disp[far[0], 0])
-        end = None if dist[-1] < 0.01 else math.atan2(disp[-1, 1], disp[-1, 0])
-        out.append({"fell": fall_time is not None, "fall_time": fall_time, "max_tilt": float(max_tilt),
-                    "ball_distance": float(dist[-1]), "launch_dir": launch, "end_dir": end,
-                    "ball_xy": [float(v) for v in q[-1, bq:bq + 2]], "diverged": False})
-    return out
+    fall_time, max_tilt = None, 0.0
+    for k in range(q.shape[0]):
+        d.qpos[:] = q[k]
+        mujoco.mj_kinematics(m, d)
+        tilt, fell = tilt_and_fallen(m, d, start_z, head)
+        if fell:
+            fall_time = (k + 1) / float(control_hz)
+            break
+        max_tilt = max(max_tilt, tilt)
+    bq = a["ball_q"]
+    disp = q[:, bq:bq + 2] - ball0
+    dist = np.linalg.norm(disp, axis=1)
+    far = np.nonzero(dist >= LAUNCH_DISTANCE)[0]
+    launch = None if far.size == 0 else math.atan2(disp[far[0], 1], disp[far[0], 0])
+    end = None if dist[-1] < 0.01 else math.atan2(disp[-1, 1], disp[-1, 0])
+    return {"fell": fall_time is not None, "fall_time": fall_time, "max_tilt": float(max_tilt),
+            "ball_distance": float(dist[-1]), "launch_dir": launch, "end_dir": end,
+            "ball_xy": [float(v) for v in q[-1, bq:bq + 2]], "diverged": False}
 
 
 def replay_demonstration(mj_model: mujoco.MjModel, reference: Reference, n_substeps: int,

@@ -167,7 +167,18 @@ def build_spec(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF
         raise SceneError(f"robot URDF not found: {urdf_path}")
     spec = mujoco.MjSpec.from_file(str(urdf_path))
     spec.modelname = "wolfgang_kick"
+    legs = _check_joints(spec)
+    _add_sites(spec)
+    _set_collisions(spec, sim)
+    _add_servos(spec, legs)
+    _add_world(spec)
+    _add_sensors(spec)
+    _set_options(spec, sim)
+    return spec
 
+
+def _check_joints(spec: mujoco.MjSpec) -> list[str]:
+    """The leg joints; the URDF must have exactly the legs and the fixed arm/head joints."""
     legs = leg_joint_names(spec)
     revolute = [j.name for j in spec.joints]
     missing = [n for n in FIXED_TARGETS if n not in revolute]
@@ -176,8 +187,11 @@ def build_spec(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF
     extra = set(revolute) - set(legs) - set(FIXED_TARGETS)
     if extra:
         raise SceneError(f"URDF has joints the scene does not know how to drive: {sorted(extra)}")
+    return legs
 
-    # Frames become sites before the static bodies are fused away.
+
+def _add_sites(spec: mujoco.MjSpec) -> None:
+    """The URDF's pure frames as sites (before the static bodies are fused away), and the head's."""
     for body in list(spec.bodies):
         if body.name != "world" and _is_pure_frame(body):
             body.add_site(name=body.name, size=[0.005, 0, 0], group=GROUP_VISUAL, rgba=[1, 0.2, 0.2, 1])
@@ -188,7 +202,9 @@ def build_spec(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF
         if spec.site(name) is None:
             raise SceneError(f"URDF has no fixed frame '{name}'")
 
-    # Collision filtering and visual groups.
+
+def _set_collisions(spec: mujoco.MjSpec, sim: SimConfig) -> None:
+    """Collision filtering (cleats, foot plates and shins collide; nothing else) and visual groups."""
     colliders = {}
     # sim.cleats_touch_ball false: the ball meets only the foot plates and shins (the cleats are studs
     # under the sole, which a kick with the foot's front does not reach; BENCHMARKS.md "The ball contact").
@@ -219,7 +235,10 @@ def build_spec(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF
     if any(g.type != mujoco.mjtGeom.mjGEOM_SPHERE for g in cleat_spheres):
         raise SceneError("the <cleat>_cleat collision elements must be spheres")
 
-    # Joint dynamics per servo (the URDF's Webots-style <dynamics> are replaced).
+
+def _add_servos(spec: mujoco.MjSpec, legs: list[str]) -> None:
+    """Joint dynamics per servo (the URDF's Webots-style <dynamics> are replaced), the free root joint,
+    the static bodies fused, and a position servo per joint."""
     for joint in spec.joints:
         _kp, damping, armature, frictionloss = SERVOS[_servo_of(joint.name)]
         joint.damping[0] = damping
@@ -248,7 +267,9 @@ def build_spec(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF
         # The actuator's force cap models the servo; a joint-level cap would only duplicate it.
         joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
 
-    # World: floor, light, ball.
+
+def _add_world(spec: mujoco.MjSpec) -> None:
+    """Floor, light and ball."""
     world = spec.worldbody
     world.add_geom(name=FLOOR_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
                    contype=_FLOOR_BIT, conaffinity=0, condim=3,
@@ -267,7 +288,9 @@ def build_spec(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF
                   friction=[BALL_SLIDE_FRICTION, BALL_TORSIONAL_FRICTION, BALL_ROLLING_FRICTION],
                   group=0, rgba=[0.95, 0.95, 0.95, 1])
 
-    # Sensors.
+
+def _add_sensors(spec: mujoco.MjSpec) -> None:
+    """The IMU (gyro, orientation) and the cleats' contact forces with the floor."""
     spec.add_sensor(name="imu_gyro", type=mujoco.mjtSensor.mjSENS_GYRO,
                     objtype=mujoco.mjtObj.mjOBJ_SITE, objname=IMU_SITE)
     spec.add_sensor(name="imu_quat", type=mujoco.mjtSensor.mjSENS_FRAMEQUAT,
@@ -279,6 +302,9 @@ def build_spec(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF
                         reftype=mujoco.mjtObj.mjOBJ_GEOM, refname=FLOOR_GEOM,
                         intprm=[1 << 1, 0, 1])
 
+
+def _set_options(spec: mujoco.MjSpec, sim: SimConfig) -> None:
+    """Timestep, integrator and the solver of the backend in use."""
     opt = spec.option
     opt.timestep = 1.0 / float(sim.physics_hz)
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
@@ -286,7 +312,6 @@ def build_spec(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF
     opt.iterations, opt.ls_iterations, opt.tolerance = sim.solver
     opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
     spec.compiler.fusestatic = True
-    return spec
 
 
 def build_model(sim: SimConfig | None = None, urdf_path: str | os.PathLike = URDF_PATH) -> mujoco.MjModel:

@@ -183,7 +183,7 @@ def play_observation_cases(states_path: str, reference_path: str, observation: s
     @jax.jit
     def observe(q, v, progress, z, y, prev_pos, prev_rot, first):
         d = mjx.forward(env.mjx_model, mjx.make_data(env.mjx_model).replace(qpos=q, qvel=v))
-        pos, rot, _ = env._feet(d)
+        pos, rot, _ = env.feet(d)
         # At the first state the env has no previous foot poses (velocity 0): the current ones give 0.
         prev = {"foot_pos_prev": jnp.where(first, pos, prev_pos), "foot_rot_prev": jnp.where(first, rot, prev_rot)}
         o, _ = env._observe(d, progress, {"pressure_state": z, "pressure": y}, prev=prev)

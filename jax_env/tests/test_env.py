@@ -422,7 +422,7 @@ def test_reset_table_gives_the_same_states(ref, comprehensive):
         b = reset_tabled(key)
         # The env's own reset of this key: the RSI sample it draws, reset_at there (mjx.forward).
         rng, draw = jax.random.split(key)
-        start = float(plain._rsi_times[int(jax.random.randint(draw, (), 0, plain._rsi_times.shape[0]))])
+        start = float(plain.rsi_times[int(jax.random.randint(draw, (), 0, plain.rsi_times.shape[0]))])
         assert float(b.info["start_time"]) == start
         a = reset_at(rng, start)
         assert jax.tree_util.tree_structure(a) == jax.tree_util.tree_structure(b)

@@ -40,7 +40,6 @@ step that diverged).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import json
 import os
@@ -62,43 +61,12 @@ from jax_env.training.brax_patches import BraxPatches, PendingMetrics, SkippedEv
 from jax_env.policy.checkpoints import (BEST_CHECKPOINT, SCORE_RULES, kick_score, load_checkpoint, newest_valid_checkpoint,  # noqa: E402
                                  params_template, save_checkpoint)
 from jax_env.support.config import Config  # noqa: E402
-from jax_env.support.errors import InputError, UserError  # noqa: E402
+from jax_env.support.errors import InputError  # noqa: E402
 from jax_env.training.metrics_log import MetricsLog, bad_metrics, num, params_finite, scalars  # noqa: E402
 from jax_env.env.reference import as_reference, reference_digest  # noqa: E402
 from jax_env.training.plan import plan, ppo_settings, resolve_devices  # noqa: E402
+from jax_env.training.run_state import RunState, StopRequested, TrainingDiverged  # noqa: E402
 from jax_env.training.wrappers import EvalStartWrapper, wrap_for_training  # noqa: E402
-
-class TrainingDiverged(UserError, RuntimeError):
-    """Training produced non-finite values. `step` is where it was seen, `checkpoint` the last good one."""
-
-    def __init__(self, message: str, step: int, checkpoint: str | None):
-        super().__init__(message)
-        self.step = step
-        self.checkpoint = checkpoint
-
-
-class _StopRequested(Exception):
-    """Raised from a brax callback to leave ppo.train after a stop request (checkpoint already written)."""
-
-
-@dataclasses.dataclass
-class _RunState:
-    """What train()'s brax callbacks share while brax runs (they are called from inside ppo.train)."""
-
-    best: tuple | None = None  # (score, step) of the best evaluated policy, saved in checkpoints/best
-    stash: Any = None  # host copy of the parameters of the newest epoch (brax donates its buffers)
-    stash_step: int | None = None  # the step of `stash`
-    last_ckpt: str | None = None  # the newest checkpoint written (or resumed from)
-    epoch_index: int = 0  # epochs finished in this process
-    stop: bool = False  # a stop was requested: leave brax at the next epoch boundary
-    diverged: "TrainingDiverged | None" = None  # raised between epochs (callbacks inside jit cannot)
-    last_eval: dict = dataclasses.field(default_factory=dict)  # the newest evaluation's metrics
-    first_epoch_at: float | None = None  # wall time when the first epoch ended (compile-time estimate)
-    epoch_sps: list = dataclasses.field(default_factory=list)  # steps/s of each epoch
-    eval_times: list = dataclasses.field(default_factory=list)  # seconds of each evaluation
-    pending_first_eval: PendingMetrics | None = None  # the first evaluation, still in its thread
-    initial: tuple | None = None  # (params, step) of the first evaluation (export = "best" may pick it)
-
 
 # --------------------------------------------------------------------------------------------- helpers
 
@@ -185,7 +153,7 @@ class _Training:
         self.cfg_digest = str(config_digest)
         self.score_rule = SCORE_RULES[config.train.export_score]
         self.start_step, self.restore_params, self.resumed_from, self.skipped, self.wall_before = 0, None, None, [], 0.0
-        self.state = _RunState()
+        self.state = RunState()
 
     # ----- setup
     def restore(self, resume: bool) -> None:
@@ -205,7 +173,7 @@ class _Training:
                 _warn(f"resuming from the older checkpoint {self.resumed_from}")
         self.log = MetricsLog(self.run_dir, keep_until_step=self.start_step if resume else None)
         best = self._restored_best() if resume and self.config.train.export == "best" else None
-        self.state = _RunState(best=best, last_ckpt=self.resumed_from)
+        self.state = RunState(best=best, last_ckpt=self.resumed_from)
         if self.resumed_from is not None:
             self.state.stash, self.state.stash_step = self.restore_params, self.start_step
 
@@ -249,7 +217,7 @@ class _Training:
             run.stop = True
             if run.last_ckpt is None or not run.last_ckpt.endswith(os.sep + str(abs_step)):
                 self.write_ckpt(abs_step)
-            raise _StopRequested()
+            raise StopRequested()
 
     def diverged(self, step: int, what: str) -> "TrainingDiverged":
         msg = f"training diverged at step {step}: {what}; last good checkpoint: {self.state.last_ckpt or 'none'}"
@@ -277,7 +245,7 @@ class _Training:
         if step > 0 and (run.stop or self.stop()):
             run.stop = True
             self.write_ckpt(abs_step)
-            raise _StopRequested()
+            raise StopRequested()
 
     def progress_fn(self, step, metrics) -> None:
         """brax's progress callback: a training-log point, a brax epoch inside an evaluation epoch, or
@@ -428,7 +396,7 @@ class _Training:
                     max_devices_per_host=self.n_devices,
                     **kwargs,
                 )
-        except _StopRequested:
+        except StopRequested:
             interrupted = True
             # A stop after the first epoch, before brax's next evaluation: report the first one.
             pending, run.pending_first_eval = run.pending_first_eval, None
