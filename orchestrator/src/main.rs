@@ -9,6 +9,7 @@ mod cmd;
 mod config;
 mod curves;
 mod demonstration;
+mod evaluation;
 mod inputs;
 mod interrupt;
 mod paths;

@@ -2,6 +2,7 @@
 //! (Table 5.1: time to stability, ball distance, falls, timesteps until the reward reached 35), with the
 //! optional push test of its section 5.2. The episodes run in `jax_env.evaluation.evaluate` (batched MJX).
 
+use crate::evaluation::{Evaluation, Milestone};
 use crate::inputs::{call_python, PushArgs, Source, SourceArgs};
 use crate::sweep::{parse_sweep, sweep_curves, ForceSweep};
 use anyhow::{Context, Result};
@@ -83,9 +84,8 @@ fn parse_std(s: &str) -> std::result::Result<f64, String> {
     }
 }
 
-fn num(v: &Value, digits: usize) -> String {
-    v.as_f64()
-        .map(|x| format!("{x:.digits$}"))
+fn num(v: Option<f64>, digits: usize) -> String {
+    v.map(|x| format!("{x:.digits$}"))
         .unwrap_or_else(|| "-".into())
 }
 
@@ -99,38 +99,44 @@ fn episodes(n: u64) -> &'static str {
 
 /// The result as a table shaped like the thesis's Table 5.1, with notes on falls, push and rules.
 pub fn format_table(r: &Value) -> String {
-    let state = r["state"].as_str().unwrap_or("?");
-    let action = r["action"].as_str().unwrap_or("");
-    let tts = num(&r["time_to_stability"]["mean"], 3);
-    let d = &r["ball_distance"];
+    match serde_json::from_value::<Evaluation>(r.clone()) {
+        Ok(e) => table(&e),
+        Err(e) => format!("(the evaluation result is malformed: {e})"),
+    }
+}
+
+fn milestone(m: &Milestone) -> String {
+    match (m.step, &m.note) {
+        (Some(s), _) => s.to_string(),
+        (None, Some(n)) => n.clone(),
+        (None, None) => "-".into(),
+    }
+}
+
+fn table(r: &Evaluation) -> String {
+    let state = r.state.as_deref().unwrap_or("?");
+    let action = r.action.as_deref().unwrap_or("");
+    let tts = num(r.time_to_stability.mean, 3);
+    let d = &r.ball_distance;
     let dist = format!(
         "{} ± {} [{}, {}]",
-        num(&d["mean"], 3),
-        num(&d["std"], 3),
-        num(&d["min"], 3),
-        num(&d["max"], 3)
+        num(d.mean, 3),
+        num(d.std, 3),
+        num(d.min, 3),
+        num(d.max, 3)
     );
-    let fallen = format!(
-        "{:.0} %",
-        r["fall_rate"].as_f64().unwrap_or(f64::NAN) * 100.0
-    );
-    let steps = match &r["timesteps_to_reward"] {
-        Value::Null => String::new(),
-        t => match t["step"].as_u64() {
-            Some(s) => s.to_string(),
-            None => t["note"].as_str().unwrap_or("-").to_string(),
-        },
-    };
-    let threshold = r["timesteps_to_reward"]["threshold"]
-        .as_f64()
+    let fallen = format!("{:.0} %", r.fall_rate.unwrap_or(f64::NAN) * 100.0);
+    let steps = r
+        .timesteps_to_reward
+        .as_ref()
+        .map(milestone)
+        .unwrap_or_default();
+    let threshold = r
+        .timesteps_to_reward
+        .as_ref()
+        .and_then(|t| t.threshold)
         .unwrap_or(35.0);
-    let kick = match &r["steps_to_kick"] {
-        Value::Null => None,
-        k => Some(match k["step"].as_u64() {
-            Some(s) => s.to_string(),
-            None => k["note"].as_str().unwrap_or("-").to_string(),
-        }),
-    };
+    let kick = r.steps_to_kick.as_ref().map(milestone);
     let head = [
         "State".to_string(),
         "Action".into(),
@@ -151,7 +157,11 @@ pub fn format_table(r: &Value) -> String {
     if let Some(k) = kick {
         head.push(format!(
             "Steps to a kick (>= {:.0} % of the demonstration's distance, no fall)",
-            r["steps_to_kick"]["fraction"].as_f64().unwrap_or(0.8) * 100.0
+            r.steps_to_kick
+                .as_ref()
+                .and_then(|k| k.fraction)
+                .unwrap_or(0.8)
+                * 100.0
         ));
         row.push(k);
     }
@@ -169,11 +179,11 @@ pub fn format_table(r: &Value) -> String {
         out += cells.join("   ").trim_end();
         out.push('\n');
     }
-    let n = r["episodes"].as_u64().unwrap_or(0);
-    let kick = r["kick_duration"].as_f64().unwrap_or(f64::NAN);
-    if let Some(ft) = r["fall_time"].as_object() {
-        let falls = (r["fall_rate"].as_f64().unwrap_or(0.0) * n as f64).round() as u64;
-        let (lo, hi) = (num(&ft["min"], 2), num(&ft["max"], 2));
+    let n = r.episodes;
+    let kick = r.kick_duration.unwrap_or(f64::NAN);
+    if let Some(ft) = &r.fall_time {
+        let falls = (r.fall_rate.unwrap_or(0.0) * n as f64).round() as u64;
+        let (lo, hi) = (num(ft.min, 2), num(ft.max, 2));
         let when = if lo == hi {
             format!("at {lo} s")
         } else {
@@ -184,62 +194,66 @@ pub fn format_table(r: &Value) -> String {
             episodes(n)
         );
     }
-    let l = &r["launch_direction"];
-    if let Some(e) = l["abs_error_deg"].as_object() {
+    if let Some((l, e)) = r
+        .launch_direction
+        .as_ref()
+        .and_then(|l| Some((l, l.abs_error_deg.as_ref()?)))
+    {
         out += &format!(
             "launch direction: {} ± {} deg off the goal ({} deg) on average, at most {} deg, over the {} of {n} {} that stood and whose ball moved more than {} m\n",
-            num(&e["mean"], 2),
-            num(&e["std"], 2),
-            num(&l["goal_deg"], 1),
-            num(&e["max"], 2),
-            l["episodes"],
+            num(e.mean, 2),
+            num(e.std, 2),
+            num(l.goal_deg, 1),
+            num(e.max, 2),
+            l.episodes,
             episodes(n),
-            num(&l["min_distance"], 2)
+            num(l.min_distance, 2)
         );
     }
-    let t = &r["time_to_stability"];
-    let rule = match t["rule"].as_str() {
+    let t = &r.time_to_stability;
+    let rule = match t.rule.as_deref() {
         Some("thesis") => "signed w_i > 0.1 rad/s, plus 1/30 s, as the thesis code",
         _ => "|w_i| > 0.1 rad/s",
     };
     out += &format!(
         "time to stability: last step with a trunk angular velocity {rule}; over the {} of {n} {} that did not fall\n",
-        t["episodes"].as_u64().unwrap_or(0),
+        t.episodes.unwrap_or(0),
         episodes(n)
     );
-    if let Some(sd) = r["action_noise"].as_f64().filter(|v| *v > 0.0) {
+    let seed = r.seed.map_or("-".to_string(), |s| s.to_string());
+    if let Some(sd) = r.action_noise.filter(|v| *v > 0.0) {
         out += &format!(
             "action noise: Gaussian, std {} (action units) on every action (seed {})\n",
-            num(&sd.into(), 3),
-            r["seed"]
+            num(Some(sd), 3),
+            seed
         );
     }
-    if let Some(p) = r["perturbed"].as_object() {
+    if let Some(p) = &r.perturbed {
         out += &format!(
             "perturbed episodes (seed {}): ball start moved by up to {} m, observation noise std {}, latency in {} % of the episodes, a thesis push of up to {} N\n",
-            r["seed"],
-            num(&p["ball_offset_m"], 3),
-            num(&p["obs_noise"], 3),
-            num(&(p["latency"].as_f64().unwrap_or(f64::NAN) * 100.0).into(), 0),
-            num(&p["push_force"], 1),
+            seed,
+            num(p.ball_offset_m, 3),
+            num(p.obs_noise, 3),
+            num(p.latency.map(|l| l * 100.0), 0),
+            num(p.push_force, 1),
         );
     }
-    match r["push"].as_object() {
+    match &r.push {
         Some(p) => {
-            let how = if p["mode"].as_str() == Some("thesis") {
+            let how = if p.mode.as_deref() == Some("thesis") {
                 "on one physics substep per policy step (the thesis code)"
             } else {
                 "on every physics substep"
             };
             out += &format!(
                 "push: {} N at a random time and direction, for {} s {how}: impulse {} N s per episode (seed {})\n",
-                num(&p["force"], 1),
-                num(&p["window_s"], 3),
-                num(&p["impulse"]["mean"], 2),
-                r["seed"]
+                num(p.force, 1),
+                num(p.window_s, 3),
+                num(p.impulse.mean, 2),
+                seed
             );
         }
-        None if r["perturbed"].is_object() || r["action_noise"].as_f64().unwrap_or(0.0) > 0.0 => {}
+        None if r.perturbed.is_some() || r.action_noise.unwrap_or(0.0) > 0.0 => {}
         None if n > 1 => {
             out += &format!(
                 "no push: the {n} episodes are deterministic and identical (use --push F for the thesis push test)\n"
@@ -249,9 +263,9 @@ pub fn format_table(r: &Value) -> String {
     }
     out += &format!(
         "episode reward {} ± {}, episode length {} steps",
-        num(&r["episode_reward"]["mean"], 2),
-        num(&r["episode_reward"]["std"], 2),
-        num(&r["episode_length"]["mean"], 1)
+        num(r.episode_reward.mean, 2),
+        num(r.episode_reward.std, 2),
+        num(r.episode_length.mean, 1)
     );
     out
 }
@@ -451,6 +465,30 @@ mod tests {
         assert_eq!(
             default_sweep_dir(None, None),
             std::path::Path::new("runs/push-demonstration")
+        );
+    }
+
+    #[test]
+    fn the_python_evaluation_result_reads_typed_and_a_malformed_one_says_so() {
+        // A result as jax_env.evaluation.evaluate writes it: the shipped headline's evaluation.
+        let path =
+            crate::paths::project_root().join("policies/residual-kick-comprehensive-cpu/eval.json");
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let e: Evaluation = serde_json::from_value(v["policy"].clone()).unwrap();
+        assert_eq!(e.episodes, 64);
+        assert!(e.ball_distance.mean.unwrap() > 1.5 && e.perturbed.is_some());
+        let l = e.launch_direction.as_ref().unwrap();
+        assert!(l.abs_error_deg.as_ref().unwrap().mean.unwrap() > 0.0 && l.episodes > 0);
+        let t = format_table(&v["policy"]);
+        assert!(
+            t.contains("perturbed episodes") && t.contains("launch direction:"),
+            "{t}"
+        );
+        let bad = serde_json::json!({"episodes": "four", "ball_distance": {"mean": 1.0}});
+        assert!(
+            format_table(&bad).contains("malformed"),
+            "{}",
+            format_table(&bad)
         );
     }
 
