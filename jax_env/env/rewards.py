@@ -5,7 +5,10 @@ r = task_weight r_T + imitation_weight r_I,
 r_I = root_weight r_root + end_effector_weight r_ee + joint_pos_weight r_q + joint_vel_weight r_qd,
 each term exp(-factor * squared error); r_T = 1 - exp(-ball_velocity_factor |v_ball|) inside the window
 [t_k, t_k + ball_window_s], else 0 (reward.task = "velocity", the thesis's), or with reward.task =
-"progress" ball_velocity_factor (v_goal - lateral_weight |v_lateral|) in the same window. The imitation
+"progress" ball_velocity_factor (v_goal - lateral_weight |v_lateral|) in the same window, or with "aimed"
+ball_velocity_factor max(v_goal, 0) exp(-theta^2 / (2 sigma^2)), theta the angle between the ball's
+velocity and the goal, sigma = direction_sigma_deg (never negative: a crooked kick earns little, not
+less than no kick). The imitation
 weight is scaled by swing_imitation_scale in the swing window [t_k + swing_start_s, t_k + swing_end_s].
 """
 
@@ -43,10 +46,23 @@ def ball_progress(cfg: RewardConfig, velocity, goal, t, t_kick: float):
     return jnp.where(inside, cfg.ball_velocity_factor * (along - cfg.lateral_weight * across), 0.0)
 
 
+def ball_aimed(cfg: RewardConfig, velocity, goal, t, t_kick: float):
+    """r_T of reward.task = "aimed": ball_velocity_factor * max(v . goal, 0) * exp(-theta^2 / (2 sigma^2))
+    inside the window, theta [deg] the angle from the goal direction to the planar velocity."""
+    inside = (t >= t_kick - 1e-6) & (t <= t_kick + cfg.ball_window_s + 1e-6)
+    along = velocity @ goal
+    across = jnp.abs(velocity[0] * goal[1] - velocity[1] * goal[0])
+    theta = jnp.degrees(jnp.arctan2(across, along))
+    aim = jnp.exp(-0.5 * jnp.square(theta / cfg.direction_sigma_deg))
+    return jnp.where(inside, cfg.ball_velocity_factor * jnp.maximum(along, 0.0) * aim, 0.0)
+
+
 def task(cfg: RewardConfig, velocity, goal, t, t_kick: float):
     """r_T as reward.task selects, from the ball's planar velocity (2,) [m/s]."""
     if cfg.task == "progress":
         return ball_progress(cfg, velocity, goal, t, t_kick)
+    if cfg.task == "aimed":
+        return ball_aimed(cfg, velocity, goal, t, t_kick)
     return ball_velocity(cfg, jnp.linalg.norm(velocity), t, t_kick)
 
 

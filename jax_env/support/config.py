@@ -127,11 +127,12 @@ class RewardConfig:
     joint_vel_factor: float
     ball_velocity_factor: float
     ball_window_s: float
-    task: Literal["velocity", "progress"]
+    task: Literal["velocity", "progress", "aimed"]
     lateral_weight: float
     swing_imitation_scale: float
     swing_start_s: float
     swing_end_s: float
+    direction_sigma_deg: float
 
 
 @dataclass(frozen=True)

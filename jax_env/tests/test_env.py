@@ -230,6 +230,16 @@ def test_reward_components_hand_computed(config):
     assert float(rewards.task(prog, v, goal, tk + 0.2, tk)) == pytest.approx(0.5 * (1.2 - 2.0 * 0.1), rel=1e-5)
     assert float(rewards.task(prog, -v, goal, tk + 0.2, tk)) == pytest.approx(0.5 * (-1.2 - 2.0 * 0.1), rel=1e-5)
     assert float(rewards.task(prog, v, goal, tk - 0.1, tk)) == 0.0
+    # The aimed task term: the speed along the goal times a Gaussian of the angle off it, never negative.
+    aimed = Config.from_dict(config).replace(reward={"task": "aimed", "ball_velocity_factor": 0.5,
+                                                     "direction_sigma_deg": 5.0}).reward
+    off = math.degrees(math.atan2(0.1, 1.2))  # 4.76 deg
+    assert float(rewards.task(aimed, v, goal, tk + 0.2, tk)) == pytest.approx(
+        0.5 * 1.2 * math.exp(-0.5 * (off / 5.0) ** 2), rel=1e-5)
+    assert float(rewards.task(aimed, 1.2 * goal, goal, tk + 0.2, tk)) == pytest.approx(0.6, rel=1e-5)
+    assert float(rewards.task(aimed, -v, goal, tk + 0.2, tk)) == 0.0
+    assert float(rewards.task(aimed, jnp.zeros(2), goal, tk + 0.2, tk)) == 0.0
+    assert float(rewards.task(aimed, v, goal, tk + 0.6, tk)) == 0.0
     # The thesis term through the same entry point: the speed alone.
     assert float(rewards.task(cfg, v, goal, tk + 0.2, tk)) == pytest.approx(1 - math.exp(-2.0 * math.hypot(1.2, 0.1)),
                                                                            rel=1e-5)

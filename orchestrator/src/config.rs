@@ -182,7 +182,8 @@ pub struct RewardSection {
     pub joint_vel_factor: f64,
     pub ball_velocity_factor: f64,
     pub ball_window_s: f64,
-    /// "velocity" (the thesis's 1 - exp(-f |v|)) or "progress" (velocity along the goal direction).
+    /// "velocity" (the thesis's 1 - exp(-f |v|)), "progress" (velocity along the goal direction, less
+    /// lateral_weight x across it) or "aimed" (velocity along the goal times a Gaussian of the angle off it).
     pub task: String,
     /// "progress" only: weight of the ball's speed across the goal direction, subtracted.
     pub lateral_weight: f64,
@@ -196,6 +197,14 @@ pub struct RewardSection {
     /// End of the swing window relative to t_k [s].
     #[serde(default = "default_swing_end")]
     pub swing_end_s: f64,
+    /// "aimed" only: the angle off the goal direction [deg] at which the task term falls to
+    /// exp(-1/2) of the straight kick's.
+    #[serde(default = "default_direction_sigma")]
+    pub direction_sigma_deg: f64,
+}
+
+fn default_direction_sigma() -> f64 {
+    5.0
 }
 
 fn default_swing_scale() -> f64 {
@@ -370,8 +379,12 @@ const ADDED_LATER: &[&str] = &[
     ",\"swing_imitation_scale\":1.0,\"swing_start_s\":-0.3,\"swing_end_s\":0.2",
     ",\"export_score\":\"distance\"",
     ",\"critic_obs\":\"policy\"",
+    ",\"direction_sigma_deg\":5.0",
     ",\"perturb\":{\"evaluation\":false,\"training\":false,\"ball_offset_m\":0.01,\"obs_noise\":0.01,\"latency\":0.5,\"push_force\":20.0}",
 ];
+
+/// Values of `reward.task`.
+pub const TASKS: &[&str] = &["velocity", "progress", "aimed"];
 
 /// Values of `ppo.learning_rate_schedule`.
 pub const LR_SCHEDULES: &[&str] = &["constant", "adaptive_kl"];
@@ -746,7 +759,13 @@ pub fn validate(c: &Config) -> Check {
         range(key, v, 0.0, 1e4)?;
     }
     range("reward.ball_window_s", r.ball_window_s, 0.0, 10.0)?;
-    one_of("reward.task", &r.task, &["velocity", "progress"])?;
+    one_of("reward.task", &r.task, TASKS)?;
+    range(
+        "reward.direction_sigma_deg",
+        r.direction_sigma_deg,
+        0.5,
+        90.0,
+    )?;
     range("reward.lateral_weight", r.lateral_weight, 0.0, 100.0)?;
     range(
         "reward.swing_imitation_scale",
