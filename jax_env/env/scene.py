@@ -311,6 +311,10 @@ def _set_options(spec: mujoco.MjSpec, sim: SimConfig) -> None:
     # The solver of the backend in use (sim.backend): MJX's fast settings or MuJoCo C's converged ones.
     opt.iterations, opt.ls_iterations, opt.tolerance = sim.solver
     opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    # sim.friction_cone: MuJoCo's default pyramid, or the exact cone (under the pyramid a ball that
+    # slides while it spins curves off its launch direction; BENCHMARKS.md, "The friction cone").
+    opt.cone = (mujoco.mjtCone.mjCONE_ELLIPTIC if sim.friction_cone == "elliptic"
+                else mujoco.mjtCone.mjCONE_PYRAMIDAL)
     spec.compiler.fusestatic = True
 
 

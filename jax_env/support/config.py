@@ -60,6 +60,7 @@ class SimConfig:
     mujoco_ls_iterations: int
     mujoco_tolerance: float
     cleats_touch_ball: bool
+    friction_cone: Literal["pyramidal", "elliptic"]
 
     @property
     def solver(self) -> tuple[int, int, float]:
@@ -72,13 +73,14 @@ class SimConfig:
     def physics_label(self) -> str:
         """How a kick figure names its physics, e.g. "MuJoCo C, Newton 100 / 50" or "MJX, Newton 3 / 5"."""
         it, ls, _tol = self.solver
-        return f"{'MuJoCo C' if self.backend == 'mujoco' else 'MJX'}, Newton {it} / {ls}"
+        cone = ", elliptic cone" if self.friction_cone == "elliptic" else ""
+        return f"{'MuJoCo C' if self.backend == 'mujoco' else 'MJX'}, Newton {it} / {ls}{cone}"
 
     def physics(self) -> dict:
         """The physics record that run configs and policy files carry (docs/contracts.md)."""
         it, ls, tol = self.solver
         return {"backend": self.backend, "solver": "newton", "iterations": it, "ls_iterations": ls,
-                "tolerance": tol}
+                "tolerance": tol, "cone": self.friction_cone}
 
     @property
     def n_substeps(self) -> int:

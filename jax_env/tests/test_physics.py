@@ -11,10 +11,12 @@ world whose physics MuJoCo C rejects ends its episode as MJX's NaN does.
 
 from __future__ import annotations
 
+import math
 import tomllib
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 import pytest
 
@@ -145,6 +147,33 @@ def test_mujoco_backend_uses_its_converged_solver_and_checks_the_thread_setting(
     monkeypatch.setenv(physics.THREADS_ENV, "zero")
     with pytest.raises(ValueError, match="DEEPKICK_MUJOCO_THREADS"):
         physics.mujoco_threads()
+
+
+def test_the_elliptic_cone_keeps_a_rolling_balls_direction_and_the_pyramid_does_not():
+    # sim.friction_cone: MuJoCo's pyramid is anisotropic, so a ball that leaves at an angle to the
+    # contact frame's axes curves (and rolls farther the more diagonal it goes); the elliptic cone is not.
+    def travel(cone: str, launch_deg: float):
+        sim = Config.from_dict(converged("mujoco")).replace(sim={"friction_cone": cone}).sim
+        m = scene.build_model(sim)
+        assert m.opt.cone == (mujoco.mjtCone.mjCONE_ELLIPTIC if cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL)
+        d = mujoco.MjData(m)
+        j = m.joint(scene.BALL_BODY)
+        a, v = m.jnt_qposadr[j.id], m.jnt_dofadr[j.id]
+        d.qpos[a:a + 3] = [1.0, 1.0, scene.BALL_RADIUS]  # clear of the robot
+        th = math.radians(launch_deg)
+        d.qvel[v:v + 3] = [2.0 * math.cos(th), 2.0 * math.sin(th), 0.0]  # sliding, not yet rolling
+        for _ in range(int(1.5 * sim.physics_hz)):
+            mujoco.mj_step(m, d)
+        x, y = d.qpos[a] - 1.0, d.qpos[a + 1] - 1.0
+        return math.hypot(x, y), math.degrees(math.atan2(y, x))
+
+    (d0, a0), (d10, a10) = travel("elliptic", 0.0), travel("elliptic", 10.0)
+    assert abs(a10 - 10.0) < 0.1 and abs(a0) < 0.1 and d10 == pytest.approx(d0, rel=1e-3)
+    (p0, _), (p10, b10) = travel("pyramidal", 0.0), travel("pyramidal", 10.0)
+    assert b10 > 15.0 and p10 > 1.05 * p0
+    labels = [Config.from_dict(converged("mujoco")).replace(sim={"friction_cone": c}).sim for c in ("pyramidal", "elliptic")]
+    assert [s.physics()["cone"] for s in labels] == ["pyramidal", "elliptic"]
+    assert labels[1].physics_label() == "MuJoCo C, Newton 100 / 50, elliptic cone"
 
 
 def test_rejected_physics_ends_the_episode_as_nan(mujoco_env):

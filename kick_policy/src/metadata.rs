@@ -107,6 +107,13 @@ pub struct TrainingPhysics {
     pub ls_iterations: u32,
     /// Solver tolerance.
     pub tolerance: f64,
+    /// Friction cone, `"pyramidal"` (MuJoCo's default; files written before the key) or `"elliptic"`.
+    #[serde(default = "pyramidal")]
+    pub cone: String,
+}
+
+fn pyramidal() -> String {
+    "pyramidal".into()
 }
 
 impl TrainingPhysics {
@@ -117,8 +124,13 @@ impl TrainingPhysics {
         } else {
             "MJX"
         };
+        let cone = if self.cone == "elliptic" {
+            ", elliptic cone"
+        } else {
+            ""
+        };
         format!(
-            "{name}, Newton {} / {}",
+            "{name}, Newton {} / {}{cone}",
             self.iterations, self.ls_iterations
         )
     }
@@ -283,5 +295,21 @@ impl ActionSpec {
             crate::action::check_residual(self).map_err(|e| bad(e.to_string()))?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_physics_record_without_a_cone_is_mujocos_pyramid_and_an_elliptic_one_says_so() {
+        let old = r#"{"backend": "mujoco", "solver": "newton", "iterations": 100, "ls_iterations": 50, "tolerance": 1e-8}"#;
+        let p: TrainingPhysics = serde_json::from_str(old).unwrap();
+        assert_eq!(p.cone, "pyramidal");
+        assert_eq!(p.label(), "MuJoCo C, Newton 100 / 50");
+        let new = old.replace('}', r#", "cone": "elliptic"}"#);
+        let e: TrainingPhysics = serde_json::from_str(&new).unwrap();
+        assert_eq!(e.label(), "MuJoCo C, Newton 100 / 50, elliptic cone");
     }
 }

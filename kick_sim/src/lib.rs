@@ -31,4 +31,4 @@ pub use controller::{Controller, Demonstration, PolicyController, StabilizedDemo
 pub use episode::{run_episode, Episode, EpisodeOptions, Push, StepRecord, Summary};
 pub use error::SimError;
 pub use noise::SensorNoise;
-pub use scene::{Scene, SimSettings, MUJOCO_VERSION};
+pub use scene::{FrictionCone, Scene, SimSettings, MUJOCO_VERSION};

@@ -20,6 +20,30 @@ const HEAD_SITE: &str = "head";
 const GYRO: &str = "imu_gyro";
 const ORIENTATION: &str = "imu_quat";
 
+/// MuJoCo's friction cone (`sim.friction_cone`): the pyramid MuJoCo uses by default, or the exact
+/// elliptic cone (a ball that slides while it spins keeps its direction).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FrictionCone {
+    /// MuJoCo's default, `mjCONE_PYRAMIDAL`.
+    #[default]
+    Pyramidal,
+    /// `mjCONE_ELLIPTIC`.
+    Elliptic,
+}
+
+impl FrictionCone {
+    /// The config's name: "pyramidal" or "elliptic".
+    pub fn parse(name: &str) -> Result<FrictionCone, SimError> {
+        match name {
+            "pyramidal" => Ok(FrictionCone::Pyramidal),
+            "elliptic" => Ok(FrictionCone::Elliptic),
+            other => Err(SimError::Setting(format!(
+                "friction cone {other:?} is not \"pyramidal\" or \"elliptic\""
+            ))),
+        }
+    }
+}
+
 /// The physics and control settings of a run: the policy's `[sim]` section unless overridden.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimSettings {
@@ -33,6 +57,8 @@ pub struct SimSettings {
     pub ls_iterations: i32,
     /// Factor on the 12 leg servos' position gain kp (1 = the scene's; jax_env.env.scene explains it).
     pub leg_gain_scale: f64,
+    /// The friction cone (the scene file's own is pyramidal).
+    pub friction_cone: FrictionCone,
 }
 
 impl SimSettings {
@@ -170,6 +196,10 @@ impl Scene {
         opt.timestep = 1.0 / settings.physics_hz;
         opt.iterations = settings.solver_iterations;
         opt.ls_iterations = settings.ls_iterations;
+        opt.cone = match settings.friction_cone {
+            FrictionCone::Pyramidal => MjtCone::mjCONE_PYRAMIDAL,
+            FrictionCone::Elliptic => MjtCone::mjCONE_ELLIPTIC,
+        } as i32;
         if settings.leg_gain_scale != 1.0 {
             // Position servo: force = kp (ctrl - q), i.e. gainprm[0] = kp and biasprm[1] = -kp.
             // SAFETY: plain numbers of the model, written before any MjData exists.
@@ -374,6 +404,7 @@ mod tests {
             solver_iterations: 3,
             ls_iterations: 5,
             leg_gain_scale: 1.0,
+            friction_cone: FrictionCone::Pyramidal,
         }
     }
 
@@ -412,6 +443,20 @@ mod tests {
         let m = scene.data.model();
         assert!((m.opt().timestep - 1.0 / 240.0).abs() < 1e-15);
         assert_eq!((m.opt().iterations, m.opt().ls_iterations), (3, 5));
+        assert_eq!(m.opt().cone, MjtCone::mjCONE_PYRAMIDAL as i32);
+        let elliptic = Scene::load(
+            &Scene::default_path(),
+            SimSettings {
+                friction_cone: FrictionCone::parse("elliptic").unwrap(),
+                ..settings()
+            },
+        )
+        .unwrap();
+        assert_eq!(
+            elliptic.data.model().opt().cone,
+            MjtCone::mjCONE_ELLIPTIC as i32
+        );
+        assert!(FrictionCone::parse("round").is_err());
         // kp 100 doubled on the legs, the arms' 25.5 untouched.
         let knee = m.name_to_id(MjtObjBase::mjOBJ_ACTUATOR, "LKnee").unwrap();
         let elbow = m.name_to_id(MjtObjBase::mjOBJ_ACTUATOR, "LElbow").unwrap();

@@ -69,7 +69,17 @@ pub struct SimSection {
     pub mujoco_tolerance: f64,
     /// Whether the ball collides with the sole cleats too (else only foot plates and shins).
     pub cleats_touch_ball: bool,
+    /// MuJoCo's friction cone: "pyramidal" (MuJoCo's default) or "elliptic".
+    #[serde(default = "default_friction_cone")]
+    pub friction_cone: String,
 }
+
+fn default_friction_cone() -> String {
+    "pyramidal".into()
+}
+
+/// The friction cones `sim.friction_cone` accepts.
+pub const FRICTION_CONES: &[&str] = &["pyramidal", "elliptic"];
 
 /// The physics backends `sim.backend` (and `--backend`) accept.
 pub const BACKENDS: &[&str] = &["mjx", "mujoco"];
@@ -96,7 +106,12 @@ impl SimSection {
         } else {
             "MJX"
         };
-        format!("{name}, Newton {it} / {ls}")
+        let cone = if self.friction_cone == "elliptic" {
+            ", elliptic cone"
+        } else {
+            ""
+        };
+        format!("{name}, Newton {it} / {ls}{cone}")
     }
 }
 
@@ -380,6 +395,7 @@ const ADDED_LATER: &[&str] = &[
     ",\"export_score\":\"distance\"",
     ",\"critic_obs\":\"policy\"",
     ",\"direction_sigma_deg\":5.0",
+    ",\"friction_cone\":\"pyramidal\"",
     ",\"perturb\":{\"evaluation\":false,\"training\":false,\"ball_offset_m\":0.01,\"obs_noise\":0.01,\"latency\":0.5,\"push_force\":20.0}",
 ];
 
@@ -676,6 +692,7 @@ pub fn validate(c: &Config) -> Check {
     )?;
     range("sim.ls_iterations", s.ls_iterations as f64, 1.0, 100.0)?;
     one_of("sim.backend", &s.backend, BACKENDS)?;
+    one_of("sim.friction_cone", &s.friction_cone, FRICTION_CONES)?;
     range(
         "sim.mujoco_iterations",
         s.mujoco_iterations as f64,

@@ -47,6 +47,7 @@ fn every_bad_config_is_rejected_with_a_clear_message() {
         ("sim.cleats_touch_ball=2", "`sim.cleats_touch_ball` = 2 is an integer, expected a boolean"),
         ("reward.task=distance", "`reward.task` = \"distance\" is not one of velocity, progress, aimed"),
         ("reward.direction_sigma_deg=0", "`reward.direction_sigma_deg` = 0 is outside"),
+        ("sim.friction_cone=round", "`sim.friction_cone` = \"round\" is not one of pyramidal, elliptic"),
         ("reward.lateral_weight=-1", "`reward.lateral_weight` = -1 is outside"),
         ("reward.swing_imitation_scale=-0.5", "`reward.swing_imitation_scale` = -0.5 is outside"),
         ("reward.swing_end_s=-1", "`reward.swing_end_s` = -1 is outside"),

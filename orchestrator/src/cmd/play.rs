@@ -142,8 +142,8 @@ mod imp {
     use kick_policy::Policy;
     use kick_sim::episode::States;
     use kick_sim::{
-        Controller, Demonstration, Episode, EpisodeOptions, PolicyController, Push, Scene,
-        SensorNoise, SimSettings, StabilizedDemonstration, MUJOCO_VERSION,
+        Controller, Demonstration, Episode, EpisodeOptions, FrictionCone, PolicyController, Push,
+        Scene, SensorNoise, SimSettings, StabilizedDemonstration, MUJOCO_VERSION,
     };
     use serde_json::json;
     use std::collections::HashMap;
@@ -154,7 +154,7 @@ mod imp {
         args: &Args,
         cfg: &crate::config::Config,
         trained: &crate::config::SimSection,
-    ) -> SimSettings {
+    ) -> Result<SimSettings> {
         let (it, ls) = if args.full_solver {
             (100, 50)
         } else {
@@ -164,13 +164,14 @@ mod imp {
                 args.ls_iterations.unwrap_or(ls),
             )
         };
-        SimSettings {
+        Ok(SimSettings {
             physics_hz: cfg.sim.physics_hz as f64,
             control_hz: cfg.sim.control_hz as f64,
             solver_iterations: it as i32,
             ls_iterations: ls as i32,
             leg_gain_scale: args.leg_gain_scale,
-        }
+            friction_cone: FrictionCone::parse(&trained.friction_cone)?,
+        })
     }
 
     /// Checks what can be checked before any work: numbers, and that every output can be written.
@@ -244,7 +245,7 @@ mod imp {
         let src = args.source.resolve()?;
         let cfg = &src.cfg.config;
         let trained = src.trained.as_ref().unwrap_or(&cfg.sim);
-        let settings = settings(args, cfg, trained);
+        let settings = settings(args, cfg, trained)?;
         let scene_path = args
             .scene
             .clone()
@@ -423,8 +424,10 @@ mod imp {
     fn print_summary(label: &str, s: &SimSettings, o: &EpisodeOptions, e: &Episode) {
         let m = &e.summary;
         println!(
-            "play: MuJoCo C {MUJOCO_VERSION} in Rust, {} Hz physics / {} Hz control, Newton {} / {} iterations, leg kp x{}{}{}",
-            s.physics_hz, s.control_hz, s.solver_iterations, s.ls_iterations, s.leg_gain_scale,
+            "play: MuJoCo C {MUJOCO_VERSION} in Rust, {} Hz physics / {} Hz control, Newton {} / {} iterations{}, leg kp x{}{}{}",
+            s.physics_hz, s.control_hz, s.solver_iterations, s.ls_iterations,
+            if s.friction_cone == FrictionCone::Elliptic { ", elliptic cone" } else { "" },
+            s.leg_gain_scale,
             if o.latency_steps > 0 { format!(", latency {} physics steps", o.latency_steps) } else { String::new() },
             if o.noise.is_none() { String::new() } else { ", sensor noise".into() },
         );
@@ -489,6 +492,7 @@ mod imp {
                 "physics_hz": s.physics_hz, "control_hz": s.control_hz,
                 "solver_iterations": s.solver_iterations, "ls_iterations": s.ls_iterations,
                 "leg_gain_scale": s.leg_gain_scale, "horizon_s": o.horizon_s,
+                "friction_cone": if s.friction_cone == FrictionCone::Elliptic { "elliptic" } else { "pyramidal" },
                 "early_termination": o.early_termination, "latency_steps": o.latency_steps,
                 "noise": {"orientation_rad": o.noise.orientation, "gyro": o.noise.gyro,
                           "joints": o.noise.joints, "cleats": o.noise.cleats},
