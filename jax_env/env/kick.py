@@ -262,6 +262,8 @@ class KickEnv(Env):
         info["ball_prev_xy"] = state.info["ball_prev_xy"] + p.ball_offset
         info["latency"] = p.latency
         info["obs_noise"] = jnp.float32(self.perturb.obs_noise)
+        if self.perturb.randomizes_dynamics:
+            info["dynamics"] = p.dynamics
         obs, info["rng"] = self._noisy(state.obs, info)
         state = state.replace(pipeline_state=data, obs=obs, info=info)
         if push and self.perturb.push_force > 0.0:
@@ -340,6 +342,8 @@ class KickEnv(Env):
         if self.perturbable:  # a nominal episode of a perturbable env (see _perturbed)
             info.update(latency=jnp.float32(0.0), obs_noise=jnp.float32(0.0),
                         prev_targets=data.ctrl[self._leg_act].astype(jnp.float32))
+            if self.perturb.randomizes_dynamics:
+                info["dynamics"] = jnp.ones(3, jnp.float32)
         obs, info = self._observe(data, ref["progress"], info, prev=None)
         return State(pipeline_state=data, obs=obs, reward=jnp.float32(0.0), done=jnp.float32(0.0),
                      metrics=metrics.zeros(clock), info=info)
@@ -493,7 +497,7 @@ class KickEnv(Env):
         the trunk (on the first substep only unless info's push_every_substep); with pressure the cleat
         forces of every substep's solve go through the filter, substep by substep."""
         pressure = self.observation.uses_pressure
-        data, raw = self.physics.step(data, force, info["push_every_substep"], pressure)
+        data, raw = self.physics.step(data, force, info["push_every_substep"], pressure, info.get("dynamics"))
         if not pressure:
             return data, {}
         z, y = observations.filter_samples(self._pressure_coeffs, info["pressure_state"], info["pressure"], raw)

@@ -34,6 +34,7 @@ class Perturbation(NamedTuple):
     latency: jax.Array  # 1.0 with probability perturb.latency: the servos get the previous step's targets
     push_time: jax.Array  # kick time [s], U(0, kick duration)
     push_force: jax.Array  # (3,) [N], U(0, perturb.push_force) in a direction U(-pi, pi)
+    dynamics: jax.Array  # (3,) factors on the floor friction, trunk mass and leg kp, U(1 - x, 1 + x)
 
 
 def draw(rng, p: PerturbConfig, duration: float) -> Perturbation:
@@ -47,4 +48,7 @@ def draw(rng, p: PerturbConfig, duration: float) -> Perturbation:
     f = jax.random.uniform(k_f, (), minval=0.0, maxval=p.push_force)
     t = jax.random.uniform(k_t, (), minval=0.0, maxval=float(duration))
     d = jax.random.uniform(k_pd, (), minval=-math.pi, maxval=math.pi)
-    return Perturbation(offset, latency, t, _horizontal(f, d))
+    # From a stream of its own, so that the other draws stay what they were before it existed.
+    x = jnp.asarray([p.friction_scale, p.mass_scale, p.kp_scale], jnp.float32)
+    u = jax.random.uniform(jax.random.fold_in(rng, 0xD7A), (3,), minval=-1.0, maxval=1.0)
+    return Perturbation(offset, latency, t, _horizontal(f, d), 1.0 + x * u)

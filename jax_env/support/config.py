@@ -131,10 +131,10 @@ class RewardConfig:
     ball_window_s: float
     task: Literal["velocity", "progress", "aimed"]
     lateral_weight: float
+    direction_sigma_deg: float
     swing_imitation_scale: float
     swing_start_s: float
     swing_end_s: float
-    direction_sigma_deg: float
 
 
 @dataclass(frozen=True)
@@ -186,6 +186,14 @@ class PerturbConfig:
     obs_noise: float
     latency: float
     push_force: float
+    friction_scale: float
+    mass_scale: float
+    kp_scale: float
+
+    @property
+    def randomizes_dynamics(self) -> bool:
+        """Whether perturbed episodes scale the robot's floor friction, trunk mass or servo kp."""
+        return self.friction_scale > 0.0 or self.mass_scale > 0.0 or self.kp_scale > 0.0
 
 
 @dataclass(frozen=True)

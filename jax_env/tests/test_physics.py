@@ -11,6 +11,7 @@ world whose physics MuJoCo C rejects ends its episode as MJX's NaN does.
 
 from __future__ import annotations
 
+import copy
 import math
 import tomllib
 
@@ -22,7 +23,7 @@ import pytest
 
 from _common import REPO, default_config
 from jax_env.policy import export
-from jax_env.env import physics, scene
+from jax_env.env import perturbations, physics, scene
 from jax_env.support.config import Config
 from jax_env.env.kick import KickEnv
 from jax_env.env.reference import load_reference
@@ -174,6 +175,64 @@ def test_the_elliptic_cone_keeps_a_rolling_balls_direction_and_the_pyramid_does_
     labels = [Config.from_dict(converged("mujoco")).replace(sim={"friction_cone": c}).sim for c in ("pyramidal", "elliptic")]
     assert [s.physics()["cone"] for s in labels] == ["pyramidal", "elliptic"]
     assert labels[1].physics_label() == "MuJoCo C, Newton 100 / 50, elliptic cone"
+
+
+def test_domain_randomisation_scales_friction_mass_and_kp_alike_in_both_backends(reference):
+    # perturb.*_scale: a perturbed episode draws its factors from a stream of its own; the env steps
+    # with them; each backend's step with them equals the step of a model scaled by hand.
+    x = np.array([0.3, 0.2, 0.4])
+    cfg = Config.from_dict(converged("mujoco")).replace(
+        perturb={"evaluation": True, "friction_scale": 0.3, "mass_scale": 0.2, "kp_scale": 0.4})
+    keys = jax.random.split(jax.random.PRNGKey(0), 64)
+    draws = jax.jit(jax.vmap(lambda k: perturbations.draw(k, cfg.perturb, 1.5)))(keys)
+    dyn = np.asarray(draws.dynamics)
+    assert np.all(np.abs(dyn - 1.0) <= x) and np.all(dyn.min(axis=0) < 1.0 - 0.5 * x)
+    assert np.all(dyn.max(axis=0) > 1.0 + 0.5 * x)
+    plain = jax.jit(jax.vmap(lambda k: perturbations.draw(k, Config.from_dict(converged("mujoco")).perturb, 1.5)))(keys)
+    np.testing.assert_array_equal(np.asarray(plain.push_force), np.asarray(draws.push_force))  # other draws kept
+    np.testing.assert_array_equal(np.asarray(plain.dynamics), np.ones((64, 3)))
+
+    env = KickEnv(reference, cfg)
+    s = jax.jit(env.perturbed_reset)(jax.random.PRNGKey(1))
+    dyn = np.asarray(s.info["dynamics"])
+    assert np.all(dyn != 1.0), dyn
+    step = jax.jit(env.step)
+    nominal_info = dict(s.info, dynamics=jnp.ones(3, jnp.float32))
+    moved = np.asarray(step(s, jnp.zeros(12)).pipeline_state.qpos)
+    as_nominal = np.asarray(step(s.replace(info=nominal_info), jnp.zeros(12)).pipeline_state.qpos)
+    assert np.max(np.abs(moved - as_nominal)) > 1e-5
+
+    m0 = env.mj_model
+    ids = physics._Indices(m0)
+    g, t, a = ids.floor_friction_geoms, ids.trunk_body, ids.leg_actuators
+    assert {m0.geom(i).name for i in g} == {"floor", "l_foot_plate", "r_foot_plate",
+                                            *(f"{c}_cleat" for c in scene.CLEATS)}
+    m = copy.deepcopy(m0)
+    m.geom_friction[g, 0] *= dyn[0]
+    m.body_mass[t] *= dyn[1]
+    m.body_inertia[t] *= dyn[1]
+    m.actuator_gainprm[a, 0] *= dyn[2]
+    m.actuator_biasprm[a, 1] *= dyn[2]
+    d = mujoco.MjData(m0)
+    d.qpos[:] = m0.qpos0
+    d.qpos[2] = 0.43  # dropped onto the floor, the legs' servos pulling towards bent knees
+    d.ctrl[a] = 0.3
+    mujoco.mj_forward(m0, d)
+    f, factors = jnp.zeros(3), jnp.asarray(dyn, jnp.float32)
+    for backend, tol, nsub in (("mujoco", 1e-6, env.n_substeps), ("mjx", 2e-4, 2)):  # MJX: less to compile
+        phys = physics.make_physics(m0, backend, nsub)
+        by_hand = physics.make_physics(m, backend, nsub)
+        s0 = phys.from_mj_data(d)
+        scaled = np.asarray(jax.jit(lambda s: phys.step(s, f, 1.0, False, factors)[0].qpos)(s0))
+        hand = np.asarray(jax.jit(lambda s: by_hand.step(s, f, 1.0, False)[0].qpos)(by_hand.from_mj_data(d)))
+        np.testing.assert_allclose(scaled, hand, atol=tol, err_msg=backend)
+        if backend == "mujoco":  # each world's model holds its factors, and a nominal call restores it
+            b = next(iter(phys._batches.values()))
+            np.testing.assert_allclose(b.expand("geom_friction")[0, g, 0], m.geom_friction[g, 0])
+            np.testing.assert_allclose(b.expand("actuator_gainprm")[0, a, 0], m.actuator_gainprm[a, 0])
+            nominal = np.asarray(jax.jit(lambda s: phys.step(s, f, 1.0, False)[0].qpos)(s0))
+            assert np.max(np.abs(scaled - nominal)) > 1e-4
+            np.testing.assert_allclose(b.expand("body_mass")[0, t], m0.body_mass[t])
 
 
 def test_rejected_physics_ends_the_episode_as_nan(mujoco_env):

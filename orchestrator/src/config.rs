@@ -351,6 +351,12 @@ pub struct PerturbSection {
     /// Largest force of the episode's push [N] (uniform; the thesis's way: the first substep of each
     /// policy step for 1/3 s, at a random kick time, in a random direction); 0 = no push.
     pub push_force: f64,
+    /// Domain randomisation: the robot's floor friction scaled by U(1 - x, 1 + x) per episode.
+    pub friction_scale: f64,
+    /// The trunk's mass (and inertia) scaled by U(1 - x, 1 + x) per episode.
+    pub mass_scale: f64,
+    /// The 12 leg servos' position gain kp scaled by U(1 - x, 1 + x) per episode.
+    pub kp_scale: f64,
 }
 
 impl Default for PerturbSection {
@@ -362,6 +368,9 @@ impl Default for PerturbSection {
             obs_noise: 0.01,
             latency: 0.5,
             push_force: 20.0,
+            friction_scale: 0.0,
+            mass_scale: 0.0,
+            kp_scale: 0.0,
         }
     }
 }
@@ -396,6 +405,8 @@ const ADDED_LATER: &[&str] = &[
     ",\"critic_obs\":\"policy\"",
     ",\"direction_sigma_deg\":5.0",
     ",\"friction_cone\":\"pyramidal\"",
+    // Before the [perturb] section's own fragment, which it sits inside.
+    ",\"friction_scale\":0.0,\"mass_scale\":0.0,\"kp_scale\":0.0",
     ",\"perturb\":{\"evaluation\":false,\"training\":false,\"ball_offset_m\":0.01,\"obs_noise\":0.01,\"latency\":0.5,\"push_force\":20.0}",
 ];
 
@@ -873,6 +884,9 @@ pub fn validate(c: &Config) -> Check {
     range("perturb.obs_noise", pe.obs_noise, 0.0, 1.0)?;
     range("perturb.latency", pe.latency, 0.0, 1.0)?;
     range("perturb.push_force", pe.push_force, 0.0, 500.0)?;
+    range("perturb.friction_scale", pe.friction_scale, 0.0, 0.9)?;
+    range("perturb.mass_scale", pe.mass_scale, 0.0, 0.9)?;
+    range("perturb.kp_scale", pe.kp_scale, 0.0, 0.9)?;
     Ok(())
 }
 
@@ -1001,10 +1015,14 @@ mod tests {
             b.build().unwrap()
         };
         let c = build("");
-        let json = c.to_json();
+        // Each fragment is in the JSON once the ones before it are gone (a key added inside a
+        // section that was itself added later comes first).
+        let mut json = c.to_json();
         for f in ADDED_LATER {
             assert!(json.contains(f), "{f} not in {json}");
+            json = json.replacen(f, "", 1);
         }
+        let json = c.to_json();
         // The digest a config had before the keys existed.
         let mut old = json.clone();
         for f in ADDED_LATER {

@@ -7,11 +7,15 @@ resets, pushes, termination. What it asks of the physics is small, and this modu
     physics.name                      "mjx" | "mujoco"
     physics.from_mj_data(d) -> state  the state of a MuJoCo C forward pass `d` (the env's reset table)
     physics.forward(qpos, qvel, ctrl) -> state     the same, computed inside a jitted program
-    physics.step(state, force, every_substep, with_pressure) -> (state, raw)
+    physics.step(state, force, every_substep, with_pressure, dynamics=None) -> (state, raw)
                                       n_substeps physics steps with `force` (3,) [N, world] on the trunk's
                                       centre of mass (on the first substep only unless every_substep > 0);
                                       raw: the (n_substeps, 8) cleat normal forces of each substep's
-                                      solve (clipped >= 0, scene.CLEATS order) when with_pressure, else None
+                                      solve (clipped >= 0, scene.CLEATS order) when with_pressure, else None;
+                                      dynamics: None (the scene's model) or (3,) factors on the robot's
+                                      floor friction, the trunk's mass and inertia, and the leg servos' kp
+                                      (domain randomisation; the model's derived constants, e.g. the
+                                      solver's per-body weights, stay the nominal model's in both backends)
     physics.raw_pressure(state) -> (8,)   the cleat normal forces of the state's last solve
 
 A state is a pytree whose fields the env reads by MuJoCo's names: qpos, qvel, ctrl (all actuators),
@@ -77,6 +81,12 @@ class _Indices:
         self.cleat_geoms = np.asarray([m.geom(f"{c}_cleat").id for c in scene.CLEATS])
         self.floor_geom = m.geom(scene.FLOOR_GEOM).id
         self.trunk_body = m.body(scene.ROOT_BODY).id
+        # Domain randomisation's fields: the robot's floor contacts (the floor, the cleats and the foot
+        # plates: a contact's friction is the larger of its two geoms'; the ball's contacts take the
+        # ball's, which has priority) and the leg servos (the scene's first 12 actuators, KickEnv checks).
+        self.floor_friction_geoms = np.asarray(sorted({self.floor_geom, *self.cleat_geoms.tolist(),
+                                                       *(m.geom(f"{s}_foot_plate").id for s in "lr")}))
+        self.leg_actuators = np.arange(12)
 
 
 # The two implementations (imported last: they use _Indices and mujoco_threads above).

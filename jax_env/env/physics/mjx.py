@@ -59,7 +59,18 @@ class MjxPhysics:
         active = (c.dist[ids] - c.includemargin[ids]) < 0  # as MuJoCo C lists contacts
         return jnp.maximum((match & active).astype(force.dtype) @ force[:, 0], 0.0)
 
-    def step(self, data, force, every_substep, with_pressure: bool):
+    def scaled_model(self, dynamics):
+        """The MJX model with domain randomisation's factors (3,) applied (see the service's step)."""
+        m, ids = self.model, self._ids
+        f, mass, kp = dynamics[0], dynamics[1], dynamics[2]
+        g, t, a = ids.floor_friction_geoms, ids.trunk_body, ids.leg_actuators
+        return m.replace(geom_friction=m.geom_friction.at[g, 0].multiply(f),
+                         body_mass=m.body_mass.at[t].multiply(mass),
+                         body_inertia=m.body_inertia.at[t].multiply(mass),
+                         actuator_gainprm=m.actuator_gainprm.at[a, 0].multiply(kp),
+                         actuator_biasprm=m.actuator_biasprm.at[a, 1].multiply(kp))
+
+    def step(self, data, force, every_substep, with_pressure: bool, dynamics=None):
         """Each substep is mjx.step with its position and velocity stages moved to its end (_dynamics,
         then _advance): `data` holds those of its own qpos and qvel already (a reset's forward pass, or
         the previous substep's end), and they depend on neither the controls nor the push. The returned
@@ -69,28 +80,27 @@ class MjxPhysics:
         that holds the step, BENCHMARKS.md)."""
         zero = jnp.zeros_like(data.xfrc_applied)
         trunk = self._ids.trunk_body
+        m = self.model if dynamics is None else self.scaled_model(dynamics)
 
         def substep(d, i):
             on = jnp.where(i == 0, 1.0, every_substep).astype(jnp.float32)
-            d = self._dynamics(d.replace(xfrc_applied=zero.at[trunk, :3].set(force * on)))
+            d = self._dynamics(m, d.replace(xfrc_applied=zero.at[trunk, :3].set(force * on)))
             raw = self.raw_pressure(d) if with_pressure else None  # this substep's solve, its own contacts
-            return self._advance(d), raw
+            return self._advance(m, d), raw
 
         data, raw = jax.lax.scan(substep, data, jnp.arange(self.n_substeps))
         return data.replace(xfrc_applied=zero), raw
 
-    def _dynamics(self, d):
+    def _dynamics(self, m, d):
         """What mjx.forward computes after its position and velocity stages: actuator forces, smooth
         accelerations and the constraint solve (the sensor stages are disabled in the MJX model)."""
-        m = self.model
         d = mjx.fwd_acceleration(m, mjx.fwd_actuation(m, d))
         if d._impl.efc_J.size == 0:
             return d.replace(qacc=d.qacc_smooth)
         return mjx.solve(m, d)
 
-    def _advance(self, d):
+    def _advance(self, m, d):
         """Integrate (semi-implicit Euler, the scene's integrator), then the position and velocity stages
         of the new state."""
-        m = self.model
         d = mjx.euler(m, d)
         return mjx.fwd_velocity(m, mjx.fwd_position(m, d))

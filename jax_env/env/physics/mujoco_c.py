@@ -67,6 +67,7 @@ class MujocoPhysics:
             adr.append(int(m.sensor_adr[s.id]))  # component 0: the normal force
         self._cleat_adr = np.asarray(adr)
         self._batches: dict[int, object] = {}
+        self._dynamics: dict[int, np.ndarray] = {}  # per batch: the factors its worlds' models hold
         self._lock = threading.Lock()  # a Batch serves one call at a time (evaluations run in threads)
         self._sizes = (m.nq, m.nv, m.nu, m.nbody, m.nsite)
 
@@ -93,14 +94,15 @@ class MujocoPhysics:
         return MjState(qpos=q, qvel=v, ctrl=ctrl, qacc_warmstart=w, xpos=xpos, site_xpos=sxpos,
                        site_xmat=sxmat, cleat_force=cleat)
 
-    def step(self, state: MjState, force, every_substep, with_pressure: bool):
+    def step(self, state: MjState, force, every_substep, with_pressure: bool, dynamics=None):
         nsub = self.n_substeps
         shapes = self._shapes() + (jax.ShapeDtypeStruct((nsub, len(scene.CLEATS)), jnp.float32),)
         every = jnp.asarray(every_substep, jnp.float32)
         host = functools.partial(self._host_step, with_pressure=bool(with_pressure))
+        extra = () if dynamics is None else (jnp.asarray(dynamics, jnp.float32),)
         q, v, w, xpos, sxpos, sxmat, raw = jax.pure_callback(
             host, shapes, state.qpos, state.qvel, state.ctrl, state.qacc_warmstart,
-            jnp.asarray(force, jnp.float32), every, vmap_method="broadcast_all")
+            jnp.asarray(force, jnp.float32), every, *extra, vmap_method="broadcast_all")
         # Without pressure no forces are recorded: the last solve's stay those of the state before.
         cleat = raw[-1] if with_pressure else state.cleat_force
         new = MjState(qpos=q, qvel=v, ctrl=state.ctrl, qacc_warmstart=w, xpos=xpos, site_xpos=sxpos,
@@ -163,11 +165,35 @@ class MujocoPhysics:
             cleat = np.maximum(np.asarray(b.sensordata)[:, self._cleat_adr], 0.0).astype(np.float32)
             return self._outputs(b, lead, bad) + (cleat.reshape(lead + cleat.shape[1:]),)
 
-    def _host_step(self, qpos, qvel, ctrl, warm, force, every, with_pressure: bool):
+    def _set_dynamics(self, b, dynamics) -> None:
+        """Each world's model with its domain randomisation factors (n, 3) (None: the scene's), written
+        only where they changed since the batch's last call (a world keeps them for its episode)."""
+        n = b.nsim
+        new = np.ones((n, 3)) if dynamics is None else np.asarray(dynamics, np.float64).reshape(n, 3)
+        old = self._dynamics.get(n)
+        if old is None:
+            if dynamics is None:
+                return  # never randomised: the batch runs the scene's model itself
+            old = np.full((n, 3), np.nan)
+        rows = np.nonzero(np.any(new != old, axis=1))[0]
+        if rows.size == 0:
+            return
+        m, ids = self.mj_model, self._ids
+        g, t, a = ids.floor_friction_geoms, ids.trunk_body, ids.leg_actuators
+        r = rows[:, None]
+        b.expand("geom_friction")[r, g[None, :], 0] = m.geom_friction[g, 0][None, :] * new[rows, 0:1]
+        b.expand("body_mass")[rows, t] = m.body_mass[t] * new[rows, 1]
+        b.expand("body_inertia")[rows, t] = m.body_inertia[t][None, :] * new[rows, 1:2]
+        b.expand("actuator_gainprm")[r, a[None, :], 0] = m.actuator_gainprm[a, 0][None, :] * new[rows, 2:3]
+        b.expand("actuator_biasprm")[r, a[None, :], 1] = m.actuator_biasprm[a, 1][None, :] * new[rows, 2:3]
+        self._dynamics[n] = new
+
+    def _host_step(self, qpos, qvel, ctrl, warm, force, every, dynamics=None, *, with_pressure: bool):
         nsub = self.n_substeps
         with self._lock:
             b, lead = self._load(np.asarray(qpos), np.asarray(qvel), np.asarray(ctrl), np.asarray(warm))
             n = b.nsim
+            self._set_dynamics(b, dynamics)
             force = np.asarray(force, np.float64).reshape(n, 3)
             first_only = (np.asarray(every, np.float64).reshape(n) == 0.0) & np.any(force != 0.0, axis=1)
             # The controls and the push are state the worlds keep from substep to substep: set once.
