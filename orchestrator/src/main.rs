@@ -20,6 +20,7 @@ mod results;
 mod run_dir;
 mod study_spec;
 mod sweep;
+mod training;
 mod tune;
 
 /// DeepKick-RS: learn a humanoid kick from a demonstration (Wolfgang-OP, MJX + Brax PPO).
