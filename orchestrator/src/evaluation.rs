@@ -126,6 +126,52 @@ pub struct Evaluation {
     pub episode_reward: Stats,
     /// Episode length [policy steps].
     pub episode_length: Stats,
+    /// Each episode's figures.
+    pub per_episode: PerEpisode,
+}
+
+/// Each episode's figures of an evaluation.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default)]
+pub struct PerEpisode {
+    /// Ball distance [m].
+    pub ball_distance: Vec<f64>,
+    /// 1 where the robot fell.
+    pub fallen: Vec<f64>,
+}
+
+impl Evaluation {
+    /// The mean ball distance of the kicks the robot survived (a fall counts 0): the export rule's
+    /// score; from the mean distance and the fall rate where the episodes are not listed.
+    pub fn standing_ball(&self) -> Option<f64> {
+        let p = &self.per_episode;
+        if !p.ball_distance.is_empty() && p.ball_distance.len() == p.fallen.len() {
+            let sum: f64 = p
+                .ball_distance
+                .iter()
+                .zip(&p.fallen)
+                .map(|(b, f)| if *f > 0.0 { 0.0 } else { *b })
+                .sum();
+            return Some(sum / p.ball_distance.len() as f64);
+        }
+        Some(self.ball_distance.mean? * (1.0 - self.fall_rate?))
+    }
+}
+
+/// A training run's final evaluation (`eval.json`, and `eval` in its summary.json): the policy and the
+/// demonstration over the same episodes.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default)]
+pub struct RunEvaluation {
+    /// The trained policy.
+    pub policy: Evaluation,
+    /// The demonstration replay.
+    pub demonstration: Evaluation,
+}
+
+/// A JSON file read as `T` (None when it is missing or not a `T`).
+pub fn read<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Option<T> {
+    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
 }
 
 fn num(v: Option<f64>, digits: usize) -> String {

@@ -19,6 +19,7 @@ mod report;
 mod results;
 mod run_dir;
 mod study_spec;
+mod summary;
 mod sweep;
 mod training;
 mod tune;

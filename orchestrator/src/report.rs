@@ -1,6 +1,8 @@
 //! Reading a run's outputs back for the user: training curves (PNG) and the closing summary table.
 
 use crate::curves::{eval_points, EvalPoint};
+use crate::evaluation::{Evaluation, RunEvaluation, Stats};
+use crate::summary::TrainingSummary;
 use anyhow::Result;
 use kick_engine::atomic::write_atomic;
 use std::path::Path;
@@ -37,14 +39,9 @@ fn read_metrics(path: &Path) -> Result<Vec<(String, Vec<(f64, f64)>)>> {
 
 /// The demonstration's (ball distance, fall rate, reward) from a run's eval.json, if it has one.
 fn demo_values(dir: &Path) -> Option<(f64, f64, f64)> {
-    let e: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("eval.json")).ok()?).ok()?;
-    let d = &e["demonstration"];
-    Some((
-        d["ball_distance"]["mean"].as_f64()?,
-        d["fall_rate"].as_f64()?,
-        d["episode_reward"]["mean"].as_f64()?,
-    ))
+    let e: RunEvaluation = crate::evaluation::read(&dir.join("eval.json"))?;
+    let d = &e.demonstration;
+    Some((d.ball_distance.mean?, d.fall_rate?, d.episode_reward.mean?))
 }
 
 /// Write reward.png (episode reward), reward_components.png and learning.png (reward, ball
@@ -94,22 +91,30 @@ fn training_curve_plots(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-fn stat(v: &serde_json::Value, key: &str) -> String {
-    match (v[key]["mean"].as_f64(), v[key]["std"].as_f64()) {
+fn stat(v: &Stats) -> String {
+    match (v.mean, v.std) {
         (Some(m), Some(s)) => format!("{m:.3} ± {s:.3}"),
         _ => "-".into(),
     }
 }
 
-/// Print what the run produced and the policy vs demonstration table.
-pub fn print_training_summary(dir: &Path, s: &serde_json::Value) {
-    let interrupted = s["interrupted"].as_bool().unwrap_or(false);
+/// Print what the run produced and the policy vs demonstration table; `summary` as
+/// `jax_env.training.train` returned it.
+pub fn print_training_summary(dir: &Path, summary: &serde_json::Value) {
+    let s: TrainingSummary = match serde_json::from_value(summary.clone()) {
+        Ok(s) => s,
+        Err(e) => {
+            println!("(the training summary is malformed: {e})");
+            return;
+        }
+    };
+    let interrupted = s.interrupted;
     // Timings a run did not measure (stopped during the compile, nothing left to train) are left out.
     let mut timing: Vec<String> = Vec::new();
-    if let Some(c) = s["compile_s"].as_f64().filter(|v| v.is_finite()) {
+    if let Some(c) = s.compile_s.filter(|v| v.is_finite()) {
         timing.push(format!("compile {c:.0} s"));
     }
-    if let Some(r) = s["steady_steps_per_sec"].as_f64().filter(|v| v.is_finite()) {
+    if let Some(r) = s.steady_steps_per_sec.filter(|v| v.is_finite()) {
         timing.push(format!("{r:.0} steps/s steady"));
     }
     println!(
@@ -119,39 +124,34 @@ pub fn print_training_summary(dir: &Path, s: &serde_json::Value) {
         } else {
             "training done"
         },
-        s["step"].as_u64().unwrap_or(0),
-        s["wall_time_s"].as_f64().unwrap_or(0.0),
+        s.step,
+        s.wall_time_s.unwrap_or(0.0),
         if timing.is_empty() {
             String::new()
         } else {
             format!(" ({})", timing.join(", "))
         },
     );
-    if let Some(from) = s["resumed_from"].as_str() {
+    if let Some(from) = &s.resumed_from {
         println!("resumed from {from}");
     }
-    for why in s["skipped_checkpoints"].as_array().into_iter().flatten() {
-        println!(
-            "  (skipped damaged checkpoint {})",
-            why.as_str().unwrap_or("?")
-        );
+    for why in &s.skipped_checkpoints {
+        println!("  (skipped damaged checkpoint {why})");
     }
-    if let Some(e) = s.get("eval").filter(|e| e.is_object()) {
+    if let Some(e) = &s.eval {
         println!(
             "{:<15} {:>18} {:>10} {:>18}",
             "", "ball distance [m]", "fall rate", "episode reward"
         );
-        for (name, key) in [("policy", "policy"), ("demonstration", "demonstration")] {
-            let v = &e[key];
+        for (name, v) in [("policy", &e.policy), ("demonstration", &e.demonstration)] {
             println!(
                 "{:<15} {:>18} {:>10} {:>18}",
                 name,
-                stat(v, "ball_distance"),
-                v["fall_rate"]
-                    .as_f64()
+                stat(&v.ball_distance),
+                v.fall_rate
                     .map(|f| format!("{:.0} %", f * 100.0))
                     .unwrap_or("-".into()),
-                stat(v, "episode_reward")
+                stat(&v.episode_reward)
             );
         }
     }
@@ -217,25 +217,23 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
             .iter()
             .filter_map(|p| standing(p).map(|s| (p, s)))
             .max_by(|a, b| a.1.total_cmp(&b.1));
-        let fin = std::fs::read_to_string(dir.join("eval.json"))
-            .ok()
-            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+        let fin = crate::evaluation::read::<RunEvaluation>(&dir.join("eval.json"))
             .map(|e| {
                 format!(
                     "{} ± {}, {} %",
-                    f(e["policy"]["ball_distance"]["mean"].as_f64(), 3),
-                    f(e["policy"]["ball_distance"]["std"].as_f64(), 3),
-                    f(e["policy"]["fall_rate"].as_f64().map(|x| x * 100.0), 0)
+                    f(e.policy.ball_distance.mean, 3),
+                    f(e.policy.ball_distance.std, 3),
+                    f(e.policy.fall_rate.map(|x| x * 100.0), 0)
                 )
             })
             .unwrap_or_else(|| "(unfinished)".into());
         // One deterministic episode (converged.json), or a results study's trials (trials.json).
-        let read = |name: &str| crate::results::read_json(&dir.join(name));
+        let read = |name: &str| crate::evaluation::read::<Evaluation>(&dir.join(name));
         let converged = match (read("converged.json"), read(crate::results::TRIALS)) {
             (Some(e), _) => format!(
                 "{}, {}",
-                f(e["ball_distance"]["mean"].as_f64(), 3),
-                if e["fall_rate"].as_f64().unwrap_or(1.0) > 0.0 {
+                f(e.ball_distance.mean, 3),
+                if e.fall_rate.unwrap_or(1.0) > 0.0 {
                     "fell"
                 } else {
                     "stood"
@@ -243,9 +241,9 @@ pub fn study_report(out: &Path, names: &[String], notes: &[String]) -> Result<()
             ),
             (None, Some(e)) => format!(
                 "{} (mean of {}), {} % fell",
-                f(e["ball_distance"]["mean"].as_f64(), 3),
-                e["episodes"],
-                f(e["fall_rate"].as_f64().map(|x| x * 100.0), 0)
+                f(e.ball_distance.mean, 3),
+                e.episodes,
+                f(e.fall_rate.map(|x| x * 100.0), 0)
             ),
             _ => "-".into(),
         };

@@ -11,6 +11,7 @@
 //! `cmd::study` starts; this module only says which ones are missing.
 
 use crate::curves::{eval_points, EvalPoint};
+use crate::evaluation::Evaluation;
 use crate::study_spec::{ResultsSpec, Variant};
 use anyhow::{bail, Context, Result};
 use kick_engine::atomic::write_atomic;
@@ -109,47 +110,20 @@ impl Seed {
     }
 }
 
-/// A figure of one evaluation file: (time to stability, ball, fall rate, standing ball).
-fn trial_figures(e: &Value) -> Option<(Option<f64>, f64, f64, f64)> {
-    let ball = e["ball_distance"]["mean"].as_f64()?;
-    let fall = e["fall_rate"].as_f64()?;
-    let per = &e["per_episode"];
-    let standing = match (per["ball_distance"].as_array(), per["fallen"].as_array()) {
-        (Some(b), Some(f)) if b.len() == f.len() && !b.is_empty() => {
-            b.iter()
-                .zip(f)
-                .map(|(b, f)| {
-                    if f.as_f64().unwrap_or(1.0) > 0.0 {
-                        0.0
-                    } else {
-                        b.as_f64().unwrap_or(0.0)
-                    }
-                })
-                .sum::<f64>()
-                / b.len() as f64
-        }
-        _ => ball * (1.0 - fall),
-    };
-    Some((
-        e["time_to_stability"]["mean"].as_f64(),
-        ball,
-        fall,
-        standing,
-    ))
-}
-
 /// The figures of the finished run `out/name` (None until its trials are evaluated).
 pub fn seed(out: &Path, name: &str) -> Option<Seed> {
     let dir = out.join(name);
-    let e = read_json(&dir.join(TRIALS))?;
-    let (stability, ball, fall, standing) = trial_figures(&e)?;
+    let e: Evaluation = crate::evaluation::read(&dir.join(TRIALS))?;
+    let step = |m: &Option<crate::evaluation::Milestone>| {
+        m.as_ref().and_then(|m| m.step).map(|s| s as f64)
+    };
     Some(Seed {
-        stability,
-        ball,
-        fall,
-        standing,
-        steps_to_reward: e["timesteps_to_reward"]["step"].as_f64(),
-        steps_to_kick: e["steps_to_kick"]["step"].as_f64(),
+        stability: e.time_to_stability.mean,
+        ball: e.ball_distance.mean?,
+        fall: e.fall_rate?,
+        standing: e.standing_ball()?,
+        steps_to_reward: step(&e.timesteps_to_reward),
+        steps_to_kick: step(&e.steps_to_kick),
         curve: eval_points(&dir.join("metrics.csv")).unwrap_or_default(),
     })
 }
@@ -447,8 +421,14 @@ pub fn write(
 ) -> Result<()> {
     let rows = rows(spec, variants);
     let figs = figures(out, &rows);
-    let demo = read_json(&out.join(DEMO_TRIALS));
-    let demo_figs = demo.as_ref().and_then(trial_figures);
+    let demo: Option<Evaluation> = crate::evaluation::read(&out.join(DEMO_TRIALS));
+    let demo_figs = demo.as_ref().and_then(|d| {
+        Some((
+            d.time_to_stability.mean,
+            d.ball_distance.mean?,
+            d.fall_rate?,
+        ))
+    });
     let demo_ball = demo_figs.map_or(f64::NAN, |d| d.1);
     let dir = path.parent().unwrap_or(Path::new("."));
     let stem = path
@@ -537,7 +517,7 @@ pub fn write(
         );
     }
     match demo_figs {
-        Some((stab, ball, fall, _)) => {
+        Some((stab, ball, fall)) => {
             md += &format!(
                 "| demonstration | | | {} | *{}* | {ball:.3} | *{}* | {:.0} | *0* | | | | | |\n",
                 stab.map(|v| format!("{v:.2}")).unwrap_or("-".into()),
