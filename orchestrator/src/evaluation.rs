@@ -128,6 +128,8 @@ pub struct Evaluation {
     pub episode_length: Stats,
     /// Each episode's figures.
     pub per_episode: PerEpisode,
+    /// The physics the episodes ran in (set by `eval`), e.g. "MuJoCo C, Newton 100 / 50".
+    pub physics: Option<String>,
 }
 
 /// Each episode's figures of an evaluation.
@@ -383,10 +385,13 @@ pub fn format_sweep(r: &Value) -> String {
         }
         out += "\n";
     }
+    let s: crate::sweep::Sweep = serde_json::from_value(r.clone()).unwrap_or_default();
     out += &format!(
         "{} episodes per force and curve, the same push times and directions for every force (seed {}); \
          sustained: the force on every physics substep for {:.3} s; thesis: on one substep per policy step",
-        r["episodes"], r["seed"], r["window_s"].as_f64().unwrap_or(f64::NAN)
+        s.episodes.map_or("-".into(), |v| v.to_string()),
+        s.seed.map_or("-".into(), |v| v.to_string()),
+        s.window_s.unwrap_or(f64::NAN)
     );
     out
 }

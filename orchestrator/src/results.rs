@@ -13,6 +13,7 @@
 use crate::curves::{eval_points, EvalPoint};
 use crate::evaluation::Evaluation;
 use crate::study_spec::{ResultsSpec, Variant};
+use crate::summary::TrainingSummary;
 use anyhow::{bail, Context, Result};
 use kick_engine::atomic::write_atomic;
 use serde_json::Value;
@@ -446,15 +447,17 @@ pub fn write(
     let physics = figs
         .iter()
         .flat_map(|f| &f.seeds)
-        .find_map(|(n, _)| read_json(&out.join(n).join(TRIALS)))
-        .and_then(|e| e["physics"].as_str().map(String::from))
+        .find_map(|(n, _)| crate::evaluation::read::<Evaluation>(&out.join(n).join(TRIALS)))
+        .and_then(|e| e.physics)
         .unwrap_or_else(|| "MuJoCo C".into());
     // Wall time: each run's own (summary.json), summed; runs side by side overlap in time.
     let walls: Vec<f64> = rows
         .iter()
         .flat_map(|r| &r.runs)
-        .filter_map(|n| read_json(&out.join(n).join("summary.json")))
-        .filter_map(|s| s["wall_time_s"].as_f64())
+        .filter_map(|n| {
+            crate::evaluation::read::<TrainingSummary>(&out.join(n).join("summary.json"))
+        })
+        .filter_map(|s| s.wall_time_s)
         .collect();
     let mut md = String::new();
     md += &format!(
@@ -563,14 +566,12 @@ pub fn write(
         let Some(p) = read_json(&push_dir(out, f.row).join("push.json")) else {
             continue;
         };
-        forces = p["forces"]
-            .as_array()
-            .map(|a| a.iter().filter_map(Value::as_f64).collect())
-            .unwrap_or_default();
+        let sweep: crate::sweep::Sweep = serde_json::from_value(p.clone()).unwrap_or_default();
+        forces = sweep.forces.clone();
         let col = |src: &str, mode: &str| -> Vec<f64> {
-            p["curves"][src][mode]["fall_rate"]
-                .as_array()
-                .map(|a| a.iter().map(|v| v.as_f64().unwrap_or(f64::NAN)).collect())
+            sweep
+                .curve(src, mode)
+                .map(|c| c.fall_rate.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
                 .unwrap_or_default()
         };
         for c in crate::sweep::sweep_curves(&p) {

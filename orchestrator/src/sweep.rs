@@ -1,7 +1,9 @@
 //! The push sweep (`eval --push-sweep`, a study's push curves): its forces and its curves.
 
 use crate::inputs::parse_force;
+use serde::Deserialize;
 use serde_json::Value;
+use std::collections::BTreeMap;
 
 /// The forces [N] of `--push-sweep`, in increasing order.
 #[derive(Debug, Clone)]
@@ -35,26 +37,58 @@ pub fn parse_sweep(s: &str) -> std::result::Result<ForceSweep, String> {
     ))
 }
 
+/// One push curve of a sweep: per force, the fall rate (with its standard error) and the ball
+/// distance (mean, std); None where a value was not a number.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default)]
+pub struct SweepCurve {
+    /// Share of the episodes that fell.
+    pub fall_rate: Vec<Option<f64>>,
+    /// Its binomial standard error.
+    pub fall_rate_se: Vec<Option<f64>>,
+    /// Mean ball distance [m].
+    pub ball_distance_mean: Vec<Option<f64>>,
+    /// Its std [m].
+    pub ball_distance_std: Vec<Option<f64>>,
+}
+
+/// A push sweep (`eval --push-sweep`, push.json, `jax_env.evaluation.push_sweep`): the forces and,
+/// per source ("policy", "demonstration") and push mode ("window", "thesis"), a curve.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default)]
+pub struct Sweep {
+    /// Push forces [N].
+    pub forces: Vec<f64>,
+    /// Episodes per force and curve.
+    pub episodes: Option<u64>,
+    /// Seed of the push draws.
+    pub seed: Option<i64>,
+    /// Push window [s].
+    pub window_s: Option<f64>,
+    /// Curves by source, then by push mode.
+    pub curves: BTreeMap<String, BTreeMap<String, SweepCurve>>,
+}
+
+impl Sweep {
+    /// The curve of `source` in push `mode`.
+    pub fn curve(&self, source: &str, mode: &str) -> Option<&SweepCurve> {
+        self.curves.get(source)?.get(mode)
+    }
+}
+
 /// The curves of a sweep result for push.png and the printed table: (source, mode, curve).
 pub fn sweep_curves(r: &Value) -> Vec<crate::plot::PushCurve> {
-    let forces: Vec<f64> = r["forces"]
-        .as_array()
-        .map(|a| a.iter().filter_map(Value::as_f64).collect())
-        .unwrap_or_default();
-    let col = |c: &Value, k: &str| -> Vec<f64> {
-        c[k].as_array()
-            .map(|a| a.iter().map(|v| v.as_f64().unwrap_or(f64::NAN)).collect())
-            .unwrap_or_default()
-    };
+    let r: Sweep = serde_json::from_value(r.clone()).unwrap_or_default();
+    let forces = &r.forces;
+    let col = |v: &[Option<f64>]| -> Vec<f64> { v.iter().map(|x| x.unwrap_or(f64::NAN)).collect() };
     let mut out = Vec::new();
     for (src, dashed) in [("policy", false), ("demonstration", true)] {
         for (mode, how) in [("window", "sustained push"), ("thesis", "thesis push")] {
-            let c = &r["curves"][src][mode];
-            if c.is_null() {
+            let Some(c) = r.curve(src, mode) else {
                 continue;
-            }
-            let (p, se) = (col(c, "fall_rate"), col(c, "fall_rate_se"));
-            let (b, bs) = (col(c, "ball_distance_mean"), col(c, "ball_distance_std"));
+            };
+            let (p, se) = (col(&c.fall_rate), col(&c.fall_rate_se));
+            let (b, bs) = (col(&c.ball_distance_mean), col(&c.ball_distance_std));
             let zip3 = |a: &[f64], e: &[f64]| -> Vec<(f64, f64, f64)> {
                 forces
                     .iter()

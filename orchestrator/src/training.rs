@@ -324,7 +324,7 @@ fn train_in(
     )?;
     crate::report::training_plots(dir)?;
     crate::report::print_training_summary(dir, &summary);
-    if summary["interrupted"].as_bool().unwrap_or(false) {
+    if summary.get("interrupted").and_then(|v| v.as_bool()) == Some(true) {
         println!("continue with: {}", resume_command(std::env::args()));
     }
     Ok(())
@@ -354,13 +354,9 @@ fn resume_command(args: impl Iterator<Item = String>) -> String {
 
 /// A resumed run that already reached its step count and exported its policy: nothing to train.
 fn finished(dir: &Path, total: u64) -> Option<u64> {
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).ok()?).ok()?;
-    let step = s["step"].as_u64()?;
-    let done = !s["interrupted"].as_bool().unwrap_or(true)
-        && step >= total
-        && dir.join("policy.safetensors").is_file();
-    done.then_some(step)
+    let s: crate::summary::TrainingSummary = crate::evaluation::read(&dir.join("summary.json"))?;
+    let done = !s.interrupted && s.step >= total && dir.join("policy.safetensors").is_file();
+    done.then_some(s.step)
 }
 
 #[cfg(test)]

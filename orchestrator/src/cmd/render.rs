@@ -108,21 +108,22 @@ pub fn run(args: &Args) -> Result<()> {
     kw.insert("push_mode".into(), args.push.mode().into());
     kw.insert("seed".into(), args.push.seed.into());
     let out = args.out.to_string_lossy().into_owned();
-    let r = call_python(&src, "render", &[out.into()], &kw)?;
-    let fall = match r["fall_time"].as_f64() {
+    let r: Rendered = serde_json::from_value(call_python(&src, "render", &[out.into()], &kw)?)
+        .map_err(|e| anyhow::anyhow!("the renderer's result is malformed: {e}"))?;
+    let fall = match r.fall_time {
         Some(t) => format!("fell at {t:.2} s"),
         None => "did not fall".into(),
     };
     println!(
         "wrote {} ({} frames, {}x{}, {} fps, {:.2} s; OpenGL: {}{})",
-        r["out"].as_str().unwrap_or("?"),
-        r["frames"],
-        r["width"],
-        r["height"],
-        r["fps"],
-        r["seconds"].as_f64().unwrap_or(0.0),
-        r["gl"].as_str().unwrap_or("?"),
-        if r["ghost"].as_bool() == Some(true) {
+        r.out,
+        r.frames,
+        r.width,
+        r.height,
+        r.fps,
+        r.seconds,
+        r.gl,
+        if r.ghost {
             "; ghost = reference motion"
         } else {
             ""
@@ -130,8 +131,24 @@ pub fn run(args: &Args) -> Result<()> {
     );
     println!(
         "episode: ball {:.3} m from its start, {fall}; {}",
-        r["ball_distance"].as_f64().unwrap_or(f64::NAN),
+        r.ball_distance,
         src.physics_note()
     );
     Ok(())
+}
+
+/// What `jax_env.evaluation.render` returns.
+#[derive(Debug, serde::Deserialize)]
+struct Rendered {
+    out: String,
+    frames: u64,
+    width: u64,
+    height: u64,
+    fps: f64,
+    seconds: f64,
+    gl: String,
+    #[serde(default)]
+    ghost: bool,
+    ball_distance: f64,
+    fall_time: Option<f64>,
 }
