@@ -18,15 +18,11 @@ from mujoco import mjx
 
 from jax_env.env import metrics, observations, perturbations, physics, pushes, resets, rewards, scene, traced
 from jax_env.env.actions import make_action
-from jax_env.env.metrics import METRIC_NAMES, STABLE_RULES, STABLE_THRESHOLD, unstable  # noqa: F401  (re-exported)
+from jax_env.env.metrics import unstable
 from jax_env.support.config import Config, ConfigError  # noqa: F401  (ConfigError re-exported)
 from jax_env.support.errors import InputError
 from jax_env.env.observations import ObsInputs
 from jax_env.env.reference import Reference
-
-# The push test's window and modes (jax_env.env.pushes), under the names the env's users know.
-PUSH_WINDOW_S = pushes.WINDOW_S
-PUSH_MODES = pushes.MODES
 
 
 def _push_on(info: dict):
@@ -351,7 +347,7 @@ class KickEnv(Env):
     # ----- pushes -----
     def with_push(self, state: State, time, force, every_substep=True) -> State:
         """`state` with a push scheduled: `force` (3,) [N, world frame] on the trunk's centre of mass during
-        the PUSH_WINDOW_S from kick time `time` [s], on every physics substep (every_substep true) or on the
+        the push window (pushes.WINDOW_S) from kick time `time` [s], on every physics substep (every_substep true) or on the
         first substep of each policy step only (the thesis code's push)."""
         info = dict(state.info)
         info["push_time"] = jnp.asarray(time, jnp.float32)

@@ -52,10 +52,10 @@ from jax_env.support.config import Config
 from jax_env.support.xla_options import jit_env_program
 # Thesis: the robot is stable once no trunk angular velocity component exceeds STABLE_THRESHOLD [rad/s];
 # one rule for the training curves (the env's metrics) and the evaluation.
-from jax_env.env.kick import STABLE_RULES, STABLE_THRESHOLD, unstable  # noqa: F401  (re-exported)
+from jax_env.env.metrics import STABLE_RULES, STABLE_THRESHOLD, unstable  # noqa: F401  (re-exported)
 # Thesis: "a force is exerted to the robot from a random direction for a third of a second" (the env
 # applies it: KickEnv.with_push).
-from jax_env.env.kick import PUSH_MODES, PUSH_WINDOW_S  # noqa: F401  (re-exported)
+from jax_env.env.pushes import MODES as PUSH_MODES, WINDOW_S as PUSH_WINDOW_S  # noqa: F401  (re-exported)
 from jax_env.support.errors import InputError
 
 # A ball that moved less than this [m] has no launch direction (it was not kicked).

@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jax_env.env.kick import PUSH_MODES, PUSH_WINDOW_S
+from jax_env.env.pushes import MODES as PUSH_MODES, WINDOW_S as PUSH_WINDOW_S
 from jax_env.evaluation.evaluate import _actor, _cached_rollout, _check_push, _check_stable_rule
 from jax_env.support.errors import InputError
 

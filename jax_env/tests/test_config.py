@@ -66,7 +66,7 @@ def _choices(cls, name):
 
 
 def test_the_literal_choices_are_what_the_modules_dispatch_on():
-    from jax_env.env import actions, kick as env, observations
+    from jax_env.env import actions, observations, pushes
     from jax_env.training import plan as train
     from jax_env.policy import networks
 
@@ -75,7 +75,7 @@ def test_the_literal_choices_are_what_the_modules_dispatch_on():
         actions.make_action("polar", None, (), None, None)
     assert _choices(C.PpoConfig, "activation") == set(networks.ACTIVATIONS)
     assert _choices(C.PpoConfig, "learning_rate_schedule") == set(train.LR_SCHEDULES)
-    assert _choices(C.EnvConfig, "push_mode") == set(env.PUSH_MODES)
+    assert _choices(C.EnvConfig, "push_mode") == set(pushes.MODES)
     assert C.load_default().env.observation in observations.STATES
 
 

@@ -19,7 +19,8 @@ import pytest
 from jax_env.env import actions, observations, reference, rewards, scene
 from jax_env.support import xla_options
 from jax_env.support.config import Config
-from jax_env.env.kick import METRIC_NAMES, KickEnv
+from jax_env.env.kick import KickEnv
+from jax_env.env.metrics import METRIC_NAMES
 
 
 @pytest.fixture(scope="session")
