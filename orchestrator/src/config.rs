@@ -98,20 +98,22 @@ impl SimSection {
         }
     }
 
+    /// The physics record a policy trained in this section carries (its file's `physics`).
+    pub fn physics(&self) -> kick_policy::metadata::TrainingPhysics {
+        let (iterations, ls_iterations, tolerance) = self.solver();
+        kick_policy::metadata::TrainingPhysics {
+            backend: self.backend.clone(),
+            solver: "newton".into(),
+            iterations,
+            ls_iterations,
+            tolerance,
+            cone: self.friction_cone.clone(),
+        }
+    }
+
     /// How a kick figure names its physics, e.g. "MuJoCo C, Newton 100 / 50".
     pub fn physics_label(&self) -> String {
-        let (it, ls, _) = self.solver();
-        let name = if self.backend == "mujoco" {
-            "MuJoCo C"
-        } else {
-            "MJX"
-        };
-        let cone = if self.friction_cone == "elliptic" {
-            ", elliptic cone"
-        } else {
-            ""
-        };
-        format!("{name}, Newton {it} / {ls}{cone}")
+        self.physics().label()
     }
 }
 

@@ -38,6 +38,19 @@ pub struct ConfigArgs {
     pub backend: Option<String>,
 }
 
+#[cfg(test)]
+impl ConfigArgs {
+    /// A command line that names only a config file and a preset.
+    pub fn of(config: Option<PathBuf>, preset: Option<&str>) -> ConfigArgs {
+        ConfigArgs {
+            config,
+            preset: preset.map(String::from),
+            set: vec![],
+            backend: None,
+        }
+    }
+}
+
 impl ConfigArgs {
     /// Layer defaults <- --config <- --preset <- --set and validate.
     pub fn resolve(&self, seed: Option<u64>) -> Result<Resolved> {

@@ -364,19 +364,10 @@ mod tests {
     use super::*;
     use crate::inputs::{reference_for, ConfigArgs};
 
-    fn args(config: Option<std::path::PathBuf>, preset: Option<&str>) -> ConfigArgs {
-        ConfigArgs {
-            config,
-            preset: preset.map(String::from),
-            set: vec![],
-            backend: None,
-        }
-    }
-
     #[test]
     fn a_resume_goes_on_with_the_runs_own_demonstration() {
         let plan = |set: &[&str]| {
-            let mut a = args(None, None);
+            let mut a = ConfigArgs::of(None, None);
             a.set = set.iter().map(|s| s.to_string()).collect();
             reference_for(&a.resolve(None).unwrap()).unwrap()
         };

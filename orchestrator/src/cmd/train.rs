@@ -74,15 +74,6 @@ pub fn run(args: &Args) -> Result<()> {
 mod tests {
     use super::*;
 
-    fn args(config: Option<PathBuf>, preset: Option<&str>) -> ConfigArgs {
-        ConfigArgs {
-            config,
-            preset: preset.map(String::from),
-            set: vec![],
-            backend: None,
-        }
-    }
-
     #[test]
     fn every_preset_resolves_and_the_kick_cpu_presets_are_the_shipped_policies_recipes() {
         let dir = crate::paths::project_root().join("configs/presets");
@@ -93,7 +84,7 @@ mod tests {
                 continue;
             }
             let name = path.file_stem().unwrap().to_string_lossy().into_owned();
-            args(None, Some(&name))
+            ConfigArgs::of(None, Some(&name))
                 .resolve(None)
                 .unwrap_or_else(|e| panic!("preset {name}: {e}"));
             n += 1;
@@ -102,28 +93,32 @@ mod tests {
         // kick_cpu reproduces the headline policy's resolved configuration key for key.
         let root = crate::paths::project_root();
         let headline = root.join("policies/residual-kick-comprehensive-cpu/config.toml");
-        let a = args(Some(headline), None).resolve(None).unwrap();
-        let b = args(None, Some("kick_cpu")).resolve(None).unwrap();
+        let a = ConfigArgs::of(Some(headline), None).resolve(None).unwrap();
+        let b = ConfigArgs::of(None, Some("kick_cpu"))
+            .resolve(None)
+            .unwrap();
         assert_eq!(b.config.sim.backend, "mujoco");
         assert_eq!(a.to_json(), b.to_json());
         // kick_cpu_phase the earlier phase-only one's, but for the export's evaluations: the shipped
         // run chose on one deterministic episode, the preset on 64 perturbed ones.
         let shipped = root.join("policies/residual-kick-converged-cpu/config.toml");
-        let mut a = args(Some(shipped), None);
+        let mut a = ConfigArgs::of(Some(shipped), None);
         a.set = vec![
             "perturb.evaluation=true".into(),
             "train.num_eval_envs=64".into(),
         ];
         let a = a.resolve(None).unwrap();
-        let b = args(None, Some("kick_cpu_phase")).resolve(None).unwrap();
+        let b = ConfigArgs::of(None, Some("kick_cpu_phase"))
+            .resolve(None)
+            .unwrap();
         assert_eq!(a.to_json(), b.to_json());
         // The earlier recipe (residual_quick) reproduces residual-kick-quick, but for the physics: that
         // policy trained on MJX, the preset trains on MuJoCo C.
         let quick = crate::paths::project_root().join("policies/residual-kick-quick/config.toml");
-        let a = args(Some(quick), None).resolve(None).unwrap();
-        let mut on_mjx = args(None, Some("residual_quick"));
+        let a = ConfigArgs::of(Some(quick), None).resolve(None).unwrap();
+        let mut on_mjx = ConfigArgs::of(None, Some("residual_quick"));
         on_mjx.backend = Some("mjx".into());
         assert_eq!(a.to_json(), on_mjx.resolve(None).unwrap().to_json());
-        assert!(args(None, Some("nope")).resolve(None).is_err());
+        assert!(ConfigArgs::of(None, Some("nope")).resolve(None).is_err());
     }
 }
