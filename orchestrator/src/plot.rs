@@ -155,18 +155,6 @@ fn palette(i: usize) -> RGBColor {
     C[i % C.len()]
 }
 
-/// A line chart with named series and optional vertical markers; `series` are (name, points).
-fn chart(
-    area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    series: &[(String, Vec<(f64, f64)>, bool)],
-    markers: &[(f64, &str)],
-) -> Result<()> {
-    chart_in(area, title, x_label, y_label, series, markers, None)
-}
-
 /// Axis numbers like "2.5M" / "120k" (environment steps run into the millions).
 fn human(v: f64) -> String {
     let a = v.abs();
@@ -181,8 +169,60 @@ fn human(v: f64) -> String {
     }
 }
 
-/// [`chart`] with an optional fixed y range (e.g. [0, 1] for a rate).
-fn chart_in(
+/// How a panel's axes look: the caption's font size, the margin and the x labels' area [px].
+struct Frame<'s> {
+    title: &'s str,
+    caption_size: u32,
+    margin: u32,
+    x_label_area: u32,
+    x_desc: &'s str,
+    y_desc: &'s str,
+}
+
+type Axes<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// A panel's axes over `x` and `y`, with the caption, the axis names and their numbers only where a
+/// font is there (`font_available`); `x_numbers` formats the x axis's numbers.
+fn framed_axes<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, plotters::coord::Shift>,
+    f: &Frame,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    x_numbers: Option<&dyn Fn(&f64) -> String>,
+) -> Result<Axes<'a, DB>>
+where
+    DB::ErrorType: 'static,
+{
+    let labels = font_available();
+    let mut builder = ChartBuilder::on(area);
+    builder
+        .margin(f.margin)
+        .x_label_area_size(if labels { f.x_label_area } else { 5 })
+        .y_label_area_size(if labels { 55 } else { 5 });
+    if labels {
+        builder.caption(f.title, ("sans-serif", f.caption_size));
+    }
+    let mut c = builder.build_cartesian_2d(x, y)?;
+    let mut mesh = c.configure_mesh();
+    if labels {
+        mesh.x_desc(f.x_desc).y_desc(f.y_desc);
+        if let Some(fmt) = x_numbers {
+            mesh.x_label_formatter(fmt);
+        }
+    } else {
+        mesh.disable_x_axis().disable_y_axis();
+    }
+    mesh.draw()?;
+    Ok(c)
+}
+
+/// A line chart with named series (name, points, dashed), optional vertical markers and an optional
+/// fixed y range (e.g. [0, 1] for a rate).
+fn chart(
     area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
     title: &str,
     x_label: &str,
@@ -208,23 +248,16 @@ fn chart_in(
         x1 = x0 + 1.0;
     }
     let pad = ((y1 - y0) * 0.08).max(1e-3);
-    let mut builder = ChartBuilder::on(area);
-    builder
-        .margin(10)
-        .x_label_area_size(if labels { 35 } else { 5 })
-        .y_label_area_size(if labels { 55 } else { 5 });
-    if labels {
-        builder.caption(title, ("sans-serif", 18));
-    }
-    let mut c = builder.build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))?;
-    let mut mesh = c.configure_mesh();
+    let frame = Frame {
+        title,
+        caption_size: 18,
+        margin: 10,
+        x_label_area: 35,
+        x_desc: x_label,
+        y_desc: y_label,
+    };
     let fmt = |v: &f64| human(*v);
-    if labels {
-        mesh.x_desc(x_label).y_desc(y_label).x_label_formatter(&fmt);
-    } else {
-        mesh.disable_x_axis().disable_y_axis();
-    }
-    mesh.draw()?;
+    let mut c = framed_axes(area, &frame, x0..x1, (y0 - pad)..(y1 + pad), Some(&fmt))?;
     for (i, (name, pts, dashed)) in series.iter().enumerate() {
         let color = palette(i);
         let style = if *dashed {
@@ -330,6 +363,7 @@ pub fn reference_png(t: &ReferenceTrajectory) -> Result<Vec<u8>> {
                 "angle [rad]",
                 &series,
                 &markers,
+                None,
             )?;
         }
         let axis = |i: usize, f: &dyn Fn(usize) -> nalgebra::Vector3<f64>| -> Vec<(f64, f64)> {
@@ -358,6 +392,7 @@ pub fn reference_png(t: &ReferenceTrajectory) -> Result<Vec<u8>> {
             "position [m]",
             &pos,
             &markers,
+            None,
         )?;
         let z: Vec<(String, Vec<(f64, f64)>, bool)> = vec![
             (
@@ -376,7 +411,9 @@ pub fn reference_png(t: &ReferenceTrajectory) -> Result<Vec<u8>> {
                 false,
             ),
         ];
-        chart(&areas[3], "heights", "time [s]", "z [m]", &z, &markers)?;
+        chart(
+            &areas[3], "heights", "time [s]", "z [m]", &z, &markers, None,
+        )?;
         root.present().context("drawing the plot")?;
     }
     encode_png(&buf, w, h)
@@ -405,7 +442,7 @@ pub fn curves_png(
         if let (Some((name, y)), true) = (reference, x0 <= x1) {
             s.push(hline(name, x0, x1, y));
         }
-        chart(&root, title, "environment steps", y_label, &s, &[])?;
+        chart(&root, title, "environment steps", y_label, &s, &[], None)?;
         root.present()?;
     }
     kick_engine::atomic::write_atomic(path, &encode_png(&buf, w, h)?)?;
@@ -471,7 +508,7 @@ pub fn learning_png(
                     s.push(hline("demonstration", x0, x1, *d));
                 }
                 let range = (col == 2).then_some((0.0, 1.0));
-                chart_in(&panels[row * 3 + col], title, x_label, unit, &s, &[], range)?;
+                chart(&panels[row * 3 + col], title, x_label, unit, &s, &[], range)?;
             }
         }
         root.present()?;
@@ -530,7 +567,7 @@ pub fn rows_png(
                     .collect();
                 if !s.is_empty() {
                     let t = format!("{group}: {title}");
-                    chart_in(
+                    chart(
                         &panels[2 * g + i],
                         &t,
                         "environment steps",
@@ -575,7 +612,7 @@ fn panels_png(
                 .filter(|(_, p, _)| !p.is_empty())
                 .collect();
             if !s.is_empty() {
-                chart_in(
+                chart(
                     &panels[i],
                     title,
                     "environment steps",
@@ -716,22 +753,15 @@ pub fn front_png(
                 x1 = x1.max(x_of(p));
                 y1 = y1.max(p.ball);
             }
-            let mut builder = ChartBuilder::on(panel);
-            builder
-                .margin(12)
-                .x_label_area_size(if labels { 40 } else { 5 })
-                .y_label_area_size(if labels { 55 } else { 5 });
-            if labels {
-                builder.caption(title, ("sans-serif", 18));
-            }
-            let mut c = builder.build_cartesian_2d(0.0..x1 * 1.05, 0.0..y1 * 1.08)?;
-            let mut mesh = c.configure_mesh();
-            if labels {
-                mesh.x_desc(x_label).y_desc("ball distance [m]");
-            } else {
-                mesh.disable_x_axis().disable_y_axis();
-            }
-            mesh.draw()?;
+            let frame = Frame {
+                title,
+                caption_size: 18,
+                margin: 12,
+                x_label_area: 40,
+                x_desc: x_label,
+                y_desc: "ball distance [m]",
+            };
+            let mut c = framed_axes(panel, &frame, 0.0..x1 * 1.05, 0.0..y1 * 1.08, None)?;
             let grey = RGBColor(170, 170, 170);
             c.draw_series(
                 points
@@ -832,25 +862,17 @@ pub fn push_png_bytes(curves: &[PushCurve], episodes: u64) -> Result<Vec<u8>> {
                     .flat_map(|c| get(c).iter().map(|p| p.1 + p.2))
                     .fold(0.1f64, f64::max)
             };
-            let mut builder = ChartBuilder::on(panel);
-            builder
-                .margin(12)
-                .x_label_area_size(if labels { 40 } else { 5 })
-                .y_label_area_size(if labels { 55 } else { 5 });
-            if labels {
-                builder.caption(
-                    format!("{title}, {episodes} episodes per force"),
-                    ("sans-serif", 16),
-                );
-            }
-            let mut c = builder.build_cartesian_2d(-x1 * 0.03..x1 * 1.03, -0.03 * y1..y1 * 1.08)?;
-            let mut mesh = c.configure_mesh();
-            if labels {
-                mesh.x_desc("push force [N]").y_desc(y_label);
-            } else {
-                mesh.disable_x_axis().disable_y_axis();
-            }
-            mesh.draw()?;
+            let caption = format!("{title}, {episodes} episodes per force");
+            let frame = Frame {
+                title: &caption,
+                caption_size: 16,
+                margin: 12,
+                x_label_area: 40,
+                x_desc: "push force [N]",
+                y_desc: y_label,
+            };
+            let x = -x1 * 0.03..x1 * 1.03;
+            let mut c = framed_axes(panel, &frame, x, -0.03 * y1..y1 * 1.08, None)?;
             for (i, curve) in curves.iter().enumerate() {
                 let color = palette(i);
                 let pts = get(curve);
