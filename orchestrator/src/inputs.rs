@@ -288,7 +288,9 @@ impl SourceArgs {
         let mut b = ConfigBuilder::new();
         layer_run_config(&mut b, &run_dir)?;
         // The physics that trained the policy: its run config alone, before --set.
-        let trained = b.build()?.config.sim;
+        let run_cfg = b.build()?;
+        check_run_config(policy, &run_dir, &run_cfg)?;
+        let trained = run_cfg.config.sim;
         for s in &self.config.set {
             b.set_arg(s)?;
         }
@@ -313,6 +315,27 @@ impl SourceArgs {
             trained: Some(trained),
         })
     }
+}
+
+/// A policy file names the config it was trained with (its `config_digest`), and the episodes are built
+/// from its run directory's config.toml: say so when the two differ. (Policies exported before some
+/// config keys existed resolve to another digest for the same training, so this warns rather than
+/// refuses; a file that does not load is left to the evaluation, which says what is wrong with it.)
+fn check_run_config(policy: &Path, run_dir: &Path, run_cfg: &Resolved) -> Result<()> {
+    let Ok(p) = kick_policy::Policy::load(policy) else {
+        return Ok(());
+    };
+    let trained = &p.metadata().config_digest;
+    if !trained.is_empty() && *trained != run_cfg.digest() {
+        eprintln!(
+            "warning: {} was trained with config digest {trained}, but its run directory {} holds \
+             config {}: the episodes are built from that config.toml, which may not be the policy's",
+            policy.display(),
+            run_dir.display(),
+            run_cfg.digest()
+        );
+    }
+    Ok(())
 }
 
 /// Start Python and call `jax_env.bridge.<function>(reference, config, policy, *args, **kw)`; returns

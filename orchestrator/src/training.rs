@@ -202,10 +202,12 @@ fn train_in(
     resumed: bool,
     opts: &TrainOptions,
 ) -> Result<()> {
+    // A resume with --force may go on with a changed config: the directory then describes the config
+    // that trains from here on, the one its policy file will name.
+    write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+    write_atomic(&dir.join("config.json"), cfg.to_json().as_bytes())?;
+    write_atomic(&dir.join("config.digest"), cfg.digest().as_bytes())?;
     if !resumed {
-        write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
-        write_atomic(&dir.join("config.json"), cfg.to_json().as_bytes())?;
-        write_atomic(&dir.join("config.digest"), cfg.digest().as_bytes())?;
         crate::demonstration::write_all(traj, &dir.join("reference"))?;
     }
     let total = cfg.config.ppo.num_timesteps;

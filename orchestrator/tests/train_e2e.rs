@@ -135,7 +135,8 @@ fn quick_training_end_to_end() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("configuration differs"));
 
     // 3. A damaged newest checkpoint (half written, as on a full disk) is skipped with a warning and
-    //    the run resumes from the one before it, to the full step count.
+    //    the run resumes from the one before it, to the full step count; with --force it goes on with
+    //    a changed config, which the run directory then holds (its policy file names that one).
     let damaged = dir
         .join("checkpoints")
         .join((stopped_at + 4096).to_string());
@@ -148,10 +149,13 @@ fn quick_training_end_to_end() {
         &params[..params.len() / 2],
     )
     .unwrap();
-    let o = train(&dir, &["--resume"]).output().unwrap();
+    let changed = ["--resume", "--force", "--set", "ppo.learning_rate=0.0002"];
+    let o = train(&dir, &changed).output().unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "resume failed:\n{stdout}\n{stderr}");
+    let toml = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert!(toml.contains("learning_rate = 0.0002"), "{toml}");
     assert!(
         stderr.contains("warning: skipping checkpoint")
             && stderr.contains(&damaged.display().to_string())
@@ -174,7 +178,9 @@ fn quick_training_end_to_end() {
         .unwrap()
         .modified()
         .unwrap();
-    let o = train(&dir, &["--resume"]).output().unwrap();
+    let o = train(&dir, &["--resume", "--set", changed[3]])
+        .output()
+        .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         o.status.success()
