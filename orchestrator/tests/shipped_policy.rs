@@ -301,3 +301,40 @@ fn the_headline_kick_is_1_3x_its_demonstration_with_no_fall_in_100_perturbed_epi
         "play --full-solver: {played} m (eval {ball} m), {p}"
     );
 }
+
+#[test]
+fn the_elliptic_cone_kick_plays_in_its_own_cone_at_twice_its_demonstration() {
+    // policies/residual-kick-elliptic-cpu trained in MuJoCo's exact friction cone; the Rust loop
+    // builds its scene with the cone the policy's run config names (the scene file's is the pyramid).
+    const DIR: &str = "policies/residual-kick-elliptic-cpu";
+    let policy = format!("{DIR}/policy.safetensors");
+    let info = ok(&cli(&["policy", "info", &policy]));
+    assert!(
+        info.contains("trained in     MuJoCo C, Newton 100 / 50, elliptic cone"),
+        "{info}"
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let play = |name: &str, args: &[&str]| -> serde_json::Value {
+        let json = tmp.path().join(format!("{name}.json"));
+        let mut all = vec!["play", "--full-solver", "--json", json.to_str().unwrap()];
+        all.extend_from_slice(args);
+        let out = ok(&cli(&all));
+        assert!(out.contains("elliptic cone"), "{out}");
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
+    };
+    let kick = play("kick", &["--policy", &policy]);
+    let demo = play(
+        "demo",
+        &["--demonstration", "--set", "sim.friction_cone=elliptic"],
+    );
+    assert_eq!(kick["settings"]["friction_cone"], "elliptic", "{kick}");
+    let (k, d) = (
+        kick["ball_distance"].as_f64().unwrap(),
+        demo["ball_distance"].as_f64().unwrap(),
+    );
+    // README: 1.946 m against 0.904 m (2026-12-22); the pyramid's demonstration rolls 1.102 m.
+    assert!(
+        kick["fell"] == false && demo["fell"] == false && k >= 2.0 * d && d < 1.0,
+        "policy {k} m, demonstration {d} m"
+    );
+}

@@ -99,6 +99,13 @@ mod tests {
             .unwrap();
         assert_eq!(b.config.sim.backend, "mujoco");
         assert_eq!(a.to_json(), b.to_json());
+        // kick_cpu_elliptic its fine-tune's (the elliptic-cone policy's second stage).
+        let elliptic = root.join("policies/residual-kick-elliptic-cpu/config.toml");
+        let a = ConfigArgs::of(Some(elliptic), None).resolve(None).unwrap();
+        let b = ConfigArgs::of(None, Some("kick_cpu_elliptic"))
+            .resolve(None)
+            .unwrap();
+        assert_eq!(a.to_json(), b.to_json());
         // kick_cpu_phase the earlier phase-only one's, but for the export's evaluations: the shipped
         // run chose on one deterministic episode, the preset on 64 perturbed ones.
         let shipped = root.join("policies/residual-kick-converged-cpu/config.toml");
