@@ -85,16 +85,26 @@ def _rust_list(source: str, name: str) -> set[str]:
     return set(re.findall(r'"([^"]+)"', m.group(1)))
 
 
+def _rust_choice(source: str, name: str) -> set[str]:
+    """The names of a `choice!` enum of config.rs."""
+    m = re.search(rf"choice! \{{.*?\n    {name} \{{(.*?)\n    \}}", source, re.S)
+    assert m, f"orchestrator/src/config.rs has no choice {name}"
+    return set(re.findall(r'=> "([^"]+)"', m.group(1)))
+
+
 def test_the_literal_choices_are_the_rust_configs():
     source = (REPO / "orchestrator" / "src" / "config.rs").read_text()
-    assert _choices(C.EnvConfig, "action") == _rust_list(source, "ACTIONS")
+    assert _choices(C.EnvConfig, "action") == _rust_choice(source, "Action")
+    assert _choices(C.EnvConfig, "push_mode") == _rust_choice(source, "PushMode")
+    assert _choices(C.SimConfig, "backend") == _rust_choice(source, "Backend")
+    assert _choices(C.SimConfig, "friction_cone") == _rust_choice(source, "FrictionCone")
     assert _choices(C.PpoConfig, "std") == _rust_list(source, "STD_MODES")
     assert _choices(C.PpoConfig, "learning_rate_schedule") == _rust_list(source, "LR_SCHEDULES")
     assert _choices(C.PpoConfig, "activation") == _rust_list(source, "ACTIVATIONS")
     assert _choices(C.KickConfig, "walkready") == _rust_list(source, "START_POSES")
     from jax_env.env import observations
 
-    assert set(observations.STATES) == _rust_list(source, "OBSERVATIONS")
+    assert set(observations.STATES) == _rust_choice(source, "Observation")
 
 
 def test_a_config_that_does_not_fit_names_the_key():

@@ -8,6 +8,121 @@ use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// A closed set of names that a config key takes: read from its name with an error that lists the
+/// others, written as its name (the JSON Python reads, and the digest, are the names themselves).
+macro_rules! choice {
+    ($(#[$m:meta])* $name:ident { $($(#[$vm:meta])* $var:ident => $s:literal),+ $(,)? }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub enum $name {
+            $($(#[$vm])* $var),+
+        }
+
+        impl $name {
+            /// Every name, in order.
+            pub const NAMES: &'static [&'static str] = &[$($s),+];
+
+            /// The name the config files and Python use.
+            pub fn as_str(self) -> &'static str {
+                match self {
+                    $($name::$var => $s),+
+                }
+            }
+        }
+
+        impl std::fmt::Display for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.as_str())
+            }
+        }
+
+        impl Serialize for $name {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+                s.serialize_str(self.as_str())
+            }
+        }
+
+        impl<'de> Deserialize<'de> for $name {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+                let v = String::deserialize(d)?;
+                $(if v == $s {
+                    return Ok($name::$var);
+                })+
+                Err(serde::de::Error::custom(format!(
+                    "{v:?} is not one of {}",
+                    Self::NAMES.join(", ")
+                )))
+            }
+        }
+    };
+}
+
+choice! {
+    /// `sim.backend`: the physics the env steps.
+    Backend {
+        /// MuJoCo XLA, inside the jitted env (fast on a GPU).
+        Mjx => "mjx",
+        /// MuJoCo C worlds on the CPU's threads.
+        Mujoco => "mujoco",
+    }
+}
+
+choice! {
+    /// `sim.friction_cone`: MuJoCo's friction cone.
+    FrictionCone {
+        /// MuJoCo's default pyramid.
+        Pyramidal => "pyramidal",
+        /// The exact cone.
+        Elliptic => "elliptic",
+    }
+}
+
+choice! {
+    /// `env.observation`: the thesis's nine observation states.
+    Observation {
+        /// The kick's phase.
+        Phase => "PhaseState",
+        /// Trunk orientation.
+        Orientation => "OrientationState",
+        /// Orientation and gyro.
+        Gyro => "GyroState",
+        /// Feet poses.
+        Foot => "FootState",
+        /// Feet poses and velocities.
+        FootVelocity => "FootVelocityState",
+        /// Orientation and feet poses.
+        OrientationFoot => "OrientationFootState",
+        /// Cleat pressures.
+        Pressure => "PressureState",
+        /// Pressures and feet poses.
+        PressureFoot => "PressureFootState",
+        /// Everything.
+        Comprehensive => "ComprehensiveState",
+    }
+}
+
+choice! {
+    /// `env.action`: the action space.
+    Action {
+        /// Joint targets over the joint ranges.
+        Joint => "joint",
+        /// Sole poses, solved by the leg IK.
+        Cartesian => "cartesian",
+        /// The reference's joints plus a scaled offset.
+        Residual => "residual",
+    }
+}
+
+choice! {
+    /// `env.push_mode`: how a push acts.
+    PushMode {
+        /// On every physics substep of the window.
+        Window => "window",
+        /// On the first substep of each policy step (the thesis code's).
+        Thesis => "thesis",
+    }
+}
+
 /// The built-in defaults (configs/default.toml); every valid key appears here.
 pub const DEFAULT_TOML: &str = include_str!("../../configs/default.toml");
 
@@ -56,7 +171,7 @@ pub struct SimSection {
     pub horizon_s: f64,
     /// Physics backend: "mjx" (MuJoCo XLA) or "mujoco" (MuJoCo C worlds on the CPU's threads).
     /// (A run config written before the key existed gets the default's "mjx", which trained it.)
-    pub backend: String,
+    pub backend: Backend,
     /// MJX's Newton solver iterations.
     pub solver_iterations: u32,
     /// MJX's line-search iterations.
@@ -71,23 +186,20 @@ pub struct SimSection {
     pub cleats_touch_ball: bool,
     /// MuJoCo's friction cone: "pyramidal" (MuJoCo's default) or "elliptic".
     #[serde(default = "default_friction_cone")]
-    pub friction_cone: String,
+    pub friction_cone: FrictionCone,
 }
 
-fn default_friction_cone() -> String {
-    "pyramidal".into()
+fn default_friction_cone() -> FrictionCone {
+    FrictionCone::Pyramidal
 }
-
-/// The friction cones `sim.friction_cone` accepts.
-pub const FRICTION_CONES: &[&str] = &["pyramidal", "elliptic"];
 
 /// The physics backends `sim.backend` (and `--backend`) accept.
-pub const BACKENDS: &[&str] = &["mjx", "mujoco"];
+pub const BACKENDS: &[&str] = Backend::NAMES;
 
 impl SimSection {
     /// (iterations, line-search iterations, tolerance) of the backend in use.
     pub fn solver(&self) -> (u32, u32, f64) {
-        if self.backend == "mujoco" {
+        if self.backend == Backend::Mujoco {
             (
                 self.mujoco_iterations,
                 self.mujoco_ls_iterations,
@@ -102,12 +214,12 @@ impl SimSection {
     pub fn physics(&self) -> kick_policy::metadata::TrainingPhysics {
         let (iterations, ls_iterations, tolerance) = self.solver();
         kick_policy::metadata::TrainingPhysics {
-            backend: self.backend.clone(),
+            backend: self.backend.to_string(),
             solver: "newton".into(),
             iterations,
             ls_iterations,
             tolerance,
-            cone: self.friction_cone.clone(),
+            cone: self.friction_cone.to_string(),
         }
     }
 
@@ -122,9 +234,9 @@ impl SimSection {
 #[serde(deny_unknown_fields)]
 pub struct EnvSection {
     /// Observation state name.
-    pub observation: String,
+    pub observation: Observation,
     /// Action space.
-    pub action: String,
+    pub action: Action,
     /// Reference state initialisation.
     pub rsi: bool,
     /// Early termination on falls.
@@ -148,11 +260,11 @@ pub struct EnvSection {
     /// How the training pushes act: "window" (every physics substep for 1/3 s, as `eval --push`) or
     /// "thesis" (the first substep of each policy step, as `eval --thesis-push`).
     #[serde(default = "default_push_mode")]
-    pub push_mode: String,
+    pub push_mode: PushMode,
 }
 
-fn default_push_mode() -> String {
-    "window".into()
+fn default_push_mode() -> PushMode {
+    PushMode::Window
 }
 
 /// `env.residual_scale`: one scale for every joint, or one per leg joint (reference joint order).
@@ -377,22 +489,8 @@ impl Default for PerturbSection {
     }
 }
 
-/// Observation states this build implements.
-pub const OBSERVATIONS: &[&str] = &[
-    "PhaseState",
-    "OrientationState",
-    "GyroState",
-    "FootState",
-    "FootVelocityState",
-    "OrientationFootState",
-    "PressureState",
-    "PressureFootState",
-    "ComprehensiveState",
-];
 /// Keys whose value is one number or a list of numbers.
 const NUMBER_OR_LIST: &[&str] = &["env.residual_scale"];
-/// Action spaces this build implements.
-pub const ACTIONS: &[&str] = &["joint", "cartesian", "residual"];
 /// How the action std is set.
 pub const STD_MODES: &[&str] = &["fixed", "learned"];
 /// Values of `ppo.critic_obs` (what the value network sees).
@@ -599,7 +697,7 @@ impl ConfigBuilder {
                 .get(&key)
                 .cloned()
                 .unwrap_or_else(|| "config".into());
-            err(src, format!("`{key}`: {}", e.inner()))
+            err(src, format!("`{key}`: {}", e.inner().message()))
         })?;
         if let Err((key, message)) = validate(&config) {
             let src = self
@@ -704,8 +802,7 @@ pub fn validate(c: &Config) -> Check {
         100.0,
     )?;
     range("sim.ls_iterations", s.ls_iterations as f64, 1.0, 100.0)?;
-    one_of("sim.backend", &s.backend, BACKENDS)?;
-    one_of("sim.friction_cone", &s.friction_cone, FRICTION_CONES)?;
+
     range(
         "sim.mujoco_iterations",
         s.mujoco_iterations as f64,
@@ -720,12 +817,11 @@ pub fn validate(c: &Config) -> Check {
     )?;
     range("sim.mujoco_tolerance", s.mujoco_tolerance, 0.0, 1e-2)?;
     let e = &c.env;
-    one_of("env.observation", &e.observation, OBSERVATIONS)?;
-    one_of("env.action", &e.action, ACTIONS)?;
+
     one_of("env.rsi_ball", &e.rsi_ball, &["replay", "thesis"])?;
     range("env.obs_clip", e.obs_clip, 0.0, 1e6)?;
     range("env.push_force", e.push_force, 0.0, 500.0)?;
-    one_of("env.push_mode", &e.push_mode, &["window", "thesis"])?;
+
     match &e.residual_scale {
         ResidualScale::All(v) => range("env.residual_scale", *v, 1e-3, 3.2)?,
         ResidualScale::PerJoint(v) => {
@@ -915,7 +1011,7 @@ mod tests {
             .keys()
             .map(|k| k.as_str())
             .collect();
-        let mut ours = OBSERVATIONS.to_vec();
+        let mut ours = Observation::NAMES.to_vec();
         states.sort();
         ours.sort();
         assert_eq!(ours, states);
@@ -931,7 +1027,7 @@ mod tests {
     fn defaults_are_valid() {
         let r = ConfigBuilder::new().build().unwrap();
         assert_eq!(r.config.sim.physics_hz, 240);
-        assert_eq!(r.config.env.observation, "PhaseState");
+        assert_eq!(r.config.env.observation, Observation::Phase);
     }
 
     #[test]
@@ -944,7 +1040,7 @@ mod tests {
         b.set_arg("reward.root_factor=3").unwrap();
         let r = b.build().unwrap();
         assert_eq!(r.config.ppo.num_envs, 4);
-        assert_eq!(r.config.env.observation, "GyroState");
+        assert_eq!(r.config.env.observation, Observation::Gyro);
         assert_eq!(r.config.reward.root_factor, 3.0);
         let e = ConfigBuilder::new().set_arg("ppo.nope=1").unwrap_err();
         assert!(e.to_string().contains("unknown key `ppo.nope`"), "{e}");

@@ -170,7 +170,7 @@ mod imp {
             solver_iterations: it as i32,
             ls_iterations: ls as i32,
             leg_gain_scale: args.leg_gain_scale,
-            friction_cone: FrictionCone::parse(&trained.friction_cone)?,
+            friction_cone: FrictionCone::parse(trained.friction_cone.as_str())?,
         })
     }
 

@@ -97,7 +97,7 @@ mod tests {
         let b = ConfigArgs::of(None, Some("kick_cpu"))
             .resolve(None)
             .unwrap();
-        assert_eq!(b.config.sim.backend, "mujoco");
+        assert_eq!(b.config.sim.backend, crate::config::Backend::Mujoco);
         assert_eq!(a.to_json(), b.to_json());
         // kick_cpu_elliptic its fine-tune's (the elliptic-cone policy's second stage).
         let elliptic = root.join("policies/residual-kick-elliptic-cpu/config.toml");
