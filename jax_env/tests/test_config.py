@@ -79,12 +79,6 @@ def test_the_literal_choices_are_what_the_modules_dispatch_on():
     assert C.load_default().env.observation in observations.STATES
 
 
-def _rust_list(source: str, name: str) -> set[str]:
-    m = re.search(rf"const {name}: &\[&str\] = &\[(.*?)\];", source, re.S)
-    assert m, f"orchestrator/src/config.rs has no {name}"
-    return set(re.findall(r'"([^"]+)"', m.group(1)))
-
-
 def _rust_choice(source: str, name: str) -> set[str]:
     """The names of a `choice!` enum of config.rs."""
     m = re.search(rf"choice! \{{.*?\n    {name} \{{(.*?)\n    \}}", source, re.S)
@@ -98,10 +92,15 @@ def test_the_literal_choices_are_the_rust_configs():
     assert _choices(C.EnvConfig, "push_mode") == _rust_choice(source, "PushMode")
     assert _choices(C.SimConfig, "backend") == _rust_choice(source, "Backend")
     assert _choices(C.SimConfig, "friction_cone") == _rust_choice(source, "FrictionCone")
-    assert _choices(C.PpoConfig, "std") == _rust_list(source, "STD_MODES")
-    assert _choices(C.PpoConfig, "learning_rate_schedule") == _rust_list(source, "LR_SCHEDULES")
-    assert _choices(C.PpoConfig, "activation") == _rust_list(source, "ACTIVATIONS")
-    assert _choices(C.KickConfig, "walkready") == _rust_list(source, "START_POSES")
+    assert _choices(C.PpoConfig, "std") == _rust_choice(source, "StdMode")
+    assert _choices(C.PpoConfig, "learning_rate_schedule") == _rust_choice(source, "LrSchedule")
+    assert _choices(C.PpoConfig, "activation") == _rust_choice(source, "Activation")
+    assert _choices(C.KickConfig, "walkready") == _rust_choice(source, "StartPose")
+    assert _choices(C.PpoConfig, "critic_obs") == _rust_choice(source, "CriticObs")
+    assert _choices(C.RewardConfig, "task") == _rust_choice(source, "Task")
+    assert _choices(C.TrainConfig, "export") == _rust_choice(source, "Export")
+    assert _choices(C.TrainConfig, "export_score") == _rust_choice(source, "ExportScore")
+    assert _choices(C.EnvConfig, "rsi_ball") == _rust_choice(source, "RsiBall")
     from jax_env.env import observations
 
     assert set(observations.STATES) == _rust_choice(source, "Observation")

@@ -123,6 +123,102 @@ choice! {
     }
 }
 
+choice! {
+    /// `kick.walkready`: the start pose.
+    StartPose {
+        /// The thesis's stance, re-solved on the project model.
+        Stance => "stance",
+        /// The thesis's joint values.
+        Thesis => "thesis",
+    }
+}
+
+choice! {
+    /// `env.rsi_ball`: where RSI after the kick puts the ball.
+    RsiBall {
+        /// Where the demonstration replayed in this scene has it.
+        Replay => "replay",
+        /// At rest, ahead (the thesis code).
+        Thesis => "thesis",
+    }
+}
+
+choice! {
+    /// `reward.task`: the task term.
+    Task {
+        /// The thesis's 1 - exp(-f |v|).
+        Velocity => "velocity",
+        /// Speed along the goal less lateral_weight x across it.
+        Progress => "progress",
+        /// Speed along the goal times a Gaussian of the angle off it.
+        Aimed => "aimed",
+    }
+}
+
+choice! {
+    /// `ppo.learning_rate_schedule`.
+    LrSchedule {
+        /// learning_rate throughout.
+        Constant => "constant",
+        /// brax's KL-adaptive rate.
+        AdaptiveKl => "adaptive_kl",
+    }
+}
+
+choice! {
+    /// `ppo.std`: how the action std is set.
+    StdMode {
+        /// ppo.action_std throughout.
+        Fixed => "fixed",
+        /// A trained, state-independent log-std.
+        Learned => "learned",
+    }
+}
+
+choice! {
+    /// `ppo.critic_obs`: what the value network sees.
+    CriticObs {
+        /// The policy's observation.
+        Policy => "policy",
+        /// The policy's observation and the simulator's state.
+        Privileged => "privileged",
+    }
+}
+
+choice! {
+    /// `ppo.activation`.
+    Activation {
+        /// ReLU.
+        Relu => "relu",
+        /// tanh.
+        Tanh => "tanh",
+        /// swish.
+        Swish => "swish",
+        /// ELU.
+        Elu => "elu",
+    }
+}
+
+choice! {
+    /// `train.export`: which parameters the policy file gets.
+    Export {
+        /// The final ones.
+        Last => "last",
+        /// The best evaluated ones.
+        Best => "best",
+    }
+}
+
+choice! {
+    /// `train.export_score`: how `export = "best"` scores a kick.
+    ExportScore {
+        /// The ball's distance.
+        Distance => "distance",
+        /// Its travel along the goal less its travel across it.
+        Goal => "goal",
+    }
+}
+
 /// The built-in defaults (configs/default.toml); every valid key appears here.
 pub const DEFAULT_TOML: &str = include_str!("../../configs/default.toml");
 
@@ -152,7 +248,7 @@ pub struct KickSection {
     /// Ball (x, y) in base_footprint [m].
     pub ball: [f64; 2],
     /// Start pose: "stance" or "thesis".
-    pub walkready: String,
+    pub walkready: StartPose,
     /// Kick direction yaw [rad].
     pub direction: f64,
     /// Foot speed at the ball [m/s].
@@ -246,7 +342,7 @@ pub struct EnvSection {
     /// Thesis quirk: foot poses report the ankle (foot link) position instead of the sole.
     pub thesis_foot_frame: bool,
     /// Ball under RSI after t_k: "replay" or "thesis".
-    pub rsi_ball: String,
+    pub rsi_ball: RsiBall,
     /// Observation clipping after normalisation (0 = off).
     pub obs_clip: f64,
     /// Residual action: joint offset per unit action [rad], one value or one per leg joint.
@@ -313,7 +409,7 @@ pub struct RewardSection {
     pub ball_window_s: f64,
     /// "velocity" (the thesis's 1 - exp(-f |v|)), "progress" (velocity along the goal direction, less
     /// lateral_weight x across it) or "aimed" (velocity along the goal times a Gaussian of the angle off it).
-    pub task: String,
+    pub task: Task,
     /// "progress" only: weight of the ball's speed across the goal direction, subtracted.
     pub lateral_weight: f64,
     /// Factor on imitation_weight inside the swing window [t_k + swing_start_s, t_k + swing_end_s]
@@ -364,7 +460,7 @@ pub struct PpoSection {
     /// starts at learning_rate, divided by 1.5 when an update's KL exceeds 2 x desired_kl, multiplied by
     /// 1.5 below desired_kl / 2). Absent in run directories written before it existed: "constant".
     #[serde(default = "default_lr_schedule")]
-    pub learning_rate_schedule: String,
+    pub learning_rate_schedule: LrSchedule,
     /// The KL divergence per update that "adaptive_kl" aims at (rsl_rl's default 0.01).
     #[serde(default = "default_desired_kl")]
     pub desired_kl: f64,
@@ -376,10 +472,10 @@ pub struct PpoSection {
     pub max_grad_norm: f64,
     pub action_std: f64,
     /// "fixed" (action_std is the std) or "learned" (a state-independent log-std starting at action_std).
-    pub std: String,
+    pub std: StdMode,
     pub policy_hidden: Vec<u32>,
     pub value_hidden: Vec<u32>,
-    pub activation: String,
+    pub activation: Activation,
     pub normalize_observations: bool,
     pub reward_scaling: f64,
     /// Episodes ended by the clock are truncations for PPO's targets (see configs/default.toml).
@@ -388,11 +484,11 @@ pub struct PpoSection {
     /// (also the simulator's state: trunk, leg joints, ball, kick time, push). Training only; the
     /// exported policy is the same either way.
     #[serde(default = "default_critic_obs")]
-    pub critic_obs: String,
+    pub critic_obs: CriticObs,
 }
 
-fn default_critic_obs() -> String {
-    "policy".into()
+fn default_critic_obs() -> CriticObs {
+    CriticObs::Policy
 }
 
 /// `[train]`: run control.
@@ -408,19 +504,16 @@ pub struct TrainSection {
     /// Checkpoint every N evaluations.
     pub checkpoint_every: u32,
     /// Which parameters become policy.safetensors: "last" or "best" (the best evaluated kick).
-    pub export: String,
+    pub export: Export,
     /// What "best" measures: "distance" (the standing kick's ball distance) or "goal" (its travel
     /// along the kick direction less its travel across it).
     #[serde(default = "default_export_score")]
-    pub export_score: String,
+    pub export_score: ExportScore,
 }
 
-fn default_export_score() -> String {
-    "distance".into()
+fn default_export_score() -> ExportScore {
+    ExportScore::Distance
 }
-
-/// Values of `train.export_score`.
-pub const EXPORT_SCORES: &[&str] = &["distance", "goal"];
 
 /// The whole resolved configuration.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -491,10 +584,6 @@ impl Default for PerturbSection {
 
 /// Keys whose value is one number or a list of numbers.
 const NUMBER_OR_LIST: &[&str] = &["env.residual_scale"];
-/// How the action std is set.
-pub const STD_MODES: &[&str] = &["fixed", "learned"];
-/// Values of `ppo.critic_obs` (what the value network sees).
-pub const CRITIC_OBS: &[&str] = &["policy", "privileged"];
 /// Keys with their default values as `to_json` writes them, left out of the digest (see `digest`).
 const ADDED_LATER: &[&str] = &[
     ",\"learning_rate_schedule\":\"constant\"",
@@ -510,23 +599,13 @@ const ADDED_LATER: &[&str] = &[
     ",\"perturb\":{\"evaluation\":false,\"training\":false,\"ball_offset_m\":0.01,\"obs_noise\":0.01,\"latency\":0.5,\"push_force\":20.0}",
 ];
 
-/// Values of `reward.task`.
-pub const TASKS: &[&str] = &["velocity", "progress", "aimed"];
-
-/// Values of `ppo.learning_rate_schedule`.
-pub const LR_SCHEDULES: &[&str] = &["constant", "adaptive_kl"];
-
-fn default_lr_schedule() -> String {
-    "constant".into()
+fn default_lr_schedule() -> LrSchedule {
+    LrSchedule::Constant
 }
 
 fn default_desired_kl() -> f64 {
     0.01
 }
-/// Activations the network factory knows.
-pub const ACTIVATIONS: &[&str] = &["relu", "tanh", "swish", "elu"];
-/// Start poses (`kick.walkready`); not the walkready joint values, which are kick_engine::joints::WALKREADY.
-pub const START_POSES: &[&str] = &["stance", "thesis"];
 
 /// Where each leaf key's value came from (for error messages).
 type Provenance = BTreeMap<String, String>;
@@ -762,19 +841,11 @@ fn range(key: &'static str, v: f64, lo: f64, hi: f64) -> Check {
     Ok(())
 }
 
-fn one_of(key: &'static str, v: &str, allowed: &[&str]) -> Check {
-    if !allowed.contains(&v) {
-        return Err((key, format!("= {v:?} is not one of {}", allowed.join(", "))));
-    }
-    Ok(())
-}
-
 /// Range and consistency checks of every key.
 pub fn validate(c: &Config) -> Check {
     let k = &c.kick;
     range("kick.ball", k.ball[0], -1.0, 1.0)?;
     range("kick.ball", k.ball[1], -1.0, 1.0)?;
-    one_of("kick.walkready", &k.walkready, START_POSES)?;
     range(
         "kick.direction",
         k.direction,
@@ -818,7 +889,6 @@ pub fn validate(c: &Config) -> Check {
     range("sim.mujoco_tolerance", s.mujoco_tolerance, 0.0, 1e-2)?;
     let e = &c.env;
 
-    one_of("env.rsi_ball", &e.rsi_ball, &["replay", "thesis"])?;
     range("env.obs_clip", e.obs_clip, 0.0, 1e6)?;
     range("env.push_force", e.push_force, 0.0, 500.0)?;
 
@@ -885,7 +955,6 @@ pub fn validate(c: &Config) -> Check {
         range(key, v, 0.0, 1e4)?;
     }
     range("reward.ball_window_s", r.ball_window_s, 0.0, 10.0)?;
-    one_of("reward.task", &r.task, TASKS)?;
     range(
         "reward.direction_sigma_deg",
         r.direction_sigma_deg,
@@ -924,13 +993,10 @@ pub fn validate(c: &Config) -> Check {
         ));
     }
     range("ppo.learning_rate", p.learning_rate, 1e-8, 1.0)?;
-    one_of(
-        "ppo.learning_rate_schedule",
-        &p.learning_rate_schedule,
-        LR_SCHEDULES,
-    )?;
     range("ppo.desired_kl", p.desired_kl, 1e-6, 10.0)?;
-    if p.learning_rate_schedule == "adaptive_kl" && !(1e-5..=1e-2).contains(&p.learning_rate) {
+    if p.learning_rate_schedule == LrSchedule::AdaptiveKl
+        && !(1e-5..=1e-2).contains(&p.learning_rate)
+    {
         // brax keeps the adapted rate in [1e-5, 1e-2]; a start outside is clipped at the first update.
         return Err((
             "ppo.learning_rate",
@@ -947,14 +1013,11 @@ pub fn validate(c: &Config) -> Check {
     range("ppo.vf_loss_coefficient", p.vf_loss_coefficient, 0.0, 100.0)?;
     range("ppo.max_grad_norm", p.max_grad_norm, 0.0, 1e6)?;
     range("ppo.action_std", p.action_std, 1e-4, 10.0)?;
-    one_of("ppo.std", &p.std, STD_MODES)?;
-    one_of("ppo.critic_obs", &p.critic_obs, CRITIC_OBS)?;
-    if p.std == "learned" {
+    if p.std == StdMode::Learned {
         // The learned std is kept in [1e-3, 1] (jax_env/policy/networks.py): it must start inside.
         range("ppo.action_std", p.action_std, 1e-3, 1.0)?;
     }
     range("ppo.reward_scaling", p.reward_scaling, 1e-6, 1e6)?;
-    one_of("ppo.activation", &p.activation, ACTIVATIONS)?;
     for (key, layers) in [
         ("ppo.policy_hidden", &p.policy_hidden),
         ("ppo.value_hidden", &p.value_hidden),
@@ -967,8 +1030,6 @@ pub fn validate(c: &Config) -> Check {
         }
     }
     let t = &c.train;
-    one_of("train.export", &t.export, &["last", "best"])?;
-    one_of("train.export_score", &t.export_score, EXPORT_SCORES)?;
     range("train.num_evals", t.num_evals as f64, 1.0, 10_000.0)?;
     range("train.num_eval_envs", t.num_eval_envs as f64, 1.0, 1e6)?;
     range(
@@ -1094,7 +1155,7 @@ mod tests {
         };
         let c =
             build("[ppo]\nlearning_rate_schedule = \"adaptive_kl\"\ndesired_kl = 0.02\n").unwrap();
-        assert_eq!(c.config.ppo.learning_rate_schedule, "adaptive_kl");
+        assert_eq!(c.config.ppo.learning_rate_schedule, LrSchedule::AdaptiveKl);
         assert_eq!(c.config.ppo.desired_kl, 0.02);
         let e = build("[ppo]\nlearning_rate_schedule = \"cosine\"\n").unwrap_err();
         assert!(e.message.contains("`ppo.learning_rate_schedule`"), "{e}");

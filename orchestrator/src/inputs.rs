@@ -111,7 +111,7 @@ pub fn reference_for(cfg: &Resolved) -> Result<kick_engine::reference::Reference
         &k.params,
         &goal,
         cfg.config.sim.control_hz as f64,
-        &k.walkready,
+        k.walkready.as_str(),
     )
 }
 

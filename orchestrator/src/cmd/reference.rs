@@ -60,7 +60,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         speed: args.speed.unwrap_or(defaults.speed),
     };
     let params = args.kick_params.clone().unwrap_or(defaults.params);
-    let walkready = args.walkready.clone().unwrap_or(defaults.walkready);
+    let walkready = args
+        .walkready
+        .clone()
+        .unwrap_or_else(|| defaults.walkready.to_string());
     let traj = build(&params, &goal, args.rate, &walkready)?;
     write_all(&traj, &args.out)?;
     print_summary(&traj);

@@ -194,7 +194,7 @@ pub fn run(cfg: &Resolved, args: &StudyArgs) -> Result<()> {
     let (space, base, space_text) = load_space(&project_path(&args.space))?;
     let k = &cfg.config.kick;
     let model = RobotModel::load_default()?;
-    let start = crate::demonstration::start_pose(&model, &k.walkready)?;
+    let start = crate::demonstration::start_pose(&model, k.walkready.as_str())?;
     let planner = Planner {
         model,
         opts: SamplingOptions {
