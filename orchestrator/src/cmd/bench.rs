@@ -51,29 +51,22 @@ pub fn run(args: &Args) -> Result<()> {
             None,
         )
     })?;
-    let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    let b: Bench = serde_json::from_value(v.clone())
+        .map_err(|e| anyhow::anyhow!("the benchmark's result is malformed: {e}"))?;
+    let f = |k: &str| b.number(k).unwrap_or(f64::NAN);
     // "min-max" of the timed runs, in policy steps/s.
     let range = |k: &str| {
-        let r = &v[format!("{k}_range")];
+        let r = b.range(k);
         format!(
             "{:.0}-{:.0}",
-            r[0].as_f64().unwrap_or(f64::NAN),
-            r[1].as_f64().unwrap_or(f64::NAN)
+            r.map_or(f64::NAN, |r| r[0]),
+            r.map_or(f64::NAN, |r| r[1])
         )
     };
-    println!(
-        "device                 {}",
-        v["device"].as_str().unwrap_or("?")
-    );
-    match v["threads"].as_u64() {
-        Some(t) => println!(
-            "physics                {} ({t} threads)",
-            v["physics"].as_str().unwrap_or("?")
-        ),
-        None => println!(
-            "physics                {}",
-            v["physics"].as_str().unwrap_or("?")
-        ),
+    println!("device                 {}", b.device);
+    match b.threads {
+        Some(t) => println!("physics                {} ({t} threads)", b.physics),
+        None => println!("physics                {}", b.physics),
     }
     println!("envs                   {envs}");
     println!(
@@ -115,7 +108,7 @@ pub fn run(args: &Args) -> Result<()> {
         f("train_env_over_physics"),
         f("train_env_over_physics_rsi")
     );
-    let noisy = noisy_figures(&v);
+    let noisy = noisy_figures(&b);
     if !noisy.is_empty() {
         println!(
             "note: the runs of {} spread by more than {:.0} % of the median: too few steps or a busy \
@@ -133,8 +126,48 @@ pub fn run(args: &Args) -> Result<()> {
 /// Relative spread (fastest - slowest run, over the median) above which a figure is called noisy.
 const NOISE: f64 = 0.1;
 
+/// What `jax_env.training.bench` returns: the device and physics it ran, and its figures by name
+/// (steps/s, compile seconds, ratios), each timed figure with its slowest and fastest run under
+/// `<name>_range`.
+#[derive(Debug, serde::Deserialize)]
+struct Bench {
+    device: String,
+    physics: String,
+    #[serde(default)]
+    threads: Option<u64>,
+    #[serde(flatten)]
+    figures: std::collections::BTreeMap<String, Figure>,
+}
+
+/// One of a benchmark's figures: a number, or the (slowest, fastest) runs of a timed one.
+#[derive(Debug, serde::Deserialize)]
+#[serde(untagged)]
+enum Figure {
+    Number(f64),
+    Range([f64; 2]),
+    // Any other record the benchmark adds (names, settings): written to --json, not printed.
+    #[allow(dead_code)]
+    Other(serde_json::Value),
+}
+
+impl Bench {
+    fn number(&self, key: &str) -> Option<f64> {
+        match self.figures.get(key) {
+            Some(Figure::Number(v)) => Some(*v),
+            _ => None,
+        }
+    }
+
+    fn range(&self, key: &str) -> Option<[f64; 2]> {
+        match self.figures.get(&format!("{key}_range")) {
+            Some(Figure::Range(r)) => Some(*r),
+            _ => None,
+        }
+    }
+}
+
 /// The figures of a bench result whose timed runs spread by more than [`NOISE`].
-fn noisy_figures(v: &serde_json::Value) -> Vec<&'static str> {
+fn noisy_figures(b: &Bench) -> Vec<&'static str> {
     [
         ("physics", "physics_policy_steps_per_s"),
         ("physics from RSI states", "physics_rsi_policy_steps_per_s"),
@@ -142,12 +175,9 @@ fn noisy_figures(v: &serde_json::Value) -> Vec<&'static str> {
         ("training env steps", "train_env_steps_per_s"),
     ]
     .into_iter()
-    .filter(|(_, k)| {
-        let (m, r) = (v[*k].as_f64(), &v[format!("{k}_range")]);
-        match (m, r[0].as_f64(), r[1].as_f64()) {
-            (Some(m), Some(lo), Some(hi)) if m > 0.0 => (hi - lo) / m > NOISE,
-            _ => false,
-        }
+    .filter(|(_, k)| match (b.number(k), b.range(k)) {
+        (Some(m), Some([lo, hi])) if m > 0.0 => (hi - lo) / m > NOISE,
+        _ => false,
     })
     .map(|(name, _)| name)
     .collect()
@@ -165,8 +195,15 @@ mod tests {
             "env_steps_per_s": 50.0, "env_steps_per_s_range": [49.0, 51.0],
             "train_env_steps_per_s": 40.0, "train_env_steps_per_s_range": [30.0, 41.0],
         });
+        let v = v.as_object().unwrap().clone();
+        let mut all = serde_json::Map::from_iter([
+            ("device".to_string(), "cpu".into()),
+            ("physics".to_string(), "MuJoCo C".into()),
+        ]);
+        all.extend(v);
+        let b: Bench = serde_json::from_value(serde_json::Value::Object(all)).unwrap();
         assert_eq!(
-            noisy_figures(&v),
+            noisy_figures(&b),
             ["physics from RSI states", "training env steps"]
         );
     }
