@@ -407,17 +407,23 @@ mod imp {
             };
             let mut kw = serde_json::Map::new();
             kw.insert("label".into(), label.into());
-            let r = crate::inputs::call_python(
+            #[derive(serde::Deserialize)]
+            struct Filmed {
+                frames: u64,
+                gl: String,
+            }
+            let r: Filmed = serde_json::from_value(crate::inputs::call_python(
                 &src,
                 "render_states",
                 &[json!(qpos), json!(time), json!(p.to_string_lossy())],
                 &kw,
-            )?;
+            )?)
+            .context("the renderer's result is malformed")?;
             println!(
                 "wrote {} ({} frames, OpenGL: {})",
                 p.display(),
-                r["frames"],
-                r["gl"].as_str().unwrap_or("?")
+                r.frames,
+                r.gl
             );
         }
         Ok(())

@@ -52,11 +52,8 @@ pub struct StudyArgs {
 }
 
 fn finished(dir: &Path) -> bool {
-    std::fs::read_to_string(dir.join("summary.json"))
-        .ok()
-        .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
-        .map(|v| v["interrupted"] == serde_json::Value::Bool(false))
-        .unwrap_or(false)
+    crate::evaluation::read::<crate::summary::TrainingSummary>(&dir.join("summary.json"))
+        .is_some_and(|s| !s.interrupted)
 }
 
 /// The log of the run in `dir`: `<dir>.log` next to it. Not `with_extension`: variant names may hold

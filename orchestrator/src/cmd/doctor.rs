@@ -43,6 +43,15 @@ fn dir_size(p: &std::path::Path) -> (u64, u64) {
     out
 }
 
+/// What `jax_env.bridge.doctor` finds: the interpreter, each named package's version (None when
+/// missing) and the JAX devices (or why they cannot be listed).
+#[derive(serde::Deserialize)]
+struct Found {
+    python: String,
+    packages: std::collections::BTreeMap<String, Option<String>>,
+    devices: Vec<String>,
+}
+
 /// Run the diagnosis; fails when something needs fixing.
 pub fn run() -> Result<()> {
     let root = crate::paths::project_root();
@@ -73,12 +82,11 @@ pub fn run() -> Result<()> {
         python::start(&env, &root)?;
         let names: Vec<String> = pins(&root).into_iter().map(|(n, _)| n).collect();
         let v = Python::attach(|py| python::call_json(py, "doctor", (names,), None))?;
-        println!(
-            "interpreter       Python {}",
-            v["python"].as_str().unwrap_or("?")
-        );
+        let v: Found = serde_json::from_value(v)
+            .map_err(|e| anyhow::anyhow!("the environment's report is malformed: {e}"))?;
+        println!("interpreter       Python {}", v.python);
         for (name, want) in pins(&root) {
-            let have = v["packages"][&name].as_str();
+            let have = v.packages.get(&name).and_then(|h| h.as_deref());
             let optional = optional_use(&name);
             let mark = match have {
                 Some(h) if h == want => "ok".to_string(),
@@ -106,17 +114,7 @@ pub fn run() -> Result<()> {
             };
             println!("  {name:<13} {:<10} {mark}", have.unwrap_or("-"));
         }
-        println!(
-            "JAX devices       {}",
-            v["devices"]
-                .as_array()
-                .map(|a| a
-                    .iter()
-                    .filter_map(|d| d.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "))
-                .unwrap_or_default()
-        );
+        println!("JAX devices       {}", v.devices.join(", "));
     }
     if problems.is_empty() {
         println!("everything needed is in place");

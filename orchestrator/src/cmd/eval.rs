@@ -215,7 +215,10 @@ fn sweep_into(args: &Args, src: &Source, forces: &[f64], out_dir: &std::path::Pa
     let json = serde_json::to_string_pretty(&result)?;
     let png = crate::plot::push_png_bytes(
         &sweep_curves(&result),
-        result["episodes"].as_u64().unwrap_or(0),
+        serde_json::from_value::<crate::sweep::Sweep>(result.clone())
+            .ok()
+            .and_then(|s| s.episodes)
+            .unwrap_or(0),
     )?;
     kick_engine::atomic::write_atomic_all(&[(&json_path, json.as_bytes()), (&png_path, &png)])
         .context("--out: cannot write the sweep")?;
