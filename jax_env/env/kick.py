@@ -347,8 +347,8 @@ class KickEnv(Env):
     # ----- pushes -----
     def with_push(self, state: State, time, force, every_substep=True) -> State:
         """`state` with a push scheduled: `force` (3,) [N, world frame] on the trunk's centre of mass during
-        the push window (pushes.WINDOW_S) from kick time `time` [s], on every physics substep (every_substep true) or on the
-        first substep of each policy step only (the thesis code's push)."""
+        the push window (pushes.WINDOW_S) from kick time `time` [s], on every physics substep
+        (every_substep true) or on the first substep of each policy step only (the thesis code's push)."""
         info = dict(state.info)
         info["push_time"] = jnp.asarray(time, jnp.float32)
         info["push_force"] = jnp.asarray(force, jnp.float32).reshape(3)

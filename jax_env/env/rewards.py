@@ -31,30 +31,36 @@ def imitation(cfg: RewardConfig, q, q_ref, qd, qd_ref, feet, feet_ref, root, roo
             "reward_root": r_root, "reward_imitation": r_i}
 
 
+def _in_window(cfg: RewardConfig, t, t_kick: float):
+    """Whether env time t [s] lies in the task term's window [t_k, t_k + ball_window_s]."""
+    return (t >= t_kick - 1e-6) & (t <= t_kick + cfg.ball_window_s + 1e-6)
+
+
+def _along_across(velocity, goal):
+    """The planar velocity's component along the unit goal direction, and its magnitude across it."""
+    return velocity @ goal, jnp.abs(velocity[0] * goal[1] - velocity[1] * goal[0])
+
+
 def ball_velocity(cfg: RewardConfig, speed, t, t_kick: float):
     """r_T for planar ball speed `speed` [m/s] at env time t [s]."""
-    inside = (t >= t_kick - 1e-6) & (t <= t_kick + cfg.ball_window_s + 1e-6)
-    return jnp.where(inside, 1.0 - jnp.exp(-cfg.ball_velocity_factor * speed), 0.0)
+    return jnp.where(_in_window(cfg, t, t_kick), 1.0 - jnp.exp(-cfg.ball_velocity_factor * speed), 0.0)
 
 
 def ball_progress(cfg: RewardConfig, velocity, goal, t, t_kick: float):
     """r_T of reward.task = "progress": ball_velocity_factor * (v . goal - lateral_weight * |v x goal|)
     inside the window, for the ball's planar velocity `velocity` (2,) [m/s] and the unit goal direction."""
-    inside = (t >= t_kick - 1e-6) & (t <= t_kick + cfg.ball_window_s + 1e-6)
-    along = velocity @ goal
-    across = jnp.abs(velocity[0] * goal[1] - velocity[1] * goal[0])
-    return jnp.where(inside, cfg.ball_velocity_factor * (along - cfg.lateral_weight * across), 0.0)
+    along, across = _along_across(velocity, goal)
+    return jnp.where(_in_window(cfg, t, t_kick), cfg.ball_velocity_factor * (along - cfg.lateral_weight * across),
+                     0.0)
 
 
 def ball_aimed(cfg: RewardConfig, velocity, goal, t, t_kick: float):
     """r_T of reward.task = "aimed": ball_velocity_factor * max(v . goal, 0) * exp(-theta^2 / (2 sigma^2))
     inside the window, theta [deg] the angle from the goal direction to the planar velocity."""
-    inside = (t >= t_kick - 1e-6) & (t <= t_kick + cfg.ball_window_s + 1e-6)
-    along = velocity @ goal
-    across = jnp.abs(velocity[0] * goal[1] - velocity[1] * goal[0])
+    along, across = _along_across(velocity, goal)
     theta = jnp.degrees(jnp.arctan2(across, along))
     aim = jnp.exp(-0.5 * jnp.square(theta / cfg.direction_sigma_deg))
-    return jnp.where(inside, cfg.ball_velocity_factor * jnp.maximum(along, 0.0) * aim, 0.0)
+    return jnp.where(_in_window(cfg, t, t_kick), cfg.ball_velocity_factor * jnp.maximum(along, 0.0) * aim, 0.0)
 
 
 def task(cfg: RewardConfig, velocity, goal, t, t_kick: float):

@@ -32,6 +32,14 @@ pub enum FrictionCone {
 }
 
 impl FrictionCone {
+    /// The config's name of the cone.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FrictionCone::Pyramidal => "pyramidal",
+            FrictionCone::Elliptic => "elliptic",
+        }
+    }
+
     /// The config's name: "pyramidal" or "elliptic".
     pub fn parse(name: &str) -> Result<FrictionCone, SimError> {
         match name {

@@ -2,7 +2,7 @@
 //! typed for what the orchestrator reads, and the tables `eval` prints of it and of a push sweep. Keys
 //! the Rust side does not read stay in the JSON that is written; absent ones read as "-".
 
-use crate::sweep::sweep_curves;
+use crate::sweep::{sweep_curves, Sweep};
 use serde::Deserialize;
 use serde_json::Value;
 
@@ -363,8 +363,8 @@ fn table(r: &Evaluation) -> String {
 }
 
 /// The sweep as a table: one row per force, fall rate and ball distance per curve.
-pub fn format_sweep(r: &Value) -> String {
-    let curves = sweep_curves(r);
+pub fn format_sweep(s: &Sweep) -> String {
+    let curves = sweep_curves(s);
     let mut out = format!("{:>9}", "force [N]");
     for c in &curves {
         out += &format!(" | {:>30}", c.name);
@@ -385,7 +385,6 @@ pub fn format_sweep(r: &Value) -> String {
         }
         out += "\n";
     }
-    let s: crate::sweep::Sweep = serde_json::from_value(r.clone()).unwrap_or_default();
     out += &format!(
         "{} episodes per force and curve, the same push times and directions for every force (seed {}); \
          sustained: the force on every physics substep for {:.3} s; thesis: on one substep per policy step",
@@ -530,6 +529,7 @@ mod tests {
                                              "ball_distance_mean": [0.9, 0.2], "ball_distance_std": [0.0, 0.05]}},
             }
         });
+        let r: Sweep = serde_json::from_value(r).unwrap();
         let curves = sweep_curves(&r);
         assert_eq!(curves.len(), 2, "no thesis-mode entries: two curves");
         assert_eq!(curves[0].name, "policy, sustained push");

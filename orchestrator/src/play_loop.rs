@@ -500,7 +500,7 @@ mod imp {
                 "physics_hz": s.physics_hz, "control_hz": s.control_hz,
                 "solver_iterations": s.solver_iterations, "ls_iterations": s.ls_iterations,
                 "leg_gain_scale": s.leg_gain_scale, "horizon_s": o.horizon_s,
-                "friction_cone": if s.friction_cone == FrictionCone::Elliptic { "elliptic" } else { "pyramidal" },
+                "friction_cone": s.friction_cone.as_str(),
                 "early_termination": o.early_termination, "latency_steps": o.latency_steps,
                 "noise": {"orientation_rad": o.noise.orientation, "gyro": o.noise.gyro,
                           "joints": o.noise.joints, "cleats": o.noise.cleats},

@@ -16,7 +16,6 @@ use crate::study_spec::{ResultsSpec, Variant};
 use crate::summary::TrainingSummary;
 use anyhow::{bail, Context, Result};
 use kick_engine::atomic::write_atomic;
-use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 /// A run's evaluation over the trials (`eval --json`), in the run's folder.
@@ -69,11 +68,6 @@ pub fn rows(spec: &ResultsSpec, variants: &[Variant]) -> Vec<Row> {
         }
     }
     out
-}
-
-/// A JSON file of a study, or None when it is missing or unreadable.
-pub(crate) fn read_json(path: &Path) -> Option<Value> {
-    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
 }
 
 /// One seed's figures: from its trials.json and its training curve.
@@ -563,10 +557,10 @@ pub fn write(
     let mut table_rows: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
     let mut forces: Vec<f64> = Vec::new();
     for (i, f) in best.iter().enumerate() {
-        let Some(p) = read_json(&push_dir(out, f.row).join("push.json")) else {
+        let path = push_dir(out, f.row).join("push.json");
+        let Some(sweep) = crate::evaluation::read::<crate::sweep::Sweep>(&path) else {
             continue;
         };
-        let sweep: crate::sweep::Sweep = serde_json::from_value(p.clone()).unwrap_or_default();
         forces = sweep.forces.clone();
         let col = |src: &str, mode: &str| -> Vec<f64> {
             sweep
@@ -574,7 +568,7 @@ pub fn write(
                 .map(|c| c.fall_rate.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
                 .unwrap_or_default()
         };
-        for c in crate::sweep::sweep_curves(&p) {
+        for c in crate::sweep::sweep_curves(&sweep) {
             let is_demo = c.dashed;
             if is_demo && i > 0 {
                 continue; // the demonstration once (every sweep pushes it with the same draws)
@@ -734,6 +728,7 @@ mod tests {
 #[cfg(test)]
 mod report_tests {
     use super::*;
+    use serde_json::Value;
 
     fn trials(ball: &[f64], fallen: &[u8], stab: Option<f64>, reward_step: Option<u64>) -> Value {
         let n = ball.len() as f64;

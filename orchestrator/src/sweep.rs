@@ -2,7 +2,6 @@
 
 use crate::inputs::parse_force;
 use serde::Deserialize;
-use serde_json::Value;
 use std::collections::BTreeMap;
 
 /// The forces [N] of `--push-sweep`, in increasing order.
@@ -77,8 +76,7 @@ impl Sweep {
 }
 
 /// The curves of a sweep result for push.png and the printed table: (source, mode, curve).
-pub fn sweep_curves(r: &Value) -> Vec<crate::plot::PushCurve> {
-    let r: Sweep = serde_json::from_value(r.clone()).unwrap_or_default();
+pub fn sweep_curves(r: &Sweep) -> Vec<crate::plot::PushCurve> {
     let forces = &r.forces;
     let col = |v: &[Option<f64>]| -> Vec<f64> { v.iter().map(|x| x.unwrap_or(f64::NAN)).collect() };
     let mut out = Vec::new();

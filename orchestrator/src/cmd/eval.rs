@@ -209,17 +209,13 @@ fn sweep_into(args: &Args, src: &Source, forces: &[f64], out_dir: &std::path::Pa
         obj.insert("physics".into(), runs);
         obj.insert("trained_physics".into(), trained);
     }
-    println!("{}", format_sweep(&result));
+    let sweep: crate::sweep::Sweep = serde_json::from_value(result.clone())
+        .map_err(|e| anyhow::anyhow!("the push sweep's result is malformed: {e}"))?;
+    println!("{}", format_sweep(&sweep));
     println!("{}", src.physics_note());
     // Both or neither: push.json never lands without the push.png drawn from it.
     let json = serde_json::to_string_pretty(&result)?;
-    let png = crate::plot::push_png_bytes(
-        &sweep_curves(&result),
-        serde_json::from_value::<crate::sweep::Sweep>(result.clone())
-            .ok()
-            .and_then(|s| s.episodes)
-            .unwrap_or(0),
-    )?;
+    let png = crate::plot::push_png_bytes(&sweep_curves(&sweep), sweep.episodes.unwrap_or(0))?;
     kick_engine::atomic::write_atomic_all(&[(&json_path, json.as_bytes()), (&png_path, &png)])
         .context("--out: cannot write the sweep")?;
     println!("wrote {} and {}", json_path.display(), png_path.display());
