@@ -2,8 +2,9 @@
 actions) and its Brax PPO training, evaluation and export. Submodules are imported explicitly
 (`from jax_env.env.kick import KickEnv`); importing the package pulls in only mujoco.mjx (and jax), silenced."""
 
-# mujoco.mjx prints "Failed to import warp: ..." on stdout when its optional Warp backend is missing; the
-# project does not use it, and stdout carries the commands' results: import it once here, silenced.
+# mujoco.mjx prints "Failed to import warp: ..." on stdout when its optional Warp backend (sim.backend =
+# "warp") is missing, and stdout carries the commands' results: import it once here, silenced. Where warp
+# is there, its start banner and one line per kernel module loaded are kept quiet too.
 import contextlib as _contextlib
 import io as _io
 
@@ -17,3 +18,12 @@ try:
         import mujoco.mjx  # noqa: F401
 except ImportError:  # the standard-library-only probes (e.g. render --check-gl) run without it
     pass
+else:
+    import sys as _sys
+
+    _warp = _sys.modules.get("warp")
+    if _warp is not None:
+        if hasattr(_warp, "LOG_WARNING"):  # warp-lang >= 1.18
+            _warp.config.log_level = _warp.LOG_WARNING
+        else:
+            _warp.config.quiet = True

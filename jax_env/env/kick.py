@@ -154,7 +154,7 @@ class KickEnv(Env):
 
     @property
     def backend(self) -> str:
-        """The physics backend, "mjx" or "mujoco" (config sim.backend)."""
+        """The physics backend, "mjx", "mujoco" or "warp" (config sim.backend)."""
         return self.physics.name
 
     @property

@@ -53,7 +53,7 @@ class SimConfig:
     physics_hz: int
     control_hz: int
     horizon_s: float
-    backend: Literal["mjx", "mujoco"]
+    backend: Literal["mjx", "mujoco", "warp"]
     solver_iterations: int
     ls_iterations: int
     mujoco_iterations: int
@@ -74,7 +74,8 @@ class SimConfig:
         """How a kick figure names its physics, e.g. "MuJoCo C, Newton 100 / 50" or "MJX, Newton 3 / 5"."""
         it, ls, _tol = self.solver
         cone = ", elliptic cone" if self.friction_cone == "elliptic" else ""
-        return f"{'MuJoCo C' if self.backend == 'mujoco' else 'MJX'}, Newton {it} / {ls}{cone}"
+        name = {"mujoco": "MuJoCo C", "warp": "MuJoCo Warp"}.get(self.backend, "MJX")
+        return f"{name}, Newton {it} / {ls}{cone}"
 
     def physics(self) -> dict:
         """The physics record that run configs and policy files carry (docs/contracts.md)."""

@@ -126,6 +126,25 @@ def test_backends_agree_on_recorded_actions(both):
           f"ball {np.abs(b2 - b1).max():.2e} m; falls {f2.any(axis=1).tolist()}")
 
 
+def test_warp_backend_agrees_with_mujoco_c_on_recorded_actions(reference, recorded, both):
+    # MuJoCo Warp (sim.backend = "warp", MJX's warp implementation; its kernels run on the CPU here)
+    # against converged MuJoCo C on the same five cases: demonstration, shipped policy, random actions,
+    # a sustained push and the thesis's first-substep push.
+    env = KickEnv(reference, converged("warp"))
+    assert env.physics.name == "warp" and env.mj_model.opt.iterations == 100
+    env.precompute_resets()
+    o1, r1, d1, b1, dist1, f1 = _rollout(env, *recorded)
+    o2, r2, d2, b2, dist2, f2 = both[1]
+    # Measured 2026-12-22: obs 2e-5, ball 3e-6 m at most over the demonstration (float32 vs float64).
+    np.testing.assert_allclose(o1, o2, atol=2e-4, rtol=1e-4)
+    np.testing.assert_allclose(r1, r2, atol=1e-4)
+    np.testing.assert_array_equal(d1, d2)
+    np.testing.assert_array_equal(f1, f2)
+    np.testing.assert_allclose(b1, b2, atol=5e-5)
+    np.testing.assert_allclose(dist1, dist2, atol=5e-5)
+    print(f"max |MuJoCo C - MuJoCo Warp|: obs {np.abs(o2 - o1).max():.2e}, ball {np.abs(b2 - b1).max():.2e} m")
+
+
 def test_mujoco_backend_is_the_same_for_any_thread_count(reference, recorded, monkeypatch):
     actions, pushes = recorded
     runs = []
@@ -177,7 +196,7 @@ def test_the_elliptic_cone_keeps_a_rolling_balls_direction_and_the_pyramid_does_
     assert labels[1].physics_label() == "MuJoCo C, Newton 100 / 50, elliptic cone"
 
 
-def test_domain_randomisation_scales_friction_mass_and_kp_alike_in_both_backends(reference):
+def test_domain_randomisation_scales_friction_mass_and_kp_alike_in_every_backend(reference):
     # perturb.*_scale: a perturbed episode draws its factors from a stream of its own; the env steps
     # with them; each backend's step with them equals the step of a model scaled by hand.
     x = np.array([0.3, 0.2, 0.4])
@@ -219,7 +238,7 @@ def test_domain_randomisation_scales_friction_mass_and_kp_alike_in_both_backends
     d.ctrl[a] = 0.3
     mujoco.mj_forward(m0, d)
     f, factors = jnp.zeros(3), jnp.asarray(dyn, jnp.float32)
-    for backend, tol, nsub in (("mujoco", 1e-6, env.n_substeps), ("mjx", 2e-4, 2)):  # MJX: less to compile
+    for backend, tol, nsub in (("mujoco", 1e-6, env.n_substeps), ("mjx", 2e-4, 2), ("warp", 2e-4, 2)):
         phys = physics.make_physics(m0, backend, nsub)
         by_hand = physics.make_physics(m, backend, nsub)
         s0 = phys.from_mj_data(d)

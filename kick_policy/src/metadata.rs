@@ -97,7 +97,7 @@ pub struct Rates {
 /// `metadata.physics`: the simulator and contact solver a policy was trained in.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainingPhysics {
-    /// `"mjx"` (MuJoCo XLA) or `"mujoco"` (MuJoCo C).
+    /// `"mjx"` (MuJoCo XLA), `"mujoco"` (MuJoCo C) or `"warp"` (MuJoCo Warp through MJX).
     pub backend: String,
     /// Constraint solver, `"newton"`.
     pub solver: String,
@@ -119,10 +119,10 @@ fn pyramidal() -> String {
 impl TrainingPhysics {
     /// E.g. "MuJoCo C, Newton 100 / 50" or "MJX, Newton 5 / 5".
     pub fn label(&self) -> String {
-        let name = if self.backend == "mujoco" {
-            "MuJoCo C"
-        } else {
-            "MJX"
+        let name = match self.backend.as_str() {
+            "mujoco" => "MuJoCo C",
+            "warp" => "MuJoCo Warp",
+            _ => "MJX",
         };
         let cone = if self.cone == "elliptic" {
             ", elliptic cone"
@@ -311,5 +311,20 @@ mod tests {
         let new = old.replace('}', r#", "cone": "elliptic"}"#);
         let e: TrainingPhysics = serde_json::from_str(&new).unwrap();
         assert_eq!(e.label(), "MuJoCo C, Newton 100 / 50, elliptic cone");
+    }
+
+    #[test]
+    fn each_backend_names_its_physics() {
+        let of = |backend: &str| TrainingPhysics {
+            backend: backend.into(),
+            solver: "newton".into(),
+            iterations: 5,
+            ls_iterations: 5,
+            tolerance: 1e-8,
+            cone: "pyramidal".into(),
+        };
+        assert_eq!(of("mjx").label(), "MJX, Newton 5 / 5");
+        assert_eq!(of("warp").label(), "MuJoCo Warp, Newton 5 / 5");
+        assert_eq!(of("mujoco").label(), "MuJoCo C, Newton 5 / 5");
     }
 }

@@ -64,6 +64,8 @@ choice! {
         Mjx => "mjx",
         /// MuJoCo C worlds on the CPU's threads.
         Mujoco => "mujoco",
+        /// MuJoCo Warp through MJX (`impl="warp"`): CUDA kernels, a solver that stops per world.
+        Warp => "warp",
     }
 }
 

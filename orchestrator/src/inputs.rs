@@ -33,7 +33,8 @@ pub struct ConfigArgs {
     pub set: Vec<String>,
     /// Physics backend (sets sim.backend, after --set): mjx (MuJoCo XLA, the physics inside the jitted
     /// env; fast on a GPU) or mujoco (MuJoCo C worlds on the CPU's threads, MuJoCo's converged
-    /// solver sim.mujoco_*; on a CPU several times faster). `train`, `study` and `bench` default to the
+    /// solver sim.mujoco_*; on a CPU several times faster) or warp (MuJoCo Warp through MJX, on a
+    /// GPU with the warp-lang package: MJX's solver keys, a solver that stops per world). `train`, `study` and `bench` default to the
     /// config's sim.backend; `eval` and `render` to mujoco, the physics every kick figure is given in.
     #[arg(long, value_name = "NAME", value_parser = crate::config::BACKENDS.to_vec())]
     pub backend: Option<String>,

@@ -36,7 +36,7 @@ pub struct StudyArgs {
     /// running only the evaluations they still lack.
     #[arg(long)]
     pub report_only: bool,
-    /// Physics backend of every run (mjx or mujoco; default: the study's config, sim.backend). With
+    /// Physics backend of every run (mjx, mujoco or warp; default: the study's config, sim.backend). With
     /// mujoco the runs share the CPU's cores: each steps its worlds on cores / runs threads.
     #[arg(long, value_name = "NAME", value_parser = crate::config::BACKENDS.to_vec())]
     pub backend: Option<String>,

@@ -1,10 +1,10 @@
-"""The physics the kick env steps, behind one narrow service with two implementations (config sim.backend).
+"""The physics the kick env steps, behind one narrow service with three implementations (config sim.backend).
 
 The env (jax_env.env.kick.KickEnv) owns every semantic of the kick task: actions, rewards, observations,
 resets, pushes, termination. What it asks of the physics is small, and this module is all of it:
 
-    physics = make_physics(mj_model, backend, n_substeps)  # MjxPhysics or MujocoPhysics
-    physics.name                      "mjx" | "mujoco"
+    physics = make_physics(mj_model, backend, n_substeps)  # MjxPhysics, MujocoPhysics or WarpPhysics
+    physics.name                      "mjx" | "mujoco" | "warp"
     physics.from_mj_data(d) -> state  the state of a MuJoCo C forward pass `d` (the env's reset table)
     physics.forward(qpos, qvel, ctrl) -> state     the same, computed inside a jitted program
     physics.step(state, force, every_substep, with_pressure, dynamics=None) -> (state, raw)
@@ -21,7 +21,9 @@ resets, pushes, termination. What it asks of the physics is small, and this modu
 A state is a pytree whose fields the env reads by MuJoCo's names: qpos, qvel, ctrl (all actuators),
 xpos (nbody, 3), site_xpos (nsite, 3), site_xmat (nsite, 3, 3), the positions-derived ones those of
 its own qpos. MJX's is an mjx.Data. MuJoCo C's is an `MjState`, these fields plus qacc_warmstart (the
-solver's warm start, which MuJoCo C carries from step to step as MJX does) and cleat_force.
+solver's warm start, which MuJoCo C carries from step to step as MJX does) and cleat_force. MuJoCo
+Warp's (WarpPhysics, MJX's warp implementation on a CUDA GPU) is an `MjState` too: a warp Data keeps
+all worlds' contacts in one pool, which a batched state cannot carry (jax_env.env.physics.warp).
 
 MujocoPhysics steps MuJoCo C worlds (`mujoco.batch.Batch`, one world per env, on all the CPU's threads,
 float64) from a `jax.pure_callback` inside the jitted env step, so brax's PPO, the evaluations and the
@@ -44,7 +46,7 @@ import numpy as np
 from jax_env.env import scene
 from jax_env.support.errors import InputError
 
-BACKENDS = ("mjx", "mujoco")
+BACKENDS = ("mjx", "mujoco", "warp")
 THREADS_ENV = "DEEPKICK_MUJOCO_THREADS"
 
 
@@ -54,6 +56,10 @@ def make_physics(mj_model: mujoco.MjModel, backend: str, n_substeps: int):
         return MjxPhysics(mj_model, n_substeps)
     if backend == "mujoco":
         return MujocoPhysics(mj_model, n_substeps)
+    if backend == "warp":
+        from jax_env.env.physics.warp import WarpPhysics  # imports warp (CUDA) only when asked for
+
+        return WarpPhysics(mj_model, n_substeps)
     raise InputError(f"sim.backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
 
 

@@ -29,6 +29,15 @@ class MjState:
     cleat_force: jax.Array  # (8,) cleat normal forces of the last solve [N], clipped >= 0
 
 
+def mj_state(d: mujoco.MjData, cleat_adr: np.ndarray) -> MjState:
+    """The MjState of a MuJoCo C forward pass `d` (float32); cleat_adr: the cleat sensors' addresses."""
+    f32 = lambda x: np.asarray(x, np.float32)  # noqa: E731
+    return MjState(qpos=f32(d.qpos), qvel=f32(d.qvel), ctrl=f32(d.ctrl),
+                   qacc_warmstart=f32(d.qacc_warmstart), xpos=f32(d.xpos), site_xpos=f32(d.site_xpos),
+                   site_xmat=f32(d.site_xmat).reshape(-1, 3, 3),
+                   cleat_force=f32(np.maximum(d.sensordata[cleat_adr], 0.0)))
+
+
 _BAD_PHYSICS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                 mujoco.mjtWarning.mjWARN_BADQACC)
 
@@ -73,11 +82,7 @@ class MujocoPhysics:
 
     # ----- the state -----
     def from_mj_data(self, d: mujoco.MjData, device=None) -> MjState:
-        f32 = lambda x: np.asarray(x, np.float32)  # noqa: E731
-        return MjState(qpos=f32(d.qpos), qvel=f32(d.qvel), ctrl=f32(d.ctrl),
-                       qacc_warmstart=f32(d.qacc_warmstart), xpos=f32(d.xpos), site_xpos=f32(d.site_xpos),
-                       site_xmat=f32(d.site_xmat).reshape(-1, 3, 3),
-                       cleat_force=f32(np.maximum(d.sensordata[self._cleat_adr], 0.0)))
+        return mj_state(d, self._cleat_adr)
 
     def raw_pressure(self, state: MjState):
         return state.cleat_force
