@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 mod cmd;
+mod commands;
 mod config;
 mod curves;
 mod demonstration;

@@ -916,3 +916,97 @@ pub fn push_png_bytes(curves: &[PushCurve], episodes: u64) -> Result<Vec<u8>> {
     }
     encode_png(&buf, w, h)
 }
+
+/// commands.png of `orchestrator eval --command-grid`: the field seen from above (the robot at the
+/// origin facing up, its left to the left), per command a dashed ray in the commanded direction and
+/// a dot where the ball came to rest (one colour per commanded foot speed); commands the engine could
+/// not plan are drawn as grey rays without a dot.
+pub fn commands_png_bytes(results: &[crate::commands::CommandResult]) -> Result<Vec<u8>> {
+    let (w, h) = (900u32, 900u32);
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let labels = font_available();
+        let reach = results
+            .iter()
+            .filter_map(|r| r.ball_distance)
+            .fold(0.5f64, f64::max)
+            * 1.15;
+        let frame = Frame {
+            title: "kicks on command: commanded direction (ray) and where the ball stopped (dot)",
+            caption_size: 15,
+            margin: 14,
+            x_label_area: 40,
+            x_desc: "lateral [m]: the robot's left <- 0 -> its right",
+            y_desc: "forward [m]",
+        };
+        let x_num = |v: &f64| format!("{:.1}", -v);
+        let mut c = framed_axes(
+            &root,
+            &frame,
+            -reach..reach,
+            -0.1 * reach..reach,
+            Some(&x_num),
+        )?;
+        // Plot x is the robot's -y (its left drawn on the left), plot y its x.
+        let at = |dist: f64, deg: f64| {
+            (
+                -dist * deg.to_radians().sin(),
+                dist * deg.to_radians().cos(),
+            )
+        };
+        let mut speeds: Vec<f64> = results.iter().map(|r| r.speed).collect();
+        speeds.sort_by(f64::total_cmp);
+        speeds.dedup();
+        let mut directions: Vec<(f64, bool)> = results
+            .iter()
+            .map(|r| {
+                (
+                    r.direction_deg,
+                    results
+                        .iter()
+                        .any(|q| q.direction_deg == r.direction_deg && q.unplannable.is_none()),
+                )
+            })
+            .collect();
+        directions.sort_by(|a, b| a.0.total_cmp(&b.0));
+        directions.dedup_by(|a, b| a.0 == b.0);
+        for (deg, planned) in directions {
+            let ray = if planned {
+                BLACK.mix(0.55)
+            } else {
+                BLACK.mix(0.2)
+            };
+            c.draw_series(DashedLineSeries::new(
+                vec![(0.0, 0.0), at(reach, deg)],
+                5,
+                4,
+                ray.stroke_width(1),
+            ))?;
+        }
+        for (i, &speed) in speeds.iter().enumerate() {
+            let color = palette(i);
+            let mine: Vec<&crate::commands::CommandResult> =
+                results.iter().filter(|r| r.speed == speed).collect();
+            let dots: Vec<(f64, f64)> = mine
+                .iter()
+                .filter_map(|r| Some(at(r.ball_distance?, r.achieved_deg()?)))
+                .collect();
+            let s = c.draw_series(dots.iter().map(|&p| Circle::new(p, 6, color.filled())))?;
+            if labels && !dots.is_empty() {
+                s.label(format!("foot speed {speed:.3} m/s"))
+                    .legend(move |(x, y)| Circle::new((x + 7, y), 5, color.filled()));
+            }
+        }
+        if labels {
+            c.configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .position(SeriesLabelPosition::LowerRight)
+                .draw()?;
+        }
+        root.present()?;
+    }
+    encode_png(&buf, w, h)
+}

@@ -445,3 +445,73 @@ fn eval_and_render_the_demonstration_and_a_tiny_policy() {
         );
     }
 }
+
+#[test]
+fn eval_kicks_the_demonstration_on_command_over_a_grid() {
+    let tmp = tempfile::tempdir().unwrap();
+    fails_with(&["eval", "--command-grid", "-30:30:15"], "--demonstration");
+    fails_with(
+        &["eval", "--demonstration", "--command-grid", "30:-30:15"],
+        "STOP >= START",
+    );
+    fails_with(
+        &["eval", "--demonstration", "--command-speeds", "0.5"],
+        "--command-grid",
+    );
+    // Commands the engine can plan for none of: an error, and no --out folder left behind.
+    let none = tmp.path().join("none");
+    fails_with(
+        &[
+            "eval",
+            "--demonstration",
+            "--command-grid",
+            "-75:-60:15",
+            "--episodes",
+            "1",
+            "--out",
+            s(&none),
+        ],
+        "could plan none of the commands",
+    );
+    assert!(!none.exists());
+
+    // -45 deg is out of the left leg's reach at the thesis ball; 0 deg is the default kick.
+    let out = tmp.path().join("commands");
+    let o = cli(&[
+        "eval",
+        "--demonstration",
+        "--command-grid",
+        "-45:0:45",
+        "--episodes",
+        "1",
+        "--out",
+        s(&out),
+    ]);
+    let (stdout, err) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{err}");
+    assert!(stdout.contains("not plannable"), "{stdout}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("commands.json")).unwrap()).unwrap();
+    assert_eq!(r["format"], "deepkick.commands");
+    assert_eq!(r["summary"]["evaluated"], 1);
+    assert_eq!(r["summary"]["unplannable"], 1);
+    let c = &r["commands"];
+    assert_eq!(c[0]["direction_deg"], -45.0);
+    assert!(
+        c[0]["unplannable"]
+            .as_str()
+            .unwrap()
+            .contains("cannot be kicked"),
+        "{r}"
+    );
+    assert!(c[1]["ball_distance"].as_f64().unwrap() > 0.5, "{r}");
+    assert_eq!(c[1]["fall_rate"], 0.0);
+    // The default kick launches within 15 deg of straight ahead (6 deg measured).
+    assert!(
+        c[1]["abs_direction_error_deg"].as_f64().unwrap() < 15.0,
+        "{r}"
+    );
+    assert!(r["physics"].as_str().unwrap().contains("MuJoCo C"), "{r}");
+    let png = std::fs::read(out.join("commands.png")).unwrap();
+    assert!(png.starts_with(b"\x89PNG"));
+}

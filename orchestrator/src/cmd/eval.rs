@@ -72,9 +72,25 @@ pub struct Args {
     pub push_sweep: Option<ForceSweep>,
     /// Folder for push.json and push.png of --push-sweep (default: the policy's run directory when
     /// `train` made it, else runs/push-<the policy's folder>, e.g. for a shipped policy under
-    /// policies/; runs/push-demonstration for the demonstration alone).
-    #[arg(long, value_name = "DIR", requires = "push_sweep")]
+    /// policies/; runs/push-demonstration for the demonstration alone), or for commands.json and
+    /// commands.png of --command-grid (default runs/commands-demonstration).
+    #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Kicks on command: the demonstration planned by the kick engine for every commanded direction
+    /// START:STOP:STEP [deg] (0 = straight ahead, positive to the robot's left; e.g. -30:30:15) and
+    /// every --command-speeds, each evaluated in --episodes episodes (--perturbed applies). Prints
+    /// the direction each command achieved, its error and the ball distance; a command the engine
+    /// cannot plan (the ball out of the kicking leg's reach) is reported, not fatal. Writes
+    /// commands.json and commands.png (a top view: commanded rays, where each ball stopped) into --out.
+    #[arg(long, value_name = "START:STOP:STEP", value_parser = crate::commands::parse_directions,
+          allow_hyphen_values = true, requires = "demonstration",
+          conflicts_with_all = ["push_sweep", "push", "thesis_push", "json", "action_noise"])]
+    pub command_grid: Option<crate::commands::DirectionGrid>,
+    /// Commanded flying-foot speeds [m/s] of --command-grid, comma-separated (the ball goes farther
+    /// the faster the foot; default: the config's kick.speed).
+    #[arg(long, value_name = "V,V,...", value_parser = crate::commands::parse_speeds,
+          requires = "command_grid")]
+    pub command_speeds: Option<crate::commands::SpeedList>,
 }
 
 fn parse_std(s: &str) -> std::result::Result<f64, String> {
@@ -86,6 +102,12 @@ fn parse_std(s: &str) -> std::result::Result<f64, String> {
 
 /// Run the command.
 pub fn run(args: &Args) -> Result<()> {
+    if let Some(grid) = &args.command_grid {
+        return run_commands(args, grid);
+    }
+    if args.out.is_some() && args.push_sweep.is_none() {
+        anyhow::bail!("--out names the folder of --push-sweep or --command-grid; give one of them");
+    }
     let src = args.source.resolve()?;
     if let Some(ForceSweep(forces)) = &args.push_sweep {
         return run_sweep(args, &src, forces);
@@ -139,6 +161,66 @@ pub fn run(args: &Args) -> Result<()> {
         println!("result: {}", p.display());
     }
     Ok(())
+}
+
+fn run_commands(args: &Args, grid: &crate::commands::DirectionGrid) -> Result<()> {
+    let out_dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join("commands-demonstration"));
+    let (json_path, png_path) = (out_dir.join("commands.json"), out_dir.join("commands.png"));
+    let made = !out_dir.exists();
+    if made {
+        std::fs::create_dir_all(&out_dir)
+            .with_context(|| format!("--out: cannot create {}", out_dir.display()))?;
+    }
+    let written = (|| -> Result<()> {
+        for p in [&json_path, &png_path] {
+            kick_engine::atomic::check_writable(p).context("--out: cannot write the commands")?;
+        }
+        let speeds = match &args.command_speeds {
+            Some(v) => v.0.clone(),
+            None => vec![args.source.config.resolve(None)?.config.kick.speed],
+        };
+        eprintln!(
+            "kicks on command: {} directions x {} speeds, {} episodes each (one evaluation per command; \
+             seconds each in MuJoCo C) ...",
+            grid.0.len(),
+            speeds.len(),
+            args.episodes
+        );
+        let (results, summary) = crate::commands::evaluate_grid(
+            &args.source,
+            grid,
+            &speeds,
+            args.episodes,
+            args.perturbed,
+            args.push.seed,
+        )?;
+        println!("{}", crate::commands::format_commands(&results, &summary));
+        let physics = args.source.resolve().map(|s| s.physics_note()).ok();
+        if let Some(p) = &physics {
+            println!("{p}");
+        }
+        let json = serde_json::to_string_pretty(&serde_json::json!({
+            "format": "deepkick.commands",
+            "version": 1,
+            "episodes": args.episodes,
+            "perturbed": args.perturbed,
+            "physics": physics,
+            "commands": results,
+            "summary": summary,
+        }))?;
+        let png = crate::plot::commands_png_bytes(&results)?;
+        kick_engine::atomic::write_atomic_all(&[(&json_path, json.as_bytes()), (&png_path, &png)])
+            .context("--out: cannot write the commands")?;
+        println!("wrote {} and {}", json_path.display(), png_path.display());
+        Ok(())
+    })();
+    if written.is_err() && made {
+        let _ = std::fs::remove_dir_all(&out_dir);
+    }
+    written
 }
 
 fn default_sweep_dir(
