@@ -21,7 +21,8 @@ pub struct ConfigArgs {
     pub config: Option<PathBuf>,
     /// Preset layered over the config: quick (a few CPU minutes, checks the pipeline), kick_cpu (learns
     /// the headline kick in converged physics on a 2-core CPU: the recipe of
-    /// policies/residual-kick-comprehensive-cpu), kick_cpu_elliptic (its fine-tune in the elliptic
+    /// policies/residual-kick-comprehensive-cpu), kick_gpu (the same recipe on one GPU in MuJoCo Warp,
+    /// about 4 minutes on an H100), kick_cpu_elliptic (its fine-tune in the elliptic
     /// friction cone: policies/residual-kick-elliptic-cpu), kick_cpu_phase (the phase-only recipe of
     /// policies/residual-kick-converged-cpu, about 4 minutes), residual_quick (the recipe of
     /// policies/residual-kick-quick), thesis (thesis hyperparameters), thesis_cartesian, gpu

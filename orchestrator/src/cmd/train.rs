@@ -99,6 +99,25 @@ mod tests {
             .unwrap();
         assert_eq!(b.config.sim.backend, crate::config::Backend::Mujoco);
         assert_eq!(a.to_json(), b.to_json());
+        // kick_gpu is kick_cpu on MuJoCo Warp at 256 envs, as it was measured on the H100.
+        let mut gpu_run = ConfigArgs::of(None, Some("kick_cpu"));
+        gpu_run.set = [
+            "sim.backend=warp",
+            "sim.solver_iterations=100",
+            "sim.ls_iterations=50",
+            "ppo.num_envs=256",
+            "ppo.batch_size=64",
+            "ppo.num_minibatches=4",
+            "ppo.num_timesteps=3_145_728",
+            "train.num_evals=13",
+        ]
+        .map(String::from)
+        .to_vec();
+        let gpu = ConfigArgs::of(None, Some("kick_gpu"))
+            .resolve(None)
+            .unwrap();
+        assert_eq!(gpu_run.resolve(None).unwrap().to_json(), gpu.to_json());
+        assert_eq!(gpu.config.sim.backend, crate::config::Backend::Warp);
         // kick_cpu_elliptic its fine-tune's (the elliptic-cone policy's second stage).
         let elliptic = root.join("policies/residual-kick-elliptic-cpu/config.toml");
         let a = ConfigArgs::of(Some(elliptic), None).resolve(None).unwrap();
