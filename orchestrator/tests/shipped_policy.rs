@@ -338,3 +338,35 @@ fn the_elliptic_cone_kick_plays_in_its_own_cone_at_twice_its_demonstration() {
         "policy {k} m, demonstration {d} m"
     );
 }
+
+#[test]
+fn the_gpu_trained_kick_holds_in_converged_mujoco_c_at_twice_its_demonstration() {
+    // policies/residual-kick-warp-gpu trained on one GPU in float32 MuJoCo Warp (--preset kick_gpu);
+    // the Rust loop plays it in float64 MuJoCo C at the converged solver.
+    const DIR: &str = "policies/residual-kick-warp-gpu";
+    let policy = format!("{DIR}/policy.safetensors");
+    let info = ok(&cli(&["policy", "info", &policy]));
+    assert!(
+        info.contains("trained in     MuJoCo Warp, Newton 100 / 50"),
+        "{info}"
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let play = |name: &str, args: &[&str]| -> serde_json::Value {
+        let json = tmp.path().join(format!("{name}.json"));
+        let mut all = vec!["play", "--full-solver", "--json", json.to_str().unwrap()];
+        all.extend_from_slice(args);
+        ok(&cli(&all));
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
+    };
+    let kick = play("kick", &["--policy", &policy]);
+    let demo = play("demo", &["--demonstration"]);
+    let (k, d) = (
+        kick["ball_distance"].as_f64().unwrap(),
+        demo["ball_distance"].as_f64().unwrap(),
+    );
+    // README: 2.321 m against 1.102 m (2026-12-22).
+    assert!(
+        kick["fell"] == false && demo["fell"] == false && k >= 2.0 * d,
+        "policy {k} m, demonstration {d} m"
+    );
+}
