@@ -730,3 +730,16 @@ def test_a_privileged_critic_sees_the_simulator_state_after_the_policys_observat
     diff = np.asarray(noisy.obs) - np.asarray(clean.obs)
     assert np.abs(diff[:, 1:n]).min() > 0.0
     assert np.all(diff[:, n:] == 0.0)
+
+
+def test_the_warp_backend_says_how_to_load_it_where_it_was_kept_out(ref, config):
+    # Without DEEPKICK_WARP=1 (this test process) jax_env keeps MuJoCo Warp out of mujoco.mjx: a warp
+    # config then fails at once with the fix, not deep inside MJX.
+    import sys
+
+    from jax_env.support.config import ConfigError
+
+    assert sys.modules.get("warp") is None
+    cfg = Config.from_dict(config).replace(sim={"backend": "warp"})
+    with pytest.raises(ConfigError, match="DEEPKICK_WARP=1"):
+        KickEnv(ref, cfg)

@@ -352,6 +352,7 @@ pub fn call_python(
     let root = crate::paths::project_root();
     let env = python::ensure_env(&root)?;
     python::start(&env, &root)?;
+    python::allow_warp_for(&src.cfg.config.sim)?;
     let value = Python::attach(|py| -> Result<Value, python::PythonError> {
         let reference = reference_to_py(py, &src.traj)?;
         let config = json_to_py(py, &src.cfg.to_json())?;

@@ -286,6 +286,17 @@ pub fn start(env: &PythonEnv, root: &Path) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("starting the embedded Python failed: {e}"))
 }
 
+/// Let MJX load MuJoCo Warp in this process when `sim` runs on it (`sim.backend = "warp"`). Importing
+/// MuJoCo Warp costs seconds in every process, so `jax_env` keeps it out unless asked (this flag, or
+/// DEEPKICK_WARP=1); call before the first call into `jax_env`.
+pub fn allow_warp_for(sim: &crate::config::SimSection) -> Result<()> {
+    if sim.backend != crate::config::Backend::Warp {
+        return Ok(());
+    }
+    Python::attach(|py| -> PyResult<()> { py.import("sys")?.setattr("deepkick_warp", true) })
+        .map_err(|e| anyhow::anyhow!("{}", format_py_err(&e)))
+}
+
 /// A Python exception as text, with the traceback.
 pub fn format_py_err(e: &PyErr) -> String {
     Python::attach(|py| {

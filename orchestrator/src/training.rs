@@ -38,6 +38,7 @@ pub fn train(
     let root = crate::paths::project_root();
     let env = python::ensure_env(&root)?;
     python::start(&env, &root)?;
+    python::allow_warp_for(&cfg.config.sim)?;
     let run_dir::Prepared {
         lock: _lock,
         resumed,

@@ -56,6 +56,12 @@ class WarpPhysics:
         from mujoco import mjx
 
         if not warp_installed():
+            import jax_env
+
+            if not jax_env._WARP_WANTED:
+                raise InputError("sim.backend = \"warp\": MuJoCo Warp was not loaded in this process (set "
+                                 "DEEPKICK_WARP=1 before importing jax_env; the orchestrator does so for a "
+                                 "warp config)")
             raise InputError("sim.backend = \"warp\" needs the warp-lang package that mujoco-mjx "
                              f"{mujoco.__version__} pins (pip install 'mujoco-mjx[warp]'; on the GPU machine "
                              "scripts/warp-parts brings it)")

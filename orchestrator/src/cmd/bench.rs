@@ -36,6 +36,7 @@ pub fn run(args: &Args) -> Result<()> {
     let root = crate::paths::project_root();
     let env = python::ensure_env(&root)?;
     python::start(&env, &root)?;
+    crate::python::allow_warp_for(&cfg.config.sim)?;
     let envs = args.envs.unwrap_or(cfg.config.ppo.num_envs);
     eprintln!(
         "measuring {envs} envs x {} policy steps, {} timed runs each (compiling first) ...",
