@@ -201,7 +201,7 @@ pub fn ensure_env(root: &Path) -> Result<PythonEnv> {
         }
     }
     phase(format!(
-        "installing jax, mujoco-mjx, brax ... into {} (first run only; minutes, 1.2 GB)",
+        "installing jax, mujoco-mjx, brax ... into {} (first run only; minutes, 1.6 GB)",
         venv.display()
     ));
     let req = requirements(root);
