@@ -12,6 +12,19 @@ from mujoco.mjx._src import support as mjx_support  # contact forces (MJX 3.17 h
 from jax_env.env import scene
 from jax_env.env.physics import _Indices
 
+
+def scaled(m, ids: _Indices, dynamics):
+    """An mjx.Model (either implementation) with domain randomisation's factors (3,) on the robot's
+    floor friction, the trunk's mass and inertia, and the leg servos' kp."""
+    f, mass, kp = dynamics[0], dynamics[1], dynamics[2]
+    g, t, a = ids.floor_friction_geoms, ids.trunk_body, ids.leg_actuators
+    return m.replace(geom_friction=m.geom_friction.at[g, 0].multiply(f),
+                     body_mass=m.body_mass.at[t].multiply(mass),
+                     body_inertia=m.body_inertia.at[t].multiply(mass),
+                     actuator_gainprm=m.actuator_gainprm.at[a, 0].multiply(kp),
+                     actuator_biasprm=m.actuator_biasprm.at[a, 1].multiply(kp))
+
+
 class MjxPhysics:
     """MuJoCo XLA: the substeps are part of the jitted program (GPU or CPU)."""
 
@@ -61,14 +74,7 @@ class MjxPhysics:
 
     def scaled_model(self, dynamics):
         """The MJX model with domain randomisation's factors (3,) applied (see the service's step)."""
-        m, ids = self.model, self._ids
-        f, mass, kp = dynamics[0], dynamics[1], dynamics[2]
-        g, t, a = ids.floor_friction_geoms, ids.trunk_body, ids.leg_actuators
-        return m.replace(geom_friction=m.geom_friction.at[g, 0].multiply(f),
-                         body_mass=m.body_mass.at[t].multiply(mass),
-                         body_inertia=m.body_inertia.at[t].multiply(mass),
-                         actuator_gainprm=m.actuator_gainprm.at[a, 0].multiply(kp),
-                         actuator_biasprm=m.actuator_biasprm.at[a, 1].multiply(kp))
+        return scaled(self.model, self._ids, dynamics)
 
     def step(self, data, force, every_substep, with_pressure: bool, dynamics=None):
         """Each substep is mjx.step with its position and velocity stages moved to its end (_dynamics,

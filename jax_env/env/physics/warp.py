@@ -26,6 +26,7 @@ import numpy as np
 
 from jax_env.env import scene
 from jax_env.env.physics import _Indices
+from jax_env.env.physics.mjx import scaled
 from jax_env.env.physics.mujoco_c import MjState, mj_state
 from jax_env.support.errors import InputError
 
@@ -121,14 +122,7 @@ class WarpPhysics:
 
     def scaled_model(self, dynamics):
         """The warp model with domain randomisation's factors (3,) applied (see the service's step)."""
-        m, ids = self.model, self._ids
-        f, mass, kp = dynamics[0], dynamics[1], dynamics[2]
-        g, t, a = ids.floor_friction_geoms, ids.trunk_body, ids.leg_actuators
-        return m.replace(geom_friction=m.geom_friction.at[g, 0].multiply(f),
-                         body_mass=m.body_mass.at[t].multiply(mass),
-                         body_inertia=m.body_inertia.at[t].multiply(mass),
-                         actuator_gainprm=m.actuator_gainprm.at[a, 0].multiply(kp),
-                         actuator_biasprm=m.actuator_biasprm.at[a, 1].multiply(kp))
+        return scaled(self.model, self._ids, dynamics)
 
     def step(self, state: MjState, force, every_substep, with_pressure: bool, dynamics=None):
         mjx = self._mjx
