@@ -67,3 +67,14 @@ def test_gpu_study_keeps_studies_of_the_same_name_apart_and_stops_when_it_cannot
         assert not (tmp_path / f"out-{folder}" / "study.tar.gz").exists()
     outs = log.read_text().split()
     assert len(outs) == 2 and outs[0] != outs[1], outs
+
+
+def test_warp_parts_says_how_to_call_it_and_refuses_an_install_without_its_parts(tmp_path):
+    script = str(REPO / "scripts" / "warp-parts")
+    r = subprocess.run([script], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and r.stderr.startswith("usage: scripts/warp-parts prepare | stash | install")
+    env = {"PATH": "/usr/bin:/bin", "PARTS": str(tmp_path / "parts")}
+    r = subprocess.run([script, "install", str(tmp_path / "site")], capture_output=True, text=True,
+                       timeout=60, env=env)
+    assert r.returncode == 1 and "rest.tar.gz is missing (stash .warp0 first)" in r.stderr
+    assert not (tmp_path / "site").exists()
