@@ -74,6 +74,89 @@ pub fn parse_speeds(s: &str) -> std::result::Result<SpeedList, String> {
     Ok(SpeedList(v))
 }
 
+/// The folder of one command's reference under `reference --command-grid --out`.
+pub fn command_folder(direction_deg: f64, speed: f64) -> String {
+    format!("dir{direction_deg:+}_speed{speed:.3}")
+}
+
+/// `reference --command-grid`: the engine's plan of `base` for every commanded direction and speed,
+/// each written into its own folder under `out`, and `out/commands.json` (`deepkick.reference_set`
+/// version 1) listing them. Unplannable commands are listed with the engine's reason; none planned
+/// is an error that leaves no `out` folder behind.
+pub fn plan_grid(
+    params: &str,
+    base: &kick_engine::engine::KickGoal,
+    directions: &DirectionGrid,
+    speeds: &[f64],
+    rate: f64,
+    walkready: &str,
+    out: &std::path::Path,
+) -> Result<()> {
+    let mut planned = Vec::new();
+    let mut index = Vec::new();
+    for &speed in speeds {
+        for &dir in &directions.0 {
+            let goal = kick_engine::engine::KickGoal {
+                direction: dir.to_radians(),
+                speed,
+                ..*base
+            };
+            match crate::demonstration::build(params, &goal, rate, walkready) {
+                Ok(t) => {
+                    let folder = command_folder(dir, speed);
+                    println!(
+                        "{dir:+6.1} deg, {speed:.3} m/s: {} foot, {:.3} s, kick at {:.3} s -> {folder}/",
+                        t.meta.kicking_side.name(),
+                        t.meta.duration,
+                        t.meta.t_kick
+                    );
+                    index.push(
+                        serde_json::json!({"direction_deg": dir, "speed": speed, "folder": folder}),
+                    );
+                    planned.push((folder, t));
+                }
+                Err(e) if is_unplannable(&e) => {
+                    println!("{dir:+6.1} deg, {speed:.3} m/s: not plannable: {e:#}");
+                    index.push(serde_json::json!({"direction_deg": dir, "speed": speed,
+                                                  "unplannable": format!("{e:#}")}));
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+    if planned.is_empty() {
+        bail!(
+            "the engine could plan none of the commands: narrow --command-grid or --command-speeds"
+        );
+    }
+    let made = !out.exists();
+    let written = (|| -> Result<()> {
+        for (folder, t) in &planned {
+            crate::demonstration::write_all(t, &out.join(folder))?;
+        }
+        let json = serde_json::to_string_pretty(&serde_json::json!({
+            "format": "deepkick.reference_set",
+            "version": 1,
+            "kick_params": params,
+            "ball": base.ball,
+            "rate_hz": rate,
+            "commands": index,
+        }))?;
+        kick_engine::atomic::write_atomic(&out.join("commands.json"), json.as_bytes())?;
+        Ok(())
+    })();
+    if written.is_err() && made {
+        let _ = std::fs::remove_dir_all(out);
+    }
+    written?;
+    println!(
+        "wrote {} references and {}",
+        planned.len(),
+        out.join("commands.json").display()
+    );
+    Ok(())
+}
+
 /// What one command achieved (`commands.json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct CommandResult {

@@ -191,3 +191,67 @@ fn bad_input_fails_cleanly_and_writes_nothing() {
     );
     assert_eq!(files(dir.path()), ["file", "p.toml"]);
 }
+
+#[test]
+fn a_command_grid_plans_one_reference_per_command_and_lists_the_unplannable() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("refs");
+    let o = out.to_str().unwrap();
+    // None plannable: an error, and no folder left.
+    fails(
+        &["reference", "--out", o, "--command-grid", "-75:-60:15"],
+        "could plan none of the commands",
+    );
+    assert!(!out.exists());
+    fails(
+        &["reference", "--out", o, "--command-speeds", "0.5"],
+        "--command-grid",
+    );
+    let run = orchestrator()
+        .args([
+            "reference",
+            "--out",
+            o,
+            "--command-grid",
+            "-45:30:75",
+            "--command-speeds",
+            "0.5,0.85",
+        ])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    // -45 deg is out of the left leg's reach; at +30 deg the engine kicks with the right foot.
+    assert!(
+        stdout.contains("-45.0 deg, 0.500 m/s: not plannable"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("+30.0 deg, 0.850 m/s: right foot"),
+        "{stdout}"
+    );
+    assert_eq!(
+        files(&out),
+        ["commands.json", "dir+30_speed0.500", "dir+30_speed0.850"]
+    );
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("commands.json")).unwrap()).unwrap();
+    assert_eq!(index["format"], "deepkick.reference_set");
+    let commands = index["commands"].as_array().unwrap();
+    assert_eq!(commands.len(), 4);
+    assert!(commands[0]["unplannable"]
+        .as_str()
+        .unwrap()
+        .contains("out of reach"));
+    assert_eq!(commands[1]["folder"], "dir+30_speed0.500");
+    let t = kick_engine::reference::ReferenceTrajectory::read_safetensors(
+        &out.join("dir+30_speed0.850/reference.safetensors"),
+    )
+    .unwrap();
+    assert!((t.meta.goal.direction - 30f64.to_radians()).abs() < 1e-9);
+    assert_eq!(t.meta.goal.speed, 0.85);
+}

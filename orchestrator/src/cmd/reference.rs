@@ -32,6 +32,17 @@ pub struct Args {
     /// values) [default: kick.walkready, stance].
     #[arg(long, value_parser = ["stance", "thesis"])]
     pub walkready: Option<String>,
+    /// Plan one reference per commanded kick direction START:STOP:STEP [deg] (0 = straight ahead,
+    /// positive to the robot's left; e.g. -30:30:15) and per --command-speeds, instead of one: each
+    /// into its own folder under --out (dir+15_speed0.672/), with commands.json listing every command,
+    /// its folder, or why the engine could not plan it.
+    #[arg(long, value_name = "START:STOP:STEP", value_parser = crate::commands::parse_directions,
+          allow_hyphen_values = true, conflicts_with = "direction")]
+    pub command_grid: Option<crate::commands::DirectionGrid>,
+    /// Flying-foot speeds [m/s] of --command-grid, comma-separated [default: --speed].
+    #[arg(long, value_name = "V,V,...", value_parser = crate::commands::parse_speeds,
+          requires = "command_grid")]
+    pub command_speeds: Option<crate::commands::SpeedList>,
 }
 
 fn parse_xy(s: &str) -> Result<[f64; 2], String> {
@@ -64,6 +75,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .walkready
         .clone()
         .unwrap_or_else(|| defaults.walkready.to_string());
+    if let Some(grid) = &args.command_grid {
+        let speeds = args
+            .command_speeds
+            .as_ref()
+            .map(|v| v.0.clone())
+            .unwrap_or_else(|| vec![goal.speed]);
+        return crate::commands::plan_grid(
+            &params, &goal, grid, &speeds, args.rate, &walkready, &args.out,
+        );
+    }
     let traj = build(&params, &goal, args.rate, &walkready)?;
     write_all(&traj, &args.out)?;
     print_summary(&traj);
