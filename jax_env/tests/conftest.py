@@ -24,6 +24,17 @@ if importlib.util.find_spec("filelock") is not None:
     os.environ.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(16 * 2**30))
 
 
+def pytest_configure(config):
+    """MuJoCo Warp (its tests are in test_physics.py) costs seconds of import in every process that
+    loads it, so jax_env keeps it out unless DEEPKICK_WARP=1: set here when this run includes
+    test_physics.py (scripts/test runs each file in its own interpreter; a run of the whole folder in
+    one loads it for all). Before any test module imports jax_env."""
+    named = [str(a) for a in config.args]
+    files = [a for a in named if a.split("::")[0].endswith(".py")]
+    if not files or any(f.split("::")[0].endswith("test_physics.py") for f in files):
+        os.environ.setdefault("DEEPKICK_WARP", "1")
+
+
 @pytest.fixture(scope="session")
 def config() -> dict:
     """configs/default.toml (tests copy before changing it)."""

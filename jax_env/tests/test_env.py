@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from _common import REPO
 from jax_env.env import actions, observations, reference, rewards, scene
 from jax_env.support import xla_options
 from jax_env.support.config import Config
@@ -732,14 +733,24 @@ def test_a_privileged_critic_sees_the_simulator_state_after_the_policys_observat
     assert np.all(diff[:, n:] == 0.0)
 
 
-def test_the_warp_backend_says_how_to_load_it_where_it_was_kept_out(ref, config):
-    # Without DEEPKICK_WARP=1 (this test process) jax_env keeps MuJoCo Warp out of mujoco.mjx: a warp
-    # config then fails at once with the fix, not deep inside MJX.
+def test_the_warp_backend_says_how_to_load_it_where_it_was_kept_out():
+    # Without DEEPKICK_WARP=1 jax_env keeps MuJoCo Warp out of mujoco.mjx (it costs seconds of import):
+    # a warp config then fails at once with the fix, not deep inside MJX. In a process of its own, as
+    # a command starts (this test process may have loaded warp for test_physics.py).
+    import os
+    import subprocess
     import sys
 
-    from jax_env.support.config import ConfigError
-
-    assert sys.modules.get("warp") is None
-    cfg = Config.from_dict(config).replace(sim={"backend": "warp"})
-    with pytest.raises(ConfigError, match="DEEPKICK_WARP=1"):
-        KickEnv(ref, cfg)
+    code = ("import sys, jax_env\n"
+            "from jax_env.env.physics import make_physics\n"
+            "from jax_env.env import scene\n"
+            "assert sys.modules.get('warp') is None\n"
+            "try:\n"
+            "    make_physics(scene.build_model(), 'warp', 8)\n"
+            "except Exception as e:\n"
+            "    print(type(e).__name__, e)\n")
+    env = {k: v for k, v in os.environ.items() if k != "DEEPKICK_WARP"}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env,
+                       cwd=str(REPO))
+    assert r.returncode == 0, r.stderr
+    assert "InputError" in r.stdout and "DEEPKICK_WARP=1" in r.stdout, r.stdout

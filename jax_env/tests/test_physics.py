@@ -11,10 +11,6 @@ world whose physics MuJoCo C rejects ends its episode as MJX's NaN does.
 
 from __future__ import annotations
 
-import os
-
-os.environ["DEEPKICK_WARP"] = "1"  # before jax_env is imported: the MuJoCo Warp tests below need it
-
 import copy
 import math
 import tomllib
