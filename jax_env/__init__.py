@@ -31,7 +31,4 @@ except ImportError:  # the standard-library-only probes (e.g. render --check-gl)
 else:
     _warp = _sys.modules.get("warp")
     if _warp is not None:
-        if hasattr(_warp, "LOG_WARNING"):  # warp-lang >= 1.18
-            _warp.config.log_level = _warp.LOG_WARNING
-        else:
-            _warp.config.quiet = True
+        _warp.config.log_level = _warp.LOG_WARNING

@@ -26,26 +26,12 @@ pub fn parse_directions(s: &str) -> std::result::Result<DirectionGrid, String> {
             "{s:?}: expected START:STOP:STEP in degrees, e.g. -30:30:15"
         ));
     };
-    if !(start.is_finite() && stop.is_finite() && step.is_finite()) || step <= 0.0 || stop < start {
-        return Err(format!("{s:?}: needs STEP > 0 and STOP >= START"));
-    }
     if start < -90.0 || stop > 90.0 {
         return Err(format!(
             "{s:?}: directions must lie within -90..90 deg (0 = straight ahead, positive to the left)"
         ));
     }
-    let steps = ((stop - start) / step + 1e-9).floor();
-    if steps >= 32.0 {
-        return Err(format!(
-            "{s:?} gives {} directions; at most 32",
-            steps + 1.0
-        ));
-    }
-    Ok(DirectionGrid(
-        (0..=steps as usize)
-            .map(|i| start + step * i as f64)
-            .collect(),
-    ))
+    crate::sweep::grid_values(s, start, stop, step, 32, "directions").map(DirectionGrid)
 }
 
 /// The commanded flying-foot speeds [m/s] of `--command-speeds`.
@@ -74,6 +60,16 @@ pub fn parse_speeds(s: &str) -> std::result::Result<SpeedList, String> {
     Ok(SpeedList(v))
 }
 
+/// Every (direction [deg], speed [m/s]) of a grid: speeds outer, directions inner.
+fn commands<'a>(
+    directions: &'a DirectionGrid,
+    speeds: &'a [f64],
+) -> impl Iterator<Item = (f64, f64)> + 'a {
+    speeds
+        .iter()
+        .flat_map(move |&v| directions.0.iter().map(move |&d| (d, v)))
+}
+
 /// The folder of one command's reference under `reference --command-grid --out`.
 pub fn command_folder(direction_deg: f64, speed: f64) -> String {
     format!("dir{direction_deg:+}_speed{speed:.3}")
@@ -94,34 +90,32 @@ pub fn plan_grid(
 ) -> Result<()> {
     let mut planned = Vec::new();
     let mut index = Vec::new();
-    for &speed in speeds {
-        for &dir in &directions.0 {
-            let goal = kick_engine::engine::KickGoal {
-                direction: dir.to_radians(),
-                speed,
-                ..*base
-            };
-            match crate::demonstration::build(params, &goal, rate, walkready) {
-                Ok(t) => {
-                    let folder = command_folder(dir, speed);
-                    println!(
-                        "{dir:+6.1} deg, {speed:.3} m/s: {} foot, {:.3} s, kick at {:.3} s -> {folder}/",
-                        t.meta.kicking_side.name(),
-                        t.meta.duration,
-                        t.meta.t_kick
-                    );
-                    index.push(
-                        serde_json::json!({"direction_deg": dir, "speed": speed, "folder": folder}),
-                    );
-                    planned.push((folder, t));
-                }
-                Err(e) if is_unplannable(&e) => {
-                    println!("{dir:+6.1} deg, {speed:.3} m/s: not plannable: {e:#}");
-                    index.push(serde_json::json!({"direction_deg": dir, "speed": speed,
-                                                  "unplannable": format!("{e:#}")}));
-                }
-                Err(e) => return Err(e),
+    for (dir, speed) in commands(directions, speeds) {
+        let goal = kick_engine::engine::KickGoal {
+            direction: dir.to_radians(),
+            speed,
+            ..*base
+        };
+        match crate::demonstration::build(params, &goal, rate, walkready) {
+            Ok(t) => {
+                let folder = command_folder(dir, speed);
+                println!(
+                    "{dir:+6.1} deg, {speed:.3} m/s: {} foot, {:.3} s, kick at {:.3} s -> {folder}/",
+                    t.meta.kicking_side.name(),
+                    t.meta.duration,
+                    t.meta.t_kick
+                );
+                index.push(
+                    serde_json::json!({"direction_deg": dir, "speed": speed, "folder": folder}),
+                );
+                planned.push((folder, t));
             }
+            Err(e) if is_unplannable(&e) => {
+                println!("{dir:+6.1} deg, {speed:.3} m/s: not plannable: {e:#}");
+                index.push(serde_json::json!({"direction_deg": dir, "speed": speed,
+                                              "unplannable": format!("{e:#}")}));
+            }
+            Err(e) => return Err(e),
         }
     }
     if planned.is_empty() {
@@ -129,8 +123,7 @@ pub fn plan_grid(
             "the engine could plan none of the commands: narrow --command-grid or --command-speeds"
         );
     }
-    let made = !out.exists();
-    let written = (|| -> Result<()> {
+    crate::paths::write_into(out, "--out", || {
         for (folder, t) in &planned {
             crate::demonstration::write_all(t, &out.join(folder))?;
         }
@@ -144,11 +137,7 @@ pub fn plan_grid(
         }))?;
         kick_engine::atomic::write_atomic(&out.join("commands.json"), json.as_bytes())?;
         Ok(())
-    })();
-    if written.is_err() && made {
-        let _ = std::fs::remove_dir_all(out);
-    }
-    written?;
+    })?;
     println!(
         "wrote {} references and {}",
         planned.len(),
@@ -178,6 +167,19 @@ pub struct CommandResult {
 }
 
 impl CommandResult {
+    /// A command the engine could not plan, and why.
+    pub fn unplannable(direction_deg: f64, speed: f64, why: String) -> CommandResult {
+        CommandResult {
+            direction_deg,
+            speed,
+            unplannable: Some(why),
+            ball_distance: None,
+            fall_rate: None,
+            direction_error_deg: None,
+            abs_direction_error_deg: None,
+        }
+    }
+
     /// The direction the ball went [deg].
     pub fn achieved_deg(&self) -> Option<f64> {
         self.direction_error_deg.map(|e| self.direction_deg + e)
@@ -199,6 +201,16 @@ pub struct CommandSummary {
     pub worst_fall_rate: Option<f64>,
 }
 
+/// `eval --command-grid`'s result.
+pub struct Grid {
+    /// Per command, in grid order.
+    pub results: Vec<CommandResult>,
+    /// Over the commands that ran.
+    pub summary: CommandSummary,
+    /// The physics that ran the episodes, e.g. "physics: MuJoCo C, Newton 100 / 50".
+    pub physics: String,
+}
+
 /// `eval --command-grid` over the demonstration: per command, the engine's plan evaluated in
 /// `episodes` episodes (perturbed as the config says when `perturbed`).
 pub fn evaluate_grid(
@@ -208,7 +220,7 @@ pub fn evaluate_grid(
     episodes: u32,
     perturbed: bool,
     seed: u64,
-) -> Result<(Vec<CommandResult>, CommandSummary)> {
+) -> Result<Grid> {
     if source.policy.is_some() || !source.demonstration {
         bail!(
             "--command-grid evaluates the demonstration (--demonstration): the shipped policies take \
@@ -216,51 +228,36 @@ pub fn evaluate_grid(
         );
     }
     let mut results = Vec::new();
-    for &speed in speeds {
-        for &dir in &directions.0 {
-            let mut args = source.clone();
-            args.config
-                .set
-                .push(format!("kick.direction={}", dir.to_radians()));
-            args.config.set.push(format!("kick.speed={speed}"));
-            let src = match args.resolve() {
-                Ok(s) => s,
-                // Only the engine's own refusal (a goal it cannot plan or reach) is a result of the
-                // sweep; a bad config is the user's error.
-                Err(e) if is_unplannable(&e) => {
-                    eprintln!("  {dir:+6.1} deg, {speed:.3} m/s: not plannable: {e:#}");
-                    results.push(CommandResult {
-                        direction_deg: dir,
-                        speed,
-                        unplannable: Some(format!("{e:#}")),
-                        ball_distance: None,
-                        fall_rate: None,
-                        direction_error_deg: None,
-                        abs_direction_error_deg: None,
-                    });
-                    continue;
-                }
-                Err(e) => return Err(e),
-            };
-            let mut kw = serde_json::Map::new();
-            kw.insert("seed".into(), seed.into());
-            kw.insert("push".into(), Value::Null);
-            kw.insert("push_mode".into(), "window".into());
-            kw.insert("stable_rule".into(), "abs".into());
-            kw.insert("reward_threshold".into(), 35.0.into());
-            kw.insert("perturbed".into(), perturbed.into());
-            kw.insert("action_noise".into(), 0.0.into());
-            let r = call_python(&src, "evaluate", &[episodes.into()], &kw)
-                .with_context(|| format!("command {dir} deg, {speed} m/s"))?;
-            let res = result_of(dir, speed, &r);
-            eprintln!(
-                "  {dir:+6.1} deg, {speed:.3} m/s: ball {} m, launch {} deg, falls {}",
-                fmt(res.ball_distance, 3),
-                fmt(res.achieved_deg(), 1),
-                fmt(res.fall_rate.map(|f| 100.0 * f), 0) + " %",
-            );
-            results.push(res);
-        }
+    let mut physics = None;
+    for (dir, speed) in commands(directions, speeds) {
+        let mut args = source.clone();
+        args.config
+            .set
+            .push(format!("kick.direction={}", dir.to_radians()));
+        args.config.set.push(format!("kick.speed={speed}"));
+        let src = match args.resolve() {
+            Ok(s) => s,
+            // Only the engine's own refusal (a goal it cannot plan or reach) is a result of the
+            // sweep; a bad config is the user's error.
+            Err(e) if is_unplannable(&e) => {
+                eprintln!("  {dir:+6.1} deg, {speed:.3} m/s: not plannable: {e:#}");
+                results.push(CommandResult::unplannable(dir, speed, format!("{e:#}")));
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        physics.get_or_insert_with(|| src.physics_note());
+        let kw = crate::evaluation::EvaluateOptions::plain(seed, perturbed).kwargs();
+        let r = call_python(&src, "evaluate", &[episodes.into()], &kw)
+            .with_context(|| format!("command {dir} deg, {speed} m/s"))?;
+        let res = result_of(dir, speed, &r);
+        eprintln!(
+            "  {dir:+6.1} deg, {speed:.3} m/s: ball {} m, launch {} deg, falls {}",
+            fmt(res.ball_distance, 3),
+            fmt(res.achieved_deg(), 1),
+            fmt(res.fall_rate.map(|f| 100.0 * f), 0) + " %",
+        );
+        results.push(res);
     }
     let summary = summarize(&results);
     if summary.evaluated == 0 {
@@ -268,7 +265,11 @@ pub fn evaluate_grid(
             "the engine could plan none of the commands: narrow --command-grid or --command-speeds"
         );
     }
-    Ok((results, summary))
+    Ok(Grid {
+        results,
+        summary,
+        physics: physics.unwrap_or_default(),
+    })
 }
 
 /// The engine's refusal of a goal: IK out of reach along the motion, or a goal it does not accept.

@@ -6,6 +6,48 @@ use crate::sweep::{sweep_curves, Sweep};
 use serde::Deserialize;
 use serde_json::Value;
 
+/// How `jax_env.bridge.evaluate` runs the episodes (its keyword arguments).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct EvaluateOptions {
+    /// Seed of the push and perturbation draws.
+    pub seed: u64,
+    /// Push force [N], or none.
+    pub push: Option<f64>,
+    /// "window" (every substep of 1/3 s) or "thesis" (one substep per policy step).
+    pub push_mode: &'static str,
+    /// "abs" or "thesis".
+    pub stable_rule: &'static str,
+    /// Episode reward whose first training step is reported.
+    pub reward_threshold: f64,
+    /// Perturbed episodes ([perturb]).
+    pub perturbed: bool,
+    /// Gaussian noise on every action, in action units.
+    pub action_noise: f64,
+}
+
+impl EvaluateOptions {
+    /// Unpushed, unnoised episodes with the default rules.
+    pub fn plain(seed: u64, perturbed: bool) -> EvaluateOptions {
+        EvaluateOptions {
+            seed,
+            push: None,
+            push_mode: "window",
+            stable_rule: "abs",
+            reward_threshold: 35.0,
+            perturbed,
+            action_noise: 0.0,
+        }
+    }
+
+    /// The keyword arguments of the Python call.
+    pub fn kwargs(&self) -> serde_json::Map<String, Value> {
+        match serde_json::to_value(self) {
+            Ok(Value::Object(m)) => m,
+            _ => unreachable!("a struct serialises to an object"),
+        }
+    }
+}
+
 /// Mean, std, min and max over episodes (None where no episode counted).
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(default)]

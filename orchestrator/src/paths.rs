@@ -14,3 +14,24 @@ pub fn project_root() -> PathBuf {
     }
     std::env::current_dir().unwrap_or(built)
 }
+
+/// Run `write` into the folder `dir` (`what` names it in errors, e.g. "--out"), creating it when
+/// missing. When `write` fails, a folder made here is removed again with what `write` left in it, so
+/// a failed command leaves no half-written output folder; a folder that existed stays.
+pub fn write_into(
+    dir: &std::path::Path,
+    what: &str,
+    write: impl FnOnce() -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let made = !dir.exists();
+    if made {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{what}: cannot create {}", dir.display()))?;
+    }
+    let written = write();
+    if written.is_err() && made {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+    written
+}

@@ -20,20 +20,31 @@ pub fn parse_sweep(s: &str) -> std::result::Result<ForceSweep, String> {
         .iter()
         .map(|p| parse_force(p))
         .collect::<std::result::Result<_, _>>()?;
-    let (start, stop, step) = (v[0], v[1], v[2]);
-    if step <= 0.0 || stop < start {
+    grid_values(s, v[0], v[1], v[2], 64, "forces").map(ForceSweep)
+}
+
+/// The values START, START + STEP, ... up to STOP (included when the steps reach it) of the grid
+/// written `s`, at most `max` of them (`what` names them in the error).
+pub fn grid_values(
+    s: &str,
+    start: f64,
+    stop: f64,
+    step: f64,
+    max: usize,
+    what: &str,
+) -> std::result::Result<Vec<f64>, String> {
+    if !(start.is_finite() && stop.is_finite() && step.is_finite()) || step <= 0.0 || stop < start {
         return Err(format!(
             "{s:?}: needs STEP > 0 and STOP >= START (got start {start}, stop {stop}, step {step})"
         ));
     }
     let steps = ((stop - start) / step + 1e-9).floor();
-    if !(steps < 64.0) {
-        return Err(format!("{s:?} gives {} forces; at most 64", steps + 1.0));
+    if !(steps < max as f64) {
+        return Err(format!("{s:?} gives {} {what}; at most {max}", steps + 1.0));
     }
-    let n = steps as usize + 1;
-    Ok(ForceSweep(
-        (0..n).map(|i| start + step * i as f64).collect(),
-    ))
+    Ok((0..=steps as usize)
+        .map(|i| start + step * i as f64)
+        .collect())
 }
 
 /// One push curve of a sweep: per force, the fall rate (with its standard error) and the ball

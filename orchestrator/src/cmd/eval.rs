@@ -125,20 +125,16 @@ pub fn run(args: &Args) -> Result<()> {
         args.episodes
     );
     eprintln!("{}", src.physics_note());
-    let mut kw = serde_json::Map::new();
-    kw.insert("seed".into(), args.push.seed.into());
-    kw.insert(
-        "push".into(),
-        args.push.push.map(Value::from).unwrap_or(Value::Null),
-    );
-    kw.insert("push_mode".into(), args.push.mode().into());
-    kw.insert("stable_rule".into(), args.stable_rule.as_str().into());
-    kw.insert("reward_threshold".into(), args.reward_threshold.into());
-    kw.insert("perturbed".into(), args.perturbed.into());
-    kw.insert(
-        "action_noise".into(),
-        args.action_noise.unwrap_or(0.0).into(),
-    );
+    let kw = crate::evaluation::EvaluateOptions {
+        seed: args.push.seed,
+        push: args.push.push,
+        push_mode: args.push.mode(),
+        stable_rule: args.stable_rule.as_str(),
+        reward_threshold: args.reward_threshold,
+        perturbed: args.perturbed,
+        action_noise: args.action_noise.unwrap_or(0.0),
+    }
+    .kwargs();
     let mut result = call_python(&src, "evaluate", &[args.episodes.into()], &kw)?;
     if let Some(obj) = result.as_object_mut() {
         obj.insert(
@@ -169,12 +165,7 @@ fn run_commands(args: &Args, grid: &crate::commands::DirectionGrid) -> Result<()
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs").join("commands-demonstration"));
     let (json_path, png_path) = (out_dir.join("commands.json"), out_dir.join("commands.png"));
-    let made = !out_dir.exists();
-    if made {
-        std::fs::create_dir_all(&out_dir)
-            .with_context(|| format!("--out: cannot create {}", out_dir.display()))?;
-    }
-    let written = (|| -> Result<()> {
+    crate::paths::write_into(&out_dir, "--out", || {
         for p in [&json_path, &png_path] {
             kick_engine::atomic::check_writable(p).context("--out: cannot write the commands")?;
         }
@@ -189,7 +180,11 @@ fn run_commands(args: &Args, grid: &crate::commands::DirectionGrid) -> Result<()
             speeds.len(),
             args.episodes
         );
-        let (results, summary) = crate::commands::evaluate_grid(
+        let crate::commands::Grid {
+            results,
+            summary,
+            physics,
+        } = crate::commands::evaluate_grid(
             &args.source,
             grid,
             &speeds,
@@ -198,10 +193,7 @@ fn run_commands(args: &Args, grid: &crate::commands::DirectionGrid) -> Result<()
             args.push.seed,
         )?;
         println!("{}", crate::commands::format_commands(&results, &summary));
-        let physics = args.source.resolve().map(|s| s.physics_note()).ok();
-        if let Some(p) = &physics {
-            println!("{p}");
-        }
+        println!("{physics}");
         let json = serde_json::to_string_pretty(&serde_json::json!({
             "format": "deepkick.commands",
             "version": 1,
@@ -216,11 +208,7 @@ fn run_commands(args: &Args, grid: &crate::commands::DirectionGrid) -> Result<()
             .context("--out: cannot write the commands")?;
         println!("wrote {} and {}", json_path.display(), png_path.display());
         Ok(())
-    })();
-    if written.is_err() && made {
-        let _ = std::fs::remove_dir_all(&out_dir);
-    }
-    written
+    })
 }
 
 fn default_sweep_dir(
@@ -247,16 +235,9 @@ fn run_sweep(args: &Args, src: &Source, forces: &[f64]) -> Result<()> {
         .clone()
         .unwrap_or_else(|| default_sweep_dir(src.policy.as_deref(), src.run_dir.as_deref()));
     // A new --out folder is made now and removed again if the sweep fails before writing into it.
-    let made = !out_dir.exists();
-    if made {
-        std::fs::create_dir_all(&out_dir)
-            .with_context(|| format!("--out: cannot create {}", out_dir.display()))?;
-    }
-    let result = sweep_into(args, src, forces, &out_dir);
-    if result.is_err() && made {
-        let _ = std::fs::remove_dir(&out_dir);
-    }
-    result
+    crate::paths::write_into(&out_dir, "--out", || {
+        sweep_into(args, src, forces, &out_dir)
+    })
 }
 
 fn sweep_into(args: &Args, src: &Source, forces: &[f64], out_dir: &std::path::Path) -> Result<()> {
